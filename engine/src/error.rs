@@ -1,0 +1,121 @@
+//! The engine's one error type.
+//!
+//! Every error that comes from outside data carries enough context to find the problem: the
+//! file (or the name the caller gave the input), the line and the column, and what was
+//! expected. The CLI prints these as `file:line:column: message`.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Which input format an error was found in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Biovision hierarchy (`.bvh`).
+    Bvh,
+    /// Acclaim skeleton file (`.asf`).
+    Asf,
+    /// Acclaim motion capture data (`.amc`).
+    Amc,
+}
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Format::Bvh => "BVH",
+            Format::Asf => "ASF",
+            Format::Amc => "AMC",
+        })
+    }
+}
+
+/// Errors of the `mocapdb` engine crate.
+#[derive(Debug)]
+pub enum Error {
+    /// A file could not be read or written.
+    Io {
+        /// The path involved.
+        path: PathBuf,
+        /// The operating-system error.
+        source: std::io::Error,
+    },
+    /// Malformed input in a motion file.
+    Parse {
+        /// The format being read.
+        format: Format,
+        /// File path or caller-given name of the input.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// 1-based column (byte offset in the line plus one).
+        column: usize,
+        /// What was expected and what was found.
+        message: String,
+    },
+    /// A skeleton that breaks a structural rule (duplicate names, parent after child, ...).
+    InvalidSkeleton(String),
+    /// A motion whose curves do not fit its skeleton.
+    InvalidMotion(String),
+    /// A half-open frame range that does not fit the motion.
+    FrameRange {
+        /// First frame of the range.
+        start: usize,
+        /// One past the last frame of the range.
+        end: usize,
+        /// Frame count of the motion.
+        frames: usize,
+    },
+    /// A joint, channel, group or glob that names nothing in the skeleton.
+    UnknownName {
+        /// What kind of name it was (`joint`, `group`, `channel`).
+        kind: &'static str,
+        /// The name as given.
+        name: String,
+        /// The nearest valid name, when one is close.
+        suggestion: Option<String>,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Io { path, source } => write!(f, "{}: {}", path.display(), source),
+            Error::Parse {
+                format,
+                file,
+                line,
+                column,
+                message,
+            } => write!(f, "{file}:{line}:{column}: {format} error: {message}"),
+            Error::InvalidSkeleton(m) => write!(f, "invalid skeleton: {m}"),
+            Error::InvalidMotion(m) => write!(f, "invalid motion: {m}"),
+            Error::FrameRange { start, end, frames } => write!(
+                f,
+                "frame range [{start}:{end}) does not fit a motion of {frames} frames \
+                 (ranges are half-open: 0 <= start < end <= {frames})"
+            ),
+            Error::UnknownName {
+                kind,
+                name,
+                suggestion,
+            } => {
+                write!(f, "unknown {kind} '{name}'")?;
+                if let Some(s) = suggestion {
+                    write!(f, "; did you mean '{s}'?")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// Result alias of the engine crate.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,439 @@
+//! Matching features: the per-frame vectors that matching compares.
+//!
+//! Euler curves alone mislead on real data: the same pose is written as very different
+//! triples across takes (+179 vs -179, or the alternative Euler solution). Three feature
+//! spaces are derived from every motion, all addressable by joint so body-part weights apply:
+//!
+//! - [`FeatureSpace::Angles`]: the unwrapped Euler channels, as the paper indexes them. One
+//!   column per channel, named `Joint.Zrotation`, in degrees (positions in file units).
+//! - [`FeatureSpace::Rotations`]: each non-root joint's local rotation as the first two
+//!   columns of its rotation matrix, `Joint.r1 .. Joint.r6`. No wrap and no Euler ambiguity:
+//!   for two rotations whose relative rotation turns by angle theta about unit axis `u` (in
+//!   the joint's frame), the squared Euclidean distance is `2 (1 - cos theta) (1 + u_z^2)`,
+//!   monotonic in theta for a given axis and within a factor of 2 across axes.
+//! - [`FeatureSpace::Positions`]: joint positions by forward kinematics in the body's
+//!   heading-aligned frame, `Joint.px .py .pz`: the pelvis's horizontal position is
+//!   subtracted, the heading turned so the body's left-right axis (left hip minus right hip,
+//!   or shoulders, or the pelvis X axis) lies along +X, heights measured from the take's floor
+//!   (median over frames of the lowest joint), and everything divided by the body height
+//!   (median over frames of the vertical extent of joints and end sites, not the rest pose,
+//!   which is not upright in every file), so takes in different units compare.
+//!
+//! Velocity columns (`<column>.vel`) are central differences over two frames divided by twice
+//! the frame time (one-sided differences at the first and last frame), in units per second:
+//! degrees per second for `angles`.
+
+use crate::body_parts::BodyParts;
+use crate::kinematics::pose;
+use crate::motion::Motion;
+use crate::rotation::{Vec3, apply};
+use crate::skeleton::{JointId, Skeleton};
+use std::fmt;
+
+/// The feature spaces matching can compare.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum FeatureSpace {
+    /// Unwrapped Euler channels.
+    Angles,
+    /// Per-joint local rotation, first two matrix columns.
+    Rotations,
+    /// Heading-aligned, height-normalised joint positions.
+    Positions,
+}
+
+impl FeatureSpace {
+    /// Every feature space.
+    pub const ALL: [FeatureSpace; 3] = [
+        FeatureSpace::Angles,
+        FeatureSpace::Rotations,
+        FeatureSpace::Positions,
+    ];
+
+    /// Lower-case name as used in queries (`angles`, `rotations`, `positions`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FeatureSpace::Angles => "angles",
+            FeatureSpace::Rotations => "rotations",
+            FeatureSpace::Positions => "positions",
+        }
+    }
+
+    /// Parses a name, case-insensitively.
+    pub fn parse(s: &str) -> Option<FeatureSpace> {
+        FeatureSpace::ALL
+            .into_iter()
+            .find(|f| f.name().eq_ignore_ascii_case(s))
+    }
+}
+
+impl fmt::Display for FeatureSpace {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One feature column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureColumn {
+    /// `Joint.component`, e.g. `LeftLeg.r3`, `LeftFoot.py`, `LeftArm.Zrotation.vel`.
+    pub name: String,
+    /// The joint the column describes.
+    pub joint: JointId,
+    /// True for rotation channels in `angles` (what group weights set there); true for every
+    /// column in the other spaces.
+    pub rotation: bool,
+    /// True for a derived velocity column.
+    pub velocity: bool,
+}
+
+/// Feature columns of one motion in one space, column-major like the motion's curves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureMatrix {
+    space: FeatureSpace,
+    columns: Vec<FeatureColumn>,
+    frames: usize,
+    data: Vec<f32>,
+}
+
+impl FeatureMatrix {
+    /// The feature space.
+    pub fn space(&self) -> FeatureSpace {
+        self.space
+    }
+
+    /// Column descriptions.
+    pub fn columns(&self) -> &[FeatureColumn] {
+        &self.columns
+    }
+
+    /// Number of frames.
+    pub fn frame_count(&self) -> usize {
+        self.frames
+    }
+
+    /// One column's values over every frame.
+    pub fn column(&self, c: usize) -> &[f32] {
+        &self.data[c * self.frames..(c + 1) * self.frames]
+    }
+
+    /// All values, column-major.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// Index of a column by name.
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c.name == name)
+    }
+
+    /// This matrix plus one velocity column per column (see the module docs for the rule).
+    pub fn with_velocities(&self, frame_time: f64) -> FeatureMatrix {
+        let mut out = self.clone();
+        for (c, col) in self.columns.iter().enumerate() {
+            if col.velocity {
+                continue;
+            }
+            out.data.extend(velocity(self.column(c), frame_time));
+            out.columns.push(FeatureColumn {
+                name: format!("{}.vel", col.name),
+                joint: col.joint,
+                rotation: col.rotation,
+                velocity: true,
+            });
+        }
+        out
+    }
+}
+
+/// Finite-difference velocity of one curve, per second.
+pub fn velocity(curve: &[f32], frame_time: f64) -> Vec<f32> {
+    let n = curve.len();
+    let x = |i: usize| f64::from(curve[i]);
+    (0..n)
+        .map(|t| {
+            let v = match n {
+                0 | 1 => 0.0,
+                _ if t == 0 => (x(1) - x(0)) / frame_time,
+                _ if t == n - 1 => (x(n - 1) - x(n - 2)) / frame_time,
+                _ => (x(t + 1) - x(t - 1)) / (2.0 * frame_time),
+            };
+            v as f32
+        })
+        .collect()
+}
+
+/// Where a body stands: what the `positions` space normalises by.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyFrame {
+    /// The pelvis joint (see [`Skeleton::pelvis`]).
+    pub pelvis: JointId,
+    /// The joints whose difference gives the left-right axis, when found.
+    pub across: Option<(JointId, JointId)>,
+    /// Floor height in file units.
+    pub floor: f64,
+    /// Body height in file units (positions are divided by it).
+    pub height: f64,
+}
+
+/// All three feature spaces of one motion, derived once at import.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionFeatures {
+    /// The body frame used for `positions`.
+    pub body: BodyFrame,
+    /// The `angles` space.
+    pub angles: FeatureMatrix,
+    /// The `rotations` space.
+    pub rotations: FeatureMatrix,
+    /// The `positions` space.
+    pub positions: FeatureMatrix,
+}
+
+impl MotionFeatures {
+    /// Derives every feature space of a motion.
+    ///
+    /// ```
+    /// use mocapdb::{MotionFeatures, FeatureSpace, synthetic};
+    /// let take = synthetic::generate(&synthetic::Config { seconds: 2.0, ..Default::default() });
+    /// let f = MotionFeatures::compute(&take.motion);
+    /// assert!(f.get(FeatureSpace::Rotations).find("LeftLeg.r1").is_some());
+    /// ```
+    pub fn compute(motion: &Motion) -> MotionFeatures {
+        let skeleton = motion.skeleton();
+        let parts = BodyParts::resolve(skeleton);
+        let frames = motion.frame_count();
+        let pelvis = skeleton.pelvis();
+        let root_chain = skeleton.root_chain();
+        let rot_joints: Vec<JointId> = (0..skeleton.joint_count())
+            .filter(|j| !root_chain.contains(j) && !skeleton.joint(*j).rotation_order().is_empty())
+            .collect();
+        let pos_joints: Vec<JointId> = (0..skeleton.joint_count())
+            .filter(|&j| skeleton.is_descendant(j, pelvis))
+            .collect();
+        let across = across_joints(skeleton, &parts);
+
+        let mut rot = vec![0.0f32; rot_joints.len() * 6 * frames];
+        let mut world: Vec<Vec3> = Vec::with_capacity(frames * skeleton.joint_count());
+        let mut extent: Vec<(f64, f64)> = Vec::with_capacity(frames);
+        let mut heading: Vec<(f64, f64)> = Vec::with_capacity(frames);
+        for f in 0..frames {
+            let p = pose(motion, f);
+            for (k, &j) in rot_joints.iter().enumerate() {
+                let m = &p.local[j];
+                let vals = [m[0][0], m[1][0], m[2][0], m[0][1], m[1][1], m[2][1]];
+                for (i, v) in vals.iter().enumerate() {
+                    rot[(k * 6 + i) * frames + f] = *v as f32;
+                }
+            }
+            let ys = p.positions.iter().map(|q| q[1]).chain(
+                (0..skeleton.joint_count()).filter_map(|j| p.end_site(skeleton, j).map(|q| q[1])),
+            );
+            let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+                (lo.min(y), hi.max(y))
+            });
+            extent.push((lo, hi));
+            let axis = match across {
+                Some((l, r)) => {
+                    let (a, b) = (p.positions[l], p.positions[r]);
+                    [a[0] - b[0], 0.0, a[2] - b[2]]
+                }
+                None => apply(&p.world[pelvis], &[1.0, 0.0, 0.0]),
+            };
+            let norm = (axis[0] * axis[0] + axis[2] * axis[2]).sqrt();
+            heading.push(if norm > 1e-12 {
+                (axis[0] / norm, axis[2] / norm)
+            } else {
+                (1.0, 0.0)
+            });
+            world.extend(p.positions);
+        }
+        let floor = median(extent.iter().map(|e| e.0).collect());
+        let height = median(extent.iter().map(|e| e.1 - e.0).collect());
+        let height = if height.is_finite() && height > 1e-9 {
+            height
+        } else {
+            1.0
+        };
+        let floor = if floor.is_finite() { floor } else { 0.0 };
+
+        let nj = skeleton.joint_count();
+        let mut pos = vec![0.0f32; pos_joints.len() * 3 * frames];
+        for f in 0..frames {
+            let centre = world[f * nj + pelvis];
+            let (c, s) = heading[f];
+            for (k, &j) in pos_joints.iter().enumerate() {
+                let q = world[f * nj + j];
+                let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
+                let x = c * dx + s * dz;
+                let z = -s * dx + c * dz;
+                let y = q[1] - floor;
+                for (i, v) in [x, y, z].iter().enumerate() {
+                    pos[(k * 3 + i) * frames + f] = (v / height) as f32;
+                }
+            }
+        }
+        let col = |j: JointId, suffix: &str, rotation: bool| FeatureColumn {
+            name: format!("{}.{}", skeleton.joint(j).name, suffix),
+            joint: j,
+            rotation,
+            velocity: false,
+        };
+        let angles = FeatureMatrix {
+            space: FeatureSpace::Angles,
+            columns: (0..skeleton.channel_count())
+                .map(|c| {
+                    let ch = skeleton.channels()[c];
+                    FeatureColumn {
+                        name: skeleton.channel_name(c),
+                        joint: ch.joint,
+                        rotation: ch.kind.is_rotation(),
+                        velocity: false,
+                    }
+                })
+                .collect(),
+            frames,
+            data: motion.curves().to_vec(),
+        };
+        let rotations = FeatureMatrix {
+            space: FeatureSpace::Rotations,
+            columns: rot_joints
+                .iter()
+                .flat_map(|&j| (1..=6).map(move |i| (j, i)))
+                .map(|(j, i)| col(j, &format!("r{i}"), true))
+                .collect(),
+            frames,
+            data: rot,
+        };
+        let positions = FeatureMatrix {
+            space: FeatureSpace::Positions,
+            columns: pos_joints
+                .iter()
+                .flat_map(|&j| ["px", "py", "pz"].into_iter().map(move |s| (j, s)))
+                .map(|(j, s)| col(j, s, true))
+                .collect(),
+            frames,
+            data: pos,
+        };
+        MotionFeatures {
+            body: BodyFrame {
+                pelvis,
+                across,
+                floor,
+                height,
+            },
+            angles,
+            rotations,
+            positions,
+        }
+    }
+
+    /// One feature space.
+    pub fn get(&self, space: FeatureSpace) -> &FeatureMatrix {
+        match space {
+            FeatureSpace::Angles => &self.angles,
+            FeatureSpace::Rotations => &self.rotations,
+            FeatureSpace::Positions => &self.positions,
+        }
+    }
+}
+
+/// Left and right anchor joints for the heading: the top-most joint of each leg that does not
+/// sit on the pelvis at rest (CMU's `LHipJoint` does), or else of each arm.
+fn across_joints(skeleton: &Skeleton, parts: &BodyParts) -> Option<(JointId, JointId)> {
+    let rest = rest_positions(skeleton);
+    let pelvis = rest[skeleton.pelvis()];
+    let first_away = |group: &str| {
+        parts.group(group)?.iter().copied().find(|&j| {
+            let d = rest[j];
+            let dist = (0..3).map(|i| (d[i] - pelvis[i]).powi(2)).sum::<f64>();
+            dist > 1e-12
+        })
+    };
+    for (l, r) in [("left_leg", "right_leg"), ("left_arm", "right_arm")] {
+        if let (Some(a), Some(b)) = (first_away(l), first_away(r)) {
+            return Some((a, b));
+        }
+    }
+    None
+}
+
+fn rest_positions(skeleton: &Skeleton) -> Vec<Vec3> {
+    let mut out: Vec<Vec3> = Vec::with_capacity(skeleton.joint_count());
+    for j in skeleton.joints() {
+        let p = match j.parent {
+            None => j.offset,
+            Some(p) => {
+                let q = out[p];
+                [q[0] + j.offset[0], q[1] + j.offset[1], q[2] + j.offset[2]]
+            }
+        };
+        out.push(p);
+    }
+    out
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Joints whose channels never change over the motion (and joints without channels).
+pub fn static_joints(motion: &Motion) -> Vec<bool> {
+    let skeleton = motion.skeleton();
+    (0..skeleton.joint_count())
+        .map(|j| {
+            let first = skeleton.first_channel(j);
+            (first..first + skeleton.joint(j).channels.len()).all(|c| {
+                let curve = motion.curve(c);
+                let (lo, hi) = curve
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                curve.is_empty() || hi - lo <= 1e-6 * hi.abs().max(lo.abs()).max(1.0)
+            })
+        })
+        .collect()
+}
+
+/// Default matching weights for a feature matrix of `motion`: 0 on the root chain (the pelvis
+/// and above: global position and heading say where, not how, someone moves), 0 on static
+/// joints, 0 on velocity columns and, in `angles`, on position channels; 1 elsewhere.
+pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
+    let root_chain = motion.skeleton().root_chain();
+    let stat = static_joints(motion);
+    matrix
+        .columns()
+        .iter()
+        .map(|c| {
+            let off = root_chain.contains(&c.joint) || stat[c.joint] || c.velocity || !c.rotation;
+            if off { 0.0 } else { 1.0 }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_rule() {
+        let v = velocity(&[0.0, 1.0, 4.0, 9.0], 0.5);
+        assert_eq!(v, vec![2.0, 4.0, 8.0, 10.0]);
+        assert_eq!(velocity(&[3.0], 0.1), vec![0.0]);
+    }
+
+    #[test]
+    fn median_even_odd() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}

@@ -1,0 +1,573 @@
+//! BVH reader: one streaming pass over the bytes.
+//!
+//! Tolerates what real files do: CRLF or lone-CR line ends, tabs, blank lines, a UTF-8 BOM,
+//! case-insensitive keywords, joint names with spaces (joined with `_`), any channel order,
+//! 0 to 6 channels on any joint, a missing or named `End Site`, several `ROOT`s, scientific
+//! notation and a `Frame Time` with many digits. Refuses, with the file, line and column,
+//! anything it cannot read faithfully: non-numbers, NaN or infinite values, a frame line with
+//! the wrong number of values, a `Frames:` count that disagrees with the data (unless
+//! [`BvhOptions::lenient_frame_count`]), unclosed braces. Memory is bounded by the input: a
+//! header claiming a billion frames reserves no more than the bytes present could hold.
+
+use super::number::parse_f32;
+use super::scanner::{Scanner, Token};
+use crate::error::{Error, Format, Result};
+use crate::motion::Motion;
+use crate::skeleton::{ChannelKind, Joint, Skeleton};
+use std::path::Path;
+
+/// Most joints a BVH hierarchy may declare.
+pub const MAX_JOINTS: usize = 65_536;
+/// Deepest joint nesting accepted.
+pub const MAX_DEPTH: usize = 1_024;
+
+/// Reader options.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BvhOptions {
+    /// Accept a `Frames:` count that differs from the frame lines present (read the lines, and
+    /// report the difference as a warning) instead of failing.
+    pub lenient_frame_count: bool,
+}
+
+/// A parsed BVH file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BvhFile {
+    /// The motion (named after the file stem by [`read_bvh`]).
+    pub motion: Motion,
+    /// The `Frames:` count the header declared.
+    pub declared_frames: usize,
+    /// Things that were accepted but deserve a look.
+    pub warnings: Vec<String>,
+}
+
+/// Reads a BVH file from disk; the motion is named after the file stem.
+pub fn read_bvh(path: &Path, options: BvhOptions) -> Result<BvhFile> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "motion".into());
+    parse_bvh(&bytes, &name, &path.display().to_string(), options)
+}
+
+/// Parses BVH bytes. `name` names the motion, `file` is used in error messages.
+///
+/// ```
+/// let text = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Zrotation Xrotation Yrotation\n \
+///             End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n1 2 3\n4 5 6\n";
+/// let bvh = mocapdb::formats::parse_bvh(text.as_bytes(), "tiny", "tiny.bvh", Default::default()).unwrap();
+/// assert_eq!(bvh.motion.frame_count(), 2);
+/// assert_eq!(bvh.motion.curve(1), &[2.0, 5.0]);
+/// ```
+pub fn parse_bvh(bytes: &[u8], name: &str, file: &str, options: BvhOptions) -> Result<BvhFile> {
+    let mut p = Parser {
+        s: Scanner::new(bytes),
+        file,
+    };
+    let joints = p.hierarchy()?;
+    let skeleton = Skeleton::new(joints).map_err(|e| p.err_here(e.to_string()))?;
+    let (declared, frames_line, frame_time) = p.motion_header()?;
+    let channels = skeleton.channel_count();
+    if channels == 0 {
+        return Err(
+            p.err_here("the hierarchy declares no channels, so there is no motion to read".into())
+        );
+    }
+    let values = p.frames(channels, declared)?;
+    let found = values.len() / channels;
+    let mut warnings = Vec::new();
+    if found != declared {
+        let msg = format!(
+            "the header (line {frames_line}) declares {declared} frames but the file holds {found}"
+        );
+        if !options.lenient_frame_count {
+            return Err(Error::Parse {
+                format: Format::Bvh,
+                file: file.to_string(),
+                line: frames_line,
+                column: 1,
+                message: format!(
+                    "{msg} (truncated file? read the frames present with --lenient-frames)"
+                ),
+            });
+        }
+        warnings.push(msg);
+    }
+    let motion = Motion::from_frame_major(name, skeleton, frame_time, &values)
+        .map_err(|e| p.err_here(e.to_string()))?;
+    Ok(BvhFile {
+        motion,
+        declared_frames: declared,
+        warnings,
+    })
+}
+
+struct Parser<'a> {
+    s: Scanner<'a>,
+    file: &'a str,
+}
+
+impl<'a> Parser<'a> {
+    fn err(&self, line: usize, column: usize, message: String) -> Error {
+        Error::Parse {
+            format: Format::Bvh,
+            file: self.file.to_string(),
+            line,
+            column,
+            message,
+        }
+    }
+
+    fn err_here(&self, message: String) -> Error {
+        self.err(self.s.line(), self.s.column(), message)
+    }
+
+    fn err_at(&self, t: &Token<'_>, message: String) -> Error {
+        self.err(t.line, t.column, message)
+    }
+
+    fn token(&mut self, expected: &str) -> Result<Token<'a>> {
+        self.s
+            .next_token()
+            .ok_or_else(|| self.err_here(format!("expected {expected}, found the end of the file")))
+    }
+
+    fn keyword(&mut self, kw: &str) -> Result<Token<'a>> {
+        let t = self.token(&format!("'{kw}'"))?;
+        if !t.is(kw) {
+            return Err(self.err_at(&t, format!("expected '{kw}', found '{}'", t.as_str())));
+        }
+        Ok(t)
+    }
+
+    fn number(&mut self, what: &str) -> Result<f64> {
+        let t = self.token(what)?;
+        let v = std::str::from_utf8(t.text)
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok());
+        match v {
+            Some(v) if v.is_finite() => Ok(v),
+            Some(_) => Err(self.err_at(
+                &t,
+                format!("{what} '{}' is not a finite number", t.as_str()),
+            )),
+            None => Err(self.err_at(&t, format!("expected {what}, found '{}'", t.as_str()))),
+        }
+    }
+
+    /// The joint name: the rest of the line, words joined by `_`. Returns whether a `{` ended it.
+    fn joint_name(&mut self, keyword: &Token<'_>) -> Result<(String, bool)> {
+        let mut words = Vec::new();
+        let mut brace = false;
+        while let Some(t) = self.s.next_on_line() {
+            let text = t.as_str().into_owned();
+            if let Some(w) = text.strip_suffix('{') {
+                if !w.is_empty() {
+                    words.push(w.to_string());
+                }
+                brace = true;
+                break;
+            }
+            words.push(text);
+        }
+        if words.is_empty() {
+            return Err(self.err_at(
+                keyword,
+                format!("expected a joint name after '{}'", keyword.as_str()),
+            ));
+        }
+        Ok((words.join("_"), brace))
+    }
+
+    fn hierarchy(&mut self) -> Result<Vec<Joint>> {
+        self.keyword("HIERARCHY")?;
+        let mut joints: Vec<Joint> = Vec::new();
+        let mut stack: Vec<usize> = Vec::new();
+        loop {
+            let t = self.token("ROOT, JOINT, End Site, OFFSET, CHANNELS, '}' or MOTION")?;
+            if t.is("ROOT") || t.is("JOINT") {
+                if t.is("ROOT") != stack.is_empty() {
+                    let msg = if stack.is_empty() {
+                        "a JOINT must be inside a ROOT or JOINT block".to_string()
+                    } else {
+                        "ROOT inside another joint's block; use JOINT".to_string()
+                    };
+                    return Err(self.err_at(&t, msg));
+                }
+                if joints.len() >= MAX_JOINTS {
+                    return Err(self.err_at(&t, format!("more than {MAX_JOINTS} joints")));
+                }
+                if stack.len() >= MAX_DEPTH {
+                    return Err(self.err_at(&t, format!("joints nested deeper than {MAX_DEPTH}")));
+                }
+                let (name, brace) = self.joint_name(&t)?;
+                if !brace {
+                    self.keyword("{")?;
+                }
+                joints.push(Joint {
+                    name,
+                    parent: stack.last().copied(),
+                    offset: [0.0; 3],
+                    channels: Vec::new(),
+                    end_site: None,
+                });
+                stack.push(joints.len() - 1);
+            } else if t.is("End") {
+                let Some(&j) = stack.last() else {
+                    return Err(self.err_at(&t, "End Site outside any joint".into()));
+                };
+                self.keyword("Site")?;
+                while self.s.next_on_line().is_some() {}
+                self.keyword("{")?;
+                let off = self.offset_line()?;
+                self.keyword("}")?;
+                if joints[j].end_site.replace(off).is_some() {
+                    return Err(self.err_at(
+                        &t,
+                        format!("joint '{}' has a second End Site", joints[j].name),
+                    ));
+                }
+            } else if t.is("OFFSET") {
+                let Some(&j) = stack.last() else {
+                    return Err(self.err_at(&t, "OFFSET outside any joint".into()));
+                };
+                joints[j].offset = self.offset_values()?;
+            } else if t.is("CHANNELS") {
+                let Some(&j) = stack.last() else {
+                    return Err(self.err_at(&t, "CHANNELS outside any joint".into()));
+                };
+                joints[j].channels = self.channel_list()?;
+            } else if t.is("}") {
+                if stack.pop().is_none() {
+                    return Err(self.err_at(&t, "'}' without a matching '{'".into()));
+                }
+            } else if t.is("MOTION") {
+                if let Some(&j) = stack.last() {
+                    return Err(self.err_at(
+                        &t,
+                        format!(
+                            "MOTION before the block of joint '{}' was closed with '}}'",
+                            joints[j].name
+                        ),
+                    ));
+                }
+                if joints.is_empty() {
+                    return Err(self.err_at(&t, "the hierarchy has no ROOT".into()));
+                }
+                return Ok(joints);
+            } else {
+                return Err(self.err_at(
+                    &t,
+                    format!("expected ROOT, JOINT, End Site, OFFSET, CHANNELS, '}}' or MOTION, found '{}'", t.as_str()),
+                ));
+            }
+        }
+    }
+
+    fn offset_line(&mut self) -> Result<[f64; 3]> {
+        self.keyword("OFFSET")?;
+        self.offset_values()
+    }
+
+    fn offset_values(&mut self) -> Result<[f64; 3]> {
+        Ok([
+            self.number("an OFFSET x value")?,
+            self.number("an OFFSET y value")?,
+            self.number("an OFFSET z value")?,
+        ])
+    }
+
+    fn channel_list(&mut self) -> Result<Vec<ChannelKind>> {
+        let t = self.token("a channel count")?;
+        let n: usize = t.as_str().parse().map_err(|_| {
+            self.err_at(
+                &t,
+                format!("expected a channel count (0-6), found '{}'", t.as_str()),
+            )
+        })?;
+        if n > 6 {
+            return Err(self.err_at(
+                &t,
+                format!("a joint can have at most 6 channels, this one declares {n}"),
+            ));
+        }
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n {
+            let c = self.token("a channel name")?;
+            let kind = ChannelKind::from_bvh_name(&c.as_str()).ok_or_else(|| {
+                self.err_at(
+                    &c,
+                    format!(
+                        "expected a channel name (Xposition ... Zrotation), found '{}'",
+                        c.as_str()
+                    ),
+                )
+            })?;
+            if out.contains(&kind) {
+                return Err(self.err_at(&c, format!("channel {kind} listed twice")));
+            }
+            out.push(kind);
+        }
+        Ok(out)
+    }
+
+    /// Reads `Frames: N` and `Frame Time: t`, tolerating `Frames:N` and `Frames :`.
+    fn motion_header(&mut self) -> Result<(usize, usize, f64)> {
+        let t = self.token("'Frames:'")?;
+        let line = t.line;
+        let text = t.as_str().to_ascii_lowercase();
+        let count_text = match text.strip_prefix("frames") {
+            Some("") => {
+                let c = self.token("':'")?;
+                if c.is(":") {
+                    self.token("a frame count")?.as_str().into_owned()
+                } else {
+                    c.as_str().trim_start_matches(':').to_string()
+                }
+            }
+            Some(":") => self.token("a frame count")?.as_str().into_owned(),
+            Some(rest) if rest.starts_with(':') => rest[1..].to_string(),
+            _ => return Err(self.err_at(&t, format!("expected 'Frames:', found '{}'", t.as_str()))),
+        };
+        let frames: usize = count_text.parse().map_err(|_| {
+            self.err(
+                line,
+                t.column,
+                format!("expected a frame count after 'Frames:', found '{count_text}'"),
+            )
+        })?;
+        self.keyword("Frame")?;
+        let tt = self.token("'Time:'")?;
+        let time_text = match tt.as_str().to_ascii_lowercase().as_str() {
+            "time:" => self.token("a frame time")?,
+            "time" => {
+                self.keyword(":")?;
+                self.token("a frame time")?
+            }
+            _ => return Err(self.err_at(&tt, format!("expected 'Time:', found '{}'", tt.as_str()))),
+        };
+        let frame_time = time_text
+            .as_str()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0);
+        let Some(frame_time) = frame_time else {
+            return Err(self.err_at(
+                &time_text,
+                format!(
+                    "expected a positive frame time in seconds, found '{}'",
+                    time_text.as_str()
+                ),
+            ));
+        };
+        self.s.skip_line();
+        Ok((frames, line, frame_time))
+    }
+
+    /// Reads the frame lines: every non-blank line holds exactly `channels` numbers.
+    fn frames(&mut self, channels: usize, declared: usize) -> Result<Vec<f32>> {
+        let rest = self.s.rest();
+        let max_frames = rest.len() / (2 * channels) + 1;
+        let mut values = Vec::with_capacity(declared.min(max_frames).saturating_mul(channels));
+        let sep = if rest.contains(&b'\n') { b'\n' } else { b'\r' };
+        for (line, raw) in (self.s.line()..).zip(rest.split(|&b| b == sep)) {
+            let before = values.len();
+            let mut i = 0;
+            while i < raw.len() {
+                while i < raw.len() && raw[i].is_ascii_whitespace() {
+                    i += 1;
+                }
+                if i == raw.len() {
+                    break;
+                }
+                let start = i;
+                while i < raw.len() && !raw[i].is_ascii_whitespace() {
+                    i += 1;
+                }
+                let tok = &raw[start..i];
+                let count = values.len() - before;
+                if count == channels {
+                    return Err(self.err(line, start + 1, format!("frame line holds more than the {channels} values the hierarchy declares")));
+                }
+                match parse_f32(tok) {
+                    Some(v) if v.is_finite() => values.push(v),
+                    Some(_) => {
+                        return Err(self.err(line, start + 1, format!(
+                            "value '{}' is not a finite 32-bit number (NaN, infinite or too large)",
+                            String::from_utf8_lossy(tok)
+                        )));
+                    }
+                    None => {
+                        return Err(self.err(
+                            line,
+                            start + 1,
+                            format!(
+                                "expected a number, found '{}'",
+                                String::from_utf8_lossy(tok)
+                            ),
+                        ));
+                    }
+                }
+            }
+            let count = values.len() - before;
+            if count != 0 && count != channels {
+                return Err(self.err(line, i + 1, format!(
+                    "frame line holds {count} values, the hierarchy declares {channels} channels"
+                )));
+            }
+        }
+        Ok(values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SMALL: &str = "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n\tJOINT Left Leg\n\t{\n\t\tOFFSET 1 -2 0\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 -3 0\n\t\t}\n\t}\n}\nMOTION\nFrames: 2\nFrame Time: 0.0083333\n0 1 2 3 4 5 6 7 8\n1 1 2 3 4 5 6 7 8\n";
+
+    fn parse(s: &str) -> Result<BvhFile> {
+        parse_bvh(s.as_bytes(), "t", "t.bvh", BvhOptions::default())
+    }
+
+    fn err_of(s: &str) -> (usize, usize, String) {
+        match parse(s) {
+            Err(Error::Parse {
+                line,
+                column,
+                message,
+                ..
+            }) => (line, column, message),
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn reads_a_small_file() {
+        let b = parse(SMALL).unwrap();
+        let m = &b.motion;
+        assert_eq!(m.frame_count(), 2);
+        assert_eq!(m.skeleton().joint_count(), 2);
+        assert_eq!(m.skeleton().joint(1).name, "Left_Leg");
+        assert_eq!(m.skeleton().joint(1).end_site, Some([0.0, -3.0, 0.0]));
+        assert_eq!(m.frame_time(), 0.0083333);
+        assert_eq!(m.curve(0), &[0.0, 1.0]);
+        assert_eq!(m.skeleton().channel_name(8), "Left_Leg.Yrotation");
+    }
+
+    #[test]
+    fn crlf_tabs_and_blank_lines() {
+        let s = SMALL.replace('\n', "\r\n").replace("0 1 2", "\r\n0 1 2");
+        assert_eq!(parse(&s).unwrap().motion.frame_count(), 2);
+        let cr = SMALL.replace('\n', "\r");
+        assert_eq!(parse(&cr).unwrap().motion.frame_count(), 2);
+    }
+
+    #[test]
+    fn lowercase_keywords_and_glued_frames() {
+        let s = SMALL
+            .replace("HIERARCHY", "hierarchy")
+            .replace("Frames: 2", "Frames:2")
+            .replace("End Site", "End Site named_tip");
+        assert_eq!(parse(&s).unwrap().motion.frame_count(), 2);
+    }
+
+    #[test]
+    fn scientific_notation() {
+        let s = SMALL.replace("0 1 2 3 4 5 6 7 8", "0 1e0 2E+0 3.0e-0 4 5 6 7 -8.5e-06");
+        let m = parse(&s).unwrap().motion;
+        assert_eq!(m.value(0, 1), 1.0);
+        assert!((m.value(0, 8) + 8.5e-6).abs() < 1e-9);
+    }
+
+    #[test]
+    fn missing_end_site_and_zero_channels() {
+        let s = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\nJOINT b\n{\nOFFSET 0 1 0\nCHANNELS 0\n}\n}\nMOTION\nFrames: 1\nFrame Time: 1\n5\n";
+        let m = parse(s).unwrap().motion;
+        assert_eq!(m.skeleton().joint(1).end_site, None);
+        assert_eq!(m.skeleton().channel_count(), 1);
+    }
+
+    #[test]
+    fn wrong_value_count_names_the_line() {
+        let s = SMALL.replace("1 1 2 3 4 5 6 7 8", "1 1 2 3 4 5 6 7");
+        let (line, _, msg) = err_of(&s);
+        assert_eq!(line, 20);
+        assert!(msg.contains("holds 8 values"), "{msg}");
+        let s = SMALL.replace("1 1 2 3 4 5 6 7 8", "1 1 2 3 4 5 6 7 8 9");
+        let (line, col, msg) = err_of(&s);
+        assert_eq!((line, col), (20, 19));
+        assert!(msg.contains("more than the 9"), "{msg}");
+    }
+
+    #[test]
+    fn bad_numbers_name_the_column() {
+        let (line, col, msg) = err_of(&SMALL.replace("0 1 2 3", "0 1 x 3"));
+        assert_eq!((line, col), (19, 5));
+        assert!(msg.contains("expected a number, found 'x'"), "{msg}");
+        let (_, _, msg) = err_of(&SMALL.replace("0 1 2 3", "0 1 nan 3"));
+        assert!(msg.contains("not a finite"), "{msg}");
+        let (_, _, msg) = err_of(&SMALL.replace("0 1 2 3", "0 1 1e300 3"));
+        assert!(msg.contains("not a finite"), "{msg}");
+        let (_, _, msg) = err_of(&SMALL.replace("OFFSET 1 -2 0", "OFFSET 1 inf 0"));
+        assert!(msg.contains("not a finite"), "{msg}");
+    }
+
+    #[test]
+    fn frame_count_mismatch() {
+        let s = SMALL.replace("Frames: 2", "Frames: 3");
+        let (line, _, msg) = err_of(&s);
+        assert_eq!(line, 17);
+        assert!(
+            msg.contains("declares 3 frames but the file holds 2"),
+            "{msg}"
+        );
+        let b = parse_bvh(
+            s.as_bytes(),
+            "t",
+            "t",
+            BvhOptions {
+                lenient_frame_count: true,
+            },
+        )
+        .unwrap();
+        assert_eq!(b.motion.frame_count(), 2);
+        assert_eq!(b.warnings.len(), 1);
+    }
+
+    #[test]
+    fn absurd_frame_count_does_not_allocate() {
+        let s = SMALL.replace("Frames: 2", "Frames: 18446744073709551615");
+        let (_, _, msg) = err_of(&s);
+        assert!(msg.contains("declares 18446744073709551615"), "{msg}");
+    }
+
+    #[test]
+    fn structural_errors() {
+        let (_, _, m) = err_of(&SMALL.replace("MOTION", "}\nMOTION"));
+        assert!(m.contains("without a matching"), "{m}");
+        let (_, _, m) = err_of(&SMALL.replace("\t}\n}\nMOTION", "\t}\nMOTION"));
+        assert!(m.contains("was closed"), "{m}");
+        let (l, c, m) = err_of(&SMALL.replace("CHANNELS 3 Zrotation", "CHANNELS 3 Wrotation"));
+        assert_eq!((l, c), (9, 14));
+        assert!(m.contains("found 'Wrotation'"), "{m}");
+        let (_, _, m) = err_of(&SMALL.replace("CHANNELS 3 Z", "CHANNELS 9 Z"));
+        assert!(m.contains("at most 6"), "{m}");
+        let (_, _, m) = err_of("");
+        assert!(m.contains("end of the file"), "{m}");
+        let (_, _, m) = err_of(&SMALL.replace("Frame Time: 0.0083333", "Frame Time: -1"));
+        assert!(m.contains("positive frame time"), "{m}");
+        let (_, _, m) = err_of(&SMALL.replace("JOINT Left Leg", "JOINT Hips"));
+        assert!(m.contains("used twice"), "{m}");
+    }
+
+    #[test]
+    fn truncated_everywhere_never_panics() {
+        for cut in 0..SMALL.len() {
+            let _ = parse(&SMALL[..cut]);
+        }
+    }
+}

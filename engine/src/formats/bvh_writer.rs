@@ -1,0 +1,81 @@
+//! BVH writer: the standard layout (tab indentation, `Frames:`, `Frame Time:`), one frame per
+//! line, every number in its shortest form that reads back to the same value, so
+//! `import -> export -> import` gives the same hierarchy, channel order, frame time and curves.
+
+use crate::error::{Error, Result};
+use crate::motion::Motion;
+use crate::skeleton::{JointId, Skeleton};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+/// The motion as BVH text.
+pub fn to_bvh_string(motion: &Motion) -> String {
+    let skeleton = motion.skeleton();
+    let mut out = String::with_capacity(64 * skeleton.joint_count() + 12 * motion.curves().len());
+    out.push_str("HIERARCHY\n");
+    for root in (0..skeleton.joint_count()).filter(|&j| skeleton.joint(j).parent.is_none()) {
+        write_joint(skeleton, root, 0, &mut out);
+    }
+    let _ = write!(
+        out,
+        "MOTION\nFrames: {}\nFrame Time: {}\n",
+        motion.frame_count(),
+        motion.frame_time()
+    );
+    let channels = skeleton.channel_count();
+    for f in 0..motion.frame_count() {
+        for c in 0..channels {
+            if c > 0 {
+                out.push(' ');
+            }
+            let _ = write!(out, "{}", motion.value(f, c));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn write_joint(skeleton: &Skeleton, id: JointId, depth: usize, out: &mut String) {
+    let j = skeleton.joint(id);
+    let pad = "\t".repeat(depth);
+    let kw = if j.parent.is_none() { "ROOT" } else { "JOINT" };
+    let _ = writeln!(out, "{pad}{kw} {}\n{pad}{{", j.name);
+    let _ = writeln!(
+        out,
+        "{pad}\tOFFSET {} {} {}",
+        j.offset[0], j.offset[1], j.offset[2]
+    );
+    let _ = write!(out, "{pad}\tCHANNELS {}", j.channels.len());
+    for c in &j.channels {
+        let _ = write!(out, " {c}");
+    }
+    out.push('\n');
+    for &child in skeleton.children(id) {
+        write_joint(skeleton, child, depth + 1, out);
+    }
+    if let Some(e) = j.end_site {
+        let _ = writeln!(
+            out,
+            "{pad}\tEnd Site\n{pad}\t{{\n{pad}\t\tOFFSET {} {} {}\n{pad}\t}}",
+            e[0], e[1], e[2]
+        );
+    }
+    let _ = writeln!(out, "{pad}}}");
+}
+
+/// Writes the motion as a BVH file, atomically: to a temporary file beside `path`, then
+/// renamed over it, so a crash never leaves half a file under the final name.
+pub fn write_bvh(motion: &Motion, path: &Path) -> Result<()> {
+    let text = to_bvh_string(motion);
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let tmp = path.with_extension("bvh.tmp");
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(text.as_bytes()).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io)
+}

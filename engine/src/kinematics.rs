@@ -1,0 +1,191 @@
+//! Forward kinematics: joint positions and orientations per frame.
+//!
+//! A joint's local transform is `T(t) * R`: `t` is its OFFSET with each component that has a
+//! position channel *replaced* by that channel's value (Bandai's files give every joint
+//! position channels equal to its OFFSET; adding them would double every bone), and `R` is the
+//! intrinsic composition of its rotation channels in file order. World transforms chain from
+//! the root: `W_j = W_parent * T(t_j) * R_j`.
+
+use crate::motion::Motion;
+use crate::rotation::{IDENTITY, Mat3, Vec3, apply, axis_rotation, mul};
+use crate::skeleton::{ChannelKind, JointId, Skeleton};
+
+/// Every joint's world orientation and position at one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pose {
+    /// Local rotation of each joint relative to its parent.
+    pub local: Vec<Mat3>,
+    /// World rotation of each joint.
+    pub world: Vec<Mat3>,
+    /// World position of each joint.
+    pub positions: Vec<Vec3>,
+}
+
+impl Pose {
+    /// World position of a joint's End Site, if it has one.
+    pub fn end_site(&self, skeleton: &Skeleton, joint: JointId) -> Option<Vec3> {
+        let off = skeleton.joint(joint).end_site?;
+        let d = apply(&self.world[joint], &off);
+        let p = self.positions[joint];
+        Some([p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+    }
+}
+
+/// The local rotation and translation of `joint` at `frame`.
+pub fn local_transform(motion: &Motion, joint: JointId, frame: usize) -> (Mat3, Vec3) {
+    let skeleton = motion.skeleton();
+    let j = skeleton.joint(joint);
+    let first = skeleton.first_channel(joint);
+    let mut r = IDENTITY;
+    let mut t = j.offset;
+    for (i, kind) in j.channels.iter().enumerate() {
+        let v = f64::from(motion.value(frame, first + i));
+        match kind {
+            ChannelKind::Position(a) => t[a.index()] = v,
+            ChannelKind::Rotation(a) => r = mul(&r, &axis_rotation(*a, v)),
+        }
+    }
+    (r, t)
+}
+
+/// The pose of the whole skeleton at one frame.
+pub fn pose(motion: &Motion, frame: usize) -> Pose {
+    let skeleton = motion.skeleton();
+    let n = skeleton.joint_count();
+    let mut out = Pose {
+        local: Vec::with_capacity(n),
+        world: Vec::with_capacity(n),
+        positions: Vec::with_capacity(n),
+    };
+    for id in 0..n {
+        let (r, t) = local_transform(motion, id, frame);
+        let (w, p) = match skeleton.joint(id).parent {
+            None => (r, t),
+            Some(parent) => {
+                let d = apply(&out.world[parent], &t);
+                let pp = out.positions[parent];
+                (
+                    mul(&out.world[parent], &r),
+                    [pp[0] + d[0], pp[1] + d[1], pp[2] + d[2]],
+                )
+            }
+        };
+        out.local.push(r);
+        out.world.push(w);
+        out.positions.push(p);
+    }
+    out
+}
+
+/// World positions of every joint at every frame, frame-major: `result[f * joints + j]`.
+pub fn joint_positions(motion: &Motion) -> Vec<Vec3> {
+    let mut out = Vec::with_capacity(motion.frame_count() * motion.skeleton().joint_count());
+    for f in 0..motion.frame_count() {
+        out.extend(pose(motion, f).positions);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skeleton::{Axis, Joint};
+
+    fn chain() -> Skeleton {
+        let rot = vec![
+            ChannelKind::Rotation(Axis::Z),
+            ChannelKind::Rotation(Axis::X),
+            ChannelKind::Rotation(Axis::Y),
+        ];
+        let mut root_ch = vec![
+            ChannelKind::Position(Axis::X),
+            ChannelKind::Position(Axis::Y),
+            ChannelKind::Position(Axis::Z),
+        ];
+        root_ch.extend(rot.clone());
+        Skeleton::new(vec![
+            Joint {
+                name: "root".into(),
+                parent: None,
+                offset: [0.0, 0.0, 0.0],
+                channels: root_ch,
+                end_site: None,
+            },
+            Joint {
+                name: "upper".into(),
+                parent: Some(0),
+                offset: [0.0, 10.0, 0.0],
+                channels: rot.clone(),
+                end_site: None,
+            },
+            Joint {
+                name: "lower".into(),
+                parent: Some(1),
+                offset: [0.0, 5.0, 0.0],
+                channels: rot,
+                end_site: Some([0.0, 2.0, 0.0]),
+            },
+        ])
+        .unwrap()
+    }
+
+    fn motion(values: Vec<f32>) -> Motion {
+        Motion::from_frame_major("m", chain(), 1.0 / 30.0, &values).unwrap()
+    }
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn rest_pose_is_the_offsets() {
+        let m = motion(vec![0.0; 12]);
+        let p = pose(&m, 0);
+        assert!(close(p.positions[1], [0.0, 10.0, 0.0]));
+        assert!(close(p.positions[2], [0.0, 15.0, 0.0]));
+        assert!(close(
+            p.end_site(m.skeleton(), 2).unwrap(),
+            [0.0, 17.0, 0.0]
+        ));
+    }
+
+    #[test]
+    fn ninety_degree_turn_moves_the_children() {
+        // upper.Zrotation = 90: the chain below it swings from +Y to -X.
+        let mut v = vec![0.0; 12];
+        v[6] = 90.0;
+        let m = motion(v);
+        let p = pose(&m, 0);
+        assert!(
+            close(p.positions[1], [0.0, 10.0, 0.0]),
+            "the joint itself stays"
+        );
+        assert!(close(p.positions[2], [-5.0, 10.0, 0.0]));
+        assert!(close(
+            p.end_site(m.skeleton(), 2).unwrap(),
+            [-7.0, 10.0, 0.0]
+        ));
+    }
+
+    #[test]
+    fn rotation_order_matters() {
+        // Z=90 then X=90 (intrinsic) vs the reverse give different positions.
+        let mut a = vec![0.0; 12];
+        a[6] = 90.0;
+        a[7] = 90.0;
+        let pa = pose(&motion(a), 0).end_site(&chain(), 2).unwrap();
+        // Rz(90) * Rx(90) applied to (0, 7, 0): Rx turns +Y into +Z, Rz leaves Z alone.
+        assert!(close(pa, [0.0, 10.0, 7.0]), "{pa:?}");
+    }
+
+    #[test]
+    fn position_channels_replace_the_offset() {
+        let mut v = vec![0.0; 12];
+        v[0] = 1.0;
+        v[1] = 2.0;
+        v[2] = 3.0;
+        let p = pose(&motion(v), 0);
+        assert!(close(p.positions[0], [1.0, 2.0, 3.0]));
+        assert!(close(p.positions[1], [1.0, 12.0, 3.0]));
+    }
+}

@@ -1,0 +1,41 @@
+//! # mocapdb
+//!
+//! An embedded motion-capture database engine, after Cardle, Vlachos, Brooks and Gunopulos,
+//! *Fast Motion Capture Matching with Replicated Motion Editing*. This crate is the library
+//! users embed: motions and skeletons, BVH and ASF/AMC import and export, forward kinematics,
+//! the feature spaces matching compares, body-part groups, and a synthetic motion generator
+//! with ground-truth labels.
+//!
+//! Frame ranges are half-open everywhere: `[start, end)`.
+//!
+//! ```
+//! use mocapdb::{formats, synthetic, MotionFeatures, FeatureSpace};
+//!
+//! // A labelled synthetic take, written as BVH and read back.
+//! let take = synthetic::generate(&synthetic::Config { seconds: 5.0, seed: 42, ..Default::default() });
+//! let text = formats::to_bvh_string(&take.motion);
+//! let back = formats::parse_bvh(text.as_bytes(), "take", "take.bvh", Default::default()).unwrap();
+//! assert_eq!(back.motion.frame_count(), take.motion.frame_count());
+//!
+//! // Its matching features.
+//! let features = MotionFeatures::compute(&back.motion);
+//! assert_eq!(features.get(FeatureSpace::Positions).frame_count(), take.motion.frame_count());
+//! ```
+
+pub mod body_parts;
+pub mod error;
+pub mod features;
+pub mod formats;
+pub mod glob;
+pub mod kinematics;
+pub mod motion;
+pub mod rotation;
+pub mod skeleton;
+pub mod synthetic;
+pub mod unwrap;
+
+pub use body_parts::BodyParts;
+pub use error::{Error, Format, Result};
+pub use features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
+pub use motion::{FrameRange, Motion};
+pub use skeleton::{Axis, Channel, ChannelKind, Joint, JointId, Skeleton};

@@ -1,0 +1,223 @@
+//! Motions: a skeleton plus one contiguous `f32` curve per channel.
+//!
+//! Frame ranges are half-open everywhere in mocapdb: `[start, end)` holds the frames
+//! `start, start + 1, ..., end - 1`, so a range's length is `end - start` and adjacent ranges
+//! share no frame.
+
+use crate::error::{Error, Result};
+use crate::skeleton::Skeleton;
+use crate::unwrap::unwrap_degrees;
+
+/// A half-open frame range `[start, end)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct FrameRange {
+    /// First frame in the range.
+    pub start: usize,
+    /// One past the last frame in the range.
+    pub end: usize,
+}
+
+impl FrameRange {
+    /// A range, checked to be non-empty and to fit a motion of `frames` frames.
+    pub fn new(start: usize, end: usize, frames: usize) -> Result<FrameRange> {
+        if start >= end || end > frames {
+            return Err(Error::FrameRange { start, end, frames });
+        }
+        Ok(FrameRange { start, end })
+    }
+
+    /// Number of frames in the range.
+    pub fn len(&self) -> usize {
+        self.end - self.start
+    }
+
+    /// True for an empty range.
+    pub fn is_empty(&self) -> bool {
+        self.end <= self.start
+    }
+
+    /// True if the two ranges share at least one frame.
+    pub fn overlaps(&self, other: &FrameRange) -> bool {
+        self.start < other.end && other.start < self.end
+    }
+}
+
+/// A motion: name, frame time, skeleton and channel-major curves.
+///
+/// `curve(c)` is channel `c`'s values over every frame, one contiguous slice; rotation curves
+/// are stored unwrapped (see [`crate::unwrap`]).
+///
+/// ```
+/// use mocapdb::{Motion, synthetic};
+/// let take = synthetic::generate(&synthetic::Config { seconds: 2.0, seed: 7, ..Default::default() });
+/// let m: &Motion = &take.motion;
+/// assert_eq!(m.curve(0).len(), m.frame_count());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    name: String,
+    skeleton: Skeleton,
+    frame_time: f64,
+    frames: usize,
+    curves: Vec<f32>,
+}
+
+impl Motion {
+    /// Builds a motion from channel-major curves (`curves.len() == channels * frames`).
+    ///
+    /// Rotation curves are unwrapped here, so every motion obeys the same rule whatever its
+    /// source. Values must be finite and `frame_time` positive.
+    pub fn new(
+        name: impl Into<String>,
+        skeleton: Skeleton,
+        frame_time: f64,
+        frames: usize,
+        mut curves: Vec<f32>,
+    ) -> Result<Motion> {
+        if !(frame_time.is_finite() && frame_time > 0.0) {
+            return Err(Error::InvalidMotion(format!(
+                "frame time must be a positive number of seconds, got {frame_time}"
+            )));
+        }
+        let channels = skeleton.channel_count();
+        if curves.len() != channels.saturating_mul(frames) {
+            return Err(Error::InvalidMotion(format!(
+                "{} values do not fill {} channels x {} frames",
+                curves.len(),
+                channels,
+                frames
+            )));
+        }
+        if let Some(i) = curves.iter().position(|v| !v.is_finite()) {
+            return Err(Error::InvalidMotion(format!(
+                "channel {} frame {} is not a finite number",
+                skeleton.channel_name(i / frames.max(1)),
+                i % frames.max(1)
+            )));
+        }
+        if frames > 0 {
+            for (c, ch) in skeleton.channels().iter().enumerate() {
+                if ch.kind.is_rotation() {
+                    unwrap_degrees(&mut curves[c * frames..(c + 1) * frames]);
+                }
+            }
+        }
+        Ok(Motion {
+            name: name.into(),
+            skeleton,
+            frame_time,
+            frames,
+            curves,
+        })
+    }
+
+    /// Builds a motion from frame-major values (one row of `channels` values per frame, as in
+    /// a BVH MOTION section).
+    pub fn from_frame_major(
+        name: impl Into<String>,
+        skeleton: Skeleton,
+        frame_time: f64,
+        values: &[f32],
+    ) -> Result<Motion> {
+        let channels = skeleton.channel_count();
+        let frames = values.len().checked_div(channels).unwrap_or(0);
+        if frames * channels != values.len() {
+            return Err(Error::InvalidMotion(format!(
+                "{} values are not a whole number of frames of {} channels",
+                values.len(),
+                channels
+            )));
+        }
+        let mut curves = vec![0.0f32; values.len()];
+        for (f, row) in values.chunks_exact(channels.max(1)).enumerate() {
+            for (c, &v) in row.iter().enumerate() {
+                curves[c * frames + f] = v;
+            }
+        }
+        Motion::new(name, skeleton, frame_time, frames, curves)
+    }
+
+    /// The motion's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Renames the motion.
+    pub fn set_name(&mut self, name: impl Into<String>) {
+        self.name = name.into();
+    }
+
+    /// The skeleton.
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.skeleton
+    }
+
+    /// Seconds per frame.
+    pub fn frame_time(&self) -> f64 {
+        self.frame_time
+    }
+
+    /// Frames per second.
+    pub fn fps(&self) -> f64 {
+        1.0 / self.frame_time
+    }
+
+    /// Replaces the frame time (for files whose header is wrong).
+    pub fn set_frame_time(&mut self, frame_time: f64) -> Result<()> {
+        if !(frame_time.is_finite() && frame_time > 0.0) {
+            return Err(Error::InvalidMotion(format!(
+                "frame time must be a positive number of seconds, got {frame_time}"
+            )));
+        }
+        self.frame_time = frame_time;
+        Ok(())
+    }
+
+    /// Number of frames.
+    pub fn frame_count(&self) -> usize {
+        self.frames
+    }
+
+    /// Duration in seconds (`frames * frame_time`).
+    pub fn duration(&self) -> f64 {
+        self.frames as f64 * self.frame_time
+    }
+
+    /// Channel `c`'s curve over all frames.
+    pub fn curve(&self, c: usize) -> &[f32] {
+        &self.curves[c * self.frames..(c + 1) * self.frames]
+    }
+
+    /// All curves, channel-major.
+    pub fn curves(&self) -> &[f32] {
+        &self.curves
+    }
+
+    /// The value of channel `c` at `frame`.
+    pub fn value(&self, frame: usize, c: usize) -> f32 {
+        self.curves[c * self.frames + frame]
+    }
+
+    /// The values of every channel at one frame, in file order.
+    pub fn frame(&self, frame: usize) -> Vec<f32> {
+        (0..self.skeleton.channel_count())
+            .map(|c| self.value(frame, c))
+            .collect()
+    }
+
+    /// A copy of the frames in `range` (half-open), named `name`.
+    pub fn slice(&self, range: FrameRange, name: impl Into<String>) -> Result<Motion> {
+        let range = FrameRange::new(range.start, range.end, self.frames)?;
+        let mut curves = Vec::with_capacity(self.skeleton.channel_count() * range.len());
+        for c in 0..self.skeleton.channel_count() {
+            curves.extend_from_slice(&self.curve(c)[range.start..range.end]);
+        }
+        Motion::new(
+            name,
+            self.skeleton.clone(),
+            self.frame_time,
+            range.len(),
+            curves,
+        )
+    }
+}

@@ -1,0 +1,139 @@
+//! 3x3 rotation matrices and Euler angles in any channel order.
+//!
+//! Conventions (those of BVH): column vectors, right-handed axes, angles in degrees, and
+//! channels compose *intrinsically* in file order, so a joint with channels
+//! `Zrotation Xrotation Yrotation` has the local rotation `R = Rz * Rx * Ry`.
+
+use crate::skeleton::Axis;
+
+/// A 3x3 matrix, row-major: `m[row][col]`.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// A 3-vector.
+pub type Vec3 = [f64; 3];
+
+/// The identity matrix.
+pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// Rotation by `degrees` about one axis.
+pub fn axis_rotation(axis: Axis, degrees: f64) -> Mat3 {
+    let (s, c) = degrees.to_radians().sin_cos();
+    match axis {
+        Axis::X => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
+        Axis::Y => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
+        Axis::Z => [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+/// Matrix product `a * b`.
+pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    r
+}
+
+/// Matrix times vector.
+pub fn apply(m: &Mat3, v: &Vec3) -> Vec3 {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+/// Transpose (the inverse of a rotation).
+pub fn transpose(m: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for (i, row) in m.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            r[j][i] = *v;
+        }
+    }
+    r
+}
+
+/// Intrinsic Euler composition: `R = R_{axes[0]}(angles[0]) * R_{axes[1]}(angles[1]) * ...`.
+pub fn from_euler(axes: &[Axis], angles: &[f64]) -> Mat3 {
+    axes.iter().zip(angles).fold(IDENTITY, |acc, (&a, &deg)| {
+        mul(&acc, &axis_rotation(a, deg))
+    })
+}
+
+/// Decomposes a rotation into intrinsic Euler angles (degrees) for a Tait-Bryan order of three
+/// distinct axes, the inverse of [`from_euler`]: the middle angle is in [-90, 90]. At gimbal
+/// lock (middle angle +-90) the last angle is set to 0.
+pub fn to_euler(m: &Mat3, order: [Axis; 3]) -> [f64; 3] {
+    let (i, j, k) = (order[0].index(), order[1].index(), order[2].index());
+    // +1 for cyclic orders (XYZ, YZX, ZXY), -1 for the others.
+    let s = if (j + 3 - i) % 3 == 1 { 1.0 } else { -1.0 };
+    let sin_b = (s * m[i][k]).clamp(-1.0, 1.0);
+    let b = sin_b.asin();
+    let cos_b = b.cos();
+    let (a, c) = if cos_b > 1e-9 {
+        ((-s * m[j][k]).atan2(m[k][k]), (-s * m[i][j]).atan2(m[i][i]))
+    } else {
+        ((s * m[k][j]).atan2(m[j][j]), 0.0)
+    };
+    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn close(a: &Mat3, b: &Mat3) -> bool {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    const ORDERS: [[Axis; 3]; 6] = [
+        [Axis::X, Axis::Y, Axis::Z],
+        [Axis::X, Axis::Z, Axis::Y],
+        [Axis::Y, Axis::X, Axis::Z],
+        [Axis::Y, Axis::Z, Axis::X],
+        [Axis::Z, Axis::X, Axis::Y],
+        [Axis::Z, Axis::Y, Axis::X],
+    ];
+
+    #[test]
+    fn ninety_about_z_turns_x_into_y() {
+        let r = axis_rotation(Axis::Z, 90.0);
+        let v = apply(&r, &[1.0, 0.0, 0.0]);
+        assert!((v[0]).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn intrinsic_order_is_left_to_right() {
+        // Z then X intrinsic equals Rz * Rx.
+        let r = from_euler(&[Axis::Z, Axis::X], &[30.0, 40.0]);
+        let expected = mul(&axis_rotation(Axis::Z, 30.0), &axis_rotation(Axis::X, 40.0));
+        assert!(close(&r, &expected));
+    }
+
+    proptest! {
+        #[test]
+        fn euler_round_trip(a in -180.0f64..180.0, b in -89.0f64..89.0, c in -180.0f64..180.0, o in 0usize..6) {
+            let order = ORDERS[o];
+            let m = from_euler(&order, &[a, b, c]);
+            let e = to_euler(&m, order);
+            prop_assert!(close(&from_euler(&order, &e), &m));
+            prop_assert!((e[1] - b).abs() < 1e-6);
+        }
+
+        #[test]
+        fn gimbal_lock_still_reconstructs(a in -180.0f64..180.0, c in -180.0f64..180.0, o in 0usize..6, up in proptest::bool::ANY) {
+            let order = ORDERS[o];
+            let b = if up { 90.0 } else { -90.0 };
+            let m = from_euler(&order, &[a, b, c]);
+            let e = to_euler(&m, order);
+            prop_assert!(close(&from_euler(&order, &e), &m));
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! Command-line definitions.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// mocapdb: find every similar occurrence of a motion-capture clip, and edit them all at once.
+#[derive(Debug, Parser)]
+#[command(name = "mocapdb", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Show what a motion file holds: skeleton, channels, frames, fps, body root, groups.
+    Inspect {
+        /// BVH, AMC or ASF files (an AMC finds its ASF in the same folder unless --asf is given).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Print the joint tree with offsets and channels.
+        #[arg(long)]
+        tree: bool,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Convert a BVH or AMC file to BVH (a BVH input is rewritten in normalised form).
+    Convert {
+        /// Input file (.bvh or .amc).
+        input: PathBuf,
+        /// Output BVH file.
+        output: PathBuf,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Generate a synthetic, labelled motion-capture take as BVH.
+    Generate {
+        /// Output BVH file.
+        output: PathBuf,
+        /// Length of the take in seconds.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Random seed (the same seed always gives the same take).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Frames per second.
+        #[arg(long, default_value_t = 120.0)]
+        fps: f64,
+        /// Comma-separated actions to draw from (walk,run,jump,kick,punch,wave,idle; default all).
+        #[arg(long, value_delimiter = ',')]
+        actions: Vec<String>,
+        /// Also write the ground-truth labels as JSON.
+        #[arg(long)]
+        labels: Option<PathBuf>,
+    },
+    /// Run the demo on generated data: generate a labelled take, write and re-read it as BVH,
+    /// and report what the engine derives from it.
+    Demo {
+        /// Length of the generated take in seconds.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Keep the generated files in this folder (default: a temporary folder, removed after).
+        #[arg(long)]
+        keep: Option<PathBuf>,
+    },
+}
+
+/// Options for reading motion files.
+#[derive(Debug, Args, Clone)]
+pub struct ReadArgs {
+    /// ASF skeleton for AMC input (default: found beside the AMC file).
+    #[arg(long)]
+    pub asf: Option<PathBuf>,
+    /// Frame rate to use instead of the file's (AMC files store none: 120 is assumed).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Read the frames present even if the header's `Frames:` count disagrees.
+    #[arg(long)]
+    pub lenient_frames: bool,
+}

@@ -1,0 +1,100 @@
+//! The subcommands.
+
+mod demo;
+mod generate;
+mod inspect;
+
+use crate::cli::{Cli, Command, ReadArgs};
+use mocapdb::formats::{self, BvhOptions, LoadOptions};
+use std::fmt;
+use std::path::Path;
+
+/// A CLI failure: an engine error or a message about the command line.
+#[derive(Debug)]
+pub enum CliError {
+    /// From the engine.
+    Engine(mocapdb::Error),
+    /// From the tool itself.
+    Message(String),
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Engine(e) => write!(f, "{e}"),
+            CliError::Message(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<mocapdb::Error> for CliError {
+    fn from(e: mocapdb::Error) -> CliError {
+        CliError::Engine(e)
+    }
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Inspect { files, tree, read } => inspect::run(&files, tree, &read),
+        Command::Convert {
+            input,
+            output,
+            read,
+        } => convert(&input, &output, &read),
+        Command::Generate {
+            output,
+            seconds,
+            seed,
+            fps,
+            actions,
+            labels,
+        } => generate::run(&output, seconds, seed, fps, &actions, labels.as_deref()),
+        Command::Demo {
+            seconds,
+            seed,
+            keep,
+        } => demo::run(seconds, seed, keep.as_deref()),
+    }
+}
+
+fn load_options(read: &ReadArgs) -> Result<LoadOptions, CliError> {
+    if let Some(fps) = read.fps
+        && !(fps.is_finite() && fps > 0.0)
+    {
+        return Err(CliError::Message(format!(
+            "--fps must be a positive number, got {fps}"
+        )));
+    }
+    Ok(LoadOptions {
+        bvh: BvhOptions {
+            lenient_frame_count: read.lenient_frames,
+        },
+        asf: read.asf.clone(),
+        fps: read.fps,
+    })
+}
+
+fn convert(input: &Path, output: &Path, read: &ReadArgs) -> Result<(), CliError> {
+    if output
+        .extension()
+        .is_none_or(|e| !e.eq_ignore_ascii_case("bvh"))
+    {
+        return Err(CliError::Message(format!(
+            "{}: the output must be a .bvh file",
+            output.display()
+        )));
+    }
+    let loaded = formats::load(input, &load_options(read)?)?;
+    for w in &loaded.warnings {
+        eprintln!("warning: {}: {w}", input.display());
+    }
+    formats::write_bvh(&loaded.motion, output)?;
+    println!(
+        "wrote {} ({} frames, {} channels)",
+        output.display(),
+        loaded.motion.frame_count(),
+        loaded.motion.skeleton().channel_count()
+    );
+    Ok(())
+}
