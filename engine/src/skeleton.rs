@@ -127,8 +127,10 @@ pub struct Channel {
 
 /// The joint tree of a motion, with its channel list in file order.
 ///
-/// Invariants (checked by [`Skeleton::new`]): names are unique and non-empty, every parent
-/// precedes its children, no joint has the same channel twice.
+/// Invariants (checked by [`Skeleton::new`]): names are unique and non-empty, joints are
+/// listed in depth-first pre-order (the order of a BVH file: every joint comes right after its
+/// parent's earlier subtrees, so a BVH writer never reorders channels), no joint has the same
+/// channel twice, offsets are finite.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skeleton {
     joints: Vec<Joint>,
@@ -138,7 +140,7 @@ pub struct Skeleton {
 }
 
 impl Skeleton {
-    /// Builds a skeleton from joints listed parents-first (depth-first file order).
+    /// Builds a skeleton from joints listed in depth-first pre-order.
     pub fn new(joints: Vec<Joint>) -> Result<Skeleton> {
         if joints.is_empty() {
             return Err(Error::InvalidSkeleton(
@@ -149,6 +151,8 @@ impl Skeleton {
         let mut channels = Vec::new();
         let mut first_channel = Vec::with_capacity(joints.len());
         let mut children = vec![Vec::new(); joints.len()];
+        // The ancestor chain of the previous joint: a pre-order parent must be on it.
+        let mut chain: Vec<JointId> = Vec::new();
         for (id, joint) in joints.iter().enumerate() {
             if joint.name.is_empty() {
                 return Err(Error::InvalidSkeleton(format!(
@@ -168,8 +172,21 @@ impl Skeleton {
                         joint.name
                     )));
                 }
+                while chain.last().is_some_and(|&top| top != p) {
+                    chain.pop();
+                }
+                if chain.is_empty() {
+                    return Err(Error::InvalidSkeleton(format!(
+                        "joint '{}' is not in depth-first order: its parent '{}' \
+                         is not an ancestor of the joint listed before it",
+                        joint.name, joints[p].name
+                    )));
+                }
                 children[p].push(id);
+            } else {
+                chain.clear();
             }
+            chain.push(id);
             for (i, c) in joint.channels.iter().enumerate() {
                 if joint.channels[..i].contains(c) {
                     return Err(Error::InvalidSkeleton(format!(
@@ -292,5 +309,60 @@ impl Skeleton {
             j = self.joints[id].parent;
         }
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joint(name: &str, parent: Option<JointId>) -> Joint {
+        Joint {
+            name: name.into(),
+            parent,
+            offset: [0.0; 3],
+            channels: vec![ChannelKind::Rotation(Axis::X)],
+            end_site: None,
+        }
+    }
+
+    #[test]
+    fn rejects_what_bvh_cannot_express() {
+        // a -> b -> c, a -> d is pre-order; a -> b, a -> c, b -> d is not.
+        let ok = Skeleton::new(vec![
+            joint("a", None),
+            joint("b", Some(0)),
+            joint("c", Some(1)),
+            joint("d", Some(0)),
+        ]);
+        assert!(ok.is_ok());
+        let bad = Skeleton::new(vec![
+            joint("a", None),
+            joint("b", Some(0)),
+            joint("c", Some(0)),
+            joint("d", Some(1)),
+        ]);
+        assert!(matches!(bad, Err(Error::InvalidSkeleton(m)) if m.contains("depth-first")));
+        let dup = Skeleton::new(vec![joint("a", None), joint("a", Some(0))]);
+        assert!(matches!(dup, Err(Error::InvalidSkeleton(m)) if m.contains("twice")));
+        let later = Skeleton::new(vec![joint("a", Some(1)), joint("b", None)]);
+        assert!(later.is_err());
+        assert!(Skeleton::new(vec![]).is_err());
+    }
+
+    #[test]
+    fn names_and_pelvis() {
+        let s = Skeleton::new(vec![
+            joint("top", None),
+            joint("hips", Some(0)),
+            joint("l", Some(1)),
+            joint("r", Some(1)),
+        ])
+        .unwrap();
+        assert_eq!(s.pelvis(), 1);
+        assert_eq!(s.root_chain(), vec![0, 1]);
+        assert_eq!(s.channel_name(2), "l.Xrotation");
+        assert_eq!(s.find_channel("r.Xrotation"), Some(3));
+        assert_eq!(s.find_channel("r.Yrotation"), None);
     }
 }

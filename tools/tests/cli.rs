@@ -1,0 +1,191 @@
+//! The `mocapdb` binary, driven as a user would drive it.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mocapdb(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mocapdb-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn help_lists_the_subcommands() {
+    let o = mocapdb(&["--help"]);
+    assert!(o.status.success());
+    let (out, _) = text(&o);
+    for cmd in ["inspect", "convert", "generate", "demo"] {
+        assert!(out.contains(cmd), "{out}");
+    }
+    assert!(mocapdb(&["inspect", "--help"]).status.success());
+    assert_eq!(mocapdb(&["frobnicate"]).status.code(), Some(2));
+}
+
+#[test]
+fn generate_writes_bvh_and_labels_that_inspect_reads() {
+    let d = tmp("gen");
+    let bvh = d.join("take.bvh");
+    let labels = d.join("labels.json");
+    let o = mocapdb(&[
+        "generate",
+        bvh.to_str().unwrap(),
+        "--seconds",
+        "12",
+        "--seed",
+        "4",
+        "--labels",
+        labels.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&labels).unwrap()).unwrap();
+    let frames = json["frames"].as_u64().unwrap();
+    assert!(frames >= 12 * 120);
+    let list = json["labels"].as_array().unwrap();
+    assert!(!list.is_empty());
+    for l in list {
+        assert!(l["start"].as_u64().unwrap() < l["end"].as_u64().unwrap());
+        assert!(l["end"].as_u64().unwrap() <= frames);
+        assert!(l["action"].is_string());
+    }
+    let o = mocapdb(&["inspect", bvh.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains(&format!("{frames} at 120.000 fps")), "{out}");
+    assert!(out.contains("body root    Hips"), "{out}");
+    // Same seed, same bytes.
+    let again = d.join("again.bvh");
+    assert!(
+        mocapdb(&[
+            "generate",
+            again.to_str().unwrap(),
+            "--seconds",
+            "12",
+            "--seed",
+            "4"
+        ])
+        .status
+        .success()
+    );
+    let a = std::fs::read_to_string(&bvh).unwrap();
+    let b = std::fs::read_to_string(&again).unwrap();
+    assert_eq!(a, b);
+    let o = mocapdb(&[
+        "generate",
+        again.to_str().unwrap(),
+        "--actions",
+        "walk,moonwalk",
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).1.contains("unknown action 'moonwalk'"));
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn errors_are_friendly_and_exit_non_zero() {
+    let d = tmp("err");
+    let bad = d.join("bad.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n1\nzz\n").unwrap();
+    let o = mocapdb(&["inspect", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let (_, err) = text(&o);
+    assert!(
+        err.contains("bad.bvh:11:1: BVH error: expected a number, found 'zz'"),
+        "{err}"
+    );
+    let o = mocapdb(&["inspect", d.join("missing.bvh").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).1.contains("missing.bvh"));
+    let o = mocapdb(&[
+        "convert",
+        bad.to_str().unwrap(),
+        d.join("out.txt").to_str().unwrap(),
+    ]);
+    assert!(text(&o).1.contains("must be a .bvh file"));
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn demo_runs() {
+    let o = mocapdb(&["demo", "--seconds", "20"]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("round trip  hierarchy and frame time identical"),
+        "{out}"
+    );
+    assert!(out.contains("ground truth"), "{out}");
+}
+
+fn shared_files() -> Option<Vec<PathBuf>> {
+    let main = mocapdb_tests::shared_dir("mocap")?;
+    let mut files = mocapdb_tests::files_with_ext(&main, "bvh");
+    files.extend(mocapdb_tests::files_with_ext(&main, "amc"));
+    files.extend(mocapdb_tests::files_with_ext(&main, "asf"));
+    if let Some(h) = mocapdb_tests::shared_dir("mocap-holdout") {
+        files.extend(mocapdb_tests::files_with_ext(&h, "bvh"));
+    }
+    Some(files)
+}
+
+#[test]
+fn inspect_reads_every_shared_file() {
+    let Some(files) = shared_files() else { return };
+    let mut args: Vec<&str> = vec!["inspect"];
+    args.extend(files.iter().map(|p| p.to_str().unwrap()));
+    let o = mocapdb(&args);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.is_empty(), "{err}");
+    assert!(out.matches("  skeleton     ").count() >= files.len());
+    // The Bandai trap: a static ROOT above the real pelvis.
+    assert!(out.contains("body root    Hips (first joint with more than one child); above it: joint_Root is static"), "{out}");
+}
+
+#[test]
+fn convert_amc_to_bvh_and_back() {
+    let Some(main) = mocapdb_tests::shared_dir("mocap") else {
+        return;
+    };
+    let d = tmp("conv");
+    let out = d.join("141_01.bvh");
+    let amc = main.join("asf-amc/cmu/141/141_01.amc");
+    let o = mocapdb(&["convert", amc.to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).1.contains("assumed 120 fps"));
+    let o = mocapdb(&["inspect", out.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert!(text(&o).0.contains("74 at 120.000 fps"), "{}", text(&o).0);
+    // A wrong header rate can be fixed on conversion.
+    let wrong = main.join("bvh/cmu-amc2bvh-przestr/16_01.bvh");
+    let fixed = d.join("16_01.bvh");
+    assert!(
+        mocapdb(&[
+            "convert",
+            wrong.to_str().unwrap(),
+            fixed.to_str().unwrap(),
+            "--fps",
+            "120"
+        ])
+        .status
+        .success()
+    );
+    let o = mocapdb(&["inspect", fixed.to_str().unwrap()]);
+    assert!(text(&o).0.contains("at 120.000 fps"));
+    let _ = std::fs::remove_dir_all(Path::new(&d));
+}
