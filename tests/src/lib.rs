@@ -53,3 +53,12 @@ pub fn files_with_ext(dir: &Path, ext: &str) -> Vec<PathBuf> {
     out.sort();
     out
 }
+
+/// Property-test case count: `default`, or `MOCAPDB_PROPTEST_CASES` when set (the knob for
+/// longer runs; `.ci/run` keeps the defaults so CI stays bounded).
+pub fn proptest_cases(default: u32) -> u32 {
+    std::env::var("MOCAPDB_PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}

@@ -71,7 +71,7 @@ fn motion() -> impl Strategy<Value = Motion> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig::with_cases(mocapdb_tests::proptest_cases(256)))]
 
     #[test]
     fn bvh_round_trip(m in motion()) {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 /// mocapdb: find every similar occurrence of a motion-capture clip, and edit them all at once.
 #[derive(Debug, Parser)]
-#[command(name = "mocapdb", version, about, long_about = None)]
+#[command(name = "mocapdb", version)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
