@@ -1,0 +1,222 @@
+//! Blobs: byte arrays (curves of `f32`) stored on a contiguous run of pages.
+//!
+//! ```text
+//! page b        BlobHeader: byte length, then CRC32 of each data page (first 1014)
+//! page b+1..    k BlobCrc pages: the remaining data-page CRCs, 1016 per page
+//! page b+1+k..  n raw data pages: the bytes, contiguous, no per-page header
+//! ```
+//!
+//! Data pages carry no header so a committed blob is one contiguous slice of the map: a
+//! channel's curve is read zero-copy as `&[f32]`, and a DTW window never straddles a page
+//! header. Every data page is still checksummed, its CRC kept in the header, and verified on
+//! every read.
+
+use crate::db::{PageRead, ReadTxn, WriteTxn};
+use crate::error::{Error, PageId, Result};
+use crate::page::{self, BODY_SIZE, HEADER_SIZE, PAGE_SIZE, PageBuf, PageHeader, PageKind};
+use std::borrow::Cow;
+
+/// A blob's id: the page number of its header.
+pub type BlobId = PageId;
+
+/// Largest blob accepted (1 GiB).
+pub const MAX_BLOB: u64 = 1 << 30;
+
+const HEAD_CRCS: usize = (BODY_SIZE - 8) / 4;
+const PAGE_CRCS: usize = BODY_SIZE / 4;
+
+fn crc_pages_for(data_pages: usize) -> usize {
+    data_pages.saturating_sub(HEAD_CRCS).div_ceil(PAGE_CRCS)
+}
+
+fn kind_header(kind: PageKind, count: u32, aux: u32) -> PageHeader {
+    PageHeader {
+        kind: kind as u8,
+        level: 0,
+        flags: 0,
+        count,
+        page_id: 0,
+        txn_id: 0,
+        crc: 0,
+        aux,
+    }
+}
+
+impl WriteTxn {
+    /// Stores `data` as a new blob. The caller must attach it to a catalog record (or free it)
+    /// in the same transaction, or `check` reports its pages as leaked.
+    pub fn write_blob(&mut self, data: &[u8]) -> Result<BlobId> {
+        if data.len() as u64 > MAX_BLOB {
+            return Err(Error::TooLarge {
+                what: "blob",
+                len: data.len() as u64,
+                max: MAX_BLOB,
+            });
+        }
+        let n = data.len().div_ceil(PAGE_SIZE);
+        let k = crc_pages_for(n);
+        let first = self.alloc_run((1 + k + n) as u64);
+        let data_start = first + 1 + k as u64;
+        let mut crcs = Vec::with_capacity(n);
+        for (i, chunk) in data.chunks(PAGE_SIZE).enumerate() {
+            let mut p = PageBuf::zeroed();
+            p.bytes_mut()[..chunk.len()].copy_from_slice(chunk);
+            crcs.push(crc32fast::hash(p.bytes()));
+            self.put_raw(data_start + i as u64, p);
+        }
+        let mut head = PageBuf::zeroed();
+        let body = &mut head.bytes_mut()[HEADER_SIZE..];
+        body[..8].copy_from_slice(&(data.len() as u64).to_le_bytes());
+        for (i, c) in crcs.iter().take(HEAD_CRCS).enumerate() {
+            body[8 + 4 * i..12 + 4 * i].copy_from_slice(&c.to_le_bytes());
+        }
+        page::seal(
+            head.bytes_mut(),
+            kind_header(PageKind::BlobHeader, n as u32, k as u32),
+        );
+        self.put(first, head);
+        for (j, chunk) in crcs
+            .get(HEAD_CRCS..)
+            .unwrap_or(&[])
+            .chunks(PAGE_CRCS)
+            .enumerate()
+        {
+            let mut p = PageBuf::zeroed();
+            for (i, c) in chunk.iter().enumerate() {
+                p.bytes_mut()[HEADER_SIZE + 4 * i..HEADER_SIZE + 4 * i + 4]
+                    .copy_from_slice(&c.to_le_bytes());
+            }
+            page::seal(
+                p.bytes_mut(),
+                kind_header(PageKind::BlobCrc, chunk.len() as u32, 0),
+            );
+            self.put(first + 1 + j as u64, p);
+        }
+        Ok(first)
+    }
+
+    /// Stores an `f32` array as a blob.
+    pub fn write_f32_blob(&mut self, data: &[f32]) -> Result<BlobId> {
+        self.write_blob(bytemuck::cast_slice(data))
+    }
+
+    /// Frees every page of a blob.
+    pub fn free_blob(&mut self, id: BlobId) -> Result<()> {
+        let layout = layout(self, id)?;
+        for p in id..layout.end() {
+            self.free(p);
+        }
+        Ok(())
+    }
+
+    /// A blob's bytes (copied for blobs written by this transaction).
+    pub fn blob(&self, id: BlobId) -> Result<Cow<'_, [u8]>> {
+        read_blob(self, id)
+    }
+}
+
+impl ReadTxn {
+    /// A blob's bytes, zero-copy from the map, every data page's CRC verified.
+    pub fn blob(&self, id: BlobId) -> Result<&[u8]> {
+        match read_blob(self, id)? {
+            Cow::Borrowed(b) => Ok(b),
+            Cow::Owned(_) => Err(Error::corrupted(id, "committed blob is not contiguous")),
+        }
+    }
+
+    /// A blob as `f32` values, zero-copy.
+    pub fn blob_f32(&self, id: BlobId) -> Result<&[f32]> {
+        let b = self.blob(id)?;
+        bytemuck::try_cast_slice(b)
+            .map_err(|e| Error::corrupted(id, format!("blob is not an f32 array: {e}")))
+    }
+}
+
+/// Where a blob's pages are.
+#[derive(Debug, Clone)]
+pub(crate) struct Layout {
+    pub(crate) id: BlobId,
+    pub(crate) len: u64,
+    pub(crate) crc_pages: u64,
+    pub(crate) data_pages: u64,
+    pub(crate) crcs: Vec<u32>,
+}
+
+impl Layout {
+    pub(crate) fn data_start(&self) -> PageId {
+        self.id + 1 + self.crc_pages
+    }
+
+    pub(crate) fn end(&self) -> PageId {
+        self.data_start() + self.data_pages
+    }
+}
+
+pub(crate) fn layout(src: &impl PageRead, id: BlobId) -> Result<Layout> {
+    let (head, h) = src.node(id, PageKind::BlobHeader)?;
+    let body = &head[HEADER_SIZE..];
+    let len = u64::from_le_bytes(body[..8].try_into().unwrap_or([0; 8]));
+    let n = u64::from(h.count);
+    let k = u64::from(h.aux);
+    if len > MAX_BLOB
+        || len.div_ceil(PAGE_SIZE as u64) != n
+        || crc_pages_for(n as usize) as u64 != k
+    {
+        return Err(Error::corrupted(
+            id,
+            format!(
+                "blob header is inconsistent: {len} bytes in {n} pages with {k} checksum pages"
+            ),
+        ));
+    }
+    let word =
+        |b: &[u8], i: usize| u32::from_le_bytes(b[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4]));
+    let mut crcs: Vec<u32> = (0..(n as usize).min(HEAD_CRCS))
+        .map(|i| word(&body[8..], i))
+        .collect();
+    for j in 0..k {
+        let (p, ph) = src.node(id + 1 + j, PageKind::BlobCrc)?;
+        crcs.extend((0..ph.count as usize).map(|i| word(&p[HEADER_SIZE..], i)));
+    }
+    if crcs.len() as u64 != n {
+        return Err(Error::corrupted(id, "blob checksum table is incomplete"));
+    }
+    Ok(Layout {
+        id,
+        len,
+        crc_pages: k,
+        data_pages: n,
+        crcs,
+    })
+}
+
+/// Verifies and returns a blob's bytes: borrowed from the map when every page is committed,
+/// assembled into a copy when the current write transaction wrote them.
+pub(crate) fn read_blob(src: &impl PageRead, id: BlobId) -> Result<Cow<'_, [u8]>> {
+    let l = layout(src, id)?;
+    let len = l.len as usize;
+    for i in 0..l.data_pages {
+        let pid = l.data_start() + i;
+        let (bytes, committed) = src.raw_page(pid)?;
+        if committed {
+            let got = crc32fast::hash(bytes);
+            let expected = l.crcs[i as usize];
+            if got != expected {
+                return Err(Error::ChecksumMismatch {
+                    page: pid,
+                    got,
+                    expected,
+                });
+            }
+        }
+    }
+    if let Some(all) = src.map_range(l.data_start(), l.data_pages) {
+        return Ok(Cow::Borrowed(&all[..len]));
+    }
+    let mut v = Vec::with_capacity(l.data_pages as usize * PAGE_SIZE);
+    for i in 0..l.data_pages {
+        v.extend_from_slice(src.raw_page(l.data_start() + i)?.0);
+    }
+    v.truncate(len);
+    Ok(Cow::Owned(v))
+}

@@ -1,0 +1,495 @@
+//! The catalog: unique names mapped to records, in a copy-on-write B+tree.
+//!
+//! A record is opaque bytes the engine defines (a motion's skeleton, frame rate, channel
+//! list...) plus the list of blobs it owns (its curves). It is stored as one blob:
+//! `n_owned: u32, 0: u32, owned blob ids: u64 * n_owned, data`. The tree maps the name to that
+//! record blob, so deleting or replacing a record frees exactly the pages it owned.
+//!
+//! Node page body: a sequence of `key_len: u8, key bytes, value: u64`, sorted by key. In a
+//! leaf the value is the record blob; in a branch it is a child page and the key is the
+//! smallest key below that child (the first branch key is not compared). Nodes split by bytes
+//! when full; empty nodes are removed and a root with one child is collapsed, so every update
+//! touches one root-to-leaf path: O(log n) pages.
+
+use crate::blob::BlobId;
+use crate::db::{PageRead, ReadTxn, WriteTxn};
+use crate::error::{Error, PageId, Result};
+use crate::format::Root;
+use crate::page::{BODY_SIZE, HEADER_SIZE, PageBuf, PageHeader, PageKind};
+
+/// Longest catalog name, in bytes.
+pub const MAX_NAME: usize = 255;
+/// Deepest catalog tree accepted when reading (a corrupt height cannot cause deep recursion).
+const MAX_HEIGHT: u32 = 32;
+
+/// A catalog record: engine-defined bytes plus the blobs it owns.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Record {
+    /// Opaque bytes.
+    pub data: Vec<u8>,
+    /// Blobs owned by the record, freed with it.
+    pub blobs: Vec<BlobId>,
+}
+
+impl Record {
+    fn encode(&self) -> Vec<u8> {
+        let mut v = Vec::with_capacity(8 + 8 * self.blobs.len() + self.data.len());
+        v.extend_from_slice(&(self.blobs.len() as u32).to_le_bytes());
+        v.extend_from_slice(&0u32.to_le_bytes());
+        for b in &self.blobs {
+            v.extend_from_slice(&b.to_le_bytes());
+        }
+        v.extend_from_slice(&self.data);
+        v
+    }
+
+    fn decode(bytes: &[u8], id: BlobId) -> Result<Record> {
+        let bad = || Error::corrupted(id, "record blob is truncated");
+        let n = u32::from_le_bytes(
+            bytes
+                .get(..4)
+                .ok_or_else(bad)?
+                .try_into()
+                .map_err(|_| bad())?,
+        ) as usize;
+        let end = n
+            .checked_mul(8)
+            .and_then(|x| x.checked_add(8))
+            .ok_or_else(bad)?;
+        let ids = bytes.get(8..end).ok_or_else(bad)?;
+        let blobs = ids
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+            .collect();
+        Ok(Record {
+            data: bytes[end..].to_vec(),
+            blobs,
+        })
+    }
+}
+
+type Entries = Vec<(Vec<u8>, u64)>;
+/// A split's new right sibling: its smallest key and its page.
+type Sibling = Option<(Vec<u8>, PageId)>;
+
+fn encoded_len(entries: &Entries) -> usize {
+    entries.iter().map(|(k, _)| 1 + k.len() + 8).sum()
+}
+
+fn decode_node(bytes: &[u8], h: &PageHeader, id: PageId) -> Result<Entries> {
+    let body = &bytes[HEADER_SIZE..];
+    let mut out = Vec::with_capacity(h.count as usize);
+    let mut at = 0usize;
+    for _ in 0..h.count {
+        let klen = *body
+            .get(at)
+            .ok_or_else(|| Error::corrupted(id, "catalog node entry runs off the page"))?
+            as usize;
+        let key = body
+            .get(at + 1..at + 1 + klen)
+            .ok_or_else(|| Error::corrupted(id, "catalog key runs off the page"))?;
+        let v = body
+            .get(at + 1 + klen..at + 9 + klen)
+            .ok_or_else(|| Error::corrupted(id, "catalog value runs off the page"))?;
+        out.push((
+            key.to_vec(),
+            u64::from_le_bytes(v.try_into().unwrap_or([0; 8])),
+        ));
+        at += 9 + klen;
+    }
+    Ok(out)
+}
+
+fn encode_node(level: u8, entries: &Entries) -> PageBuf {
+    let mut p = PageBuf::zeroed();
+    let body = &mut p.bytes_mut()[HEADER_SIZE..];
+    let mut at = 0;
+    for (k, v) in entries {
+        body[at] = k.len() as u8;
+        body[at + 1..at + 1 + k.len()].copy_from_slice(k);
+        body[at + 1 + k.len()..at + 9 + k.len()].copy_from_slice(&v.to_le_bytes());
+        at += 9 + k.len();
+    }
+    let h = PageHeader {
+        kind: PageKind::CatalogNode as u8,
+        level,
+        flags: 0,
+        count: entries.len() as u32,
+        page_id: 0,
+        txn_id: 0,
+        crc: 0,
+        aux: 0,
+    };
+    p.bytes_mut()[..HEADER_SIZE].copy_from_slice(bytemuck::bytes_of(&h));
+    p
+}
+
+fn read_node(src: &impl PageRead, id: PageId, level: u32) -> Result<Entries> {
+    let (bytes, h) = src.node(id, PageKind::CatalogNode)?;
+    if u32::from(h.level) != level {
+        return Err(Error::corrupted(
+            id,
+            format!(
+                "catalog node at level {} where level {level} was expected",
+                h.level
+            ),
+        ));
+    }
+    decode_node(bytes, &h, id)
+}
+
+/// Index of the child of a branch that may hold `key`.
+fn child_index(entries: &Entries, key: &[u8]) -> usize {
+    entries
+        .iter()
+        .skip(1)
+        .take_while(|(k, _)| k.as_slice() <= key)
+        .count()
+}
+
+/// Looks a name up; returns its record blob.
+pub(crate) fn lookup(src: &impl PageRead, root: Root, key: &[u8]) -> Result<Option<BlobId>> {
+    if root.page == 0 {
+        return Ok(None);
+    }
+    if root.height > MAX_HEIGHT {
+        return Err(Error::corrupted(
+            root.page,
+            "catalog tree is implausibly deep",
+        ));
+    }
+    let mut page = root.page;
+    for level in (0..=root.height).rev() {
+        let entries = read_node(src, page, level)?;
+        if level == 0 {
+            return Ok(entries
+                .iter()
+                .find(|(k, _)| k.as_slice() == key)
+                .map(|(_, v)| *v));
+        }
+        let Some(&(_, child)) = entries.get(child_index(&entries, key)) else {
+            return Err(Error::corrupted(page, "empty catalog branch"));
+        };
+        page = child;
+    }
+    Ok(None)
+}
+
+/// Every (name, record blob) in name order.
+pub(crate) fn scan(src: &impl PageRead, root: Root) -> Result<Vec<(Vec<u8>, BlobId)>> {
+    let mut out = Vec::new();
+    if root.page == 0 {
+        return Ok(out);
+    }
+    if root.height > MAX_HEIGHT {
+        return Err(Error::corrupted(
+            root.page,
+            "catalog tree is implausibly deep",
+        ));
+    }
+    let mut stack = vec![(root.page, root.height)];
+    while let Some((page, level)) = stack.pop() {
+        let entries = read_node(src, page, level)?;
+        if level == 0 {
+            out.extend(entries);
+        } else {
+            stack.extend(entries.into_iter().rev().map(|(_, c)| (c, level - 1)));
+        }
+    }
+    Ok(out)
+}
+
+/// Result of a recursive update of one subtree.
+struct Update {
+    /// The subtree's (possibly new) page, or `None` if it became empty.
+    page: Option<PageId>,
+    /// Its smallest key.
+    min: Vec<u8>,
+    /// A new right sibling from a split.
+    split: Sibling,
+    /// The value replaced or removed.
+    old: Option<u64>,
+}
+
+enum Op<'a> {
+    Put(&'a [u8], u64),
+    Remove(&'a [u8]),
+}
+
+impl WriteTxn {
+    fn write_node(
+        &mut self,
+        id: PageId,
+        level: u8,
+        entries: &Entries,
+    ) -> Result<(PageId, Sibling)> {
+        if encoded_len(entries) <= BODY_SIZE {
+            self.put(id, encode_node(level, entries));
+            return Ok((id, None));
+        }
+        // Split by bytes into two halves.
+        let total = encoded_len(entries);
+        let mut acc = 0;
+        let mut cut = 0;
+        for (i, (k, _)) in entries.iter().enumerate() {
+            acc += 9 + k.len();
+            if acc * 2 >= total {
+                cut = i + 1;
+                break;
+            }
+        }
+        let cut = cut.clamp(1, entries.len() - 1);
+        let (left, right) = entries.split_at(cut);
+        self.put(id, encode_node(level, &left.to_vec()));
+        let rid = self.alloc();
+        self.put(rid, encode_node(level, &right.to_vec()));
+        Ok((id, Some((right[0].0.clone(), rid))))
+    }
+
+    fn update(&mut self, page: PageId, level: u32, op: &Op<'_>) -> Result<Update> {
+        let mut entries = read_node(self, page, level)?;
+        let mut old = None;
+        if level == 0 {
+            match *op {
+                Op::Put(key, value) => {
+                    match entries.binary_search_by(|(k, _)| k.as_slice().cmp(key)) {
+                        Ok(i) => old = Some(std::mem::replace(&mut entries[i].1, value)),
+                        Err(i) => entries.insert(i, (key.to_vec(), value)),
+                    }
+                }
+                Op::Remove(key) => {
+                    if let Ok(i) = entries.binary_search_by(|(k, _)| k.as_slice().cmp(key)) {
+                        old = Some(entries.remove(i).1);
+                    } else {
+                        return Ok(Update {
+                            page: Some(page),
+                            min: entries.first().map(|e| e.0.clone()).unwrap_or_default(),
+                            split: None,
+                            old: None,
+                        });
+                    }
+                }
+            }
+        } else {
+            let key = match *op {
+                Op::Put(k, _) | Op::Remove(k) => k,
+            };
+            let i = child_index(&entries, key);
+            let child = entries
+                .get(i)
+                .map(|e| e.1)
+                .ok_or_else(|| Error::corrupted(page, "empty catalog branch"))?;
+            let u = self.update(child, level - 1, op)?;
+            if u.old.is_none() && matches!(op, Op::Remove(_)) {
+                return Ok(Update {
+                    page: Some(page),
+                    min: entries[0].0.clone(),
+                    split: None,
+                    old: None,
+                });
+            }
+            old = u.old;
+            match u.page {
+                Some(p) => {
+                    entries[i] = (u.min, p);
+                    if let Some(s) = u.split {
+                        entries.insert(i + 1, s);
+                    }
+                }
+                None => {
+                    entries.remove(i);
+                }
+            }
+        }
+        if entries.is_empty() {
+            self.free(page);
+            return Ok(Update {
+                page: None,
+                min: Vec::new(),
+                split: None,
+                old,
+            });
+        }
+        let (id, _) = self.cow(page, PageKind::CatalogNode)?;
+        let (id, split) = self.write_node(id, level as u8, &entries)?;
+        Ok(Update {
+            page: Some(id),
+            min: entries[0].0.clone(),
+            split,
+            old,
+        })
+    }
+
+    fn catalog_apply(&mut self, op: Op<'_>) -> Result<Option<u64>> {
+        let root = self.meta.catalog;
+        if root.page == 0 {
+            return match op {
+                Op::Remove(_) => Ok(None),
+                Op::Put(key, value) => {
+                    let id = self.alloc();
+                    self.put(id, encode_node(0, &vec![(key.to_vec(), value)]));
+                    self.meta.catalog = Root {
+                        page: id,
+                        crc: 0,
+                        height: 0,
+                    };
+                    self.meta.catalog_count = 1;
+                    Ok(None)
+                }
+            };
+        }
+        let is_put = matches!(op, Op::Put(..));
+        let u = self.update(root.page, root.height, &op)?;
+        let mut height = root.height;
+        let mut page = u.page.unwrap_or(0);
+        if let Some((skey, sibling)) = u.split {
+            let new_root = self.alloc();
+            self.put(
+                new_root,
+                encode_node(
+                    (height + 1) as u8,
+                    &vec![(u.min.clone(), page), (skey, sibling)],
+                ),
+            );
+            page = new_root;
+            height += 1;
+        }
+        // Collapse branch roots with a single child.
+        while page != 0 && height > 0 {
+            let entries = read_node(self, page, height)?;
+            if entries.len() != 1 {
+                break;
+            }
+            self.free(page);
+            page = entries[0].1;
+            height -= 1;
+        }
+        if page == 0 {
+            height = 0;
+        }
+        self.meta.catalog = Root {
+            page,
+            crc: 0,
+            height,
+        };
+        match (is_put, u.old) {
+            (true, None) => self.meta.catalog_count += 1,
+            (false, Some(_)) => self.meta.catalog_count -= 1,
+            _ => {}
+        }
+        Ok(u.old)
+    }
+
+    /// Creates or replaces the record `name`. On replace, the old record blob and every blob
+    /// the old record owned that the new one does not are freed.
+    pub fn put_record(&mut self, name: &str, record: &Record) -> Result<()> {
+        check_name(name)?;
+        let blob = self.write_blob(&record.encode())?;
+        if let Some(old) = self.catalog_apply(Op::Put(name.as_bytes(), blob))? {
+            let prev = Record::decode(&self.blob(old)?, old)?;
+            self.free_blob(old)?;
+            for b in prev.blobs.into_iter().filter(|b| !record.blobs.contains(b)) {
+                self.free_blob(b)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Creates the record `name`; fails with [`Error::NameExists`] if it exists.
+    pub fn insert_record(&mut self, name: &str, record: &Record) -> Result<()> {
+        if self.get_record(name)?.is_some() {
+            return Err(Error::NameExists(name.to_string()));
+        }
+        self.put_record(name, record)
+    }
+
+    /// Deletes the record `name` and frees everything it owns; returns what it held.
+    pub fn delete_record(&mut self, name: &str) -> Result<Record> {
+        let Some(blob) = self.catalog_apply(Op::Remove(name.as_bytes()))? else {
+            return Err(Error::NotFound(name.to_string()));
+        };
+        let rec = Record::decode(&self.blob(blob)?, blob)?;
+        self.free_blob(blob)?;
+        for b in &rec.blobs {
+            self.free_blob(*b)?;
+        }
+        Ok(rec)
+    }
+
+    /// Renames a record; fails if `from` is missing or `to` exists.
+    pub fn rename_record(&mut self, from: &str, to: &str) -> Result<()> {
+        check_name(to)?;
+        if from == to {
+            return Ok(());
+        }
+        if lookup(self, self.meta.catalog, to.as_bytes())?.is_some() {
+            return Err(Error::NameExists(to.to_string()));
+        }
+        let Some(blob) = self.catalog_apply(Op::Remove(from.as_bytes()))? else {
+            return Err(Error::NotFound(from.to_string()));
+        };
+        self.catalog_apply(Op::Put(to.as_bytes(), blob))?;
+        Ok(())
+    }
+
+    /// The record `name`, if it exists.
+    pub fn get_record(&self, name: &str) -> Result<Option<Record>> {
+        match lookup(self, self.meta.catalog, name.as_bytes())? {
+            Some(b) => Ok(Some(Record::decode(&self.blob(b)?, b)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Every record name, sorted.
+    pub fn record_names(&self) -> Result<Vec<String>> {
+        names(self, self.meta.catalog)
+    }
+}
+
+impl ReadTxn {
+    /// The record `name`, if it exists.
+    pub fn get_record(&self, name: &str) -> Result<Option<Record>> {
+        match lookup(self, self.meta().catalog, name.as_bytes())? {
+            Some(b) => Ok(Some(Record::decode(self.blob(b)?, b)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Every record name, sorted.
+    pub fn record_names(&self) -> Result<Vec<String>> {
+        names(self, self.meta().catalog)
+    }
+}
+
+fn names(src: &impl PageRead, root: Root) -> Result<Vec<String>> {
+    scan(src, root)?
+        .into_iter()
+        .map(|(k, v)| {
+            String::from_utf8(k).map_err(|_| Error::corrupted(v, "catalog name is not UTF-8"))
+        })
+        .collect()
+}
+
+fn check_name(name: &str) -> Result<()> {
+    if name.is_empty() || name.len() > MAX_NAME {
+        return Err(Error::InvalidArgument(format!(
+            "a record name must be 1 to {MAX_NAME} bytes, got {}",
+            name.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Decodes a record blob (for the checker).
+pub(crate) fn decode_record(bytes: &[u8], id: BlobId) -> Result<Record> {
+    Record::decode(bytes, id)
+}
+
+/// The (key, value) entries of one catalog node (for the checker).
+pub(crate) fn read_entries(
+    src: &impl PageRead,
+    page: PageId,
+    level: u32,
+) -> Result<Vec<(Vec<u8>, u64)>> {
+    read_node(src, page, level)
+}

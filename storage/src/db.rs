@@ -1,0 +1,738 @@
+//! The database handle, snapshots and transactions.
+//!
+//! **Commit protocol** (copy-on-write shadow paging, as LMDB and redb do it):
+//!
+//! 1. A write transaction never modifies a page reachable from the last committed meta, nor a
+//!    page a live snapshot can read: it copies the page to a newly allocated one (from the
+//!    reusable free list or the end of the file) and frees the old one into a pending group.
+//! 2. Commit writes the free list and every new page (`pwrite`, contiguous runs coalesced),
+//!    then **syncs**, then writes the meta slot the previous commit did not use, with
+//!    `txn_id + 1`, then **syncs** again, and only then publishes the new snapshot to readers.
+//! 3. Open reads both meta slots and takes the one with the highest transaction id whose CRC is
+//!    valid, whose lengths fit the file and whose root pages carry the CRCs the meta recorded.
+//!
+//! A crash before the first sync leaves the new pages unreferenced (the old meta is
+//! untouched). A crash during the meta write tears at most the slot being written, whose CRC
+//! then fails, so open falls back to the other slot, which was committed and whose pages were
+//! never overwritten. Once the second sync has returned, the new meta is durable. Any I/O
+//! error during a commit *poisons* the handle: later writes fail with [`Error::Poisoned`] and
+//! the caller must reopen, since a failed `fsync` cannot be retried safely.
+
+use crate::backend::{Backend, FileBackend, Mapping};
+use crate::error::{Error, PageId, Result};
+use crate::format::{self, FIRST_DATA_PAGE, Meta, Root};
+use crate::freelist::FreeSpace;
+use crate::page::{self, PAGE_SIZE, PageBuf, PageHeader, PageKind};
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+/// A committed state: its meta and a read-only map covering its pages.
+pub struct Snapshot {
+    meta: Meta,
+    map: Arc<dyn Mapping>,
+    free: FreeSpace,
+    freelist_chain: Vec<PageId>,
+}
+
+impl std::fmt::Debug for Snapshot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Snapshot")
+            .field("meta", &self.meta)
+            .finish()
+    }
+}
+
+struct Inner {
+    backend: Box<dyn Backend>,
+    current: Mutex<Arc<Snapshot>>,
+    readers: Mutex<BTreeMap<u64, usize>>,
+    writer: AtomicBool,
+    poisoned: AtomicBool,
+    read_only: bool,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// An open database file.
+///
+/// ```
+/// use mocapdb_storage::{Database, MemBackend, Rect};
+/// let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+/// let mut w = db.begin_write().unwrap();
+/// w.rtree_insert(Rect::new(0.0, 1.0, 0.0, 1.0).unwrap(), [7; 16]).unwrap();
+/// w.commit().unwrap();
+/// let r = db.begin_read();
+/// assert_eq!(r.rtree_search(&Rect::new(0.5, 2.0, 0.5, 2.0).unwrap(), mocapdb_storage::Query::Overlaps).unwrap().len(), 1);
+/// ```
+#[derive(Clone)]
+pub struct Database {
+    inner: Arc<Inner>,
+}
+
+impl std::fmt::Debug for Database {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Database")
+            .field("meta", &self.meta())
+            .finish()
+    }
+}
+
+impl Database {
+    /// Creates a new database file (fails if the file exists and is not empty).
+    pub fn create(path: &Path) -> Result<Database> {
+        let b = FileBackend::open(path, true).map_err(Error::io("open"))?;
+        Database::create_with(Box::new(b))
+    }
+
+    /// Opens an existing database for reading and writing.
+    pub fn open(path: &Path) -> Result<Database> {
+        let b = FileBackend::open(path, false).map_err(Error::io("open"))?;
+        Database::open_with(Box::new(b), false)
+    }
+
+    /// Opens a database, creating it if the file does not exist or is empty.
+    pub fn open_or_create(path: &Path) -> Result<Database> {
+        let b = FileBackend::open(path, true).map_err(Error::io("open"))?;
+        if b.len().map_err(Error::io("stat"))? == 0 {
+            return Database::create_with(Box::new(b));
+        }
+        Database::open_with(Box::new(b), false)
+    }
+
+    /// Opens a database read-only (a shared lock: fails while a writer holds it).
+    pub fn open_read_only(path: &Path) -> Result<Database> {
+        let b = FileBackend::open_read_only(path).map_err(Error::io("open"))?;
+        Database::open_with(Box::new(b), true)
+    }
+
+    /// Initialises an empty backend as a new database.
+    pub fn create_with(backend: Box<dyn Backend>) -> Result<Database> {
+        lock_backend(backend.as_ref(), false)?;
+        if backend.len().map_err(Error::io("stat"))? != 0 {
+            return Err(Error::InvalidArgument(
+                "refusing to create a database over a non-empty file".into(),
+            ));
+        }
+        let meta = Meta {
+            txn_id: 0,
+            page_count: FIRST_DATA_PAGE,
+            file_len: FIRST_DATA_PAGE * PAGE_SIZE as u64,
+            ..Meta::default()
+        };
+        let mut bytes = Vec::with_capacity(3 * PAGE_SIZE);
+        bytes.extend_from_slice(format::file_header_page().bytes());
+        bytes.extend_from_slice(format::meta_page(&meta, 1).bytes());
+        bytes.extend_from_slice(format::meta_page(&meta, 2).bytes());
+        backend.write_at(0, &bytes).map_err(Error::io("write"))?;
+        backend.sync().map_err(Error::io("sync"))?;
+        Database::open_locked(backend, false)
+    }
+
+    /// Opens an existing database on any backend.
+    pub fn open_with(backend: Box<dyn Backend>, read_only: bool) -> Result<Database> {
+        lock_backend(backend.as_ref(), read_only)?;
+        Database::open_locked(backend, read_only)
+    }
+
+    fn open_locked(backend: Box<dyn Backend>, read_only: bool) -> Result<Database> {
+        let (meta, map) = pick_meta(backend.as_ref())?;
+        let snap = load_snapshot(meta, map)?;
+        Ok(Database {
+            inner: Arc::new(Inner {
+                backend,
+                current: Mutex::new(Arc::new(snap)),
+                readers: Mutex::new(BTreeMap::new()),
+                writer: AtomicBool::new(false),
+                poisoned: AtomicBool::new(false),
+                read_only,
+            }),
+        })
+    }
+
+    /// The last committed meta.
+    pub fn meta(&self) -> Meta {
+        lock(&self.inner.current).meta
+    }
+
+    /// A consistent read-only view of the last committed state. It stays valid (and its pages
+    /// are not reused) until it is dropped, whatever writers commit meanwhile.
+    pub fn begin_read(&self) -> ReadTxn {
+        let snap = Arc::clone(&lock(&self.inner.current));
+        *lock(&self.inner.readers)
+            .entry(snap.meta.txn_id)
+            .or_default() += 1;
+        ReadTxn {
+            inner: Arc::clone(&self.inner),
+            snap,
+        }
+    }
+
+    /// Starts the single write transaction. Fails with [`Error::Locked`] at once if another
+    /// write transaction of this handle is open.
+    pub fn begin_write(&self) -> Result<WriteTxn> {
+        if self.inner.read_only {
+            return Err(Error::InvalidArgument(
+                "the database was opened read-only".into(),
+            ));
+        }
+        if self.inner.poisoned.load(Ordering::SeqCst) {
+            return Err(Error::Poisoned);
+        }
+        if self.inner.writer.swap(true, Ordering::SeqCst) {
+            return Err(Error::Locked);
+        }
+        let base = Arc::clone(&lock(&self.inner.current));
+        let oldest = lock(&self.inner.readers)
+            .keys()
+            .next()
+            .copied()
+            .unwrap_or(u64::MAX);
+        let mut space = base.free.clone();
+        space.release(oldest.min(base.meta.txn_id));
+        Ok(WriteTxn {
+            inner: Arc::clone(&self.inner),
+            meta: base.meta,
+            txn_id: base.meta.txn_id + 1,
+            next_page: base.meta.page_count,
+            base,
+            dirty: HashMap::new(),
+            raw: HashSet::new(),
+            fresh: HashSet::new(),
+            space,
+            freed: Vec::new(),
+            new_space: FreeSpace::default(),
+            new_chain: Vec::new(),
+            done: false,
+        })
+    }
+
+    /// Runs the integrity checker on this database's file (see [`crate::check`]). Start it
+    /// when no write transaction of this handle is committing.
+    pub fn check(&self) -> crate::check::Report {
+        crate::check::check(self.inner.backend.as_ref())
+    }
+}
+
+fn lock_backend(b: &dyn Backend, read_only: bool) -> Result<()> {
+    let r = if read_only {
+        b.try_lock_shared()
+    } else {
+        b.try_lock_exclusive()
+    };
+    match r {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Err(Error::Locked),
+        Err(e) => Err(Error::Io {
+            op: "lock",
+            source: e,
+        }),
+    }
+}
+
+/// Reads page 0 and both meta slots through `read_at` and picks the committed state.
+pub(crate) fn pick_meta(backend: &dyn Backend) -> Result<(Meta, Arc<dyn Mapping>)> {
+    let len = backend.len().map_err(Error::io("stat"))?;
+    if len < FIRST_DATA_PAGE * PAGE_SIZE as u64 {
+        return Err(Error::NotADatabase(format!(
+            "file is {len} bytes, shorter than the {} of a database header",
+            FIRST_DATA_PAGE * PAGE_SIZE as u64
+        )));
+    }
+    let mut head = vec![0u8; 3 * PAGE_SIZE];
+    backend.read_at(0, &mut head).map_err(Error::io("read"))?;
+    format::check_file_header(&head[..PAGE_SIZE])?;
+    let mut candidates = Vec::new();
+    let mut why = [String::new(), String::new()];
+    for slot in 1..=2u64 {
+        let bytes = &head[slot as usize * PAGE_SIZE..(slot as usize + 1) * PAGE_SIZE];
+        match format::read_meta(bytes, slot, len)
+            .and_then(|m| verify_roots(backend, &m).map(|()| m))
+        {
+            Ok(m) => candidates.push(m),
+            Err(e) => why[slot as usize - 1] = e.to_string(),
+        }
+    }
+    let Some(meta) = candidates.into_iter().max_by_key(|m| m.txn_id) else {
+        let [a, b] = why;
+        return Err(Error::NoValidMeta {
+            slot_a: a,
+            slot_b: b,
+        });
+    };
+    let map = backend.map(meta.file_len).map_err(Error::io("map"))?;
+    Ok((meta, map))
+}
+
+fn verify_roots(backend: &dyn Backend, m: &Meta) -> Result<()> {
+    for (kind, r) in [
+        (PageKind::CatalogNode, m.catalog),
+        (PageKind::RtreeNode, m.rtree),
+        (PageKind::Freelist, m.freelist),
+    ] {
+        if r.page == 0 {
+            continue;
+        }
+        let mut buf = PageBuf::zeroed();
+        backend
+            .read_at(r.page * PAGE_SIZE as u64, buf.bytes_mut())
+            .map_err(Error::io("read"))?;
+        let h = page::verify(buf.bytes(), r.page, kind)?;
+        if h.crc != r.crc {
+            return Err(Error::ChecksumMismatch {
+                page: r.page,
+                got: h.crc,
+                expected: r.crc,
+            });
+        }
+        if h.txn_id > m.txn_id {
+            return Err(Error::corrupted(
+                r.page,
+                "root page is newer than the meta that points to it",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn load_snapshot(meta: Meta, map: Arc<dyn Mapping>) -> Result<Snapshot> {
+    let bytes = map.bytes();
+    let read = |id: PageId| -> Result<&[u8]> {
+        let start = id as usize * PAGE_SIZE;
+        bytes
+            .get(start..start + PAGE_SIZE)
+            .ok_or_else(|| Error::corrupted(id, "page beyond the end of the map"))
+    };
+    let (free, chain) = if meta.freelist.page == 0 {
+        (FreeSpace::default(), Vec::new())
+    } else {
+        FreeSpace::decode(meta.freelist.page, meta.page_count, read)?
+    };
+    Ok(Snapshot {
+        meta,
+        map,
+        free,
+        freelist_chain: chain,
+    })
+}
+
+/// Read access to pages, shared by read and write transactions and the checker.
+pub trait PageRead {
+    /// The page's bytes and whether it is committed (and so must carry a valid CRC).
+    fn raw_page(&self, id: PageId) -> Result<(&[u8], bool)>;
+    /// The state's meta.
+    fn state_meta(&self) -> &Meta;
+    /// `pages` consecutive committed pages from `start` as one slice of the map, if they are
+    /// all committed and mapped.
+    fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]>;
+
+    /// A structured page of `kind`, verified if committed.
+    fn node(&self, id: PageId, kind: PageKind) -> Result<(&[u8], PageHeader)> {
+        let (b, committed) = self.raw_page(id)?;
+        if committed {
+            let h = page::verify(b, id, kind)?;
+            if h.txn_id > self.state_meta().txn_id {
+                return Err(Error::corrupted(
+                    id,
+                    format!(
+                        "page written by transaction {} is newer than the state ({})",
+                        h.txn_id,
+                        self.state_meta().txn_id
+                    ),
+                ));
+            }
+            Ok((b, h))
+        } else {
+            Ok((b, page::header(b)))
+        }
+    }
+}
+
+fn map_slice<'a>(map: &'a dyn Mapping, meta: &Meta, start: PageId, pages: u64) -> Option<&'a [u8]> {
+    let end = start.checked_add(pages)?;
+    if start < FIRST_DATA_PAGE || end > meta.page_count {
+        return None;
+    }
+    map.bytes()
+        .get(start as usize * PAGE_SIZE..end as usize * PAGE_SIZE)
+}
+
+fn map_page<'a>(map: &'a dyn Mapping, meta: &Meta, id: PageId) -> Result<&'a [u8]> {
+    if id < FIRST_DATA_PAGE || id >= meta.page_count {
+        return Err(Error::corrupted(
+            id,
+            format!(
+                "page number out of range (the state has {} pages)",
+                meta.page_count
+            ),
+        ));
+    }
+    let start = id as usize * PAGE_SIZE;
+    map.bytes()
+        .get(start..start + PAGE_SIZE)
+        .ok_or_else(|| Error::corrupted(id, "page beyond the end of the map"))
+}
+
+/// A read-only transaction: a snapshot of one committed state.
+pub struct ReadTxn {
+    inner: Arc<Inner>,
+    snap: Arc<Snapshot>,
+}
+
+impl std::fmt::Debug for ReadTxn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ReadTxn")
+            .field("txn_id", &self.snap.meta.txn_id)
+            .finish()
+    }
+}
+
+impl ReadTxn {
+    /// The meta of this snapshot.
+    pub fn meta(&self) -> &Meta {
+        &self.snap.meta
+    }
+}
+
+impl Drop for ReadTxn {
+    fn drop(&mut self) {
+        let mut r = lock(&self.inner.readers);
+        let t = self.snap.meta.txn_id;
+        if let Some(n) = r.get_mut(&t) {
+            *n -= 1;
+            if *n == 0 {
+                r.remove(&t);
+            }
+        }
+    }
+}
+
+impl PageRead for ReadTxn {
+    fn raw_page(&self, id: PageId) -> Result<(&[u8], bool)> {
+        Ok((map_page(self.snap.map.as_ref(), &self.snap.meta, id)?, true))
+    }
+
+    fn state_meta(&self) -> &Meta {
+        &self.snap.meta
+    }
+
+    fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]> {
+        map_slice(self.snap.map.as_ref(), &self.snap.meta, start, pages)
+    }
+}
+
+/// The single write transaction. Dropping it without [`WriteTxn::commit`] aborts it: nothing
+/// it did is visible, and the pages it allocated stay free.
+pub struct WriteTxn {
+    inner: Arc<Inner>,
+    base: Arc<Snapshot>,
+    pub(crate) meta: Meta,
+    txn_id: u64,
+    next_page: u64,
+    dirty: HashMap<PageId, PageBuf>,
+    raw: HashSet<PageId>,
+    fresh: HashSet<PageId>,
+    space: FreeSpace,
+    freed: Vec<PageId>,
+    new_space: FreeSpace,
+    new_chain: Vec<PageId>,
+    done: bool,
+}
+
+impl std::fmt::Debug for WriteTxn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WriteTxn")
+            .field("txn_id", &self.txn_id)
+            .field("dirty", &self.dirty.len())
+            .finish()
+    }
+}
+
+impl Drop for WriteTxn {
+    fn drop(&mut self) {
+        if !self.done {
+            self.inner.writer.store(false, Ordering::SeqCst);
+        }
+    }
+}
+
+impl PageRead for WriteTxn {
+    fn raw_page(&self, id: PageId) -> Result<(&[u8], bool)> {
+        if let Some(p) = self.dirty.get(&id) {
+            return Ok((p.bytes(), false));
+        }
+        if self.fresh.contains(&id) {
+            return Err(Error::corrupted(
+                id,
+                "read of a page allocated but never written",
+            ));
+        }
+        Ok((map_page(self.base.map.as_ref(), &self.base.meta, id)?, true))
+    }
+
+    fn state_meta(&self) -> &Meta {
+        &self.base.meta
+    }
+
+    fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]> {
+        if (start..start.checked_add(pages)?)
+            .any(|p| self.dirty.contains_key(&p) || self.fresh.contains(&p))
+        {
+            return None;
+        }
+        map_slice(self.base.map.as_ref(), &self.base.meta, start, pages)
+    }
+}
+
+impl WriteTxn {
+    /// The id this transaction commits as.
+    pub fn txn_id(&self) -> u64 {
+        self.txn_id
+    }
+
+    /// Allocates one page (reusable pages first, lowest id first).
+    pub(crate) fn alloc(&mut self) -> PageId {
+        let id = self.space.free.pop_first().unwrap_or_else(|| {
+            self.next_page += 1;
+            self.next_page - 1
+        });
+        self.fresh.insert(id);
+        id
+    }
+
+    /// Allocates `n` consecutive pages and returns the first.
+    pub(crate) fn alloc_run(&mut self, n: u64) -> PageId {
+        if n == 1 {
+            return self.alloc();
+        }
+        let mut run_start = None;
+        let (mut start, mut len) = (0u64, 0u64);
+        for &p in &self.space.free {
+            if len > 0 && p == start + len {
+                len += 1;
+            } else {
+                start = p;
+                len = 1;
+            }
+            if len == n {
+                run_start = Some(start);
+                break;
+            }
+        }
+        let first = match run_start {
+            Some(s) => {
+                for p in s..s + n {
+                    self.space.free.remove(&p);
+                }
+                s
+            }
+            None => {
+                self.next_page += n;
+                self.next_page - n
+            }
+        };
+        self.fresh.extend(first..first + n);
+        first
+    }
+
+    /// Frees a page. A page allocated by this transaction is reusable at once; a committed one
+    /// waits until no snapshot can see it.
+    pub(crate) fn free(&mut self, id: PageId) {
+        self.dirty.remove(&id);
+        self.raw.remove(&id);
+        if self.fresh.remove(&id) {
+            self.space.free.insert(id);
+        } else {
+            self.freed.push(id);
+        }
+    }
+
+    /// Stores the contents of a page this transaction allocated. Structured pages are sealed
+    /// (page id, transaction id, CRC) at commit.
+    pub(crate) fn put(&mut self, id: PageId, page: PageBuf) {
+        debug_assert!(self.fresh.contains(&id));
+        self.dirty.insert(id, page);
+    }
+
+    /// Stores raw (headerless) blob data; its CRC lives in the blob header.
+    pub(crate) fn put_raw(&mut self, id: PageId, page: PageBuf) {
+        self.raw.insert(id);
+        self.dirty.insert(id, page);
+    }
+
+    /// A private, writable copy of page `id`: the page itself if this transaction allocated
+    /// it, else a copy at a new id (the old page is freed). Returns the id to use.
+    pub(crate) fn cow(&mut self, id: PageId, kind: PageKind) -> Result<(PageId, &mut PageBuf)> {
+        let new_id = if self.fresh.contains(&id) {
+            id
+        } else {
+            let copy = PageBuf::from_bytes(self.node(id, kind)?.0);
+            let new_id = self.alloc();
+            self.freed.push(id);
+            self.dirty.insert(new_id, copy);
+            new_id
+        };
+        match self.dirty.get_mut(&new_id) {
+            Some(p) => Ok((new_id, p)),
+            None => Err(Error::corrupted(
+                id,
+                "copy-on-write of a page never written",
+            )),
+        }
+    }
+
+    /// Commits: the new state is durable when this returns.
+    pub fn commit(mut self) -> Result<()> {
+        self.done = true;
+        let r = self.commit_inner();
+        self.inner.writer.store(false, Ordering::SeqCst);
+        r
+    }
+
+    fn commit_inner(&mut self) -> Result<()> {
+        if self.inner.poisoned.load(Ordering::SeqCst) {
+            return Err(Error::Poisoned);
+        }
+        self.write_freelist();
+        let txn_id = self.txn_id;
+        let mut ids: Vec<PageId> = self.dirty.keys().copied().collect();
+        ids.sort_unstable();
+        for &id in &ids {
+            if self.raw.contains(&id) {
+                continue;
+            }
+            if let Some(p) = self.dirty.get_mut(&id) {
+                let mut h = page::header(p.bytes());
+                h.page_id = id;
+                h.txn_id = txn_id;
+                page::seal(p.bytes_mut(), h);
+            }
+        }
+        let crc_of = |root: Root, dirty: &HashMap<PageId, PageBuf>| -> Root {
+            match dirty.get(&root.page) {
+                Some(p) => Root {
+                    crc: page::header(p.bytes()).crc,
+                    ..root
+                },
+                None => root,
+            }
+        };
+        self.meta.catalog = crc_of(self.meta.catalog, &self.dirty);
+        self.meta.rtree = crc_of(self.meta.rtree, &self.dirty);
+        self.meta.freelist = crc_of(self.meta.freelist, &self.dirty);
+        self.meta.txn_id = txn_id;
+        self.meta.page_count = self.next_page;
+        self.meta.file_len = self.next_page * PAGE_SIZE as u64;
+        let r = self.write_out(&ids);
+        if r.is_err() {
+            self.inner.poisoned.store(true, Ordering::SeqCst);
+        }
+        r
+    }
+
+    /// Serialises the free list into pages of its own (allocated here, so the list describes
+    /// itself correctly): this transaction's frees, and the old list's pages, form its pending
+    /// group.
+    fn write_freelist(&mut self) {
+        let mut group = std::mem::take(&mut self.freed);
+        group.extend(self.base.freelist_chain.iter().copied());
+        group.sort_unstable();
+        group.dedup();
+        let mut taken: Vec<PageId> = Vec::new();
+        let mut extras: Vec<PageId> = Vec::new();
+        let build = |space: &FreeSpace, group: &[PageId], extras: &[PageId]| {
+            let mut fs = space.clone();
+            let mut g = group.to_vec();
+            g.extend_from_slice(extras);
+            if !g.is_empty() {
+                fs.pending.push((self.txn_id, g));
+            }
+            fs
+        };
+        loop {
+            let need = build(&self.space, &group, &extras).pages_needed();
+            match taken.len().cmp(&need) {
+                std::cmp::Ordering::Equal => break,
+                std::cmp::Ordering::Less => {
+                    // Taking a free page shrinks the list; once pages went back as extras,
+                    // take from the end of the file instead so the loop cannot oscillate.
+                    let id = if extras.is_empty() {
+                        self.space.free.pop_first()
+                    } else {
+                        None
+                    }
+                    .unwrap_or_else(|| {
+                        self.next_page += 1;
+                        self.next_page - 1
+                    });
+                    taken.push(id);
+                }
+                std::cmp::Ordering::Greater => {
+                    if let Some(p) = taken.pop() {
+                        extras.push(p);
+                    }
+                }
+            }
+        }
+        let fs = build(&self.space, &group, &extras);
+        for (id, p) in fs.encode(&taken, self.txn_id) {
+            self.fresh.insert(id);
+            self.dirty.insert(id, p);
+        }
+        self.meta.freelist = Root {
+            page: taken.first().copied().unwrap_or(0),
+            crc: 0,
+            height: taken.len() as u32,
+        };
+        self.new_space = fs;
+        self.new_chain = taken;
+    }
+
+    fn write_out(&mut self, ids: &[PageId]) -> Result<()> {
+        let backend = self.inner.backend.as_ref();
+        let new_len = self.meta.file_len;
+        if backend.len().map_err(Error::io("stat"))? < new_len {
+            backend.set_len(new_len).map_err(Error::io("set_len"))?;
+        }
+        // Coalesce runs of consecutive pages into single writes.
+        let mut i = 0;
+        while i < ids.len() {
+            let mut j = i + 1;
+            while j < ids.len() && ids[j] == ids[j - 1] + 1 && j - i < 256 {
+                j += 1;
+            }
+            let mut buf = Vec::with_capacity((j - i) * PAGE_SIZE);
+            for id in &ids[i..j] {
+                if let Some(p) = self.dirty.get(id) {
+                    buf.extend_from_slice(p.bytes());
+                }
+            }
+            backend
+                .write_at(ids[i] * PAGE_SIZE as u64, &buf)
+                .map_err(Error::io("write"))?;
+            i = j;
+        }
+        backend.sync().map_err(Error::io("sync"))?;
+        let slot = 1 + (self.txn_id % 2);
+        backend
+            .write_at(
+                slot * PAGE_SIZE as u64,
+                format::meta_page(&self.meta, slot).bytes(),
+            )
+            .map_err(Error::io("write"))?;
+        backend.sync().map_err(Error::io("sync"))?;
+        let map = backend.map(new_len).map_err(Error::io("map"))?;
+        let free = std::mem::take(&mut self.new_space);
+        let freelist_chain = std::mem::take(&mut self.new_chain);
+        *lock(&self.inner.current) = Arc::new(Snapshot {
+            meta: self.meta,
+            map,
+            free,
+            freelist_chain,
+        });
+        Ok(())
+    }
+}

@@ -1,0 +1,310 @@
+//! Behaviour of the storage engine on small workloads.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use mocapdb_storage::{Backend, Database, Error, MemBackend, Query, Record, Rect};
+
+fn rect(x: f32, y: f32, w: f32, h: f32) -> Rect {
+    Rect::new(x, x + w, y, y + h).unwrap()
+}
+
+fn payload(i: u64) -> [u8; 16] {
+    let mut p = [0u8; 16];
+    p[..8].copy_from_slice(&i.to_le_bytes());
+    p
+}
+
+fn assert_clean(db: &Database) {
+    let r = db.check();
+    assert!(r.is_clean(), "{:#?}", r.problems);
+}
+
+#[test]
+fn records_blobs_and_rtree_survive_reopen() {
+    let mem = MemBackend::new();
+    let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    let mut w = db.begin_write().unwrap();
+    let curve: Vec<f32> = (0..5000).map(|i| i as f32 * 0.5).collect();
+    let b = w.write_f32_blob(&curve).unwrap();
+    w.put_record(
+        "walk_01",
+        &Record {
+            data: b"skeleton".to_vec(),
+            blobs: vec![b],
+        },
+    )
+    .unwrap();
+    for i in 0..1000u64 {
+        w.rtree_insert(rect(i as f32, (i % 7) as f32, 1.0, 1.0), payload(i))
+            .unwrap();
+    }
+    w.commit().unwrap();
+    assert_clean(&db);
+    drop(db);
+    let db = Database::open_with(Box::new(mem.reopen()), false).unwrap();
+    let r = db.begin_read();
+    let rec = r.get_record("walk_01").unwrap().unwrap();
+    assert_eq!(rec.data, b"skeleton");
+    assert_eq!(r.blob_f32(rec.blobs[0]).unwrap(), &curve[..]);
+    assert_eq!(r.rtree_len(), 1000);
+    let hits = r
+        .rtree_search(&rect(10.0, 0.0, 5.0, 10.0), Query::Overlaps)
+        .unwrap();
+    let mut ids: Vec<u64> = hits
+        .iter()
+        .map(|(_, p)| u64::from_le_bytes(p[..8].try_into().unwrap()))
+        .collect();
+    ids.sort();
+    assert_eq!(ids, (9..=15).collect::<Vec<_>>());
+    assert_clean(&db);
+}
+
+#[test]
+fn rewrites_do_not_grow_the_file() {
+    let mem = MemBackend::new();
+    let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    let curve: Vec<f32> = (0..20_000).map(|i| i as f32).collect();
+    let mut sizes = Vec::new();
+    for round in 0..1000u64 {
+        let mut w = db.begin_write().unwrap();
+        let b = w.write_f32_blob(&curve).unwrap();
+        w.put_record(
+            "take",
+            &Record {
+                data: round.to_le_bytes().to_vec(),
+                blobs: vec![b],
+            },
+        )
+        .unwrap();
+        if round % 10 == 0 {
+            w.rtree_insert(rect(round as f32, 0.0, 1.0, 1.0), payload(round))
+                .unwrap();
+        }
+        w.commit().unwrap();
+        sizes.push(mem.len().unwrap());
+    }
+    let live = 20_000 * 4 + 100 * 32;
+    eprintln!(
+        "sizes: first {} at 10 {} at 500 {} last {}",
+        sizes[0], sizes[10], sizes[500], sizes[999]
+    );
+    let last = *sizes.last().unwrap();
+    assert!(
+        last < 4 * live as u64 + 64 * 4096,
+        "file {last} bytes for {live} live bytes"
+    );
+    assert_eq!(
+        sizes[999], sizes[500],
+        "the file stops growing once pages are reused"
+    );
+    assert_clean(&db);
+}
+
+#[test]
+fn second_writer_is_refused() {
+    let mem = MemBackend::new();
+    let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    let w = db.begin_write().unwrap();
+    assert!(matches!(db.begin_write(), Err(Error::Locked)));
+    drop(w);
+    assert!(db.begin_write().is_ok());
+    // A second handle on the same file (another "process") is refused too.
+    assert!(matches!(
+        Database::open_with(Box::new(mem.reopen()), false),
+        Err(Error::Locked)
+    ));
+    let msg = Error::Locked.to_string();
+    assert!(msg.contains("database is locked"), "{msg}");
+}
+
+#[test]
+fn file_lock_refuses_a_second_process_handle() {
+    let dir = std::env::temp_dir().join(format!("mocapdb-lock-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("a.mocapdb");
+    let _ = std::fs::remove_file(&path);
+    let db = Database::create(&path).unwrap();
+    assert!(matches!(Database::open(&path), Err(Error::Locked)));
+    assert!(matches!(
+        Database::open_read_only(&path),
+        Err(Error::Locked)
+    ));
+    drop(db);
+    let ro = Database::open_read_only(&path).unwrap();
+    assert!(ro.begin_write().is_err());
+    drop(ro);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn readers_keep_their_snapshot_while_a_writer_commits() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let mut w = db.begin_write().unwrap();
+    let b = w.write_blob(b"version 1").unwrap();
+    w.put_record(
+        "m",
+        &Record {
+            data: vec![],
+            blobs: vec![b],
+        },
+    )
+    .unwrap();
+    w.commit().unwrap();
+    let old = db.begin_read();
+    for v in 2..50u32 {
+        let mut w = db.begin_write().unwrap();
+        let b = w.write_blob(format!("version {v}").as_bytes()).unwrap();
+        w.put_record(
+            "m",
+            &Record {
+                data: vec![],
+                blobs: vec![b],
+            },
+        )
+        .unwrap();
+        w.commit().unwrap();
+    }
+    let rec = old.get_record("m").unwrap().unwrap();
+    assert_eq!(old.blob(rec.blobs[0]).unwrap(), b"version 1");
+    let new = db.begin_read();
+    let rec = new.get_record("m").unwrap().unwrap();
+    assert_eq!(new.blob(rec.blobs[0]).unwrap(), b"version 49");
+    drop(old);
+    assert_clean(&db);
+}
+
+#[test]
+fn threads_read_consistent_snapshots() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let writer = {
+        let db = db.clone();
+        std::thread::spawn(move || {
+            for i in 0..200u64 {
+                let mut w = db.begin_write().unwrap();
+                // Two records that must always agree.
+                let a = w.write_blob(&i.to_le_bytes()).unwrap();
+                let b = w.write_blob(&i.to_le_bytes()).unwrap();
+                w.put_record(
+                    "a",
+                    &Record {
+                        data: vec![],
+                        blobs: vec![a],
+                    },
+                )
+                .unwrap();
+                w.put_record(
+                    "b",
+                    &Record {
+                        data: vec![],
+                        blobs: vec![b],
+                    },
+                )
+                .unwrap();
+                w.commit().unwrap();
+            }
+        })
+    };
+    let readers: Vec<_> = (0..3)
+        .map(|_| {
+            let db = db.clone();
+            std::thread::spawn(move || {
+                for _ in 0..300 {
+                    let r = db.begin_read();
+                    let get = |n: &str| {
+                        r.get_record(n)
+                            .unwrap()
+                            .map(|rec| r.blob(rec.blobs[0]).unwrap().to_vec())
+                    };
+                    assert_eq!(get("a"), get("b"), "a snapshot saw half a transaction");
+                }
+            })
+        })
+        .collect();
+    writer.join().unwrap();
+    for r in readers {
+        r.join().unwrap();
+    }
+    assert_clean(&db);
+}
+
+#[test]
+fn catalog_names_rename_delete() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let mut w = db.begin_write().unwrap();
+    for i in 0..600 {
+        let b = w.write_blob(&[i as u8; 100]).unwrap();
+        w.insert_record(
+            &format!("motion_{i:04}_with_a_fairly_long_name"),
+            &Record {
+                data: vec![1, 2, 3],
+                blobs: vec![b],
+            },
+        )
+        .unwrap();
+    }
+    assert!(matches!(
+        w.insert_record("motion_0001_with_a_fairly_long_name", &Record::default()),
+        Err(Error::NameExists(_))
+    ));
+    w.commit().unwrap();
+    assert_clean(&db);
+    let mut w = db.begin_write().unwrap();
+    w.rename_record("motion_0005_with_a_fairly_long_name", "renamed")
+        .unwrap();
+    assert!(matches!(
+        w.rename_record("nope", "x"),
+        Err(Error::NotFound(_))
+    ));
+    assert!(matches!(
+        w.rename_record("renamed", "motion_0006_with_a_fairly_long_name"),
+        Err(Error::NameExists(_))
+    ));
+    for i in 100..600 {
+        w.delete_record(&format!("motion_{i:04}_with_a_fairly_long_name"))
+            .unwrap();
+    }
+    w.commit().unwrap();
+    let r = db.begin_read();
+    let names = r.record_names().unwrap();
+    assert_eq!(names.len(), 100);
+    assert!(names.contains(&"renamed".to_string()));
+    assert!(
+        r.get_record("motion_0005_with_a_fairly_long_name")
+            .unwrap()
+            .is_none()
+    );
+    assert_eq!(r.meta().catalog_count, 100);
+    drop(r);
+    assert_clean(&db);
+}
+
+#[test]
+fn aborted_transactions_leave_no_trace() {
+    let mem = MemBackend::new();
+    let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    let before = mem.to_vec();
+    let mut w = db.begin_write().unwrap();
+    w.rtree_insert(rect(0.0, 0.0, 1.0, 1.0), payload(1))
+        .unwrap();
+    w.write_blob(&[1; 9000]).unwrap();
+    drop(w);
+    assert_eq!(mem.to_vec(), before);
+    assert_eq!(db.begin_read().rtree_len(), 0);
+    assert_clean(&db);
+}
+
+#[test]
+fn invalid_arguments_are_errors() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    assert!(Rect::new(f32::NAN, 1.0, 0.0, 1.0).is_err());
+    assert!(Rect::new(2.0, 1.0, 0.0, 1.0).is_err());
+    let mut w = db.begin_write().unwrap();
+    assert!(w.put_record("", &Record::default()).is_err());
+    assert!(w.put_record(&"x".repeat(300), &Record::default()).is_err());
+    let bad = Rect {
+        x_lo: 0.0,
+        x_hi: f32::INFINITY,
+        y_lo: 0.0,
+        y_hi: 1.0,
+    };
+    assert!(w.rtree_insert(bad, payload(0)).is_err());
+}
