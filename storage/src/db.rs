@@ -611,18 +611,28 @@ impl WriteTxn {
                 page::seal(p.bytes_mut(), h);
             }
         }
-        let crc_of = |root: Root, dirty: &HashMap<PageId, PageBuf>| -> Root {
-            match dirty.get(&root.page) {
-                Some(p) => Root {
-                    crc: page::header(p.bytes()).crc,
-                    ..root
-                },
-                None => root,
+        // Every root records the CRC of the page it points to, dirty or committed, so a root
+        // pointer rebuilt without a change still verifies at open.
+        for which in 0..3 {
+            let root = match which {
+                0 => self.meta.catalog,
+                1 => self.meta.rtree,
+                _ => self.meta.freelist,
+            };
+            if root.page == 0 {
+                continue;
             }
-        };
-        self.meta.catalog = crc_of(self.meta.catalog, &self.dirty);
-        self.meta.rtree = crc_of(self.meta.rtree, &self.dirty);
-        self.meta.freelist = crc_of(self.meta.freelist, &self.dirty);
+            let (bytes, _) = self.raw_page(root.page)?;
+            let fixed = Root {
+                crc: page::header(bytes).crc,
+                ..root
+            };
+            match which {
+                0 => self.meta.catalog = fixed,
+                1 => self.meta.rtree = fixed,
+                _ => self.meta.freelist = fixed,
+            }
+        }
         self.meta.txn_id = txn_id;
         self.meta.page_count = self.next_page;
         self.meta.file_len = self.next_page * PAGE_SIZE as u64;

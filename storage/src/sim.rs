@@ -31,8 +31,9 @@ struct State {
     torn: u64,
 }
 
-/// A backend that can lose power at any I/O. Clones share state.
-#[derive(Debug, Clone, Default)]
+/// A backend that can lose power at any I/O. Clones share the simulated disk but are separate
+/// handles: each holds its own locks, released when it is dropped.
+#[derive(Debug, Default)]
 pub struct CrashBackend {
     state: Arc<Mutex<State>>,
     locks: MemBackend,
@@ -61,6 +62,15 @@ impl SimRng {
     /// Uniform in `[0, n)`.
     pub fn below(&mut self, n: u64) -> u64 {
         if n == 0 { 0 } else { self.next_u64() % n }
+    }
+}
+
+impl Clone for CrashBackend {
+    fn clone(&self) -> CrashBackend {
+        CrashBackend {
+            state: Arc::clone(&self.state),
+            locks: self.locks.reopen(),
+        }
     }
 }
 
