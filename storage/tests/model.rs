@@ -58,7 +58,7 @@ struct Model {
 }
 
 fn sorted(mut v: Vec<(Rect, [u8; 16])>) -> Vec<[u8; 16]> {
-    v.sort_by(|a, b| a.1.cmp(&b.1));
+    v.sort_by_key(|e| e.1);
     v.into_iter().map(|e| e.1).collect()
 }
 
