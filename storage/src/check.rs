@@ -53,6 +53,8 @@ pub struct Report {
     pub reachable: u64,
     /// Free or pending pages.
     pub free: u64,
+    /// The free or pending pages themselves.
+    pub free_pages: Vec<PageId>,
     /// Leaf entries found in the R-tree.
     pub rtree_entries: u64,
     /// Records found in the catalog.
@@ -330,6 +332,7 @@ impl Checker {
                     .chain(fs.pending.iter().flat_map(|(_, p)| p.iter().copied()))
                     .collect();
                 self.report.free = pages.len() as u64;
+                self.report.free_pages = pages.clone();
                 for p in pages {
                     if let Some(Some(owner)) = self.owner.get(p as usize).copied() {
                         self.problem(

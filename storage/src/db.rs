@@ -245,24 +245,37 @@ pub(crate) fn pick_meta(backend: &dyn Backend) -> Result<(Meta, Arc<dyn Mapping>
     let mut head = vec![0u8; 3 * PAGE_SIZE];
     backend.read_at(0, &mut head).map_err(Error::io("read"))?;
     format::check_file_header(&head[..PAGE_SIZE])?;
+    // The newest slot that decodes is the committed state. A slot that does not decode was
+    // torn by a crash during its write (or rotted) and is skipped. A slot that decodes was
+    // written completely after its pages were synced, so if its pages are now missing or
+    // damaged the file is corrupt: that is an error, not a reason to fall back and silently
+    // lose a committed transaction.
     let mut candidates = Vec::new();
     let mut why = [String::new(), String::new()];
     for slot in 1..=2u64 {
         let bytes = &head[slot as usize * PAGE_SIZE..(slot as usize + 1) * PAGE_SIZE];
-        match format::read_meta(bytes, slot, len)
-            .and_then(|m| verify_roots(backend, &m).map(|()| m))
-        {
-            Ok(m) => candidates.push(m),
+        match format::decode_meta(bytes, slot) {
+            Ok(m) => candidates.push((m, slot)),
             Err(e) => why[slot as usize - 1] = e.to_string(),
         }
     }
-    let Some(meta) = candidates.into_iter().max_by_key(|m| m.txn_id) else {
+    let Some((meta, slot)) = candidates.into_iter().max_by_key(|(m, _)| m.txn_id) else {
         let [a, b] = why;
         return Err(Error::NoValidMeta {
             slot_a: a,
             slot_b: b,
         });
     };
+    if meta.file_len > len {
+        return Err(Error::corrupted(
+            slot,
+            format!(
+                "the committed state (transaction {}) needs {} bytes but the file has {len}: it was truncated",
+                meta.txn_id, meta.file_len
+            ),
+        ));
+    }
+    verify_roots(backend, &meta)?;
     let map = backend.map(meta.file_len).map_err(Error::io("map"))?;
     Ok((meta, map))
 }

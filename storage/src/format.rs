@@ -167,8 +167,9 @@ pub fn meta_page(meta: &Meta, slot_page: PageId) -> PageBuf {
     p
 }
 
-/// Decodes and sanity-checks a meta slot against the file length.
-pub fn read_meta(bytes: &[u8], slot_page: PageId, file_len: u64) -> Result<Meta> {
+/// Decodes a meta slot: CRC, kind, self-address and internal consistency. A slot that fails
+/// here was never completely written (a torn meta write) or has rotted; the other slot is used.
+pub fn decode_meta(bytes: &[u8], slot_page: PageId) -> Result<Meta> {
     let h = page::verify(bytes, slot_page, PageKind::Meta)?;
     let m: Meta =
         bytemuck::pod_read_unaligned(&bytes[HEADER_SIZE..HEADER_SIZE + size_of::<Meta>()]);
@@ -188,15 +189,6 @@ pub fn read_meta(bytes: &[u8], slot_page: PageId, file_len: u64) -> Result<Meta>
             ),
         ));
     }
-    if m.file_len > file_len {
-        return Err(Error::corrupted(
-            slot_page,
-            format!(
-                "committed length {} exceeds the file's {} bytes (file truncated?)",
-                m.file_len, file_len
-            ),
-        ));
-    }
     for (name, r) in [
         ("catalog", m.catalog),
         ("R-tree", m.rtree),
@@ -208,6 +200,21 @@ pub fn read_meta(bytes: &[u8], slot_page: PageId, file_len: u64) -> Result<Meta>
                 format!("{name} root page {} is outside the file", r.page),
             ));
         }
+    }
+    Ok(m)
+}
+
+/// Decodes a meta slot and checks it fits a file of `file_len` bytes.
+pub fn read_meta(bytes: &[u8], slot_page: PageId, file_len: u64) -> Result<Meta> {
+    let m = decode_meta(bytes, slot_page)?;
+    if m.file_len > file_len {
+        return Err(Error::corrupted(
+            slot_page,
+            format!(
+                "committed length {} exceeds the file's {} bytes (file truncated?)",
+                m.file_len, file_len
+            ),
+        ));
     }
     Ok(m)
 }
