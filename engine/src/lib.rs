@@ -22,6 +22,8 @@
 //! assert_eq!(features.get(FeatureSpace::Positions).frame_count(), take.motion.frame_count());
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod body_parts;
 pub mod error;
 pub mod features;

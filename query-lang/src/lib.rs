@@ -5,3 +5,5 @@
 //!
 //! Status: not yet implemented. This crate is the workspace slot the query-language issue
 //! fills; it deliberately exports nothing yet.
+
+#![forbid(unsafe_code)]

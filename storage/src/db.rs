@@ -506,6 +506,11 @@ impl WriteTxn {
         self.txn_id
     }
 
+    /// Pages this transaction has written so far (a cost statistic for benchmarks and EXPLAIN).
+    pub fn dirty_pages(&self) -> usize {
+        self.dirty.len()
+    }
+
     /// Allocates one page (reusable pages first, lowest id first).
     pub(crate) fn alloc(&mut self) -> PageId {
         let id = self.space.free.pop_first().unwrap_or_else(|| {

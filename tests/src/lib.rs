@@ -6,6 +6,8 @@
 //! "skipped" line and pass, unless `MOCAPDB_REQUIRE_SHARED=1` (set by `.ci/run`), in which case
 //! they fail loudly.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 /// The `shared/` folder, or `None` (after printing why) when it is absent and not required.

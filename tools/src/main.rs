@@ -1,5 +1,7 @@
 //! `mocapdb`: the command-line tool of the mocapdb motion-capture database.
 
+#![forbid(unsafe_code)]
+
 mod cli;
 mod commands;
 
