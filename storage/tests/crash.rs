@@ -104,7 +104,7 @@ fn transaction(db: &Database, rng: &mut SimRng, t: u64) -> Result<(), Error> {
 /// commit's first sync, possibly the in-flight one).
 #[test]
 fn every_crash_point_recovers_to_a_committed_state() {
-    let txns = knob("MOCAPDB_CRASH_TXNS", 200);
+    let txns = knob("MOCAPDB_CRASH_TXNS", 300);
     let seeds = knob("MOCAPDB_CRASH_SEEDS", 3);
     let mut rng = SimRng::new(7);
     let main = CrashBackend::new();

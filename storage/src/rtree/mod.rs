@@ -190,8 +190,8 @@ impl Node {
     }
 }
 
-/// Reads and validates a node: kind, CRC (if committed), level and entry count.
-pub(crate) fn read_node(src: &impl PageRead, id: PageId, level: u32) -> Result<Node> {
+/// A validated node's entries, borrowed zero-copy from the page (the map for committed pages).
+pub(crate) fn node_entries(src: &impl PageRead, id: PageId, level: u32) -> Result<&[Entry]> {
     let (bytes, h) = src.node(id, PageKind::RtreeNode)?;
     if u32::from(h.level) != level {
         return Err(Error::corrupted(
@@ -210,15 +210,22 @@ pub(crate) fn read_node(src: &impl PageRead, id: PageId, level: u32) -> Result<N
         ));
     }
     let raw = &bytes[HEADER_SIZE..HEADER_SIZE + n * size_of::<Entry>()];
-    let entries: Vec<Entry> = raw
-        .chunks_exact(size_of::<Entry>())
-        .map(bytemuck::pod_read_unaligned)
-        .collect();
+    // Pages start 4096-aligned in the map and 8-aligned in page buffers, so the cast holds.
+    let entries: &[Entry] = bytemuck::try_cast_slice(raw)
+        .map_err(|e| Error::corrupted(id, format!("misaligned R-tree page: {e}")))?;
     if let Some(bad) = entries.iter().position(|e| !e.rect.is_valid()) {
         return Err(Error::corrupted(
             id,
             format!("R-tree entry {bad} has an invalid rectangle"),
         ));
     }
-    Ok(Node { level, entries })
+    Ok(entries)
+}
+
+/// Reads and validates a node into an owned, modifiable copy.
+pub(crate) fn read_node(src: &impl PageRead, id: PageId, level: u32) -> Result<Node> {
+    Ok(Node {
+        level,
+        entries: node_entries(src, id, level)?.to_vec(),
+    })
 }

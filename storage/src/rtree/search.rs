@@ -1,6 +1,6 @@
 //! R-tree queries: range search and best-first traversal.
 
-use super::{Entry, MAX_HEIGHT, Payload, Rect, read_node};
+use super::{Entry, MAX_HEIGHT, Payload, Rect, node_entries};
 use crate::db::{PageRead, ReadTxn, WriteTxn};
 use crate::error::{Error, PageId, Result};
 use crate::format::Root;
@@ -41,8 +41,7 @@ pub(crate) fn search(
     check_root(root)?;
     let mut stack: Vec<(PageId, u32)> = vec![(root.page, root.height)];
     while let Some((page, level)) = stack.pop() {
-        let node = read_node(src, page, level)?;
-        for e in &node.entries {
+        for e in node_entries(src, page, level)? {
             // A subtree can hold a match only if its MBR overlaps (or contains) the query.
             let descend = match mode {
                 Query::Overlaps | Query::ContainedIn => e.rect.overlaps(q),
@@ -77,11 +76,11 @@ pub(crate) fn all_entries(src: &impl PageRead, root: Root) -> Result<Vec<Entry>>
     check_root(root)?;
     let mut stack = vec![(root.page, root.height)];
     while let Some((page, level)) = stack.pop() {
-        let node = read_node(src, page, level)?;
+        let entries = node_entries(src, page, level)?;
         if level == 0 {
-            out.extend(node.entries);
+            out.extend_from_slice(entries);
         } else {
-            stack.extend(node.entries.iter().map(|e| (e.child(), level - 1)));
+            stack.extend(entries.iter().map(|e| (e.child(), level - 1)));
         }
     }
     Ok(out)
@@ -168,11 +167,11 @@ impl<R: PageRead, N: FnMut(&Rect) -> Option<f64>, E: FnMut(&Rect, &Payload) -> O
                 Item::Entry(r, p) => return Some(Ok((score, r, p))),
                 Item::Node(page, level) => {
                     self.nodes_visited += 1;
-                    let node = match read_node(self.src, page, level) {
+                    let entries = match node_entries(self.src, page, level) {
                         Ok(n) => n,
                         Err(e) => return Some(Err(e)),
                     };
-                    for e in node.entries {
+                    for e in entries {
                         let (s, item) = if level == 0 {
                             (
                                 (self.entry_score)(&e.rect, &e.data),
