@@ -25,11 +25,14 @@
 #![forbid(unsafe_code)]
 
 pub mod body_parts;
+pub mod distance;
 pub mod error;
 pub mod features;
 pub mod formats;
 pub mod glob;
 pub mod kinematics;
+pub mod lower_bound;
+pub mod matching;
 pub mod motion;
 pub mod rotation;
 pub mod skeleton;

@@ -1,0 +1,187 @@
+//! Lower bounds of the DTW, Euclidean and LCSS distances (squared for DTW and Euclid), each
+//! proven against the band rule of [`crate::distance`].
+//!
+//! - **LB_Kim** (first and last cells): every path visits `(0, 0)` and `(n-1, L-1)`, so
+//!   `cost(0,0) + cost(n-1,L-1) <= DTW^2` (and `<= Euclid^2`).
+//! - **LB_Keogh, query envelope** (any `L`): every path visits every column `j` in some row of
+//!   `col_range(j)`. So `sum_j sum_c dist(x'[j,c], [min, max] of q' over those rows)^2 <= DTW^2`.
+//!   The envelope depends only on the query, `L` and `r`, so it is built once per length.
+//! - **LB_Keogh, candidate envelope** (`L = n`): every path visits every row `i` within
+//!   `|i - j| <= r`. A sliding min/max of half-width `r` over the whole motion contains each
+//!   window's band (clipping only widens it), so `sum_i sum_c dist(q'[i,c], env(s+i))^2 <= DTW^2`.
+//!   Its per-row terms give the suffix bound UCR uses to abandon DTW early.
+//! - **LCSS**: a column can match only if its frame lies strictly within the query envelope
+//!   widened by `epsilon` on every column; the count of such columns bounds the LCSS from
+//!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
+
+use crate::distance::{Series, View, col_range, cost};
+
+/// `cost(q[0], x[0]) + cost(q[n-1], x[L-1])`.
+pub fn lb_kim(q: View<'_>, x: View<'_>) -> f64 {
+    let (n, l) = (q.frames(), x.frames());
+    cost(q.row(0), x.row(0)) + cost(q.row(n - 1), x.row(l - 1))
+}
+
+#[inline]
+fn outside(v: f32, lo: f32, hi: f32) -> f64 {
+    if v < lo {
+        f64::from(lo) - f64::from(v)
+    } else if v > hi {
+        f64::from(v) - f64::from(hi)
+    } else {
+        0.0
+    }
+}
+
+/// The query's envelope seen from each column of a window of length `l`.
+#[derive(Debug, Clone)]
+pub struct QueryEnvelope {
+    /// Window length it was built for.
+    pub len: usize,
+    width: usize,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+    /// True if some column has no allowed row (then no window of this length has a path).
+    pub empty: bool,
+}
+
+impl QueryEnvelope {
+    /// Builds the envelope of `q` for windows of length `l` and band radius `r`.
+    pub fn new(q: View<'_>, l: usize, r: usize) -> QueryEnvelope {
+        let (n, w) = (q.frames(), q.width);
+        let mut lo = vec![f32::INFINITY; l * w];
+        let mut hi = vec![f32::NEG_INFINITY; l * w];
+        let mut empty = false;
+        for j in 0..l {
+            let Some((a, b)) = col_range(j, n, l, r) else {
+                empty = true;
+                continue;
+            };
+            for i in a..=b {
+                for (c, &v) in q.row(i).iter().enumerate() {
+                    lo[j * w + c] = lo[j * w + c].min(v);
+                    hi[j * w + c] = hi[j * w + c].max(v);
+                }
+            }
+        }
+        QueryEnvelope {
+            len: l,
+            width: w,
+            lo,
+            hi,
+            empty,
+        }
+    }
+
+    /// `sum_j sum_c dist(x[j,c], env_j,c)^2`; stops early (returning a partial, still valid
+    /// bound) once it exceeds `stop`.
+    pub fn lb(&self, x: View<'_>, stop: f64) -> f64 {
+        if self.empty {
+            return f64::INFINITY;
+        }
+        let w = self.width;
+        let mut sum = 0.0;
+        for j in 0..self.len {
+            let (lo, hi) = (&self.lo[j * w..(j + 1) * w], &self.hi[j * w..(j + 1) * w]);
+            for ((&v, &a), &b) in x.row(j).iter().zip(lo).zip(hi) {
+                let d = outside(v, a, b);
+                sum += d * d;
+            }
+            if sum > stop {
+                break;
+            }
+        }
+        sum
+    }
+
+    /// Columns whose frame lies strictly inside the envelope widened by `epsilon` everywhere
+    /// (an upper bound of the LCSS length).
+    pub fn lcss_upper(&self, x: View<'_>, epsilon: f64) -> usize {
+        // A column with no allowed row has an empty envelope (lo = inf, hi = -inf) and never
+        // counts; unlike DTW, the other columns can still match.
+        let w = self.width;
+        (0..self.len)
+            .filter(|&j| {
+                let row = x.row(j);
+                (0..w).all(|c| outside(row[c], self.lo[j * w + c], self.hi[j * w + c]) < epsilon)
+            })
+            .count()
+    }
+}
+
+/// Sliding min/max of half-width `r` over a whole series: `lo[t] = min x[t-r ..= t+r]`.
+#[derive(Debug, Clone)]
+pub struct SeriesEnvelope {
+    width: usize,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+}
+
+impl SeriesEnvelope {
+    /// Builds the envelope in O(frames * width) with monotone deques.
+    pub fn new(x: &Series, r: usize) -> SeriesEnvelope {
+        let (t, w) = (x.frames(), x.width);
+        let mut lo = vec![0.0f32; t * w];
+        let mut hi = vec![0.0f32; t * w];
+        let mut dmin: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+        let mut dmax: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+        for c in 0..w {
+            dmin.clear();
+            dmax.clear();
+            let v = |k: usize| x.data[k * w + c];
+            let mut next = 0;
+            for center in 0..t {
+                let right = (center + r).min(t - 1);
+                while next <= right {
+                    while dmin.back().is_some_and(|&b| v(b) >= v(next)) {
+                        dmin.pop_back();
+                    }
+                    dmin.push_back(next);
+                    while dmax.back().is_some_and(|&b| v(b) <= v(next)) {
+                        dmax.pop_back();
+                    }
+                    dmax.push_back(next);
+                    next += 1;
+                }
+                let left = center.saturating_sub(r);
+                while dmin.front().is_some_and(|&f| f < left) {
+                    dmin.pop_front();
+                }
+                while dmax.front().is_some_and(|&f| f < left) {
+                    dmax.pop_front();
+                }
+                lo[center * w + c] = dmin.front().map_or(f32::INFINITY, |&k| v(k));
+                hi[center * w + c] = dmax.front().map_or(f32::NEG_INFINITY, |&k| v(k));
+            }
+        }
+        SeriesEnvelope { width: w, lo, hi }
+    }
+
+    /// Per-row terms `sum_c dist(q[i,c], env(start + i))^2` for an equal-length window at
+    /// `start`, written into `rows` (length n); returns their sum.
+    pub fn lb_rows(&self, q: View<'_>, start: usize, rows: &mut [f64]) -> f64 {
+        let w = self.width;
+        let mut sum = 0.0;
+        for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
+            let t = start + i;
+            let (lo, hi) = (&self.lo[t * w..(t + 1) * w], &self.hi[t * w..(t + 1) * w]);
+            let mut s = 0.0;
+            for ((&v, &a), &b) in q.row(i).iter().zip(lo).zip(hi) {
+                let d = outside(v, a, b);
+                s += d * d;
+            }
+            *out = s;
+            sum += s;
+        }
+        sum
+    }
+}
+
+/// Suffix sums: `suffix[i] = sum of rows[i..]`, with `suffix[n] = 0`.
+pub fn suffix_sums(rows: &[f64]) -> Vec<f64> {
+    let mut s = vec![0.0; rows.len() + 1];
+    for i in (0..rows.len()).rev() {
+        s[i] = s[i + 1] + rows[i];
+    }
+    s
+}

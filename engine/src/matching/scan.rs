@@ -1,0 +1,276 @@
+//! The sequential scan plan: every candidate window, a staged lower-bound cascade, exact
+//! distances with early abandoning, and the exact stopping rule of [`super`].
+
+use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
+use crate::distance::{dtw, euclid, lcss};
+use crate::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim, suffix_sums};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// A queued candidate: its current lower bound (distance units), identity and cascade stage.
+#[derive(Debug, Clone, Copy)]
+struct Item {
+    lb: f64,
+    rank: u32,
+    target: u32,
+    start: u32,
+    len: u32,
+    stage: u8,
+}
+
+impl PartialEq for Item {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Item {}
+impl PartialOrd for Item {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Item {
+    /// Reversed for a min-heap on (lb, name rank, start, len).
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.lb.total_cmp(&self.lb)
+            .then(o.rank.cmp(&self.rank))
+            .then(o.start.cmp(&self.start))
+            .then(o.len.cmp(&self.len))
+    }
+}
+
+/// Bounds and exact distances sum the same terms in different orders; shaving a relative
+/// 1e-10 off every bound keeps rounding from ever lifting a bound above an equal distance.
+fn deflate(lb: f64) -> f64 {
+    lb * (1.0 - 1e-10)
+}
+
+/// Orders matches by `(D, name, s, L)`.
+pub fn sort_matches(v: &mut [Match], targets: &[Target<'_>]) {
+    v.sort_by(|a, b| {
+        a.distance
+            .total_cmp(&b.distance)
+            .then_with(|| targets[a.target].name.cmp(targets[b.target].name))
+            .then(a.start.cmp(&b.start))
+            .then(a.len.cmp(&b.len))
+    });
+}
+
+struct Ctx<'a> {
+    query: &'a Query,
+    targets: &'a [Target<'a>],
+    spec: &'a Spec,
+    n: usize,
+    r: usize,
+    scale: f64,
+    envelopes: Vec<QueryEnvelope>,
+    series_env: Vec<Option<SeriesEnvelope>>,
+    rows: Vec<f64>,
+}
+
+impl Ctx<'_> {
+    fn env(&self, len: usize) -> &QueryEnvelope {
+        let first = self.envelopes[0].len;
+        &self.envelopes[len - first]
+    }
+
+    /// A stronger lower bound (stage 0 -> 1).
+    fn refine(&mut self, it: &Item, stats: &mut Stats) -> f64 {
+        let t = &self.targets[it.target as usize];
+        let x = t.series.window(it.start as usize, it.len as usize);
+        stats.lower_bounds += 1;
+        match self.spec.measure {
+            Measure::Euclid => it.lb,
+            Measure::Dtw(_) => {
+                let stop = f64::INFINITY;
+                let mut lb = self.env(it.len as usize).lb(x, stop);
+                if it.len as usize == self.n
+                    && let Some(se) = &self.series_env[it.target as usize]
+                {
+                    lb = lb.max(se.lb_rows(
+                        self.query.series.view(),
+                        it.start as usize,
+                        &mut self.rows,
+                    ));
+                }
+                deflate(lb.sqrt()).max(it.lb)
+            }
+            Measure::Lcss(_, eps) => {
+                let ub = self
+                    .env(it.len as usize)
+                    .lcss_upper(x, eps)
+                    .min(self.n)
+                    .min(it.len as usize);
+                deflate(1.0 - ub as f64 / self.n.max(it.len as usize) as f64).max(it.lb)
+            }
+        }
+    }
+
+    /// The exact distance, or `None` if abandoned above `tau`.
+    fn exact(&mut self, it: &Item, tau: f64, stats: &mut Stats) -> Option<f64> {
+        stats.exact += 1;
+        let t = &self.targets[it.target as usize];
+        let (s, l) = (it.start as usize, it.len as usize);
+        let x = t.series.window(s, l);
+        let q = self.query.series.view();
+        let d = match self.spec.measure {
+            Measure::Euclid => euclid(q, x, tau),
+            Measure::Dtw(_) => {
+                let suffix = if l == self.n
+                    && let Some(se) = &self.series_env[it.target as usize]
+                {
+                    se.lb_rows(q, s, &mut self.rows);
+                    Some(suffix_sums(&self.rows))
+                } else {
+                    None
+                };
+                dtw(q, x, self.r, tau, suffix.as_deref())
+            }
+            Measure::Lcss(_, eps) => Some(lcss(q, x, self.r, eps).1),
+        };
+        if d.is_none() {
+            stats.abandoned += 1;
+        }
+        d
+    }
+}
+
+/// Runs the scan plan: the exact top-k of `spec` for `query` over `targets`.
+pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Match>, Stats) {
+    let n = query.series.frames();
+    let mut stats = Stats::default();
+    if n == 0 || spec.k == 0 {
+        return (Vec::new(), stats);
+    }
+    let band = match spec.measure {
+        Measure::Euclid => crate::matching::Band::Frames(0),
+        Measure::Dtw(b) | Measure::Lcss(b, _) => b,
+    };
+    let r = band.radius(n);
+    let lens = lengths(n, spec.measure, spec.stretch);
+    let scale = score_scale(spec.measure, n, query.weight_sum);
+    let within_d = spec.within.map_or(f64::INFINITY, |w| w * scale);
+    let q = query.series.view();
+    let envelopes: Vec<QueryEnvelope> = lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
+    let series_env: Vec<Option<SeriesEnvelope>> = targets
+        .iter()
+        .map(|t| matches!(spec.measure, Measure::Dtw(_)).then(|| SeriesEnvelope::new(t.series, r)))
+        .collect();
+    let mut order: Vec<usize> = (0..targets.len()).collect();
+    order.sort_by(|&a, &b| targets[a].name.cmp(targets[b].name));
+    let mut rank = vec![0u32; targets.len()];
+    for (k, &t) in order.iter().enumerate() {
+        rank[t] = k as u32;
+    }
+    let mut ctx = Ctx {
+        query,
+        targets,
+        spec,
+        n,
+        r,
+        scale,
+        envelopes,
+        series_env,
+        rows: vec![0.0; n],
+    };
+
+    // Stage 0: LB_Kim (DTW, Euclid) or 0 (LCSS) for every candidate window.
+    let mut items = Vec::new();
+    for (ti, t) in targets.iter().enumerate() {
+        let frames = t.series.frames();
+        if t.series.width != query.series.width {
+            continue;
+        }
+        for l in lens.clone() {
+            if l > frames {
+                continue;
+            }
+            for s in 0..=frames - l {
+                if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
+                    continue;
+                }
+                stats.candidates += 1;
+                let lb = match spec.measure {
+                    Measure::Lcss(..) => 0.0,
+                    _ => {
+                        stats.lower_bounds += 1;
+                        deflate(lb_kim(q, t.series.window(s, l)).sqrt())
+                    }
+                };
+                if lb <= within_d {
+                    items.push(Item {
+                        lb,
+                        rank: rank[ti],
+                        target: ti as u32,
+                        start: s as u32,
+                        len: l as u32,
+                        stage: 0,
+                    });
+                }
+            }
+        }
+    }
+    let mut heap = BinaryHeap::from(items);
+    let mut computed: Vec<Match> = Vec::new();
+    let mut accepted: Vec<Match> = Vec::new();
+    let kth = |acc: &Vec<Match>| {
+        if acc.len() >= spec.k {
+            acc[spec.k - 1].distance
+        } else {
+            f64::INFINITY
+        }
+    };
+    while let Some(&top) = heap.peek() {
+        let t_cur = kth(&accepted);
+        if top.lb > t_cur || top.lb > within_d {
+            break;
+        }
+        heap.pop();
+        let mut it = top;
+        if it.stage == 0 && !matches!(spec.measure, Measure::Euclid) {
+            it.lb = ctx.refine(&it, &mut stats);
+            it.stage = 1;
+            if it.lb <= within_d {
+                heap.push(it);
+            }
+            continue;
+        }
+        let tau = t_cur.min(within_d);
+        match ctx.exact(&it, tau, &mut stats) {
+            None => {
+                // Abandoned: D > tau strictly. Not final (see the module docs): requeue just
+                // above tau, so the stopping rule (bound > T) can pass it when T stays put.
+                it.lb = it.lb.max(tau.next_up());
+                it.stage = 2;
+                if it.lb <= within_d {
+                    heap.push(it);
+                }
+            }
+            Some(d) => {
+                if d.is_infinite() || d > within_d {
+                    continue;
+                }
+                let m = Match {
+                    target: it.target as usize,
+                    start: it.start as usize,
+                    len: it.len as usize,
+                    distance: d,
+                    score: d / ctx.scale,
+                };
+                let pos = computed.partition_point(|c| {
+                    c.distance
+                        .total_cmp(&m.distance)
+                        .then_with(|| targets[c.target].name.cmp(targets[m.target].name))
+                        .then(c.start.cmp(&m.start))
+                        .then(c.len.cmp(&m.len))
+                        == Ordering::Less
+                });
+                computed.insert(pos, m);
+                if d <= t_cur {
+                    accepted = accept(&computed, n, spec.k, spec.within);
+                }
+            }
+        }
+    }
+    (accept(&computed, n, spec.k, spec.within), stats)
+}

@@ -1,0 +1,302 @@
+//! Distances, lower bounds and the scan plan against literal implementations of the
+//! definitions (brute force).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use mocapdb::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
+use mocapdb::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim};
+use mocapdb::matching::scan::{scan_top_k, sort_matches};
+use mocapdb::matching::{Band, Match, Measure, Query, Spec, Target, accept, lengths, score_scale};
+use mocapdb::motion::FrameRange;
+use proptest::prelude::*;
+
+fn series(width: usize) -> impl Strategy<Value = Series> {
+    (4usize..24).prop_flat_map(move |frames| {
+        prop::collection::vec(-3.0f32..3.0, frames * width).prop_map(move |d| Series::new(width, d))
+    })
+}
+
+/// DTW straight from the definition: full matrix, every cell tested against the band rule.
+fn dtw_literal(q: &Series, x: &Series, r: usize) -> f64 {
+    let (n, l) = (q.frames(), x.frames());
+    let mut acc = vec![f64::INFINITY; n * l];
+    for i in 0..n {
+        for j in 0..l {
+            if !allowed(i, j, n, l, r) {
+                continue;
+            }
+            let c = cost(q.row(i), x.row(j));
+            let prev = if i == 0 && j == 0 {
+                0.0
+            } else {
+                let mut b = f64::INFINITY;
+                if i > 0 {
+                    b = b.min(acc[(i - 1) * l + j]);
+                }
+                if j > 0 {
+                    b = b.min(acc[i * l + j - 1]);
+                }
+                if i > 0 && j > 0 {
+                    b = b.min(acc[(i - 1) * l + j - 1]);
+                }
+                b
+            };
+            acc[i * l + j] = c + prev;
+        }
+    }
+    acc[n * l - 1].sqrt()
+}
+
+fn lcss_literal(q: &Series, x: &Series, r: usize, eps: f64) -> usize {
+    let (n, l) = (q.frames(), x.frames());
+    let mut t = vec![vec![0usize; l + 1]; n + 1];
+    for i in 1..=n {
+        for j in 1..=l {
+            let m = allowed(i - 1, j - 1, n, l, r)
+                && q.row(i - 1)
+                    .iter()
+                    .zip(x.row(j - 1))
+                    .all(|(a, b)| (f64::from(*a) - f64::from(*b)).abs() < eps);
+            t[i][j] = if m {
+                t[i - 1][j - 1] + 1
+            } else {
+                t[i - 1][j].max(t[i][j - 1])
+            };
+        }
+    }
+    t[n][l]
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a.is_infinite() && b.is_infinite()) || (a - b).abs() <= 1e-9 * a.abs().max(1.0)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(mocapdb_tests::proptest_cases(400)))]
+
+    #[test]
+    fn dtw_matches_its_definition(q in series(3), x in series(3), r in 0usize..6) {
+        let want = dtw_literal(&q, &x, r);
+        let got = dtw(q.view(), x.view(), r, f64::INFINITY, None).unwrap();
+        prop_assert!(close(got, want), "{} vs {}", got, want);
+        if let Some((d, path)) = dtw_path(q.view(), x.view(), r) {
+            prop_assert!(close(d, want));
+            let sum: f64 = path.iter().map(|&(i, j)| cost(q.row(i), x.row(j))).sum();
+            prop_assert!(close(sum.sqrt(), want));
+            prop_assert_eq!(path[0], (0, 0));
+            prop_assert_eq!(*path.last().unwrap(), (q.frames() - 1, x.frames() - 1));
+            for w in path.windows(2) {
+                let (di, dj) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+                prop_assert!(di <= 1 && dj <= 1 && di + dj >= 1);
+                prop_assert!(allowed(w[1].0, w[1].1, q.frames(), x.frames(), r));
+            }
+        } else {
+            prop_assert!(want.is_infinite());
+        }
+        // Early abandoning never changes a result at or below the threshold, and when it
+        // gives up the distance really is above it (it may also finish and return D).
+        if want.is_finite() {
+            let kept = dtw(q.view(), x.view(), r, want * 1.0001 + 1e-9, None);
+            prop_assert!(kept.is_some_and(|d| close(d, want)));
+            match dtw(q.view(), x.view(), r, want * 0.5, None) {
+                None => prop_assert!(want > 0.0),
+                Some(d) => prop_assert!(close(d, want)),
+            }
+        }
+    }
+
+    #[test]
+    fn equal_length_dtw_with_zero_band_is_euclid(q in series(2), shift in 0usize..3) {
+        let x = Series::new(2, q.data.iter().map(|v| v + shift as f32 * 0.3).collect());
+        let e = euclid(q.view(), x.view(), f64::INFINITY).unwrap();
+        let d = dtw(q.view(), x.view(), 0, f64::INFINITY, None).unwrap();
+        prop_assert!(close(e, d));
+    }
+
+    #[test]
+    fn lower_bounds_never_exceed_the_distance(q in series(2), x in series(2), r in 0usize..5) {
+        let d2 = dtw_literal(&q, &x, r).powi(2);
+        prop_assert!(lb_kim(q.view(), x.view()) <= d2 * (1.0 + 1e-9) + 1e-12);
+        let env = QueryEnvelope::new(q.view(), x.frames(), r);
+        prop_assert!(env.lb(x.view(), f64::INFINITY) <= d2 * (1.0 + 1e-9) + 1e-12);
+        if q.frames() <= x.frames() {
+            // Equal-length windows of x: the candidate-envelope bound.
+            let se = SeriesEnvelope::new(&x, r);
+            let n = q.frames();
+            let mut rows = vec![0.0; n];
+            for s in 0..=x.frames() - n {
+                let w = Series::new(2, x.window(s, n).data.to_vec());
+                let exact = dtw_literal(&q, &w, r).powi(2);
+                prop_assert!(se.lb_rows(q.view(), s, &mut rows) <= exact * (1.0 + 1e-9) + 1e-12);
+            }
+        }
+        for eps in [0.1, 0.5, 1.5] {
+            let lit = lcss_literal(&q, &x, r, eps);
+            let (got, d) = lcss(q.view(), x.view(), r, eps);
+            prop_assert_eq!(got, lit);
+            prop_assert!((d - (1.0 - lit as f64 / q.frames().max(x.frames()) as f64)).abs() < 1e-12);
+            prop_assert!(env.lcss_upper(x.view(), eps) >= lit);
+        }
+    }
+}
+
+/// Brute force: every candidate's exact distance, sorted, accepted greedily.
+fn brute(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
+    let n = query.series.frames();
+    let scale = score_scale(spec.measure, n, query.weight_sum);
+    let mut all = Vec::new();
+    for (ti, t) in targets.iter().enumerate() {
+        for l in lengths(n, spec.measure, spec.stretch) {
+            if l > t.series.frames() {
+                continue;
+            }
+            for s in 0..=t.series.frames() - l {
+                if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
+                    continue;
+                }
+                let w = Series::new(t.series.width, t.series.window(s, l).data.to_vec());
+                let d = match spec.measure {
+                    Measure::Euclid => {
+                        euclid(query.series.view(), w.view(), f64::INFINITY).unwrap()
+                    }
+                    Measure::Dtw(b) => dtw_literal(&query.series, &w, b.radius(n)),
+                    Measure::Lcss(b, eps) => {
+                        1.0 - lcss_literal(&query.series, &w, b.radius(n), eps) as f64
+                            / n.max(l) as f64
+                    }
+                };
+                all.push(Match {
+                    target: ti,
+                    start: s,
+                    len: l,
+                    distance: d,
+                    score: d / scale,
+                });
+            }
+        }
+    }
+    sort_matches(&mut all, targets);
+    accept(&all, n, spec.k, spec.within)
+}
+
+fn motion_series(seed: u64, frames: usize, width: usize) -> Series {
+    // Smooth random curves with repeats, so there are real near-matches to find.
+    let mut x = seed | 1;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x % 1000) as f32 / 1000.0
+    };
+    let phases: Vec<(f32, f32)> = (0..width)
+        .map(|_| (next() * 6.0, 0.2 + next() * 0.5))
+        .collect();
+    let data = (0..frames)
+        .flat_map(|t| {
+            phases
+                .iter()
+                .map(move |(p, f)| ((t as f32 * f) + p).sin())
+                .collect::<Vec<_>>()
+        })
+        .zip(std::iter::repeat_with(next))
+        .map(|(v, noise)| v + 0.3 * (noise - 0.5))
+        .collect();
+    Series::new(width, data)
+}
+
+fn spec_strategy() -> impl Strategy<Value = Spec> {
+    let measure = prop_oneof![
+        Just(Measure::Euclid),
+        (0usize..4).prop_map(|r| Measure::Dtw(Band::Frames(r))),
+        (0.0f64..30.0).prop_map(|p| Measure::Dtw(Band::Percent(p))),
+        (0usize..3, 0.2f64..1.5).prop_map(|(r, e)| Measure::Lcss(Band::Frames(r), e)),
+    ];
+    (
+        measure,
+        1usize..6,
+        prop::option::of(0.05f64..1.0),
+        prop::option::of(0.0f64..40.0),
+    )
+        .prop_map(|(measure, k, within, stretch)| Spec {
+            measure,
+            k,
+            within,
+            stretch,
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(mocapdb_tests::proptest_cases(250)))]
+
+    #[test]
+    fn scan_equals_brute_force(
+        spec in spec_strategy(),
+        seeds in prop::collection::vec(any::<u64>(), 1..4),
+        frames in 20usize..70,
+        n in 4usize..14,
+        qstart in 0usize..8,
+        width in 1usize..4,
+    ) {
+        let serieses: Vec<Series> = seeds.iter().enumerate().map(|(i, s)| motion_series(*s, frames + i * 7, width)).collect();
+        let names: Vec<String> = (0..serieses.len()).map(|i| format!("m{}", serieses.len() - i)).collect();
+        let q = Series::new(width, serieses[0].window(qstart, n).data.to_vec());
+        let query = Query { series: q, weight_sum: width as f64 };
+        let targets: Vec<Target<'_>> = serieses.iter().enumerate().map(|(i, s)| Target {
+            name: &names[i],
+            series: s,
+            exclude: (i == 0).then_some(FrameRange { start: qstart, end: qstart + n }),
+        }).collect();
+        let want = brute(&query, &targets, &spec);
+        let (got, stats) = scan_top_k(&query, &targets, &spec);
+        prop_assert_eq!(got.len(), want.len(), "{:?}\ngot {:?}\nwant {:?}", spec, got, want);
+        for (g, w) in got.iter().zip(&want) {
+            prop_assert_eq!((g.target, g.start, g.len), (w.target, w.start, w.len), "{:?}", spec);
+            prop_assert!((g.distance - w.distance).abs() <= 1e-5 * w.distance.abs().max(1e-9));
+        }
+        prop_assert!(stats.exact <= stats.candidates + stats.abandoned);
+    }
+}
+
+/// A smooth random walk per column, like a joint curve.
+fn walk_series(seed: u64, frames: usize, width: usize) -> Series {
+    let mut x = seed | 1;
+    let mut v = vec![0.0f32; width];
+    let mut vel = vec![0.0f32; width];
+    let mut data = Vec::with_capacity(frames * width);
+    for _ in 0..frames {
+        for c in 0..width {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            vel[c] = 0.95 * vel[c] + ((x % 2001) as f32 / 1000.0 - 1.0) * 0.05;
+            v[c] += vel[c];
+            data.push(v[c]);
+        }
+    }
+    Series::new(width, data)
+}
+
+#[test]
+fn the_scan_prunes_on_a_longer_series() {
+    let long = walk_series(42, 20_000, 6);
+    let q = Series::new(6, long.window(5000, 120).data.to_vec());
+    let query = Query {
+        series: q,
+        weight_sum: 6.0,
+    };
+    let targets = [Target {
+        name: "long",
+        series: &long,
+        exclude: Some(FrameRange {
+            start: 5000,
+            end: 5120,
+        }),
+    }];
+    let spec = Spec {
+        measure: Measure::Dtw(Band::Percent(10.0)),
+        k: 5,
+        ..Spec::default()
+    };
+    let (got, stats) = scan_top_k(&query, &targets, &spec);
+    assert_eq!(got.len(), 5);
+    assert!(stats.pruned() > 0.5, "{stats:?}");
+}
