@@ -1,0 +1,277 @@
+//! Retrieval quality: `cargo bench -p mocapdb --bench retrieval`.
+//!
+//! Protocol (the independent measurement): for every take, 1 s query clips centred at
+//! 25%, 50% and 75% of it; the top 10 (exact scan plan) among the *other* takes of the same
+//! dataset; precision@10 = the share of the 10 from a take with the same action label. Takes
+//! are resampled to 30 fps. Labels: Bandai from file names (`dataset-1_{action}_{style}_{id}`),
+//! CMU from the descriptions in `../shared/mocap/README.md` (run, walk or jump), synthetic
+//! takes from the generator's ground truth (a match is relevant if it overlaps an instance of
+//! the query's action by at least half its length; queries are instances' middle seconds).
+
+use mocapdb::features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
+use mocapdb::formats::{BvhOptions, read_bvh};
+use mocapdb::matching::prepare::{query, select, series};
+use mocapdb::matching::scan::scan_top_k;
+use mocapdb::matching::{Band, Measure, Spec, Target};
+use mocapdb::motion::{FrameRange, Motion};
+use mocapdb::synthetic::{self, Label};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+struct Take {
+    name: String,
+    label: String,
+    motion: Motion,
+    features: MotionFeatures,
+    /// Ground-truth instances (synthetic only).
+    instances: Vec<Label>,
+}
+
+fn resample(m: &Motion, fps: f64) -> Motion {
+    let step = (m.fps() / fps).round().max(1.0) as usize;
+    if step == 1 {
+        return m.clone();
+    }
+    let frames = m.frame_count().div_ceil(step);
+    let mut curves = Vec::with_capacity(frames * m.skeleton().channel_count());
+    for c in 0..m.skeleton().channel_count() {
+        curves.extend(m.curve(c).iter().step_by(step));
+    }
+    Motion::new(
+        m.name(),
+        m.skeleton().clone(),
+        m.frame_time() * step as f64,
+        frames,
+        curves,
+    )
+    .unwrap_or_else(|_| m.clone())
+}
+
+fn take(name: String, label: String, motion: Motion) -> Take {
+    let motion = resample(&motion, 30.0);
+    let features = MotionFeatures::compute(&motion);
+    Take {
+        name,
+        label,
+        motion,
+        features,
+        instances: Vec::new(),
+    }
+}
+
+fn shared() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap")
+}
+
+fn bandai() -> Vec<Take> {
+    let dir = shared().join("bvh/bandai-namco-ds1");
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return out;
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "bvh"))
+        .collect();
+    paths.sort();
+    for p in paths {
+        let stem = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let label = stem.split('_').nth(1).unwrap_or("?").to_string();
+        if let Ok(b) = read_bvh(&p, BvhOptions::default()) {
+            out.push(take(stem, label, b.motion));
+        }
+    }
+    out
+}
+
+fn cmu() -> Vec<Take> {
+    let readme = std::fs::read_to_string(shared().join("README.md")).unwrap_or_default();
+    let mut labels = BTreeMap::new();
+    for line in readme.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() > 8 && cells[1].starts_with('`') && cells[1].ends_with(".bvh`") {
+            let file = cells[1].trim_matches('`').to_string();
+            let desc = cells[8].split('—').next().unwrap_or("").to_lowercase();
+            let class = if desc.contains("run") {
+                "run"
+            } else if desc.contains("walk") {
+                "walk"
+            } else if desc.contains("jump") {
+                "jump"
+            } else {
+                continue;
+            };
+            labels.insert(file, class.to_string());
+        }
+    }
+    let dir = shared().join("bvh/cmu-daz-przestr");
+    let mut out = Vec::new();
+    for (file, class) in labels {
+        let p = dir.join(&file);
+        if let Ok(b) = read_bvh(&p, BvhOptions::default()) {
+            out.push(take(file, class, b.motion));
+        }
+    }
+    out
+}
+
+fn synthetic_takes() -> Vec<Take> {
+    (0..4u64)
+        .map(|seed| {
+            let t = synthetic::generate(&synthetic::Config {
+                seconds: 60.0,
+                seed: 100 + seed,
+                fps: 30.0,
+                ..Default::default()
+            });
+            let mut tk = take(format!("synthetic-{seed}"), String::new(), t.motion);
+            tk.instances = t.labels;
+            tk
+        })
+        .collect()
+}
+
+fn matrix(t: &Take, space: FeatureSpace) -> &FeatureMatrix {
+    t.features.get(space)
+}
+
+/// Mean precision@10 and per-class means.
+fn evaluate(
+    takes: &[Take],
+    space: FeatureSpace,
+    measure: Measure,
+) -> (f64, BTreeMap<String, f64>, f64) {
+    let mut per: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    let started = Instant::now();
+    let mut queries = 0;
+    for (qi, q) in takes.iter().enumerate() {
+        let qm = matrix(q, space);
+        let Ok(sel) = select(qm, &default_weights(&q.motion, qm)) else {
+            continue;
+        };
+        let len = (q.motion.fps().round() as usize).max(4);
+        let clips: Vec<(FrameRange, String)> = if q.instances.is_empty() {
+            [0.25, 0.5, 0.75]
+                .iter()
+                .filter_map(|p| {
+                    let mid = (q.motion.frame_count() as f64 * p) as usize;
+                    let start = mid.saturating_sub(len / 2);
+                    (start + len <= q.motion.frame_count()).then(|| {
+                        (
+                            FrameRange {
+                                start,
+                                end: start + len,
+                            },
+                            q.label.clone(),
+                        )
+                    })
+                })
+                .collect()
+        } else {
+            q.instances
+                .iter()
+                .filter(|l| l.end - l.start >= len)
+                .map(|l| {
+                    let start = (l.start + l.end) / 2 - len / 2;
+                    (
+                        FrameRange {
+                            start,
+                            end: start + len,
+                        },
+                        l.action.name().to_string(),
+                    )
+                })
+                .collect()
+        };
+        let others: Vec<(usize, mocapdb::distance::Series)> = takes
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != qi)
+            .filter_map(|(i, t)| series(matrix(t, space), &sel).map(|s| (i, s)))
+            .collect();
+        let targets: Vec<Target<'_>> = others
+            .iter()
+            .map(|(i, s)| Target {
+                name: &takes[*i].name,
+                series: s,
+                exclude: None,
+            })
+            .collect();
+        for (range, label) in clips {
+            let Ok(qq) = query(qm, range, &sel) else {
+                continue;
+            };
+            let spec = Spec {
+                measure,
+                k: 10,
+                within: None,
+                stretch: None,
+            };
+            let (found, _) = scan_top_k(&qq, &targets, &spec);
+            queries += 1;
+            let relevant = found
+                .iter()
+                .filter(|m| {
+                    let t = &takes[others[m.target].0];
+                    if t.instances.is_empty() {
+                        t.label == label
+                    } else {
+                        t.instances.iter().any(|l| {
+                            l.action.name() == label
+                                && overlap(l.start, l.end, m.start, m.start + m.len) * 2 >= m.len
+                        })
+                    }
+                })
+                .count();
+            let e = per.entry(label).or_default();
+            e.0 += relevant as f64 / 10.0;
+            e.1 += 1;
+        }
+    }
+    let total: f64 = per.values().map(|(s, _)| s).sum();
+    let n: usize = per.values().map(|(_, c)| c).sum();
+    let classes = per
+        .into_iter()
+        .map(|(k, (s, c))| (k, s / c as f64))
+        .collect();
+    let ms_per_query = started.elapsed().as_secs_f64() * 1e3 / queries.max(1) as f64;
+    (total / n.max(1) as f64, classes, ms_per_query)
+}
+
+fn overlap(a0: usize, a1: usize, b0: usize, b1: usize) -> usize {
+    a1.min(b1).saturating_sub(a0.max(b0))
+}
+
+fn main() {
+    let sets: Vec<(&str, Vec<Take>)> = vec![
+        ("synthetic (4 x 60 s)", synthetic_takes()),
+        ("CMU daz (56 takes)", cmu()),
+        ("Bandai (27 takes)", bandai()),
+    ];
+    println!("| data | space | measure | P@10 | per class | ms/query |");
+    println!("|---|---|---|---:|---|---:|");
+    for (name, takes) in &sets {
+        if takes.is_empty() {
+            println!("| {name} | - | - | - | missing: ../shared/mocap not found | - |");
+            continue;
+        }
+        for space in FeatureSpace::ALL {
+            for (mname, measure) in [
+                ("DTW 10%", Measure::Dtw(Band::Percent(10.0))),
+                ("Euclid", Measure::Euclid),
+            ] {
+                let (p, classes, ms) = evaluate(takes, space, measure);
+                let cls: Vec<String> = classes.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
+                println!(
+                    "| {name} | {} | {mname} | {p:.3} | {} | {ms:.1} |",
+                    space.name(),
+                    cls.join(", "),
+                );
+            }
+        }
+    }
+}
