@@ -112,12 +112,13 @@ proptest! {
         prop_assert!(close(e, d));
     }
 
+    /// The scan relies on `LB * (1 - 1e-5) <= D` (bounds sum in f64, cell costs in f32).
     #[test]
     fn lower_bounds_never_exceed_the_distance(q in series(2), x in series(2), r in 0usize..5) {
-        let d2 = dtw_literal(&q, &x, r).powi(2);
-        prop_assert!(lb_kim(q.view(), x.view()) <= d2 * (1.0 + 1e-9) + 1e-12);
+        let d2 = dtw_literal(&q, &x, r).powi(2) / (1.0 - 1e-5f64).powi(2);
+        prop_assert!(lb_kim(q.view(), x.view()) <= d2 + 1e-12);
         let env = QueryEnvelope::new(q.view(), x.frames(), r);
-        prop_assert!(env.lb(x.view(), f64::INFINITY) <= d2 * (1.0 + 1e-9) + 1e-12);
+        prop_assert!(env.lb(x.view(), f64::INFINITY) <= d2 + 1e-12);
         if q.frames() <= x.frames() {
             // Equal-length windows of x: the candidate-envelope bound.
             let se = SeriesEnvelope::new(&x, r);
@@ -125,8 +126,8 @@ proptest! {
             let mut rows = vec![0.0; n];
             for s in 0..=x.frames() - n {
                 let w = Series::new(2, x.window(s, n).data.to_vec());
-                let exact = dtw_literal(&q, &w, r).powi(2);
-                prop_assert!(se.lb_rows(q.view(), s, &mut rows) <= exact * (1.0 + 1e-9) + 1e-12);
+                let exact = dtw_literal(&q, &w, r).powi(2) / (1.0 - 1e-5f64).powi(2);
+                prop_assert!(se.lb_rows(q.view(), s, &mut rows) <= exact + 1e-12);
             }
         }
         for eps in [0.1, 0.5, 1.5] {

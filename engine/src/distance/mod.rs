@@ -86,16 +86,26 @@ impl<'a> View<'a> {
     }
 }
 
-/// `sum_c (a_c - b_c)^2`.
+/// `sum_c (a_c - b_c)^2`, summed in `f32` over eight independent lanes (so the compiler
+/// vectorises it) and returned as `f64` for the path sums. The relative rounding error is
+/// about 1e-7; bounds are deflated by more than that (see `matching::scan`).
 #[inline]
 pub fn cost(a: &[f32], b: &[f32]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| {
-            let d = f64::from(*x) - f64::from(*y);
-            d * d
-        })
-        .sum()
+    let mut lanes = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            let d = x[k] - y[k];
+            lanes[k] += d * d;
+        }
+    }
+    let mut tail = 0.0f32;
+    for (x, y) in ra.iter().zip(rb) {
+        let d = x - y;
+        tail += d * d;
+    }
+    f64::from(lanes.iter().sum::<f32>() + tail)
 }
 
 /// The allowed `j` range `[lo, hi]` of row `i` for query length `n`, window length `l` and

@@ -39,10 +39,11 @@ impl Ord for Item {
     }
 }
 
-/// Bounds and exact distances sum the same terms in different orders; shaving a relative
-/// 1e-10 off every bound keeps rounding from ever lifting a bound above an equal distance.
+/// Bounds (summed in `f64`) and exact distances (cell costs summed in `f32`) round
+/// differently; shaving a relative 1e-5 off every bound, far above `f32` rounding of a
+/// cell sum, keeps a bound from ever rising above an equal distance.
 fn deflate(lb: f64) -> f64 {
-    lb * (1.0 - 1e-10)
+    lb * (1.0 - 1e-5)
 }
 
 /// Orders matches by `(D, name, s, L)`.

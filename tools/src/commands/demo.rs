@@ -1,12 +1,17 @@
 //! `mocapdb demo`: the main job on generated data.
 //!
 //! What it shows grows with the engine. Today: a labelled synthetic take is generated, written
-//! as BVH, read back (checking the round trip and timing the parse), and its body model,
-//! groups and feature spaces are reported next to the ground-truth labels.
+//! as BVH, read back (checking the round trip and timing the parse), its body model, groups
+//! and feature spaces are reported next to the ground-truth labels, and two MATCH searches
+//! (every kick; every walk by the legs only) run on it with the exact scan plan, each match
+//! shown beside its ground-truth label.
 
 use super::CliError;
 use mocapdb::formats::{self, BvhOptions};
-use mocapdb::synthetic::{self, Action};
+use mocapdb::matching::prepare::{self, WeightSpec, resolve_weights, select};
+use mocapdb::matching::scan::scan_top_k;
+use mocapdb::matching::{Band, Measure, Spec, Target};
+use mocapdb::synthetic::{self, Action, Label};
 use mocapdb::{BodyParts, FeatureSpace, MotionFeatures, default_weights};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -128,6 +133,120 @@ fn demo_in(dir: &Path, seconds: f64, seed: u64) -> Result<(), CliError> {
         .map(|&j| s.joint(j).name.as_str())
         .collect();
     println!("  group legs = {}", legs.join(" "));
-    println!("\nnext: matching (MATCH ... WITH dtw) arrives with the matching-engine issue.");
+    for (action, weights, title) in [
+        (
+            Action::Kick,
+            WeightSpec::default(),
+            "find every kick (rotations, DTW 10%, default weights)",
+        ),
+        (
+            Action::Walk,
+            WeightSpec {
+                only: true,
+                entries: vec![("legs".into(), 1.0)],
+            },
+            "find every walk, legs only (WEIGHTS ONLY (legs = 1))",
+        ),
+    ] {
+        demo_match(m, &features, &take.labels, action, &weights, title)?;
+    }
+    println!(
+        "\nThese searches run the exact sequential scan plan in memory; the on-disk index plan, the query"
+    );
+    println!("language and the shell arrive with the next issues.");
+    Ok(())
+}
+
+/// One MATCH: the middle second of the first instance of `action` as the query, the top 10 in
+/// the rest of the take.
+fn demo_match(
+    m: &mocapdb::Motion,
+    features: &MotionFeatures,
+    labels: &[Label],
+    action: Action,
+    weights: &WeightSpec,
+    title: &str,
+) -> Result<(), CliError> {
+    let Some(q) = labels.iter().find(|l| l.action == action) else {
+        return Ok(());
+    };
+    let matrix = features.get(FeatureSpace::Rotations);
+    let w = resolve_weights(m, matrix, weights)?;
+    let sel = select(matrix, &w)?;
+    let second = m.fps().round() as usize;
+    let start = ((q.start + q.end) / 2)
+        .saturating_sub(second / 2)
+        .max(q.start);
+    let range = mocapdb::FrameRange {
+        start,
+        end: (start + second).min(q.end),
+    };
+    let query = prepare::query(matrix, range, &sel)?;
+    let Some(target_series) = prepare::series(matrix, &sel) else {
+        return Ok(());
+    };
+    let targets = [Target {
+        name: m.name(),
+        series: &target_series,
+        exclude: Some(range),
+    }];
+    let spec = Spec {
+        measure: Measure::Dtw(Band::Percent(10.0)),
+        k: 10,
+        within: None,
+        stretch: None,
+    };
+    let t = Instant::now();
+    let (found, stats) = scan_top_k(&query, &targets, &spec);
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    println!(
+        "\nMATCH demo[{}:{}] ({} frames): {title}, LIMIT 10",
+        range.start,
+        range.end,
+        range.len()
+    );
+    println!("  rank  range          score   ground truth");
+    let mut relevant = 0;
+    for (i, f) in found.iter().enumerate() {
+        let truth = labels
+            .iter()
+            .map(|l| {
+                (
+                    l,
+                    l.end
+                        .min(f.start + f.len)
+                        .saturating_sub(l.start.max(f.start)),
+                )
+            })
+            .max_by_key(|(_, o)| *o)
+            .filter(|(_, o)| *o > 0);
+        let label = match truth {
+            Some((l, o)) => {
+                if l.action == action && o * 2 >= f.len {
+                    relevant += 1;
+                }
+                format!("{} [{}:{})", l.action.name(), l.start, l.end)
+            }
+            None => "transition".to_string(),
+        };
+        println!(
+            "  {:>4}  [{:>5}:{:>5})  {:>6.3}  {label}",
+            i + 1,
+            f.start,
+            f.start + f.len,
+            f.score
+        );
+    }
+    let others = labels
+        .iter()
+        .filter(|l| l.action == action && !l.range().overlaps(&range))
+        .count();
+    println!(
+        "  {relevant} of the top 10 lie on a {} instance (the take has {others} besides the query's); {} candidate windows, {} exact distances ({:.1}% pruned), {ms:.0} ms",
+        action.name(),
+        stats.candidates,
+        stats.exact,
+        stats.pruned() * 100.0
+    );
     Ok(())
 }
