@@ -147,17 +147,23 @@ fn child_index(entries: &Entries, key: &[u8]) -> usize {
         .count()
 }
 
-/// Looks a name up; returns its record blob.
-pub(crate) fn lookup(src: &impl PageRead, root: Root, key: &[u8]) -> Result<Option<BlobId>> {
-    if root.page == 0 {
-        return Ok(None);
-    }
+/// A corrupt height must not send a descent through dozens of levels.
+fn check_height(root: Root) -> Result<()> {
     if root.height > MAX_HEIGHT {
         return Err(Error::corrupted(
             root.page,
             "catalog tree is implausibly deep",
         ));
     }
+    Ok(())
+}
+
+/// Looks a name up; returns its record blob.
+pub(crate) fn lookup(src: &impl PageRead, root: Root, key: &[u8]) -> Result<Option<BlobId>> {
+    if root.page == 0 {
+        return Ok(None);
+    }
+    check_height(root)?;
     let mut page = root.page;
     for level in (0..=root.height).rev() {
         let entries = read_node(src, page, level)?;
@@ -181,12 +187,7 @@ pub(crate) fn scan(src: &impl PageRead, root: Root) -> Result<Vec<(Vec<u8>, Blob
     if root.page == 0 {
         return Ok(out);
     }
-    if root.height > MAX_HEIGHT {
-        return Err(Error::corrupted(
-            root.page,
-            "catalog tree is implausibly deep",
-        ));
-    }
+    check_height(root)?;
     let mut stack = vec![(root.page, root.height)];
     while let Some((page, level)) = stack.pop() {
         let entries = read_node(src, page, level)?;

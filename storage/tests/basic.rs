@@ -135,11 +135,10 @@ fn file_lock_refuses_a_second_process_handle() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn readers_keep_their_snapshot_while_a_writer_commits() {
-    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+/// Commits `text` as the only blob of record "m".
+fn put_version(db: &Database, text: &str) {
     let mut w = db.begin_write().unwrap();
-    let b = w.write_blob(b"version 1").unwrap();
+    let b = w.write_blob(text.as_bytes()).unwrap();
     w.put_record(
         "m",
         &Record {
@@ -149,19 +148,15 @@ fn readers_keep_their_snapshot_while_a_writer_commits() {
     )
     .unwrap();
     w.commit().unwrap();
+}
+
+#[test]
+fn readers_keep_their_snapshot_while_a_writer_commits() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    put_version(&db, "version 1");
     let old = db.begin_read();
     for v in 2..50u32 {
-        let mut w = db.begin_write().unwrap();
-        let b = w.write_blob(format!("version {v}").as_bytes()).unwrap();
-        w.put_record(
-            "m",
-            &Record {
-                data: vec![],
-                blobs: vec![b],
-            },
-        )
-        .unwrap();
-        w.commit().unwrap();
+        put_version(&db, &format!("version {v}"));
     }
     let rec = old.get_record("m").unwrap().unwrap();
     assert_eq!(old.blob(rec.blobs[0]).unwrap(), b"version 1");
