@@ -4,6 +4,7 @@
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
 use crate::distance::{dtw, euclid, lcss};
 use crate::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim, suffix_sums};
+use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -46,15 +47,27 @@ fn deflate(lb: f64) -> f64 {
     lb * (1.0 - 1e-5)
 }
 
+/// Items worked on in parallel per step of the search.
+const BATCH: usize = 32;
+
+/// What a worker did to one item.
+enum Step {
+    Refined(f64),
+    Exact(Option<f64>),
+}
+
+/// The ranking order `(D, name, s, L)`.
+fn cmp_matches(a: &Match, b: &Match, targets: &[Target<'_>]) -> Ordering {
+    a.distance
+        .total_cmp(&b.distance)
+        .then_with(|| targets[a.target].name.cmp(targets[b.target].name))
+        .then(a.start.cmp(&b.start))
+        .then(a.len.cmp(&b.len))
+}
+
 /// Orders matches by `(D, name, s, L)`.
 pub fn sort_matches(v: &mut [Match], targets: &[Target<'_>]) {
-    v.sort_by(|a, b| {
-        a.distance
-            .total_cmp(&b.distance)
-            .then_with(|| targets[a.target].name.cmp(targets[b.target].name))
-            .then(a.start.cmp(&b.start))
-            .then(a.len.cmp(&b.len))
-    });
+    v.sort_by(|a, b| cmp_matches(a, b, targets));
 }
 
 struct Ctx<'a> {
@@ -66,7 +79,6 @@ struct Ctx<'a> {
     scale: f64,
     envelopes: Vec<QueryEnvelope>,
     series_env: Vec<Option<SeriesEnvelope>>,
-    rows: Vec<f64>,
 }
 
 impl Ctx<'_> {
@@ -76,10 +88,9 @@ impl Ctx<'_> {
     }
 
     /// A stronger lower bound (stage 0 -> 1).
-    fn refine(&mut self, it: &Item, stats: &mut Stats) -> f64 {
+    fn refine(&self, it: &Item) -> f64 {
         let t = &self.targets[it.target as usize];
         let x = t.series.window(it.start as usize, it.len as usize);
-        stats.lower_bounds += 1;
         match self.spec.measure {
             Measure::Euclid => it.lb,
             Measure::Dtw(_) => {
@@ -88,11 +99,8 @@ impl Ctx<'_> {
                 if it.len as usize == self.n
                     && let Some(se) = &self.series_env[it.target as usize]
                 {
-                    lb = lb.max(se.lb_rows(
-                        self.query.series.view(),
-                        it.start as usize,
-                        &mut self.rows,
-                    ));
+                    let mut rows = vec![0.0; self.n];
+                    lb = lb.max(se.lb_rows(self.query.series.view(), it.start as usize, &mut rows));
                 }
                 deflate(lb.sqrt()).max(it.lb)
             }
@@ -108,31 +116,27 @@ impl Ctx<'_> {
     }
 
     /// The exact distance, or `None` if abandoned above `tau`.
-    fn exact(&mut self, it: &Item, tau: f64, stats: &mut Stats) -> Option<f64> {
-        stats.exact += 1;
+    fn exact(&self, it: &Item, tau: f64) -> Option<f64> {
         let t = &self.targets[it.target as usize];
         let (s, l) = (it.start as usize, it.len as usize);
         let x = t.series.window(s, l);
         let q = self.query.series.view();
-        let d = match self.spec.measure {
+        match self.spec.measure {
             Measure::Euclid => euclid(q, x, tau),
             Measure::Dtw(_) => {
                 let suffix = if l == self.n
                     && let Some(se) = &self.series_env[it.target as usize]
                 {
-                    se.lb_rows(q, s, &mut self.rows);
-                    Some(suffix_sums(&self.rows))
+                    let mut rows = vec![0.0; self.n];
+                    se.lb_rows(q, s, &mut rows);
+                    Some(suffix_sums(&rows))
                 } else {
                     None
                 };
                 dtw(q, x, self.r, tau, suffix.as_deref())
             }
             Measure::Lcss(_, eps) => Some(lcss(q, x, self.r, eps).1),
-        };
-        if d.is_none() {
-            stats.abandoned += 1;
         }
-        d
     }
 }
 
@@ -163,7 +167,7 @@ pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Ma
     for (k, &t) in order.iter().enumerate() {
         rank[t] = k as u32;
     }
-    let mut ctx = Ctx {
+    let ctx = Ctx {
         query,
         targets,
         spec,
@@ -172,7 +176,6 @@ pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Ma
         scale,
         envelopes,
         series_env,
-        rows: vec![0.0; n],
     };
 
     // Stage 0: LB_Kim (DTW, Euclid) or 0 (LCSS) for every candidate window.
@@ -226,51 +229,71 @@ pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Ma
         if top.lb > t_cur || top.lb > within_d {
             break;
         }
-        heap.pop();
-        let mut it = top;
-        if it.stage == 0 && !matches!(spec.measure, Measure::Euclid) {
-            it.lb = ctx.refine(&it, &mut stats);
-            it.stage = 1;
-            if it.lb <= within_d {
-                heap.push(it);
+        // Pop a batch of items that are all still live, and work on them in parallel. Doing
+        // an item the sequential order would have pruned later wastes time, never exactness;
+        // the merge below runs in pop order, so results do not depend on thread timing.
+        let mut batch = Vec::with_capacity(BATCH);
+        while batch.len() < BATCH {
+            match heap.peek() {
+                Some(it) if it.lb <= t_cur && it.lb <= within_d => batch.extend(heap.pop()),
+                _ => break,
             }
-            continue;
         }
         let tau = t_cur.min(within_d);
-        match ctx.exact(&it, tau, &mut stats) {
-            None => {
-                // Abandoned: D > tau strictly. Not final (see the module docs): requeue just
-                // above tau, so the stopping rule (bound > T) can pass it when T stays put.
-                it.lb = it.lb.max(tau.next_up());
-                it.stage = 2;
-                if it.lb <= within_d {
-                    heap.push(it);
+        let work: Vec<Step> = batch
+            .par_iter()
+            .map(|it| {
+                if it.stage == 0 && !matches!(spec.measure, Measure::Euclid) {
+                    Step::Refined(ctx.refine(it))
+                } else {
+                    Step::Exact(ctx.exact(it, tau))
+                }
+            })
+            .collect();
+        let mut dirty = false;
+        for (mut it, step) in batch.into_iter().zip(work) {
+            match step {
+                Step::Refined(lb) => {
+                    stats.lower_bounds += 1;
+                    it.lb = lb;
+                    it.stage = 1;
+                    if it.lb <= within_d {
+                        heap.push(it);
+                    }
+                }
+                Step::Exact(None) => {
+                    stats.exact += 1;
+                    stats.abandoned += 1;
+                    // Abandoned: D > tau strictly. Not final (see the module docs): requeue
+                    // just above tau, so the stopping rule (bound > T) can pass it when T
+                    // stays put.
+                    it.lb = it.lb.max(tau.next_up());
+                    it.stage = 2;
+                    if it.lb <= within_d {
+                        heap.push(it);
+                    }
+                }
+                Step::Exact(Some(d)) => {
+                    stats.exact += 1;
+                    if d.is_infinite() || d > within_d {
+                        continue;
+                    }
+                    let m = Match {
+                        target: it.target as usize,
+                        start: it.start as usize,
+                        len: it.len as usize,
+                        distance: d,
+                        score: d / ctx.scale,
+                    };
+                    let pos =
+                        computed.partition_point(|c| cmp_matches(c, &m, targets) == Ordering::Less);
+                    computed.insert(pos, m);
+                    dirty |= d <= t_cur;
                 }
             }
-            Some(d) => {
-                if d.is_infinite() || d > within_d {
-                    continue;
-                }
-                let m = Match {
-                    target: it.target as usize,
-                    start: it.start as usize,
-                    len: it.len as usize,
-                    distance: d,
-                    score: d / ctx.scale,
-                };
-                let pos = computed.partition_point(|c| {
-                    c.distance
-                        .total_cmp(&m.distance)
-                        .then_with(|| targets[c.target].name.cmp(targets[m.target].name))
-                        .then(c.start.cmp(&m.start))
-                        .then(c.len.cmp(&m.len))
-                        == Ordering::Less
-                });
-                computed.insert(pos, m);
-                if d <= t_cur {
-                    accepted = accept(&computed, n, spec.k, spec.within);
-                }
-            }
+        }
+        if dirty {
+            accepted = accept(&computed, n, spec.k, spec.within);
         }
     }
     (accept(&computed, n, spec.k, spec.within), stats)
