@@ -301,3 +301,61 @@ fn the_scan_prunes_on_a_longer_series() {
     assert_eq!(got.len(), 5);
     assert!(stats.pruned() > 0.5, "{stats:?}");
 }
+
+/// CLUSTER 2 on the top 10 of a kick query over a synthetic take: the kicks form one cluster,
+/// led by the best match, with its medoid flagged.
+#[test]
+fn cluster_separates_kicks_from_the_rest() {
+    use mocapdb::matching::cluster::cluster_matches;
+    use mocapdb::matching::prepare::{query, select, series};
+    use mocapdb::synthetic::{self, Action};
+    use mocapdb::{FeatureSpace, MotionFeatures, default_weights};
+    let take = synthetic::generate(&synthetic::Config {
+        seconds: 60.0,
+        seed: 1,
+        fps: 30.0,
+        ..Default::default()
+    });
+    let f = MotionFeatures::compute(&take.motion);
+    let m = f.get(FeatureSpace::Rotations);
+    let sel = select(m, &default_weights(&take.motion, m)).unwrap();
+    let kick = take
+        .labels
+        .iter()
+        .find(|l| l.action == Action::Kick)
+        .unwrap();
+    let range = FrameRange {
+        start: kick.start + 5,
+        end: kick.start + 35,
+    };
+    let q = query(m, range, &sel).unwrap();
+    let s = series(m, &sel).unwrap();
+    let targets = [Target {
+        name: "take",
+        series: &s,
+        exclude: Some(range),
+    }];
+    let spec = Spec {
+        measure: Measure::Dtw(Band::Percent(10.0)),
+        k: 10,
+        ..Spec::default()
+    };
+    let (found, _) = scan_top_k(&q, &targets, &spec);
+    assert_eq!(found.len(), 10);
+    let is_kick = |mm: &Match| {
+        take.labels.iter().any(|l| {
+            l.action == Action::Kick && l.start <= mm.start && mm.start + mm.len <= l.end + 5
+        })
+    };
+    assert!(is_kick(&found[0]), "the best match is a kick");
+    let c = cluster_matches(&q, &targets, &found, spec.measure, 2);
+    assert_eq!(c.cluster[0], 0);
+    assert_eq!(c.medoid.iter().filter(|&&x| x).count(), 2);
+    for (mm, &id) in found.iter().zip(&c.cluster) {
+        assert_eq!(
+            id == 0,
+            is_kick(mm),
+            "kicks and only kicks in cluster 0: {mm:?}"
+        );
+    }
+}

@@ -22,6 +22,7 @@
 //! abandoned candidate goes back into the queue with its bound raised to the abandon
 //! threshold, and is computed again if the search ever reaches that bound.
 
+pub mod cluster;
 pub mod prepare;
 pub mod scan;
 
