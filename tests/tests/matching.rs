@@ -359,3 +359,98 @@ fn cluster_separates_kicks_from_the_rest() {
         );
     }
 }
+
+fn literal_distance(q: &Series, w: &Series, measure: Measure, n: usize) -> f64 {
+    match measure {
+        Measure::Euclid => euclid(q.view(), w.view(), f64::INFINITY).unwrap(),
+        Measure::Dtw(b) => dtw_literal(q, w, b.radius(n)),
+        Measure::Lcss(b, eps) => {
+            1.0 - lcss_literal(q, w, b.radius(n), eps) as f64 / q.frames().max(w.frames()) as f64
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(mocapdb_tests::proptest_cases(120)))]
+
+    /// EXCLUDE (area and clip) in the scan equals the literal rules applied to brute force.
+    #[test]
+    fn exclusions_equal_the_literal_rules(
+        spec in spec_strategy(),
+        seeds in prop::collection::vec(any::<u64>(), 2..4),
+        frames in 24usize..60,
+        n in 4usize..10,
+        p in 4usize..9,
+        area_x in 0.05f64..0.6,
+        clip_x in 0.05f64..0.6,
+    ) {
+        use mocapdb::matching::exclude::{Exclusion, clip_matches};
+        use mocapdb::matching::scan::scan_top_k_excluding;
+        let width = 2;
+        let main: Vec<Series> = seeds.iter().map(|s| motion_series(*s, frames, width)).collect();
+        let arms: Vec<Series> = seeds.iter().map(|s| motion_series(s ^ 0xABCD, frames, 2)).collect();
+        let names: Vec<String> = (0..main.len()).map(|i| format!("t{i}")).collect();
+        let qrange = FrameRange { start: 2, end: 2 + n };
+        let query = Query { series: Series::new(width, main[0].window(2, n).data.to_vec()), weight_sum: width as f64 };
+        let area_q = Query { series: Series::new(2, arms[0].window(2, n).data.to_vec()), weight_sum: 2.0 };
+        let neg = Query { series: Series::new(width, main[1].window(5, p).data.to_vec()), weight_sum: width as f64 };
+        let targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s, exclude: (i == 0).then_some(qrange) }).collect();
+        let neg_targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s, exclude: None }).collect();
+        let exclusions = vec![
+            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(Some).collect(), within: area_x },
+            Exclusion::Clip { starts: clip_matches(&neg, &neg_targets, spec.measure, clip_x), len: p },
+        ];
+        // The literal rules.
+        let nscale = score_scale(spec.measure, p, neg.weight_sum);
+        let bad: Vec<Vec<usize>> = main
+            .iter()
+            .map(|s| (0..=s.frames() - p).filter(|&v| {
+                let w = Series::new(width, s.window(v, p).data.to_vec());
+                literal_distance(&neg.series, &w, spec.measure, p) / nscale <= clip_x
+            }).collect())
+            .collect();
+        prop_assert_eq!(&bad, match &exclusions[1] { Exclusion::Clip { starts, .. } => starts, _ => unreachable!() });
+        let ascale = score_scale(spec.measure, n, 2.0);
+        let dropped = |t: usize, s: usize, l: usize| {
+            let w = Series::new(2, arms[t].window(s, l).data.to_vec());
+            let area = literal_distance(&area_q.series, &w, spec.measure, n) / ascale <= area_x;
+            let clip = bad[t].iter().any(|&v| (v + p).min(s + l).saturating_sub(v.max(s)) >= p.div_ceil(2));
+            area || clip
+        };
+        let mut all: Vec<Match> = brute_all(&query, &targets, &spec).into_iter().filter(|m| !dropped(m.target, m.start, m.len)).collect();
+        sort_matches(&mut all, &targets);
+        let want = accept(&all, n, spec.k, spec.within);
+        let (got, _) = scan_top_k_excluding(&query, &targets, &spec, &exclusions);
+        let key = |v: &[Match]| v.iter().map(|m| (m.target, m.start, m.len)).collect::<Vec<_>>();
+        prop_assert_eq!(key(&got), key(&want), "{:?}", spec);
+    }
+}
+
+/// Every candidate with its literal distance (no ranking).
+fn brute_all(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
+    let n = query.series.frames();
+    let scale = score_scale(spec.measure, n, query.weight_sum);
+    let mut all = Vec::new();
+    for (ti, t) in targets.iter().enumerate() {
+        for l in lengths(n, spec.measure, spec.stretch) {
+            if l > t.series.frames() {
+                continue;
+            }
+            for s in 0..=t.series.frames() - l {
+                if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
+                    continue;
+                }
+                let w = Series::new(t.series.width, t.series.window(s, l).data.to_vec());
+                let d = literal_distance(&query.series, &w, spec.measure, n);
+                all.push(Match {
+                    target: ti,
+                    start: s,
+                    len: l,
+                    distance: d,
+                    score: d / scale,
+                });
+            }
+        }
+    }
+    all
+}

@@ -23,6 +23,7 @@
 //! threshold, and is computed again if the search ever reaches that bound.
 
 pub mod cluster;
+pub mod exclude;
 pub mod prepare;
 pub mod scan;
 
@@ -143,6 +144,8 @@ pub struct Stats {
     pub exact: u64,
     /// Exact computations abandoned early.
     pub abandoned: u64,
+    /// Candidates dropped by EXCLUDE clauses.
+    pub excluded: u64,
 }
 
 impl Stats {

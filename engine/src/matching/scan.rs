@@ -1,6 +1,7 @@
 //! The sequential scan plan: every candidate window, a staged lower-bound cascade, exact
 //! distances with early abandoning, and the exact stopping rule of [`super`].
 
+use super::exclude::Exclusion;
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
 use crate::distance::{dtw, euclid, lcss};
 use crate::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim, suffix_sums};
@@ -142,6 +143,17 @@ impl Ctx<'_> {
 
 /// Runs the scan plan: the exact top-k of `spec` for `query` over `targets`.
 pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Match>, Stats) {
+    scan_top_k_excluding(query, targets, spec, &[])
+}
+
+/// The scan plan with negative clauses (see [`super::exclude`]): a candidate any of them drops
+/// leaves the ranking before acceptance.
+pub fn scan_top_k_excluding(
+    query: &Query,
+    targets: &[Target<'_>],
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+) -> (Vec<Match>, Stats) {
     let n = query.series.frames();
     let mut stats = Stats::default();
     if n == 0 || spec.k == 0 {
@@ -276,6 +288,17 @@ pub fn scan_top_k(query: &Query, targets: &[Target<'_>], spec: &Spec) -> (Vec<Ma
                 Step::Exact(Some(d)) => {
                     stats.exact += 1;
                     if d.is_infinite() || d > within_d {
+                        continue;
+                    }
+                    if exclusions.iter().any(|e| {
+                        e.drops(
+                            it.target as usize,
+                            it.start as usize,
+                            it.len as usize,
+                            spec.measure,
+                        )
+                    }) {
+                        stats.excluded += 1;
                         continue;
                     }
                     let m = Match {
