@@ -7,6 +7,7 @@
 //! CMU from the descriptions in `../shared/mocap/README.md` (run, walk or jump), synthetic
 //! takes from the generator's ground truth (a match is relevant if it overlaps an instance of
 //! the query's action by at least half its length; queries are instances' middle seconds).
+//! A fourth row per data set adds the rotations' velocity columns at weight 0.01.
 
 use mocapdb::features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
@@ -24,6 +25,8 @@ struct Take {
     label: String,
     motion: Motion,
     features: MotionFeatures,
+    /// `rotations` plus its velocity columns.
+    rot_vel: FeatureMatrix,
     /// Ground-truth instances (synthetic only).
     instances: Vec<Label>,
 }
@@ -51,11 +54,13 @@ fn resample(m: &Motion, fps: f64) -> Motion {
 fn take(name: String, label: String, motion: Motion) -> Take {
     let motion = resample(&motion, 30.0);
     let features = MotionFeatures::compute(&motion);
+    let rot_vel = features.rotations.with_velocities(motion.frame_time());
     Take {
         name,
         label,
         motion,
         features,
+        rot_vel,
         instances: Vec::new(),
     }
 }
@@ -135,14 +140,34 @@ fn synthetic_takes() -> Vec<Take> {
         .collect()
 }
 
-fn matrix(t: &Take, space: FeatureSpace) -> &FeatureMatrix {
-    t.features.get(space)
+/// A feature space, or `None` for rotations with velocity columns.
+fn matrix(t: &Take, space: Option<FeatureSpace>) -> &FeatureMatrix {
+    match space {
+        Some(s) => t.features.get(s),
+        None => &t.rot_vel,
+    }
+}
+
+/// Default weights, plus `VEL_WEIGHT` on velocity columns of joints that are weighted.
+const VEL_WEIGHT: f32 = 0.01;
+
+fn weights(t: &Take, m: &FeatureMatrix) -> Vec<f32> {
+    let mut w = default_weights(&t.motion, m);
+    for (c, col) in m.columns().iter().enumerate() {
+        if col.velocity {
+            let base = m
+                .find(col.name.trim_end_matches(".vel"))
+                .map_or(0.0, |b| w[b]);
+            w[c] = if base > 0.0 { VEL_WEIGHT } else { 0.0 };
+        }
+    }
+    w
 }
 
 /// Mean precision@10 and per-class means.
 fn evaluate(
     takes: &[Take],
-    space: FeatureSpace,
+    space: Option<FeatureSpace>,
     measure: Measure,
 ) -> (f64, BTreeMap<String, f64>, f64) {
     let mut per: BTreeMap<String, (f64, usize)> = BTreeMap::new();
@@ -150,7 +175,7 @@ fn evaluate(
     let mut queries = 0;
     for (qi, q) in takes.iter().enumerate() {
         let qm = matrix(q, space);
-        let Ok(sel) = select(qm, &default_weights(&q.motion, qm)) else {
+        let Ok(sel) = select(qm, &weights(q, qm)) else {
             continue;
         };
         let len = (q.motion.fps().round() as usize).max(4);
@@ -259,7 +284,9 @@ fn main() {
             println!("| {name} | - | - | - | missing: ../shared/mocap not found | - |");
             continue;
         }
-        for space in FeatureSpace::ALL {
+        let spaces = FeatureSpace::ALL.into_iter().map(Some).chain([None]);
+        for space in spaces {
+            let label = space.map_or("rotations + .vel (w 0.01)", FeatureSpace::name);
             for (mname, measure) in [
                 ("DTW 10%", Measure::Dtw(Band::Percent(10.0))),
                 ("Euclid", Measure::Euclid),
@@ -267,9 +294,8 @@ fn main() {
                 let (p, classes, ms) = evaluate(takes, space, measure);
                 let cls: Vec<String> = classes.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
                 println!(
-                    "| {name} | {} | {mname} | {p:.3} | {} | {ms:.1} |",
-                    space.name(),
-                    cls.join(", "),
+                    "| {name} | {label} | {mname} | {p:.3} | {} | {ms:.1} |",
+                    cls.join(", ")
                 );
             }
         }
