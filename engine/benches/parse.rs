@@ -7,31 +7,15 @@
 
 use mocapdb::formats::{BvhOptions, parse_bvh};
 use mocapdb::synthetic;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+mod common;
 
-fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    paths.sort();
-    for p in paths {
-        if p.is_dir() {
-            collect(&p, out);
-        } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")) {
-            out.push(p);
-        }
-    }
-}
+use std::path::PathBuf;
+use std::time::Instant;
 
 fn main() {
     let arg = std::env::args().skip(1).find(|a| !a.starts_with('-'));
-    let dir = arg
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap"));
-    let mut paths = Vec::new();
-    collect(&dir, &mut paths);
+    let dir = arg.map(PathBuf::from).unwrap_or_else(common::shared_mocap);
+    let paths = common::bvh_files(&dir);
     let inputs: Vec<(String, Vec<u8>)> = if paths.is_empty() {
         println!(
             "{} has no BVH files: benchmarking 4 generated 60 s takes instead",

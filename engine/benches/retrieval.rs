@@ -9,6 +9,8 @@
 //! the query's action by at least half its length; queries are instances' middle seconds).
 //! A fourth row per data set adds the rotations' velocity columns at weight 0.01.
 
+mod common;
+
 use mocapdb::features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
 use mocapdb::matching::prepare::{query, select, series};
@@ -17,7 +19,7 @@ use mocapdb::matching::{Band, Measure, Spec, Target};
 use mocapdb::motion::{FrameRange, Motion};
 use mocapdb::synthetic::{self, Label};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 struct Take {
@@ -65,12 +67,8 @@ fn take(name: String, label: String, motion: Motion) -> Take {
     }
 }
 
-fn shared() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap")
-}
-
 fn bandai() -> Vec<Take> {
-    let dir = shared().join("bvh/bandai-namco-ds1");
+    let dir = common::shared_mocap().join("bvh/bandai-namco-ds1");
     let mut out = Vec::new();
     let Ok(entries) = std::fs::read_dir(&dir) else {
         return out;
@@ -94,7 +92,8 @@ fn bandai() -> Vec<Take> {
 }
 
 fn cmu() -> Vec<Take> {
-    let readme = std::fs::read_to_string(shared().join("README.md")).unwrap_or_default();
+    let readme =
+        std::fs::read_to_string(common::shared_mocap().join("README.md")).unwrap_or_default();
     let mut labels = BTreeMap::new();
     for line in readme.lines() {
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
@@ -113,7 +112,7 @@ fn cmu() -> Vec<Take> {
             labels.insert(file, class.to_string());
         }
     }
-    let dir = shared().join("bvh/cmu-daz-przestr");
+    let dir = common::shared_mocap().join("bvh/cmu-daz-przestr");
     let mut out = Vec::new();
     for (file, class) in labels {
         let p = dir.join(&file);

@@ -14,30 +14,11 @@ use mocapdb::matching::scan::scan_top_k;
 use mocapdb::matching::{Band, Measure, Spec, Target};
 use mocapdb::motion::{FrameRange, Motion};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+mod common;
 use std::time::Instant;
 
-fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    paths.sort();
-    for p in paths {
-        if p.is_dir() {
-            collect(&p, out);
-        } else if p.extension().is_some_and(|e| e == "bvh") {
-            out.push(p);
-        }
-    }
-}
-
 fn main() {
-    let mut paths = Vec::new();
-    collect(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap"),
-        &mut paths,
-    );
+    let paths = common::bvh_files(&common::shared_mocap());
     if paths.is_empty() {
         println!("../shared/mocap not found: nothing to measure");
         return;

@@ -142,41 +142,9 @@ proptest! {
 
 /// Brute force: every candidate's exact distance, sorted, accepted greedily.
 fn brute(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
-    let n = query.series.frames();
-    let scale = score_scale(spec.measure, n, query.weight_sum);
-    let mut all = Vec::new();
-    for (ti, t) in targets.iter().enumerate() {
-        for l in lengths(n, spec.measure, spec.stretch) {
-            if l > t.series.frames() {
-                continue;
-            }
-            for s in 0..=t.series.frames() - l {
-                if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
-                    continue;
-                }
-                let w = Series::new(t.series.width, t.series.window(s, l).data.to_vec());
-                let d = match spec.measure {
-                    Measure::Euclid => {
-                        euclid(query.series.view(), w.view(), f64::INFINITY).unwrap()
-                    }
-                    Measure::Dtw(b) => dtw_literal(&query.series, &w, b.radius(n)),
-                    Measure::Lcss(b, eps) => {
-                        1.0 - lcss_literal(&query.series, &w, b.radius(n), eps) as f64
-                            / n.max(l) as f64
-                    }
-                };
-                all.push(Match {
-                    target: ti,
-                    start: s,
-                    len: l,
-                    distance: d,
-                    score: d / scale,
-                });
-            }
-        }
-    }
+    let mut all = brute_all(query, targets, spec);
     sort_matches(&mut all, targets);
-    accept(&all, n, spec.k, spec.within)
+    accept(&all, query.series.frames(), spec.k, spec.within)
 }
 
 fn motion_series(seed: u64, frames: usize, width: usize) -> Series {
