@@ -55,8 +55,8 @@ pub enum Command {
         #[arg(long)]
         labels: Option<PathBuf>,
     },
-    /// Run the demo on generated data: generate a labelled take, write and re-read it as BVH,
-    /// and report what the engine derives from it.
+    /// Run the demo on generated data: a labelled take, round-tripped through BVH, searched for
+    /// every kick and every walk, with each match shown beside its ground truth.
     Demo {
         /// Length of the generated take in seconds.
         #[arg(long, default_value_t = 60.0)]
