@@ -64,6 +64,17 @@ pub enum Error {
         /// Frame count of the motion.
         frames: usize,
     },
+    /// The database file refused or failed an operation.
+    Storage(mocapdb_storage::Error),
+    /// A motion name that is already taken in the database.
+    MotionExists(String),
+    /// A stored record that does not decode (written by a newer or damaged build).
+    BadRecord {
+        /// The motion.
+        motion: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A joint, channel, group or glob that names nothing in the skeleton.
     UnknownName {
         /// What kind of name it was (`joint`, `group`, `channel`).
@@ -93,6 +104,14 @@ impl fmt::Display for Error {
                 "frame range [{start}:{end}) does not fit a motion of {frames} frames \
                  (ranges are half-open: 0 <= start < end <= {frames})"
             ),
+            Error::Storage(e) => write!(f, "database: {e}"),
+            Error::MotionExists(n) => write!(
+                f,
+                "a motion named '{n}' already exists (use another name, or delete or rename it first)"
+            ),
+            Error::BadRecord { motion, message } => {
+                write!(f, "stored motion '{motion}' cannot be read: {message}")
+            }
             Error::UnknownName {
                 kind,
                 name,
@@ -112,8 +131,15 @@ impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Error::Io { source, .. } => Some(source),
+            Error::Storage(e) => Some(e),
             _ => None,
         }
+    }
+}
+
+impl From<mocapdb_storage::Error> for Error {
+    fn from(e: mocapdb_storage::Error) -> Error {
+        Error::Storage(e)
     }
 }
 

@@ -96,6 +96,22 @@ pub struct FeatureMatrix {
 }
 
 impl FeatureMatrix {
+    /// Reassembles a matrix from its parts (as stored in a database), checking that the
+    /// values fill `columns.len() * frames`.
+    pub fn from_parts(
+        space: FeatureSpace,
+        columns: Vec<FeatureColumn>,
+        frames: usize,
+        data: Vec<f32>,
+    ) -> Option<FeatureMatrix> {
+        (data.len() == columns.len().checked_mul(frames)?).then_some(FeatureMatrix {
+            space,
+            columns,
+            frames,
+            data,
+        })
+    }
+
     /// The feature space.
     pub fn space(&self) -> FeatureSpace {
         self.space
@@ -277,22 +293,7 @@ impl MotionFeatures {
             rotation,
             velocity: false,
         };
-        let angles = FeatureMatrix {
-            space: FeatureSpace::Angles,
-            columns: (0..skeleton.channel_count())
-                .map(|c| {
-                    let ch = skeleton.channels()[c];
-                    FeatureColumn {
-                        name: skeleton.channel_name(c),
-                        joint: ch.joint,
-                        rotation: ch.kind.is_rotation(),
-                        velocity: false,
-                    }
-                })
-                .collect(),
-            frames,
-            data: motion.curves().to_vec(),
-        };
+        let angles = MotionFeatures::compute_angles(motion);
         let rotations = FeatureMatrix {
             space: FeatureSpace::Rotations,
             columns: rot_joints
@@ -323,6 +324,28 @@ impl MotionFeatures {
             angles,
             rotations,
             positions,
+        }
+    }
+
+    /// The `angles` space: the motion's channels as they are.
+    pub fn compute_angles(motion: &Motion) -> FeatureMatrix {
+        let skeleton = motion.skeleton();
+        let frames = motion.frame_count();
+        FeatureMatrix {
+            space: FeatureSpace::Angles,
+            columns: (0..skeleton.channel_count())
+                .map(|c| {
+                    let ch = skeleton.channels()[c];
+                    FeatureColumn {
+                        name: skeleton.channel_name(c),
+                        joint: ch.joint,
+                        rotation: ch.kind.is_rotation(),
+                        velocity: false,
+                    }
+                })
+                .collect(),
+            frames,
+            data: motion.curves().to_vec(),
         }
     }
 

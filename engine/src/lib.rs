@@ -25,6 +25,7 @@
 #![forbid(unsafe_code)]
 
 pub mod body_parts;
+pub mod database;
 pub mod distance;
 pub mod error;
 pub mod features;

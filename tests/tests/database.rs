@@ -1,0 +1,193 @@
+//! Motions stored in a database file read back exactly.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use mocapdb::database::MotionDb;
+use mocapdb::formats::{BvhOptions, read_bvh};
+use mocapdb::synthetic::{self, Config};
+use mocapdb::{Error, FeatureSpace, MotionFeatures};
+use mocapdb_tests::{files_with_ext, shared_dir};
+
+fn temp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mocapdb-dbtest-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("motions.mocapdb");
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+#[test]
+fn motions_and_features_round_trip_through_a_file() {
+    let path = temp("roundtrip");
+    let a = synthetic::generate(&Config {
+        seconds: 8.0,
+        seed: 3,
+        name: "walk_a".into(),
+        ..Default::default()
+    })
+    .motion;
+    let b = synthetic::generate(&Config {
+        seconds: 5.0,
+        seed: 4,
+        fps: 30.0,
+        name: "run_b".into(),
+        ..Default::default()
+    })
+    .motion;
+    {
+        let db = MotionDb::create(&path).unwrap();
+        db.insert(&a).unwrap();
+        db.insert(&b).unwrap();
+        assert!(matches!(db.insert(&a), Err(Error::MotionExists(n)) if n == "walk_a"));
+    }
+    let db = MotionDb::open(&path).unwrap();
+    assert_eq!(db.names().unwrap(), vec!["run_b", "walk_a"]);
+    for m in [&a, &b] {
+        let back = db.load(m.name()).unwrap().unwrap();
+        assert_eq!(&back, m, "bit-identical curves, skeleton and frame time");
+        let stored = db.load_features(m.name()).unwrap().unwrap();
+        let fresh = MotionFeatures::compute(m);
+        assert_eq!(stored, fresh);
+        assert_eq!(
+            stored.get(FeatureSpace::Rotations).data(),
+            fresh.rotations.data()
+        );
+    }
+    assert!(db.load("nope").unwrap().is_none());
+    let report = db.storage().check();
+    assert!(report.is_clean(), "{:#?}", report.problems);
+    let _ = std::fs::remove_dir_all(path.parent().unwrap());
+}
+
+#[test]
+fn delete_and_rename() {
+    let db = MotionDb::in_memory().unwrap();
+    let m = synthetic::generate(&Config {
+        seconds: 2.0,
+        fps: 30.0,
+        name: "clip".into(),
+        ..Default::default()
+    })
+    .motion;
+    db.insert(&m).unwrap();
+    let mut other = m.clone();
+    other.set_name("other");
+    db.insert(&other).unwrap();
+    assert!(matches!(
+        db.rename("clip", "other"),
+        Err(Error::MotionExists(_))
+    ));
+    db.rename("clip", "renamed").unwrap();
+    assert!(db.load("clip").unwrap().is_none());
+    let mut expect = m.clone();
+    expect.set_name("renamed");
+    assert_eq!(db.load("renamed").unwrap().unwrap(), expect);
+    db.delete("renamed").unwrap();
+    assert!(matches!(
+        db.delete("renamed"),
+        Err(Error::UnknownName { .. })
+    ));
+    assert_eq!(db.names().unwrap(), vec!["other"]);
+    assert!(db.storage().check().is_clean());
+    // Deleting frees the curves: the file stops growing under repeated import and delete.
+    let len = |db: &MotionDb| db.storage().meta().page_count;
+    for _ in 0..3 {
+        db.insert(&m).unwrap();
+        db.delete("clip").unwrap();
+    }
+    let settled = len(&db);
+    for _ in 0..20 {
+        db.insert(&m).unwrap();
+        db.delete("clip").unwrap();
+    }
+    assert!(
+        len(&db) <= settled + 4,
+        "{} pages after 20 more rounds, {settled} before",
+        len(&db)
+    );
+}
+
+#[test]
+fn every_shared_bvh_imports_and_reads_back() {
+    let Some(main) = shared_dir("mocap") else {
+        return;
+    };
+    let path = temp("shared");
+    let db = MotionDb::create(&path).unwrap();
+    let files = files_with_ext(&main, "bvh");
+    for p in &files {
+        let m = read_bvh(p, BvhOptions::default()).unwrap().motion;
+        db.insert(&m)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    }
+    drop(db);
+    let db = MotionDb::open(&path).unwrap();
+    assert_eq!(db.names().unwrap().len(), files.len());
+    for p in &files {
+        let m = read_bvh(p, BvhOptions::default()).unwrap().motion;
+        assert_eq!(db.load(m.name()).unwrap().unwrap(), m, "{}", p.display());
+    }
+    let report = db.storage().check();
+    assert!(report.is_clean(), "{:#?}", report.problems);
+    let _ = std::fs::remove_dir_all(path.parent().unwrap());
+}
+
+/// A power cut at any I/O of an import leaves the motion entirely present or entirely absent.
+#[test]
+fn an_import_is_atomic_under_power_cuts() {
+    use mocapdb_storage::sim::{CrashBackend, SimRng};
+    use mocapdb_storage::{Database, MemBackend};
+    let first = synthetic::generate(&Config {
+        seconds: 2.0,
+        fps: 30.0,
+        seed: 8,
+        name: "first".into(),
+        ..Default::default()
+    })
+    .motion;
+    let second = synthetic::generate(&Config {
+        seconds: 3.0,
+        fps: 30.0,
+        seed: 9,
+        name: "second".into(),
+        ..Default::default()
+    })
+    .motion;
+    let base = CrashBackend::new();
+    MotionDb::from_storage(Database::create_with(Box::new(base.clone())).unwrap())
+        .insert(&first)
+        .unwrap();
+    let image = base.current();
+    // Count the import's I/O operations on a copy.
+    let probe = CrashBackend::from_bytes(&image);
+    let before = probe.ops();
+    MotionDb::from_storage(Database::open_with(Box::new(probe.clone()), false).unwrap())
+        .insert(&second)
+        .unwrap();
+    let ops = probe.ops() - before;
+    let (mut present, mut absent) = (0, 0);
+    for k in 0..ops {
+        let sim = CrashBackend::from_bytes(&image);
+        let db = MotionDb::from_storage(Database::open_with(Box::new(sim.clone()), false).unwrap());
+        sim.fail_after(k);
+        assert!(db.insert(&second).is_err());
+        for seed in 0..3 {
+            let img = sim.crash_image(&mut SimRng::new(k * 7 + seed));
+            let back = MotionDb::from_storage(
+                Database::open_with(Box::new(MemBackend::from_bytes(&img)), false).unwrap(),
+            );
+            assert!(back.storage().check().is_clean());
+            assert_eq!(back.load("first").unwrap().unwrap(), first);
+            match back.load("second").unwrap() {
+                Some(m) => {
+                    assert_eq!(m, second, "a present import is complete");
+                    present += 1;
+                }
+                None => absent += 1,
+            }
+        }
+    }
+    assert!(
+        absent > 0 && ops >= 4,
+        "{ops} I/O points, {present} present, {absent} absent"
+    );
+}
