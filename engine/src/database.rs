@@ -357,3 +357,94 @@ fn not_found(e: mocapdb_storage::Error, name: &str) -> Error {
         e => Error::Storage(e),
     }
 }
+
+/// One match of a database search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Found {
+    /// Motion name.
+    pub motion: String,
+    /// Half-open frame range `[start, end)`.
+    pub range: crate::motion::FrameRange,
+    /// The measure's distance.
+    pub distance: f64,
+    /// The score (see [`crate::matching`]).
+    pub score: f64,
+}
+
+/// The answer of [`MotionDb::search`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchResult {
+    /// The matches, best first.
+    pub matches: Vec<Found>,
+    /// What the scan did.
+    pub stats: crate::matching::Stats,
+    /// Motions skipped because they lack a column the query weights.
+    pub skipped: usize,
+}
+
+impl MotionDb {
+    /// The exact top-k of `spec` for frames `range` of motion `name`, in feature space `space`
+    /// with `weights`, over every motion of the database (the sequential scan plan).
+    pub fn search(
+        &self,
+        name: &str,
+        range: crate::motion::FrameRange,
+        space: FeatureSpace,
+        weights: &crate::matching::prepare::WeightSpec,
+        spec: &crate::matching::Spec,
+    ) -> Result<SearchResult> {
+        use crate::matching::prepare::{query, resolve_weights, select, series};
+        use crate::matching::{Target, scan::scan_top_k};
+        let motion = self.load(name)?.ok_or_else(|| Error::UnknownName {
+            kind: "motion",
+            name: name.to_string(),
+            suggestion: crate::body_parts::nearest(name, self.names().unwrap_or_default()),
+        })?;
+        let features = self
+            .load_features(name)?
+            .ok_or_else(|| bad(name, "features missing".into()))?;
+        let matrix = features.get(space);
+        let sel = select(matrix, &resolve_weights(&motion, matrix, weights)?)?;
+        let q = query(matrix, range, &sel)?;
+        let mut owned = Vec::new();
+        let mut skipped = 0;
+        for other in self.names()? {
+            let f = if other == name {
+                features.clone()
+            } else {
+                self.load_features(&other)?
+                    .ok_or_else(|| bad(&other, "features missing".into()))?
+            };
+            match series(f.get(space), &sel) {
+                Some(s) => owned.push((other, s)),
+                None => skipped += 1,
+            }
+        }
+        let targets: Vec<Target<'_>> = owned
+            .iter()
+            .map(|(n, s)| Target {
+                name: n,
+                series: s,
+                exclude: (n == name).then_some(range),
+            })
+            .collect();
+        let (found, stats) = scan_top_k(&q, &targets, spec);
+        let matches = found
+            .into_iter()
+            .map(|m| Found {
+                motion: owned[m.target].0.clone(),
+                range: crate::motion::FrameRange {
+                    start: m.start,
+                    end: m.start + m.len,
+                },
+                distance: m.distance,
+                score: m.score,
+            })
+            .collect();
+        Ok(SearchResult {
+            matches,
+            stats,
+            skipped,
+        })
+    }
+}

@@ -191,3 +191,88 @@ fn an_import_is_atomic_under_power_cuts() {
         "{ops} I/O points, {present} present, {absent} absent"
     );
 }
+
+/// A search over the database finds, in other motions, the instances of the query's action.
+#[test]
+fn search_over_the_database_finds_the_other_kicks() {
+    use mocapdb::matching::prepare::WeightSpec;
+    use mocapdb::matching::{Band, Measure, Spec};
+    use mocapdb::motion::FrameRange;
+    use mocapdb::synthetic::Action;
+    let db = MotionDb::in_memory().unwrap();
+    let takes: Vec<_> = (0..3u64)
+        .map(|i| {
+            synthetic::generate(&Config {
+                seconds: 30.0,
+                fps: 30.0,
+                seed: 20 + i,
+                name: format!("take{i}"),
+                ..Default::default()
+            })
+        })
+        .collect();
+    for t in &takes {
+        db.insert(&t.motion).unwrap();
+    }
+    let kick = takes[0]
+        .labels
+        .iter()
+        .find(|l| l.action == Action::Kick)
+        .unwrap();
+    let range = FrameRange {
+        start: kick.start + 5,
+        end: kick.start + 35,
+    };
+    let spec = Spec {
+        measure: Measure::Dtw(Band::Percent(10.0)),
+        k: 5,
+        ..Spec::default()
+    };
+    let res = db
+        .search(
+            "take0",
+            range,
+            FeatureSpace::Rotations,
+            &WeightSpec::default(),
+            &spec,
+        )
+        .unwrap();
+    assert_eq!(res.skipped, 0);
+    assert_eq!(res.matches.len(), 5);
+    let kicks: usize = takes
+        .iter()
+        .map(|t| t.labels.iter().filter(|l| l.action == Action::Kick).count())
+        .sum::<usize>()
+        - 1;
+    let is_kick = |f: &mocapdb::database::Found| {
+        let t = takes.iter().find(|t| t.motion.name() == f.motion).unwrap();
+        t.labels.iter().any(|l| {
+            l.action == Action::Kick && l.start <= f.range.start + 5 && f.range.end <= l.end + 5
+        })
+    };
+    let hits = res
+        .matches
+        .iter()
+        .take(kicks.min(5))
+        .filter(|f| is_kick(f))
+        .count();
+    assert_eq!(hits, kicks.min(5), "{:#?}", res.matches);
+    assert!(
+        !res.matches
+            .iter()
+            .any(|f| f.motion == "take0" && f.range.overlaps(&range))
+    );
+    assert!(matches!(
+        db.search(
+            "tak0",
+            range,
+            FeatureSpace::Rotations,
+            &WeightSpec::default(),
+            &spec
+        ),
+        Err(mocapdb::Error::UnknownName {
+            suggestion: Some(_),
+            ..
+        })
+    ));
+}
