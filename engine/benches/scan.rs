@@ -45,6 +45,21 @@ fn main() {
             .push(i);
     }
     let frames: usize = motions.iter().map(|(_, m, _)| m.frame_count()).sum();
+    for (label, stretch, queries) in [("", None, 50usize), (", STRETCH 20%", Some(20.0), 20)] {
+        run(&motions, &groups, stretch, queries, label, frames);
+    }
+}
+
+type Loaded = (String, Motion, MotionFeatures);
+
+fn run(
+    motions: &[Loaded],
+    groups: &BTreeMap<Vec<String>, Vec<usize>>,
+    stretch: Option<f64>,
+    queries: usize,
+    label: &str,
+    frames: usize,
+) {
     let mut x = 0x9E37_79B9_7F4A_7C15u64;
     let mut next = move || {
         x ^= x << 13;
@@ -53,7 +68,7 @@ fn main() {
         x
     };
     let (mut times, mut pruned, mut windows) = (Vec::new(), Vec::new(), 0u64);
-    while times.len() < 50 {
+    while times.len() < queries {
         let qi = (next() % motions.len() as u64) as usize;
         let (_, qm, qf) = &motions[qi];
         let len = 60 + (next() % 181) as usize;
@@ -95,7 +110,7 @@ fn main() {
             measure: Measure::Dtw(Band::Percent(10.0)),
             k: 10,
             within: None,
-            stretch: None,
+            stretch,
         };
         let t = Instant::now();
         let (_, stats) = scan_top_k(&q, &targets, &spec);
@@ -105,21 +120,22 @@ fn main() {
     }
     times.sort_by(f64::total_cmp);
     pruned.sort_by(f64::total_cmp);
+    let (med, p95) = (queries / 2, (queries * 95 / 100).min(queries - 1));
     println!(
-        "W-real scan plan: {} takes, {frames} frames, {} skeleton groups; 50 queries of 60-240 frames",
+        "W-real scan plan: {} takes, {frames} frames, {} skeleton groups; {queries} queries of 60-240 frames",
         motions.len(),
         groups.len()
     );
     println!(
-        "  rotations, default weights, DTW 10%, k = 10, {} thread(s) (RAYON_NUM_THREADS)",
+        "  rotations, default weights, DTW 10%{label}, k = 10, {} thread(s) (RAYON_NUM_THREADS)",
         rayon::current_num_threads()
     );
     println!(
         "  latency median {:.1} ms, p95 {:.1} ms; pruned median {:.1}% (min {:.1}%); {:.0} candidate windows per query",
-        times[25],
-        times[47],
-        pruned[25] * 100.0,
+        times[med],
+        times[p95],
+        pruned[med] * 100.0,
         pruned[0] * 100.0,
-        windows as f64 / 50.0
+        windows as f64 / queries as f64
     );
 }

@@ -177,6 +177,60 @@ impl SeriesEnvelope {
     }
 }
 
+/// Where each query row's band lies in a window of length `l`: row `i` may use window columns
+/// `[a_i, b_i]`, which lie within `centre_i +- half` for `centre_i = (a_i + b_i) / 2` and
+/// `half = max_i ceil((b_i - a_i) / 2)`. A sliding envelope of half-width `half` around
+/// `start + centre_i` therefore contains the row's band, for any `l` (not only `l = n`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RowBands {
+    /// Per row, the band's centre in window coordinates.
+    pub centres: Vec<usize>,
+    /// The envelope half-width that covers every row's band.
+    pub half: usize,
+}
+
+impl RowBands {
+    /// The row bands of a query of `n` frames against windows of `l`, radius `r`; `None` if
+    /// some row has no allowed cell (then no window of this length has a path).
+    pub fn new(n: usize, l: usize, r: usize) -> Option<RowBands> {
+        let mut centres = Vec::with_capacity(n);
+        let mut half = 0;
+        for i in 0..n {
+            let (a, b) = crate::distance::row_range(i, n, l, r)?;
+            centres.push((a + b) / 2);
+            half = half.max((b - a).div_ceil(2));
+        }
+        Some(RowBands { centres, half })
+    }
+}
+
+impl SeriesEnvelope {
+    /// Per-row terms for a window of any length at `start`, with `self` built at half-width
+    /// `bands.half`: `sum_c dist(q[i,c], env(start + centre_i))^2`. Returns their sum.
+    pub fn lb_rows_banded(
+        &self,
+        q: View<'_>,
+        start: usize,
+        bands: &RowBands,
+        rows: &mut [f64],
+    ) -> f64 {
+        let w = self.width;
+        let mut sum = 0.0;
+        for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
+            let t = start + bands.centres[i];
+            let (lo, hi) = (&self.lo[t * w..(t + 1) * w], &self.hi[t * w..(t + 1) * w]);
+            let mut s = 0.0;
+            for ((&v, &a), &b) in q.row(i).iter().zip(lo).zip(hi) {
+                let d = outside(v, a, b);
+                s += d * d;
+            }
+            *out = s;
+            sum += s;
+        }
+        sum
+    }
+}
+
 /// Suffix sums: `suffix[i] = sum of rows[i..]`, with `suffix[n] = 0`.
 pub fn suffix_sums(rows: &[f64]) -> Vec<f64> {
     let mut s = vec![0.0; rows.len() + 1];

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use mocapdb::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
-use mocapdb::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim};
+use mocapdb::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
 use mocapdb::matching::scan::{scan_top_k, sort_matches};
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Target, accept, lengths, score_scale};
 use mocapdb::motion::FrameRange;
@@ -128,6 +128,18 @@ proptest! {
                 let w = Series::new(2, x.window(s, n).data.to_vec());
                 let exact = dtw_literal(&q, &w, r).powi(2) / (1.0 - 1e-5f64).powi(2);
                 prop_assert!(se.lb_rows(q.view(), s, &mut rows) <= exact + 1e-12);
+            }
+        }
+        // The banded candidate envelope, for windows of every length near n.
+        let n = q.frames();
+        for l in n.saturating_sub(3).max(1)..=(n + 3).min(x.frames()) {
+            let Some(bands) = RowBands::new(n, l, r) else { continue };
+            let se = SeriesEnvelope::new(&x, bands.half);
+            let mut rows = vec![0.0; n];
+            for s in 0..=x.frames() - l {
+                let w = Series::new(2, x.window(s, l).data.to_vec());
+                let exact = dtw_literal(&q, &w, r).powi(2) / (1.0 - 1e-5f64).powi(2);
+                prop_assert!(se.lb_rows_banded(q.view(), s, &bands, &mut rows) <= exact + 1e-12, "l {} s {}", l, s);
             }
         }
         for eps in [0.1, 0.5, 1.5] {

@@ -4,10 +4,10 @@
 use super::exclude::Exclusion;
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
 use crate::distance::{dtw, euclid, lcss};
-use crate::lower_bound::{QueryEnvelope, SeriesEnvelope, lb_kim, suffix_sums};
+use crate::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
 use rayon::prelude::*;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use std::collections::{BTreeMap, BinaryHeap};
 
 /// A queued candidate: its current lower bound (distance units), identity and cascade stage.
 #[derive(Debug, Clone, Copy)]
@@ -79,13 +79,31 @@ struct Ctx<'a> {
     r: usize,
     scale: f64,
     envelopes: Vec<QueryEnvelope>,
-    series_env: Vec<Option<SeriesEnvelope>>,
+    /// Per window length (from the shortest): the rows' bands, if every row has one.
+    bands: Vec<Option<RowBands>>,
+    /// Per envelope half-width in use: each target's sliding envelope (DTW only).
+    series_env: BTreeMap<usize, Vec<SeriesEnvelope>>,
 }
 
 impl Ctx<'_> {
     fn env(&self, len: usize) -> &QueryEnvelope {
         let first = self.envelopes[0].len;
         &self.envelopes[len - first]
+    }
+
+    /// The candidate-envelope per-row bound terms of a window (DTW, any length).
+    fn row_bounds(&self, it: &Item) -> Option<Vec<f64>> {
+        let first = self.envelopes[0].len;
+        let bands = self.bands.get(it.len as usize - first)?.as_ref()?;
+        let se = self.series_env.get(&bands.half)?.get(it.target as usize)?;
+        let mut rows = vec![0.0; self.n];
+        se.lb_rows_banded(
+            self.query.series.view(),
+            it.start as usize,
+            bands,
+            &mut rows,
+        );
+        Some(rows)
     }
 
     /// A stronger lower bound (stage 0 -> 1).
@@ -97,11 +115,8 @@ impl Ctx<'_> {
             Measure::Dtw(_) => {
                 let stop = f64::INFINITY;
                 let mut lb = self.env(it.len as usize).lb(x, stop);
-                if it.len as usize == self.n
-                    && let Some(se) = &self.series_env[it.target as usize]
-                {
-                    let mut rows = vec![0.0; self.n];
-                    lb = lb.max(se.lb_rows(self.query.series.view(), it.start as usize, &mut rows));
+                if let Some(rows) = self.row_bounds(it) {
+                    lb = lb.max(rows.iter().sum());
                 }
                 deflate(lb.sqrt()).max(it.lb)
             }
@@ -125,15 +140,7 @@ impl Ctx<'_> {
         match self.spec.measure {
             Measure::Euclid => euclid(q, x, tau),
             Measure::Dtw(_) => {
-                let suffix = if l == self.n
-                    && let Some(se) = &self.series_env[it.target as usize]
-                {
-                    let mut rows = vec![0.0; self.n];
-                    se.lb_rows(q, s, &mut rows);
-                    Some(suffix_sums(&rows))
-                } else {
-                    None
-                };
+                let suffix = self.row_bounds(it).map(|rows| suffix_sums(&rows));
                 dtw(q, x, self.r, tau, suffix.as_deref())
             }
             Measure::Lcss(_, eps) => Some(lcss(q, x, self.r, eps).1),
@@ -169,10 +176,18 @@ pub fn scan_top_k_excluding(
     let within_d = spec.within.map_or(f64::INFINITY, |w| w * scale);
     let q = query.series.view();
     let envelopes: Vec<QueryEnvelope> = lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
-    let series_env: Vec<Option<SeriesEnvelope>> = targets
-        .iter()
-        .map(|t| matches!(spec.measure, Measure::Dtw(_)).then(|| SeriesEnvelope::new(t.series, r)))
-        .collect();
+    let bands: Vec<Option<RowBands>> = lens.clone().map(|l| RowBands::new(n, l, r)).collect();
+    let mut series_env: BTreeMap<usize, Vec<SeriesEnvelope>> = BTreeMap::new();
+    if matches!(spec.measure, Measure::Dtw(_)) {
+        for half in bands.iter().flatten().map(|b| b.half) {
+            series_env.entry(half).or_insert_with(|| {
+                targets
+                    .iter()
+                    .map(|t| SeriesEnvelope::new(t.series, half))
+                    .collect()
+            });
+        }
+    }
     let mut order: Vec<usize> = (0..targets.len()).collect();
     order.sort_by(|&a, &b| targets[a].name.cmp(targets[b].name));
     let mut rank = vec![0u32; targets.len()];
@@ -187,6 +202,7 @@ pub fn scan_top_k_excluding(
         r,
         scale,
         envelopes,
+        bands,
         series_env,
     };
 
