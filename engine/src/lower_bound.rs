@@ -6,10 +6,11 @@
 //! - **LB_Keogh, query envelope** (any `L`): every path visits every column `j` in some row of
 //!   `col_range(j)`. So `sum_j sum_c dist(x'[j,c], [min, max] of q' over those rows)^2 <= DTW^2`.
 //!   The envelope depends only on the query, `L` and `r`, so it is built once per length.
-//! - **LB_Keogh, candidate envelope** (`L = n`): every path visits every row `i` within
-//!   `|i - j| <= r`. A sliding min/max of half-width `r` over the whole motion contains each
-//!   window's band (clipping only widens it), so `sum_i sum_c dist(q'[i,c], env(s+i))^2 <= DTW^2`.
-//!   Its per-row terms give the suffix bound UCR uses to abandon DTW early.
+//! - **LB_Keogh, candidate envelope** (any `L`): every path visits every row `i` somewhere in
+//!   its band, which [`RowBands`] places within `centre_i +- H` of the window. A sliding min/max
+//!   of half-width `H` over the whole motion contains it (clipping only widens it), so
+//!   `sum_i sum_c dist(q'[i,c], env(s + centre_i))^2 <= DTW^2`. Its per-row terms give the
+//!   suffix bound UCR uses to abandon DTW early.
 //! - **LCSS**: a column can match only if its frame lies strictly within the query envelope
 //!   widened by `epsilon` on every column; the count of such columns bounds the LCSS from
 //!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
@@ -155,25 +156,6 @@ impl SeriesEnvelope {
             }
         }
         SeriesEnvelope { width: w, lo, hi }
-    }
-
-    /// Per-row terms `sum_c dist(q[i,c], env(start + i))^2` for an equal-length window at
-    /// `start`, written into `rows` (length n); returns their sum.
-    pub fn lb_rows(&self, q: View<'_>, start: usize, rows: &mut [f64]) -> f64 {
-        let w = self.width;
-        let mut sum = 0.0;
-        for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
-            let t = start + i;
-            let (lo, hi) = (&self.lo[t * w..(t + 1) * w], &self.hi[t * w..(t + 1) * w]);
-            let mut s = 0.0;
-            for ((&v, &a), &b) in q.row(i).iter().zip(lo).zip(hi) {
-                let d = outside(v, a, b);
-                s += d * d;
-            }
-            *out = s;
-            sum += s;
-        }
-        sum
     }
 }
 

@@ -119,18 +119,7 @@ proptest! {
         prop_assert!(lb_kim(q.view(), x.view()) <= d2 + 1e-12);
         let env = QueryEnvelope::new(q.view(), x.frames(), r);
         prop_assert!(env.lb(x.view(), f64::INFINITY) <= d2 + 1e-12);
-        if q.frames() <= x.frames() {
-            // Equal-length windows of x: the candidate-envelope bound.
-            let se = SeriesEnvelope::new(&x, r);
-            let n = q.frames();
-            let mut rows = vec![0.0; n];
-            for s in 0..=x.frames() - n {
-                let w = Series::new(2, x.window(s, n).data.to_vec());
-                let exact = dtw_literal(&q, &w, r).powi(2) / (1.0 - 1e-5f64).powi(2);
-                prop_assert!(se.lb_rows(q.view(), s, &mut rows) <= exact + 1e-12);
-            }
-        }
-        // The banded candidate envelope, for windows of every length near n.
+        // The candidate envelope, for windows of every length near n (n itself included).
         let n = q.frames();
         for l in n.saturating_sub(3).max(1)..=(n + 3).min(x.frames()) {
             let Some(bands) = RowBands::new(n, l, r) else { continue };
