@@ -226,118 +226,136 @@ impl MotionDb {
         let Some((r, rec, doc)) = self.record(name)? else {
             return Ok(None);
         };
-        let joints = doc
-            .joints
-            .iter()
-            .map(|j| {
-                let channels = j
-                    .channels
-                    .iter()
-                    .map(|c| {
-                        ChannelKind::from_bvh_name(c)
-                            .ok_or_else(|| bad(name, format!("unknown channel '{c}'")))
-                    })
-                    .collect::<Result<Vec<_>>>()?;
-                Ok(Joint {
-                    name: j.name.clone(),
-                    parent: j.parent,
-                    offset: j.offset,
-                    channels,
-                    end_site: j.end_site,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let skeleton = Skeleton::new(joints)?;
-        let channels = skeleton.channel_count();
-        if rec.blobs.len() < channels {
-            return Err(bad(
-                name,
-                format!("{} curve blobs for {channels} channels", rec.blobs.len()),
-            ));
-        }
-        let mut curves = Vec::with_capacity(channels * doc.frames);
-        for &b in &rec.blobs[..channels] {
-            let curve = r.blob_f32(b)?;
-            if curve.len() != doc.frames {
-                return Err(bad(
-                    name,
-                    format!(
-                        "a curve of {} frames in a motion of {}",
-                        curve.len(),
-                        doc.frames
-                    ),
-                ));
-            }
-            curves.extend_from_slice(curve);
-        }
-        Ok(Some(Motion::new(
-            name,
-            skeleton,
-            doc.frame_time,
-            doc.frames,
-            curves,
-        )?))
+        Ok(Some(motion_of(name, &r, &rec, &doc)?))
     }
 
     /// Loads a motion's stored features (the `angles` space is rebuilt from its channels).
     pub fn load_features(&self, name: &str) -> Result<Option<MotionFeatures>> {
-        let Some(motion) = self.load(name)? else {
-            return Ok(None);
-        };
+        Ok(self.load_both(name)?.map(|(_, f)| f))
+    }
+
+    /// A motion and its features, from one read of its record.
+    fn load_both(&self, name: &str) -> Result<Option<(Motion, MotionFeatures)>> {
         let Some((r, rec, doc)) = self.record(name)? else {
             return Ok(None);
         };
-        let mut spaces = Vec::new();
-        for f in &doc.features {
-            let space = FeatureSpace::parse(&f.space)
-                .ok_or_else(|| bad(name, format!("unknown feature space '{}'", f.space)))?;
-            let blob = *rec
-                .blobs
-                .get(f.blob)
-                .ok_or_else(|| bad(name, "missing feature blob".into()))?;
-            let data = r.blob_f32(blob)?.to_vec();
-            let columns = f
-                .columns
-                .iter()
-                .map(|c| FeatureColumn {
-                    name: c.name.clone(),
-                    joint: c.joint,
-                    rotation: c.rotation,
-                    velocity: c.velocity,
-                })
-                .collect();
-            let m =
-                FeatureMatrix::from_parts(space, columns, doc.frames, data).ok_or_else(|| {
-                    bad(
-                        name,
-                        format!("{} features do not fill their columns", f.space),
-                    )
-                })?;
-            spaces.push(m);
-        }
-        let take = |s: FeatureSpace, v: &mut Vec<FeatureMatrix>| {
-            v.iter().position(|m| m.space() == s).map(|i| v.remove(i))
-        };
-        let (Some(rotations), Some(positions)) = (
-            take(FeatureSpace::Rotations, &mut spaces),
-            take(FeatureSpace::Positions, &mut spaces),
-        ) else {
-            return Err(bad(name, "stored features are incomplete".into()));
-        };
-        let angles = MotionFeatures::compute_angles(&motion);
-        let body = BodyFrame {
-            pelvis: doc.pelvis,
-            across: doc.across,
-            floor: doc.floor,
-            height: doc.height,
-        };
-        Ok(Some(MotionFeatures {
-            body,
-            angles,
-            rotations,
-            positions,
-        }))
+        let motion = motion_of(name, &r, &rec, &doc)?;
+        let features = features_of(name, &r, &rec, &doc, &motion)?;
+        Ok(Some((motion, features)))
     }
+}
+
+/// The motion a decoded record describes, with its curves read from their blobs.
+fn motion_of(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+) -> Result<Motion> {
+    let joints = doc
+        .joints
+        .iter()
+        .map(|j| {
+            let channels = j
+                .channels
+                .iter()
+                .map(|c| {
+                    ChannelKind::from_bvh_name(c)
+                        .ok_or_else(|| bad(name, format!("unknown channel '{c}'")))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(Joint {
+                name: j.name.clone(),
+                parent: j.parent,
+                offset: j.offset,
+                channels,
+                end_site: j.end_site,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let skeleton = Skeleton::new(joints)?;
+    let channels = skeleton.channel_count();
+    if rec.blobs.len() < channels {
+        return Err(bad(
+            name,
+            format!("{} curve blobs for {channels} channels", rec.blobs.len()),
+        ));
+    }
+    let mut curves = Vec::with_capacity(channels * doc.frames);
+    for &b in &rec.blobs[..channels] {
+        let curve = r.blob_f32(b)?;
+        if curve.len() != doc.frames {
+            return Err(bad(
+                name,
+                format!(
+                    "a curve of {} frames in a motion of {}",
+                    curve.len(),
+                    doc.frames
+                ),
+            ));
+        }
+        curves.extend_from_slice(curve);
+    }
+    Motion::new(name, skeleton, doc.frame_time, doc.frames, curves)
+}
+
+/// The stored features of a decoded record (`angles` rebuilt from `motion`'s channels).
+fn features_of(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+    motion: &Motion,
+) -> Result<MotionFeatures> {
+    let mut spaces = Vec::new();
+    for f in &doc.features {
+        let space = FeatureSpace::parse(&f.space)
+            .ok_or_else(|| bad(name, format!("unknown feature space '{}'", f.space)))?;
+        let blob = *rec
+            .blobs
+            .get(f.blob)
+            .ok_or_else(|| bad(name, "missing feature blob".into()))?;
+        let data = r.blob_f32(blob)?.to_vec();
+        let columns = f
+            .columns
+            .iter()
+            .map(|c| FeatureColumn {
+                name: c.name.clone(),
+                joint: c.joint,
+                rotation: c.rotation,
+                velocity: c.velocity,
+            })
+            .collect();
+        let m = FeatureMatrix::from_parts(space, columns, doc.frames, data).ok_or_else(|| {
+            bad(
+                name,
+                format!("{} features do not fill their columns", f.space),
+            )
+        })?;
+        spaces.push(m);
+    }
+    let take = |s: FeatureSpace, v: &mut Vec<FeatureMatrix>| {
+        v.iter().position(|m| m.space() == s).map(|i| v.remove(i))
+    };
+    let (Some(rotations), Some(positions)) = (
+        take(FeatureSpace::Rotations, &mut spaces),
+        take(FeatureSpace::Positions, &mut spaces),
+    ) else {
+        return Err(bad(name, "stored features are incomplete".into()));
+    };
+    let angles = MotionFeatures::compute_angles(motion);
+    let body = BodyFrame {
+        pelvis: doc.pelvis,
+        across: doc.across,
+        floor: doc.floor,
+        height: doc.height,
+    };
+    Ok(MotionFeatures {
+        body,
+        angles,
+        rotations,
+        positions,
+    })
 }
 
 fn bad(name: &str, message: String) -> Error {
@@ -395,27 +413,26 @@ impl MotionDb {
     ) -> Result<SearchResult> {
         use crate::matching::prepare::{query, resolve_weights, select, series};
         use crate::matching::{Target, scan::scan_top_k};
-        let motion = self.load(name)?.ok_or_else(|| Error::UnknownName {
+        let (motion, features) = self.load_both(name)?.ok_or_else(|| Error::UnknownName {
             kind: "motion",
             name: name.to_string(),
             suggestion: crate::body_parts::nearest(name, self.names().unwrap_or_default()),
         })?;
-        let features = self
-            .load_features(name)?
-            .ok_or_else(|| bad(name, "features missing".into()))?;
         let matrix = features.get(space);
         let sel = select(matrix, &resolve_weights(&motion, matrix, weights)?)?;
         let q = query(matrix, range, &sel)?;
         let mut owned = Vec::new();
         let mut skipped = 0;
         for other in self.names()? {
-            let f = if other == name {
-                features.clone()
+            let s = if other == name {
+                series(features.get(space), &sel)
             } else {
-                self.load_features(&other)?
-                    .ok_or_else(|| bad(&other, "features missing".into()))?
+                let f = self
+                    .load_features(&other)?
+                    .ok_or_else(|| bad(&other, "features missing".into()))?;
+                series(f.get(space), &sel)
             };
-            match series(f.get(space), &sel) {
+            match s {
                 Some(s) => owned.push((other, s)),
                 None => skipped += 1,
             }
