@@ -36,6 +36,7 @@ pub mod lower_bound;
 pub mod matching;
 pub mod motion;
 pub mod rotation;
+pub mod segment;
 pub mod skeleton;
 pub mod synthetic;
 pub mod unwrap;

@@ -95,6 +95,13 @@ impl QueryEnvelope {
         sum
     }
 
+    /// The envelope of window frame `j`: per column, the least and greatest query value over
+    /// the rows allowed with `j` (infinite bounds if no row is).
+    pub fn frame(&self, j: usize) -> (&[f32], &[f32]) {
+        let w = self.width;
+        (&self.lo[j * w..(j + 1) * w], &self.hi[j * w..(j + 1) * w])
+    }
+
     /// Columns whose frame lies strictly inside the envelope widened by `epsilon` everywhere
     /// (an upper bound of the LCSS length).
     pub fn lcss_upper(&self, x: View<'_>, epsilon: f64) -> usize {

@@ -4,9 +4,11 @@
 
 use mocapdb::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
 use mocapdb::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
+use mocapdb::matching::index::{index_top_k, index_top_k_excluding};
 use mocapdb::matching::scan::{scan_top_k, sort_matches};
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Target, accept, lengths, score_scale};
 use mocapdb::motion::FrameRange;
+use mocapdb::segment::Segments;
 use proptest::prelude::*;
 
 fn series(width: usize) -> impl Strategy<Value = Series> {
@@ -205,6 +207,7 @@ proptest! {
         n in 4usize..14,
         qstart in 0usize..8,
         width in 1usize..4,
+        m in 1usize..12,
     ) {
         let serieses: Vec<Series> = seeds.iter().enumerate().map(|(i, s)| motion_series(*s, frames + i * 7, width)).collect();
         let names: Vec<String> = (0..serieses.len()).map(|i| format!("m{}", serieses.len() - i)).collect();
@@ -223,6 +226,16 @@ proptest! {
             prop_assert!((g.distance - w.distance).abs() <= 1e-5 * w.distance.abs().max(1e-9));
         }
         prop_assert!(stats.exact <= stats.candidates + stats.abandoned);
+        // The index plan, on segments of m frames: the same answer, the same candidates.
+        let segs: Vec<Segments> = serieses.iter().map(|s| Segments::of_series(s, m)).collect();
+        let refs: Vec<&Segments> = segs.iter().collect();
+        let (got, istats) = index_top_k(&query, &targets, &refs, &spec);
+        prop_assert_eq!(got.len(), want.len(), "index m {} {:?}\ngot {:?}\nwant {:?}", m, spec, got, want);
+        for (g, w) in got.iter().zip(&want) {
+            prop_assert_eq!((g.target, g.start, g.len), (w.target, w.start, w.len), "index m {} {:?}", m, spec);
+            prop_assert!((g.distance - w.distance).abs() <= 1e-5 * w.distance.abs().max(1e-9));
+        }
+        prop_assert_eq!(istats.candidates, stats.candidates);
     }
 }
 
@@ -352,6 +365,7 @@ proptest! {
         p in 4usize..9,
         area_x in 0.05f64..0.6,
         clip_x in 0.05f64..0.6,
+        m in 1usize..9,
     ) {
         use mocapdb::matching::exclude::{Exclusion, clip_matches};
         use mocapdb::matching::scan::scan_top_k_excluding;
@@ -392,6 +406,10 @@ proptest! {
         let (got, _) = scan_top_k_excluding(&query, &targets, &spec, &exclusions);
         let key = |v: &[Match]| v.iter().map(|m| (m.target, m.start, m.len)).collect::<Vec<_>>();
         prop_assert_eq!(key(&got), key(&want), "{:?}", spec);
+        let segs: Vec<Segments> = main.iter().map(|s| Segments::of_series(s, m)).collect();
+        let refs: Vec<&Segments> = segs.iter().collect();
+        let (got, _) = index_top_k_excluding(&query, &targets, &refs, &spec, &exclusions);
+        prop_assert_eq!(key(&got), key(&want), "index m {} {:?}", m, spec);
     }
 }
 

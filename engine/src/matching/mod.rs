@@ -24,6 +24,7 @@
 
 pub mod cluster;
 pub mod exclude;
+pub mod index;
 pub mod prepare;
 pub mod scan;
 

@@ -11,13 +11,13 @@ use std::collections::{BTreeMap, BinaryHeap};
 
 /// A queued candidate: its current lower bound (distance units), identity and cascade stage.
 #[derive(Debug, Clone, Copy)]
-struct Item {
-    lb: f64,
-    rank: u32,
-    target: u32,
-    start: u32,
-    len: u32,
-    stage: u8,
+pub(crate) struct Item {
+    pub(crate) lb: f64,
+    pub(crate) rank: u32,
+    pub(crate) target: u32,
+    pub(crate) start: u32,
+    pub(crate) len: u32,
+    pub(crate) stage: u8,
 }
 
 impl PartialEq for Item {
@@ -44,18 +44,12 @@ impl Ord for Item {
 /// Bounds (summed in `f64`) and exact distances (cell costs summed in `f32`) round
 /// differently; shaving a relative 1e-5 off every bound, far above `f32` rounding of a
 /// cell sum, keeps a bound from ever rising above an equal distance.
-fn deflate(lb: f64) -> f64 {
+pub(crate) fn deflate(lb: f64) -> f64 {
     lb * (1.0 - 1e-5)
 }
 
 /// Items worked on in parallel per step of the search.
 const BATCH: usize = 32;
-
-/// What a worker did to one item.
-enum Step {
-    Refined(f64),
-    Exact(Option<f64>),
-}
 
 /// The ranking order `(D, name, s, L)`.
 fn cmp_matches(a: &Match, b: &Match, targets: &[Target<'_>]) -> Ordering {
@@ -71,22 +65,86 @@ pub fn sort_matches(v: &mut [Match], targets: &[Target<'_>]) {
     v.sort_by(|a, b| cmp_matches(a, b, targets));
 }
 
-struct Ctx<'a> {
-    query: &'a Query,
-    targets: &'a [Target<'a>],
-    spec: &'a Spec,
-    n: usize,
-    r: usize,
-    scale: f64,
-    envelopes: Vec<QueryEnvelope>,
+/// What both plans share for one search: the query's envelopes and the stopping data.
+pub(crate) struct Ctx<'a> {
+    pub(crate) query: &'a Query,
+    pub(crate) targets: &'a [Target<'a>],
+    pub(crate) spec: &'a Spec,
+    pub(crate) n: usize,
+    pub(crate) r: usize,
+    pub(crate) scale: f64,
+    /// `WITHIN` in distance units (infinite if absent).
+    pub(crate) within_d: f64,
+    /// The window lengths searched.
+    pub(crate) lens: std::ops::RangeInclusive<usize>,
+    /// Each target's rank in name order (orders ties).
+    pub(crate) rank: Vec<u32>,
+    pub(crate) envelopes: Vec<QueryEnvelope>,
     /// Per window length (from the shortest): the rows' bands, if every row has one.
     bands: Vec<Option<RowBands>>,
-    /// Per envelope half-width in use: each target's sliding envelope (DTW only).
+    /// Per envelope half-width in use: each target's sliding envelope (DTW scan plan only).
     series_env: BTreeMap<usize, Vec<SeriesEnvelope>>,
 }
 
-impl Ctx<'_> {
-    fn env(&self, len: usize) -> &QueryEnvelope {
+impl<'a> Ctx<'a> {
+    /// The shared data of a search, or `None` if it has no candidates at all. The sliding
+    /// target envelopes (`series_envelopes`) cost a pass over every target: the scan plan
+    /// builds them, the index plan does without.
+    pub(crate) fn new(
+        query: &'a Query,
+        targets: &'a [Target<'a>],
+        spec: &'a Spec,
+        series_envelopes: bool,
+    ) -> Option<Ctx<'a>> {
+        let n = query.series.frames();
+        if n == 0 || spec.k == 0 {
+            return None;
+        }
+        let band = match spec.measure {
+            Measure::Euclid => crate::matching::Band::Frames(0),
+            Measure::Dtw(b) | Measure::Lcss(b, _) => b,
+        };
+        let r = band.radius(n);
+        let lens = lengths(n, spec.measure, spec.stretch);
+        let scale = score_scale(spec.measure, n, query.weight_sum);
+        let within_d = spec.within.map_or(f64::INFINITY, |w| w * scale);
+        let q = query.series.view();
+        let envelopes = lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
+        let bands: Vec<Option<RowBands>> = lens.clone().map(|l| RowBands::new(n, l, r)).collect();
+        let mut series_env: BTreeMap<usize, Vec<SeriesEnvelope>> = BTreeMap::new();
+        if series_envelopes && matches!(spec.measure, Measure::Dtw(_)) {
+            for half in bands.iter().flatten().map(|b| b.half) {
+                series_env.entry(half).or_insert_with(|| {
+                    targets
+                        .iter()
+                        .map(|t| SeriesEnvelope::new(t.series, half))
+                        .collect()
+                });
+            }
+        }
+        let mut order: Vec<usize> = (0..targets.len()).collect();
+        order.sort_by(|&a, &b| targets[a].name.cmp(targets[b].name));
+        let mut rank = vec![0u32; targets.len()];
+        for (k, &t) in order.iter().enumerate() {
+            rank[t] = k as u32;
+        }
+        Some(Ctx {
+            query,
+            targets,
+            spec,
+            n,
+            r,
+            scale,
+            within_d,
+            lens,
+            rank,
+            envelopes,
+            bands,
+            series_env,
+        })
+    }
+
+    pub(crate) fn env(&self, len: usize) -> &QueryEnvelope {
         let first = self.envelopes[0].len;
         &self.envelopes[len - first]
     }
@@ -161,51 +219,12 @@ pub fn scan_top_k_excluding(
     spec: &Spec,
     exclusions: &[Exclusion<'_>],
 ) -> (Vec<Match>, Stats) {
-    let n = query.series.frames();
     let mut stats = Stats::default();
-    if n == 0 || spec.k == 0 {
+    let Some(ctx) = Ctx::new(query, targets, spec, true) else {
         return (Vec::new(), stats);
-    }
-    let band = match spec.measure {
-        Measure::Euclid => crate::matching::Band::Frames(0),
-        Measure::Dtw(b) | Measure::Lcss(b, _) => b,
     };
-    let r = band.radius(n);
-    let lens = lengths(n, spec.measure, spec.stretch);
-    let scale = score_scale(spec.measure, n, query.weight_sum);
-    let within_d = spec.within.map_or(f64::INFINITY, |w| w * scale);
     let q = query.series.view();
-    let envelopes: Vec<QueryEnvelope> = lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
-    let bands: Vec<Option<RowBands>> = lens.clone().map(|l| RowBands::new(n, l, r)).collect();
-    let mut series_env: BTreeMap<usize, Vec<SeriesEnvelope>> = BTreeMap::new();
-    if matches!(spec.measure, Measure::Dtw(_)) {
-        for half in bands.iter().flatten().map(|b| b.half) {
-            series_env.entry(half).or_insert_with(|| {
-                targets
-                    .iter()
-                    .map(|t| SeriesEnvelope::new(t.series, half))
-                    .collect()
-            });
-        }
-    }
-    let mut order: Vec<usize> = (0..targets.len()).collect();
-    order.sort_by(|&a, &b| targets[a].name.cmp(targets[b].name));
-    let mut rank = vec![0u32; targets.len()];
-    for (k, &t) in order.iter().enumerate() {
-        rank[t] = k as u32;
-    }
-    let ctx = Ctx {
-        query,
-        targets,
-        spec,
-        n,
-        r,
-        scale,
-        envelopes,
-        bands,
-        series_env,
-    };
-
+    let within_d = ctx.within_d;
     // Stage 0: LB_Kim (DTW, Euclid) or 0 (LCSS) for every candidate window.
     let mut items = Vec::new();
     for (ti, t) in targets.iter().enumerate() {
@@ -213,7 +232,7 @@ pub fn scan_top_k_excluding(
         if t.series.width != query.series.width {
             continue;
         }
-        for l in lens.clone() {
+        for l in ctx.lens.clone() {
             if l > frames {
                 continue;
             }
@@ -232,7 +251,7 @@ pub fn scan_top_k_excluding(
                 if lb <= within_d {
                     items.push(Item {
                         lb,
-                        rank: rank[ti],
+                        rank: ctx.rank[ti],
                         target: ti as u32,
                         start: s as u32,
                         len: l as u32,
@@ -242,6 +261,36 @@ pub fn scan_top_k_excluding(
             }
         }
     }
+    let found = run(&ctx, items, None, exclusions, &mut stats);
+    (found, stats)
+}
+
+/// Expands a group item (stage [`GROUP`]) into its window items: the index plan's hook.
+pub(crate) trait Expand: Sync {
+    /// The windows of group `it`, each with a bound no lower than the group's.
+    fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
+}
+
+/// The stage of an item standing for a group of windows (index plan).
+pub(crate) const GROUP: u8 = 3;
+
+/// What a worker did to one item.
+enum Step {
+    Refined(f64),
+    Exact(Option<f64>),
+    Expanded(Vec<Item>),
+}
+
+/// The best-first search shared by both plans: pops items in bound order, tightens bounds
+/// stage by stage, computes exact distances, and stops by the rule of [`super`].
+pub(crate) fn run(
+    ctx: &Ctx<'_>,
+    items: Vec<Item>,
+    groups: Option<&dyn Expand>,
+    exclusions: &[Exclusion<'_>],
+    stats: &mut Stats,
+) -> Vec<Match> {
+    let (spec, targets, n, within_d) = (ctx.spec, ctx.targets, ctx.n, ctx.within_d);
     let mut heap = BinaryHeap::from(items);
     let mut computed: Vec<Match> = Vec::new();
     let mut accepted: Vec<Match> = Vec::new();
@@ -270,17 +319,21 @@ pub fn scan_top_k_excluding(
         let tau = t_cur.min(within_d);
         let work: Vec<Step> = batch
             .par_iter()
-            .map(|it| {
-                if it.stage == 0 && !matches!(spec.measure, Measure::Euclid) {
-                    Step::Refined(ctx.refine(it))
-                } else {
-                    Step::Exact(ctx.exact(it, tau))
-                }
+            .map(|it| match (it.stage, groups) {
+                (GROUP, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+                (0, _) if !matches!(spec.measure, Measure::Euclid) => Step::Refined(ctx.refine(it)),
+                _ => Step::Exact(ctx.exact(it, tau)),
             })
             .collect();
         let mut dirty = false;
         for (mut it, step) in batch.into_iter().zip(work) {
             match step {
+                Step::Expanded(windows) => {
+                    if !matches!(spec.measure, Measure::Lcss(..)) {
+                        stats.lower_bounds += windows.len() as u64;
+                    }
+                    heap.extend(windows.into_iter().filter(|w| w.lb <= within_d));
+                }
                 Step::Refined(lb) => {
                     stats.lower_bounds += 1;
                     it.lb = lb;
@@ -335,5 +388,5 @@ pub fn scan_top_k_excluding(
             accepted = accept(&computed, n, spec.k, spec.within);
         }
     }
-    (accept(&computed, n, spec.k, spec.within), stats)
+    accept(&computed, n, spec.k, spec.within)
 }

@@ -1,0 +1,322 @@
+//! The index plan: window groups bounded from segment MBRs, expanded only when their bound
+//! can still beat the k-th match.
+//!
+//! A *group* is every candidate window of one target whose start lies in one segment
+//! `[g m, (g + 1) m)`, for every window length searched. For the `b`-th block of `m` window
+//! frames, `[b m, (b + 1) m)`, every such window reads frames inside segments `g + b` and
+//! `g + b + 1`, so those frames lie in the hull `H` of the two segments' MBRs. With `E` the
+//! query envelope of a window frame (the least and greatest query value over the rows its
+//! band allows, the envelope of LB_Keogh), and `B_b` the hull of `E` over the block's frames,
+//! every frame `j` of the block has
+//!
+//! ```text
+//! gap(x[s + j], E_j) >= gap(H, B_b)    (per column: x in H, E_j inside B_b)
+//! ```
+//!
+//! so `sum_b count_b sum_c gap(H_c, B_bc)^2 <= LB_Keogh <= DTW^2` for every window of the
+//! group (Euclid is the case `r = 0`). Under `STRETCH` the envelopes of all lengths are
+//! united over the frames every length has (the first `L_min`), which bounds each length.
+//! For LCSS the same gaps bound the similarity from above: a block whose hull is at least
+//! `epsilon` away from `B_b` in some column can match none of its frames, so with `u` the
+//! other blocks' frame count, a window of length `L` has `LCSS <= min(n, L, u + L - L_min)`
+//! (its frames past `L_min` are not bounded), and the group's bound is the least resulting
+//! `1 - LCSS / max(n, L)` over the lengths.
+//!
+//! Groups enter the same best-first search as windows ([`super::scan::run`]): a popped
+//! group turns into its windows (bound: the larger of the group's and LB_Kim), which then go
+//! through the scan plan's cascade. A group is never expanded if its bound exceeds the k-th
+//! accepted distance, so its windows are never touched: that is all the pruning the index
+//! adds, and it cannot dismiss a true match.
+
+use super::exclude::Exclusion;
+use super::scan::{Ctx, Expand, GROUP, Item, deflate, run};
+use super::{Match, Measure, Query, Spec, Stats, Target};
+use crate::lower_bound::lb_kim;
+use crate::motion::FrameRange;
+use crate::segment::Segments;
+use rayon::prelude::*;
+
+/// The query envelope cut into blocks of `m` window frames.
+struct Blocks {
+    width: usize,
+    /// Frames per block (the last may be shorter).
+    count: Vec<f64>,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+}
+
+impl Blocks {
+    /// The union over every searched length of the envelope of frames `[0, L_min)`, in
+    /// blocks of `m` frames. `None` if no length has an admissible path (nothing can match).
+    fn new(ctx: &Ctx<'_>, m: usize) -> Option<Blocks> {
+        let w = ctx.query.series.width;
+        let first = *ctx.lens.start();
+        let live: Vec<_> = ctx.envelopes.iter().filter(|e| !e.empty).collect();
+        if live.is_empty() {
+            return None;
+        }
+        let nb = first.div_ceil(m);
+        let mut b = Blocks {
+            width: w,
+            count: vec![0.0; nb],
+            lo: vec![f32::INFINITY; nb * w],
+            hi: vec![f32::NEG_INFINITY; nb * w],
+        };
+        for j in 0..first {
+            let k = j / m;
+            b.count[k] += 1.0;
+            for env in &live {
+                let (lo, hi) = env.frame(j);
+                for c in 0..w {
+                    b.lo[k * w + c] = b.lo[k * w + c].min(lo[c]);
+                    b.hi[k * w + c] = b.hi[k * w + c].max(hi[c]);
+                }
+            }
+        }
+        Some(b)
+    }
+
+    fn blocks(&self) -> usize {
+        self.count.len()
+    }
+}
+
+/// Distance from `[a, b]` to `[lo, hi]` (0 if they meet), in `f64` like every bound.
+#[inline]
+fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
+    if b < lo {
+        f64::from(lo) - f64::from(b)
+    } else if a > hi {
+        f64::from(a) - f64::from(hi)
+    } else {
+        0.0
+    }
+}
+
+/// The per-search state of the index plan.
+struct Groups<'a> {
+    m: usize,
+    blocks: Blocks,
+    /// Per target: the pair hulls of its segments (see [`Segments::pair_hulls`]).
+    hulls: Vec<Segments>,
+    targets: &'a [Target<'a>],
+}
+
+impl Groups<'_> {
+    /// The bound of group `g` of target `t`, in distance units.
+    fn bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
+        let hull = &self.hulls[t];
+        let w = self.blocks.width;
+        let last = hull.count() - 1;
+        match ctx.spec.measure {
+            Measure::Lcss(_, eps) => {
+                let mut ub = 0.0;
+                for b in 0..self.blocks.blocks() {
+                    let seg = (g + b).min(last);
+                    let (hl, hh) = (hull.lo(seg), hull.hi(seg));
+                    let (bl, bh) = (&self.blocks.lo[b * w..][..w], &self.blocks.hi[b * w..][..w]);
+                    if (0..w).all(|c| gap(hl[c], hh[c], bl[c], bh[c]) < eps) {
+                        ub += self.blocks.count[b];
+                    }
+                }
+                // Frames past the first L_min are not bounded: count them as matching.
+                let (n, first) = (ctx.n as f64, *ctx.lens.start() as f64);
+                let d = ctx
+                    .lens
+                    .clone()
+                    .map(|l| {
+                        let l = l as f64;
+                        1.0 - (ub + l - first).min(n).min(l) / n.max(l)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                deflate(d)
+            }
+            _ => {
+                let mut sum = 0.0;
+                for b in 0..self.blocks.blocks() {
+                    let seg = (g + b).min(last);
+                    let (hl, hh) = (hull.lo(seg), hull.hi(seg));
+                    let (bl, bh) = (&self.blocks.lo[b * w..][..w], &self.blocks.hi[b * w..][..w]);
+                    let mut s = 0.0;
+                    for c in 0..w {
+                        let d = gap(hl[c], hh[c], bl[c], bh[c]);
+                        s += d * d;
+                    }
+                    sum += self.blocks.count[b] * s;
+                }
+                deflate(sum.sqrt())
+            }
+        }
+    }
+
+    /// The starts of group `g` of target `t` for windows of length `l`.
+    fn starts(&self, t: usize, g: usize, l: usize) -> std::ops::Range<usize> {
+        let frames = self.targets[t].series.frames();
+        let first = g * self.m;
+        if frames < l {
+            return first..first;
+        }
+        first..(first + self.m).min(frames - l + 1).max(first)
+    }
+}
+
+impl Expand for Groups<'_> {
+    fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
+        let t = it.target as usize;
+        let target = &self.targets[t];
+        let q = ctx.query.series.view();
+        let g = it.start as usize / self.m;
+        let mut out = Vec::new();
+        for l in ctx.lens.clone() {
+            for s in self.starts(t, g, l) {
+                if target.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
+                    continue;
+                }
+                let lb = match ctx.spec.measure {
+                    Measure::Lcss(..) => it.lb,
+                    _ => deflate(lb_kim(q, target.series.window(s, l)).sqrt()).max(it.lb),
+                };
+                out.push(Item {
+                    lb,
+                    rank: it.rank,
+                    target: it.target,
+                    start: s as u32,
+                    len: l as u32,
+                    stage: 0,
+                });
+            }
+        }
+        out
+    }
+}
+
+/// Candidate windows of length `l` in a series of `frames` frames, less those overlapping
+/// `exclude` (the count the scan plan reaches one window at a time).
+pub fn window_count(frames: usize, l: usize, exclude: Option<FrameRange>) -> u64 {
+    if frames < l {
+        return 0;
+    }
+    let all = frames - l + 1;
+    let Some(e) = exclude else {
+        return all as u64;
+    };
+    // Overlapping starts: e.start - l < s < e.end, within [0, frames - l].
+    let lo = (e.start + 1).saturating_sub(l);
+    let hi = e.end.min(all);
+    (all - hi.saturating_sub(lo)) as u64
+}
+
+/// The index plan: the same answer as [`super::scan::scan_top_k`], from `segments[i]`, the
+/// MBRs of `targets[i].series` (segments of the wrong shape are rebuilt from the series).
+pub fn index_top_k(
+    query: &Query,
+    targets: &[Target<'_>],
+    segments: &[&Segments],
+    spec: &Spec,
+) -> (Vec<Match>, Stats) {
+    index_top_k_excluding(query, targets, segments, spec, &[])
+}
+
+/// The index plan with negative clauses (see [`super::exclude`]).
+pub fn index_top_k_excluding(
+    query: &Query,
+    targets: &[Target<'_>],
+    segments: &[&Segments],
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+) -> (Vec<Match>, Stats) {
+    let mut stats = Stats::default();
+    let Some(ctx) = Ctx::new(query, targets, spec, false) else {
+        return (Vec::new(), stats);
+    };
+    let m = segments
+        .first()
+        .map_or(crate::segment::DEFAULT_SEGMENT_FRAMES, |s| {
+            s.segment_frames()
+        });
+    let hulls: Vec<Segments> = targets
+        .par_iter()
+        .enumerate()
+        .map(|(i, t)| match segments.get(i) {
+            Some(s)
+                if s.width() == t.series.width
+                    && s.frames() == t.series.frames()
+                    && s.segment_frames() == m =>
+            {
+                s.pair_hulls()
+            }
+            _ => Segments::of_series(t.series, m).pair_hulls(),
+        })
+        .collect();
+    let Some(blocks) = Blocks::new(&ctx, m) else {
+        return (Vec::new(), stats);
+    };
+    let groups = Groups {
+        m,
+        blocks,
+        hulls,
+        targets,
+    };
+    let first = *ctx.lens.start();
+    let live: Vec<usize> = (0..targets.len())
+        .filter(|&t| targets[t].series.width == query.series.width)
+        .collect();
+    for &t in &live {
+        let frames = targets[t].series.frames();
+        for l in ctx.lens.clone() {
+            stats.candidates += window_count(frames, l, targets[t].exclude);
+        }
+    }
+    let items: Vec<Item> = live
+        .par_iter()
+        .flat_map_iter(|&t| {
+            let frames = targets[t].series.frames();
+            let count = if frames < first {
+                0
+            } else {
+                (frames - first) / m + 1
+            };
+            let (groups, ctx) = (&groups, &ctx);
+            (0..count).filter_map(move |g| {
+                let lb = groups.bound(ctx, t, g);
+                (lb <= ctx.within_d).then_some(Item {
+                    lb,
+                    rank: ctx.rank[t],
+                    target: t as u32,
+                    start: (g * m) as u32,
+                    len: 0,
+                    stage: GROUP,
+                })
+            })
+        })
+        .collect();
+    stats.lower_bounds += items.len() as u64;
+    let found = run(&ctx, items, Some(&groups), exclusions, &mut stats);
+    (found, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn window_count_matches_enumeration() {
+        for frames in 0..30 {
+            for l in 1..12 {
+                for ex in [
+                    None,
+                    Some((0, 3)),
+                    Some((5, 9)),
+                    Some((20, 40)),
+                    Some((2, 3)),
+                ] {
+                    let ex = ex.map(|(a, b)| FrameRange { start: a, end: b });
+                    let want = (0..(frames + 1).saturating_sub(l))
+                        .filter(|&s| !ex.is_some_and(|e| s < e.end && e.start < s + l))
+                        .count() as u64;
+                    assert_eq!(window_count(frames, l, ex), want, "{frames} {l} {ex:?}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! Segmentation of feature curves into minimum bounding rectangles (MBRs) of `m` frames.
+//!
+//! Segment `g` of a series covers frames `[g m, min((g + 1) m, frames))`; its MBR holds, per
+//! column, the least and greatest value over those frames. These are the paper's MBRs: the
+//! time extent is implied by `g`, the value extent is stored. They are kept segment-major
+//! (`[segment][column]`), because a window's bound needs every column of a few consecutive
+//! segments at once (see `docs/design.md`, section 9.8).
+//!
+//! ```
+//! use mocapdb::distance::Series;
+//! use mocapdb::segment::Segments;
+//!
+//! // One column, 5 frames, segments of 2 frames: [0, 2), [2, 4), [4, 5).
+//! let s = Series::new(1, vec![1.0, 3.0, -2.0, 0.5, 7.0]);
+//! let mbrs = Segments::of_series(&s, 2);
+//! assert_eq!(mbrs.count(), 3);
+//! assert_eq!(mbrs.bounds(1, 0), (-2.0, 0.5));
+//! assert_eq!(mbrs.bounds(2, 0), (7.0, 7.0));
+//! ```
+
+use crate::distance::Series;
+
+/// The default segment length in frames (chosen by measurement; see `docs/design.md` 9.8).
+pub const DEFAULT_SEGMENT_FRAMES: usize = 16;
+
+/// Per-segment, per-column value bounds of one series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segments {
+    m: usize,
+    width: usize,
+    frames: usize,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+}
+
+impl Segments {
+    /// MBRs of a frame-major series.
+    pub fn of_series(series: &Series, m: usize) -> Segments {
+        let w = series.width;
+        Segments::build(m.max(1), w, series.frames(), |t, c| series.data[t * w + c])
+    }
+
+    /// MBRs of channel-major columns of equal length (the stored layout).
+    pub fn of_columns(columns: &[&[f32]], m: usize) -> Segments {
+        let frames = columns.first().map_or(0, |c| c.len());
+        Segments::build(m.max(1), columns.len(), frames, |t, c| columns[c][t])
+    }
+
+    fn build(
+        m: usize,
+        width: usize,
+        frames: usize,
+        value: impl Fn(usize, usize) -> f32,
+    ) -> Segments {
+        let count = frames.div_ceil(m);
+        let mut lo = vec![f32::INFINITY; count * width];
+        let mut hi = vec![f32::NEG_INFINITY; count * width];
+        for t in 0..frames {
+            let g = t / m;
+            for c in 0..width {
+                let v = value(t, c);
+                let k = g * width + c;
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+        Segments {
+            m,
+            width,
+            frames,
+            lo,
+            hi,
+        }
+    }
+
+    /// Rebuilds segments from their stored parts, checking that the sizes agree.
+    pub fn from_parts(
+        m: usize,
+        width: usize,
+        frames: usize,
+        lo: Vec<f32>,
+        hi: Vec<f32>,
+    ) -> Option<Segments> {
+        let count = frames.div_ceil(m.max(1));
+        let ok = m > 0
+            && lo.len() == count * width
+            && hi.len() == lo.len()
+            && lo.iter().zip(&hi).all(|(a, b)| a <= b);
+        ok.then_some(Segments {
+            m,
+            width,
+            frames,
+            lo,
+            hi,
+        })
+    }
+
+    /// The columns `cols` (in that order), each multiplied by `scales[k] >= 0`: the MBRs of
+    /// the series [`crate::matching::prepare::series`] builds from the same columns. Exact:
+    /// rounding a product is monotone, so the scaled bound is the bound of the scaled values.
+    pub fn select(&self, cols: &[usize], scales: &[f32]) -> Segments {
+        let count = self.count();
+        let w = cols.len();
+        let mut lo = vec![0.0; count * w];
+        let mut hi = vec![0.0; count * w];
+        for g in 0..count {
+            for (k, (&c, &s)) in cols.iter().zip(scales).enumerate() {
+                lo[g * w + k] = self.lo[g * self.width + c] * s;
+                hi[g * w + k] = self.hi[g * self.width + c] * s;
+            }
+        }
+        Segments {
+            m: self.m,
+            width: w,
+            frames: self.frames,
+            lo,
+            hi,
+        }
+    }
+
+    /// Segment length in frames.
+    pub fn segment_frames(&self) -> usize {
+        self.m
+    }
+
+    /// Columns per segment.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Frames of the series segmented.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Number of segments.
+    pub fn count(&self) -> usize {
+        self.frames.div_ceil(self.m)
+    }
+
+    /// The `(lo, hi)` bounds of column `c` in segment `g`.
+    pub fn bounds(&self, g: usize, c: usize) -> (f32, f32) {
+        let k = g * self.width + c;
+        (self.lo[k], self.hi[k])
+    }
+
+    /// Lower bounds of segment `g`, one per column.
+    pub fn lo(&self, g: usize) -> &[f32] {
+        &self.lo[g * self.width..(g + 1) * self.width]
+    }
+
+    /// Upper bounds of segment `g`, one per column.
+    pub fn hi(&self, g: usize) -> &[f32] {
+        &self.hi[g * self.width..(g + 1) * self.width]
+    }
+
+    /// All lower bounds, segment-major (for storage).
+    pub fn all_lo(&self) -> &[f32] {
+        &self.lo
+    }
+
+    /// All upper bounds, segment-major (for storage).
+    pub fn all_hi(&self) -> &[f32] {
+        &self.hi
+    }
+
+    /// Per segment `g`, the hull of segments `g` and `g + 1` (the last one alone): every frame
+    /// a window starting inside segment `g - b` reaches with its `b`-th block of `m` frames.
+    pub fn pair_hulls(&self) -> Segments {
+        let mut out = self.clone();
+        let w = self.width;
+        for g in 0..self.count().saturating_sub(1) {
+            for c in 0..w {
+                let (k, n) = (g * w + c, (g + 1) * w + c);
+                out.lo[k] = self.lo[k].min(self.lo[n]);
+                out.hi[k] = self.hi[k].max(self.hi[n]);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segments_bound_every_frame_and_select_scales_exactly() {
+        let data: Vec<f32> = (0..37 * 3)
+            .map(|k| ((k * 7919) % 101) as f32 - 50.0)
+            .collect();
+        let s = Series::new(3, data);
+        let seg = Segments::of_series(&s, 8);
+        assert_eq!(seg.count(), 5);
+        for t in 0..37 {
+            for c in 0..3 {
+                let (lo, hi) = seg.bounds(t / 8, c);
+                let v = s.data[t * 3 + c];
+                assert!(lo <= v && v <= hi);
+            }
+        }
+        let sel = seg.select(&[2, 0], &[0.5, 3.0]);
+        let scaled = Series::new(
+            2,
+            (0..37)
+                .flat_map(|t| [s.data[t * 3 + 2] * 0.5, s.data[t * 3] * 3.0])
+                .collect(),
+        );
+        assert_eq!(sel, Segments::of_series(&scaled, 8));
+        let hulls = seg.pair_hulls();
+        assert_eq!(hulls.bounds(4, 1), seg.bounds(4, 1));
+        let (a, b) = (seg.bounds(1, 1), seg.bounds(2, 1));
+        assert_eq!(hulls.bounds(1, 1), (a.0.min(b.0), a.1.max(b.1)));
+    }
+
+    #[test]
+    fn from_parts_rejects_inconsistent_sizes() {
+        let seg = Segments::of_series(&Series::new(2, vec![0.0; 20]), 4);
+        let ok = Segments::from_parts(4, 2, 10, seg.all_lo().to_vec(), seg.all_hi().to_vec());
+        assert_eq!(ok.as_ref(), Some(&seg));
+        assert!(
+            Segments::from_parts(4, 2, 11, seg.all_lo().to_vec(), seg.all_hi().to_vec()).is_none()
+        );
+        assert!(Segments::from_parts(0, 2, 10, vec![], vec![]).is_none());
+    }
+}
