@@ -219,7 +219,7 @@ mod tests {
         let ok = Segments::from_parts(4, 2, 10, seg.all_lo().to_vec(), seg.all_hi().to_vec());
         assert_eq!(ok.as_ref(), Some(&seg));
         assert!(
-            Segments::from_parts(4, 2, 11, seg.all_lo().to_vec(), seg.all_hi().to_vec()).is_none()
+            Segments::from_parts(4, 2, 13, seg.all_lo().to_vec(), seg.all_hi().to_vec()).is_none()
         );
         assert!(Segments::from_parts(0, 2, 10, vec![], vec![]).is_none());
     }

@@ -301,8 +301,8 @@ mod tests {
 
     #[test]
     fn window_count_matches_enumeration() {
-        for frames in 0..30 {
-            for l in 1..12 {
+        for frames in 0usize..30 {
+            for l in 1usize..12 {
                 for ex in [
                     None,
                     Some((0, 3)),
