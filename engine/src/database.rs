@@ -20,6 +20,7 @@
 use crate::error::{Error, Result};
 use crate::features::{BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures};
 use crate::motion::Motion;
+use crate::segment::Segments;
 use crate::skeleton::{ChannelKind, Joint, Skeleton};
 use mocapdb_storage::{Database, MemBackend, Record};
 use serde::{Deserialize, Serialize};
@@ -51,6 +52,47 @@ struct StoredFeatures {
     columns: Vec<StoredColumn>,
     /// Index into the record's blobs.
     blob: usize,
+    /// The segment MBRs of these columns (absent in records written before the index).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mbrs: Option<StoredMbrs>,
+}
+
+/// Where a feature space's segment MBRs are: one `f32` blob, every segment's lower bounds
+/// (segment-major) then every upper bound.
+#[derive(Serialize, Deserialize)]
+struct StoredMbrs {
+    segment_frames: usize,
+    blob: usize,
+}
+
+/// Database-wide settings, kept in the catalog under [`CONFIG_RECORD`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    /// Segment length `m` of the MBR index, in frames.
+    pub segment_frames: usize,
+}
+
+impl Default for Config {
+    fn default() -> Config {
+        Config {
+            segment_frames: crate::segment::DEFAULT_SEGMENT_FRAMES,
+        }
+    }
+}
+
+/// Catalog name of the settings record. Motion names never start with a NUL.
+pub const CONFIG_RECORD: &str = "\0config";
+
+/// Which plan runs a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Plan {
+    /// The planner's choice: the index where the space is indexed, else the scan.
+    #[default]
+    Auto,
+    /// The MBR index plan (`USING INDEX`).
+    Index,
+    /// The sequential scan plan (`USING SCAN`), the oracle.
+    Scan,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -113,6 +155,11 @@ impl MotionDb {
 
     /// Stores a motion under its name, with its derived features, in one transaction.
     pub fn insert(&self, motion: &Motion) -> Result<()> {
+        if motion.name().starts_with('\0') {
+            return Err(Error::InvalidMotion(
+                "a motion name cannot start with a NUL character".into(),
+            ));
+        }
         let features = MotionFeatures::compute(motion);
         let mut w = self.db.begin_write()?;
         if w.get_record(motion.name())?.is_some() {
@@ -123,10 +170,21 @@ impl MotionDb {
         for c in 0..s.channel_count() {
             blobs.push(w.write_f32_blob(motion.curve(c))?);
         }
+        let segment_frames = self.config()?.segment_frames;
         let mut stored_features = Vec::new();
         for space in [FeatureSpace::Rotations, FeatureSpace::Positions] {
             let m = features.get(space);
+            let columns: Vec<&[f32]> = (0..m.columns().len()).map(|c| m.column(c)).collect();
+            let seg = Segments::of_columns(&columns, segment_frames);
+            let mut bounds = seg.all_lo().to_vec();
+            bounds.extend_from_slice(seg.all_hi());
+            let mbrs = StoredMbrs {
+                segment_frames,
+                blob: blobs.len(),
+            };
+            blobs.push(w.write_f32_blob(&bounds)?);
             stored_features.push(StoredFeatures {
+                mbrs: Some(mbrs),
                 space: space.name().to_string(),
                 columns: m
                     .columns()
@@ -177,11 +235,55 @@ impl MotionDb {
 
     /// Every motion name, sorted.
     pub fn names(&self) -> Result<Vec<String>> {
-        Ok(self.db.begin_read().record_names()?)
+        let mut names = self.db.begin_read().record_names()?;
+        names.retain(|n| !n.starts_with('\0'));
+        Ok(names)
+    }
+
+    /// The database's settings (the defaults if none were stored).
+    pub fn config(&self) -> Result<Config> {
+        let Some(rec) = self.db.begin_read().get_record(CONFIG_RECORD)? else {
+            return Ok(Config::default());
+        };
+        let c: Config = serde_json::from_slice(&rec.data)
+            .map_err(|e| bad(CONFIG_RECORD, format!("settings do not decode: {e}")))?;
+        if c.segment_frames == 0 {
+            return Err(bad(CONFIG_RECORD, "segment length 0".into()));
+        }
+        Ok(c)
+    }
+
+    /// Stores new settings. The segment length can change only while the database holds no
+    /// motion: every stored MBR must share it.
+    pub fn set_config(&self, config: &Config) -> Result<()> {
+        if config.segment_frames == 0 || config.segment_frames > 4096 {
+            return Err(Error::InvalidMotion(format!(
+                "segment length must be 1-4096 frames, got {}",
+                config.segment_frames
+            )));
+        }
+        if config.segment_frames != self.config()?.segment_frames && !self.names()?.is_empty() {
+            return Err(Error::InvalidMotion(
+                "the segment length can only change while the database is empty".into(),
+            ));
+        }
+        let data = serde_json::to_vec(config)
+            .map_err(|e| Error::InvalidMotion(format!("cannot encode settings: {e}")))?;
+        let mut w = self.db.begin_write()?;
+        w.put_record(
+            CONFIG_RECORD,
+            &Record {
+                data,
+                blobs: Vec::new(),
+            },
+        )?;
+        w.commit()?;
+        Ok(())
     }
 
     /// Deletes a motion and everything it owns.
     pub fn delete(&self, name: &str) -> Result<()> {
+        reserved(name)?;
         let mut w = self.db.begin_write()?;
         w.delete_record(name).map_err(|e| not_found(e, name))?;
         w.commit()?;
@@ -190,6 +292,8 @@ impl MotionDb {
 
     /// Renames a motion.
     pub fn rename(&self, from: &str, to: &str) -> Result<()> {
+        reserved(from)?;
+        reserved(to)?;
         let mut w = self.db.begin_write()?;
         w.rename_record(from, to).map_err(|e| match e {
             mocapdb_storage::Error::NameExists(n) => Error::MotionExists(n),
@@ -311,28 +415,7 @@ fn features_of(
     for f in &doc.features {
         let space = FeatureSpace::parse(&f.space)
             .ok_or_else(|| bad(name, format!("unknown feature space '{}'", f.space)))?;
-        let blob = *rec
-            .blobs
-            .get(f.blob)
-            .ok_or_else(|| bad(name, "missing feature blob".into()))?;
-        let data = r.blob_f32(blob)?.to_vec();
-        let columns = f
-            .columns
-            .iter()
-            .map(|c| FeatureColumn {
-                name: c.name.clone(),
-                joint: c.joint,
-                rotation: c.rotation,
-                velocity: c.velocity,
-            })
-            .collect();
-        let m = FeatureMatrix::from_parts(space, columns, doc.frames, data).ok_or_else(|| {
-            bad(
-                name,
-                format!("{} features do not fill their columns", f.space),
-            )
-        })?;
-        spaces.push(m);
+        spaces.push(stored_matrix(name, r, rec, doc, f, space)?);
     }
     let take = |s: FeatureSpace, v: &mut Vec<FeatureMatrix>| {
         v.iter().position(|m| m.space() == s).map(|i| v.remove(i))
@@ -355,6 +438,82 @@ fn features_of(
         angles,
         rotations,
         positions,
+    })
+}
+
+/// Refuses the catalog names mocapdb keeps for itself.
+fn reserved(name: &str) -> Result<()> {
+    if name.starts_with('\0') {
+        return Err(Error::UnknownName {
+            kind: "motion",
+            name: name.escape_default().to_string(),
+            suggestion: None,
+        });
+    }
+    Ok(())
+}
+
+/// One stored feature space of a decoded record and its MBRs (if the record has them).
+fn stored_space(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+    space: FeatureSpace,
+) -> Result<Option<(FeatureMatrix, Option<Segments>)>> {
+    let Some(f) = doc.features.iter().find(|f| f.space == space.name()) else {
+        return Ok(None);
+    };
+    let m = stored_matrix(name, r, rec, doc, f, space)?;
+    let Some(mb) = &f.mbrs else {
+        return Ok(Some((m, None)));
+    };
+    let blob = *rec
+        .blobs
+        .get(mb.blob)
+        .ok_or_else(|| bad(name, "missing MBR blob".into()))?;
+    let bounds = r.blob_f32(blob)?;
+    let half = bounds.len() / 2;
+    let seg = Segments::from_parts(
+        mb.segment_frames,
+        m.columns().len(),
+        doc.frames,
+        bounds[..half].to_vec(),
+        bounds[half..].to_vec(),
+    )
+    .filter(|_| bounds.len() % 2 == 0)
+    .ok_or_else(|| bad(name, format!("{} MBRs do not fit the motion", f.space)))?;
+    Ok(Some((m, Some(seg))))
+}
+
+fn stored_matrix(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+    f: &StoredFeatures,
+    space: FeatureSpace,
+) -> Result<FeatureMatrix> {
+    let blob = *rec
+        .blobs
+        .get(f.blob)
+        .ok_or_else(|| bad(name, "missing feature blob".into()))?;
+    let data = r.blob_f32(blob)?.to_vec();
+    let columns = f
+        .columns
+        .iter()
+        .map(|c| FeatureColumn {
+            name: c.name.clone(),
+            joint: c.joint,
+            rotation: c.rotation,
+            velocity: c.velocity,
+        })
+        .collect();
+    FeatureMatrix::from_parts(space, columns, doc.frames, data).ok_or_else(|| {
+        bad(
+            name,
+            format!("{} features do not fill their columns", f.space),
+        )
     })
 }
 
@@ -398,11 +557,13 @@ pub struct SearchResult {
     pub stats: crate::matching::Stats,
     /// Motions skipped because they lack a column the query weights.
     pub skipped: usize,
+    /// The plan that ran.
+    pub plan: Plan,
 }
 
 impl MotionDb {
     /// The exact top-k of `spec` for frames `range` of motion `name`, in feature space `space`
-    /// with `weights`, over every motion of the database (the sequential scan plan).
+    /// with `weights`, over every motion of the database, by the planner's choice of plan.
     pub fn search(
         &self,
         name: &str,
@@ -411,8 +572,23 @@ impl MotionDb {
         weights: &crate::matching::prepare::WeightSpec,
         spec: &crate::matching::Spec,
     ) -> Result<SearchResult> {
-        use crate::matching::prepare::{query, resolve_weights, select, series};
-        use crate::matching::{Target, scan::scan_top_k};
+        self.search_with(name, range, space, weights, spec, Plan::Auto)
+    }
+
+    /// [`MotionDb::search`] with a forced plan. Both plans return the same matches; the
+    /// index plan needs the space's MBRs (`rotations`, `positions`) and falls back to
+    /// building them from the curves for records that lack them. `angles` are not indexed:
+    /// `Plan::Auto` scans them, and `Plan::Index` builds their MBRs per query.
+    pub fn search_with(
+        &self,
+        name: &str,
+        range: crate::motion::FrameRange,
+        space: FeatureSpace,
+        weights: &crate::matching::prepare::WeightSpec,
+        spec: &crate::matching::Spec,
+        plan: Plan,
+    ) -> Result<SearchResult> {
+        use crate::matching::prepare::{query, resolve_weights, select};
         let (motion, features) = self.load_both(name)?.ok_or_else(|| Error::UnknownName {
             kind: "motion",
             name: name.to_string(),
@@ -421,35 +597,18 @@ impl MotionDb {
         let matrix = features.get(space);
         let sel = select(matrix, &resolve_weights(&motion, matrix, weights)?)?;
         let q = query(matrix, range, &sel)?;
-        let mut owned = Vec::new();
-        let mut skipped = 0;
-        for other in self.names()? {
-            let s = if other == name {
-                series(features.get(space), &sel)
-            } else {
-                let f = self
-                    .load_features(&other)?
-                    .ok_or_else(|| bad(&other, "features missing".into()))?;
-                series(f.get(space), &sel)
-            };
-            match s {
-                Some(s) => owned.push((other, s)),
-                None => skipped += 1,
-            }
-        }
-        let targets: Vec<Target<'_>> = owned
-            .iter()
-            .map(|(n, s)| Target {
-                name: n,
-                series: s,
-                exclude: (n == name).then_some(range),
-            })
-            .collect();
-        let (found, stats) = scan_top_k(&q, &targets, spec);
+        let plan = match plan {
+            Plan::Auto if space == FeatureSpace::Angles => Plan::Scan,
+            Plan::Auto => Plan::Index,
+            p => p,
+        };
+        let (owned, skipped) = self.candidates(space, &sel, plan == Plan::Index)?;
+        let found = run_plan(&q, &owned, name, range, spec, plan);
+        let (found, stats) = found;
         let matches = found
             .into_iter()
             .map(|m| Found {
-                motion: owned[m.target].0.clone(),
+                motion: owned[m.target].name.clone(),
                 range: crate::motion::FrameRange {
                     start: m.start,
                     end: m.start + m.len,
@@ -462,6 +621,96 @@ impl MotionDb {
             matches,
             stats,
             skipped,
+            plan,
         })
     }
+
+    /// Every motion's series on the query's columns (and its MBRs on them, for the index
+    /// plan), and the count of motions lacking a column.
+    fn candidates(
+        &self,
+        space: FeatureSpace,
+        sel: &crate::matching::prepare::Selection,
+        with_mbrs: bool,
+    ) -> Result<(Vec<Candidate>, usize)> {
+        use crate::matching::prepare::{columns, series};
+        let mut out = Vec::new();
+        let mut skipped = 0;
+        for other in self.names()? {
+            let Some((r, rec, doc)) = self.record(&other)? else {
+                continue;
+            };
+            let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, space)? {
+                Some(x) => x,
+                None => {
+                    let motion = motion_of(&other, &r, &rec, &doc)?;
+                    (
+                        features_of(&other, &r, &rec, &doc, &motion)?.take(space),
+                        None,
+                    )
+                }
+            };
+            let Some(s) = series(&matrix, sel) else {
+                skipped += 1;
+                continue;
+            };
+            let mbrs = match (with_mbrs, mbrs, columns(&matrix, sel)) {
+                (true, Some(m), Some(cols)) => Some(m.select(&cols, &sel.scales)),
+                _ => None,
+            };
+            out.push(Candidate {
+                name: other,
+                series: s,
+                mbrs,
+            });
+        }
+        Ok((out, skipped))
+    }
+}
+
+/// A motion's part in one search.
+struct Candidate {
+    name: String,
+    series: crate::distance::Series,
+    mbrs: Option<Segments>,
+}
+
+fn run_plan(
+    q: &crate::matching::Query,
+    owned: &[Candidate],
+    name: &str,
+    range: crate::motion::FrameRange,
+    spec: &crate::matching::Spec,
+    plan: Plan,
+) -> (Vec<crate::matching::Match>, crate::matching::Stats) {
+    use crate::matching::{Target, index::index_top_k, scan::scan_top_k};
+    let targets: Vec<Target<'_>> = owned
+        .iter()
+        .map(|c| Target {
+            name: &c.name,
+            series: &c.series,
+            exclude: (c.name == name).then_some(range),
+        })
+        .collect();
+    if plan != Plan::Index {
+        return scan_top_k(q, &targets, spec);
+    }
+    // Records without MBRs get them built from their series (same segment length).
+    let m = owned
+        .iter()
+        .find_map(|c| c.mbrs.as_ref().map(Segments::segment_frames))
+        .unwrap_or(crate::segment::DEFAULT_SEGMENT_FRAMES);
+    let built: Vec<Option<Segments>> = owned
+        .iter()
+        .map(|c| match &c.mbrs {
+            Some(s) if s.segment_frames() == m => None,
+            _ => Some(Segments::of_series(&c.series, m)),
+        })
+        .collect();
+    let segs: Vec<&Segments> = owned
+        .iter()
+        .zip(&built)
+        .filter_map(|(c, b)| b.as_ref().or(c.mbrs.as_ref()))
+        .collect();
+    index_top_k(q, &targets, &segs, spec)
 }

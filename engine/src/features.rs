@@ -357,6 +357,15 @@ impl MotionFeatures {
             FeatureSpace::Positions => &self.positions,
         }
     }
+
+    /// One space's matrix, by value.
+    pub fn take(self, space: FeatureSpace) -> FeatureMatrix {
+        match space {
+            FeatureSpace::Angles => self.angles,
+            FeatureSpace::Rotations => self.rotations,
+            FeatureSpace::Positions => self.positions,
+        }
+    }
 }
 
 /// Left and right anchor joints for the heading: the top-most joint of each leg that does not

@@ -34,6 +34,27 @@ fn outside(v: f32, lo: f32, hi: f32) -> f64 {
     }
 }
 
+/// `sum_c outside(v_c, [lo_c, hi_c])^2`, the cost of one frame against an envelope, in `f32`
+/// lanes like [`cost`] so it vectorises (the cascade's bounds are deflated for this rounding).
+#[inline]
+pub fn envelope_cost(v: &[f32], lo: &[f32], hi: &[f32]) -> f64 {
+    let mut lanes = [0.0f32; 8];
+    let (cv, cl, ch) = (v.chunks_exact(8), lo.chunks_exact(8), hi.chunks_exact(8));
+    let (rv, rl, rh) = (cv.remainder(), cl.remainder(), ch.remainder());
+    for ((x, a), b) in cv.zip(cl).zip(ch) {
+        for k in 0..8 {
+            let d = (a[k] - x[k]).max(x[k] - b[k]).max(0.0);
+            lanes[k] += d * d;
+        }
+    }
+    let mut tail = 0.0f32;
+    for ((&x, &a), &b) in rv.iter().zip(rl).zip(rh) {
+        let d = (a - x).max(x - b).max(0.0);
+        tail += d * d;
+    }
+    f64::from(lanes.iter().sum::<f32>() + tail)
+}
+
 /// The query's envelope seen from each column of a window of length `l`.
 #[derive(Debug, Clone)]
 pub struct QueryEnvelope {
@@ -84,10 +105,7 @@ impl QueryEnvelope {
         let mut sum = 0.0;
         for j in 0..self.len {
             let (lo, hi) = (&self.lo[j * w..(j + 1) * w], &self.hi[j * w..(j + 1) * w]);
-            for ((&v, &a), &b) in x.row(j).iter().zip(lo).zip(hi) {
-                let d = outside(v, a, b);
-                sum += d * d;
-            }
+            sum += envelope_cost(x.row(j), lo, hi);
             if sum > stop {
                 break;
             }

@@ -31,6 +31,8 @@ pub struct Segments {
     frames: usize,
     lo: Vec<f32>,
     hi: Vec<f32>,
+    /// [`Segments::pair_hulls`], built on first use and kept: every query needs them.
+    hulls: std::sync::OnceLock<Box<Segments>>,
 }
 
 impl Segments {
@@ -70,6 +72,7 @@ impl Segments {
             frames,
             lo,
             hi,
+            hulls: Default::default(),
         }
     }
 
@@ -92,6 +95,7 @@ impl Segments {
             frames,
             lo,
             hi,
+            hulls: Default::default(),
         })
     }
 
@@ -115,6 +119,7 @@ impl Segments {
             frames: self.frames,
             lo,
             hi,
+            hulls: Default::default(),
         }
     }
 
@@ -166,8 +171,15 @@ impl Segments {
 
     /// Per segment `g`, the hull of segments `g` and `g + 1` (the last one alone): every frame
     /// a window starting inside segment `g - b` reaches with its `b`-th block of `m` frames.
-    pub fn pair_hulls(&self) -> Segments {
-        let mut out = self.clone();
+    pub fn pair_hulls(&self) -> &Segments {
+        self.hulls.get_or_init(|| Box::new(self.build_pair_hulls()))
+    }
+
+    fn build_pair_hulls(&self) -> Segments {
+        let mut out = Segments {
+            hulls: Default::default(),
+            ..self.clone()
+        };
         let w = self.width;
         for g in 0..self.count().saturating_sub(1) {
             for c in 0..w {

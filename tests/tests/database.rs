@@ -276,3 +276,113 @@ fn search_over_the_database_finds_the_other_kicks() {
         })
     ));
 }
+
+/// The database's index plan answers exactly what its scan plan does, in every stored space
+/// and measure, and keeps doing so as motions come and go (the MBRs live in each motion's
+/// record, written and freed in the same transaction as its curves).
+#[test]
+fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
+    use mocapdb::database::{Config as DbConfig, Plan};
+    use mocapdb::matching::prepare::WeightSpec;
+    use mocapdb::matching::{Band, Measure, Spec};
+    use mocapdb::motion::FrameRange;
+    let path = temp("index-plan");
+    let db = MotionDb::create(&path).unwrap();
+    db.set_config(&DbConfig { segment_frames: 8 }).unwrap();
+    assert_eq!(db.config().unwrap().segment_frames, 8);
+    let take = |i: u64| {
+        synthetic::generate(&Config {
+            seconds: 12.0,
+            fps: 30.0,
+            seed: 40 + i,
+            name: format!("t{i}"),
+            ..Default::default()
+        })
+        .motion
+    };
+    for i in 0..4 {
+        db.insert(&take(i)).unwrap();
+    }
+    assert!(
+        db.set_config(&DbConfig { segment_frames: 16 }).is_err(),
+        "m is fixed once motions are stored"
+    );
+    assert_eq!(
+        db.names().unwrap(),
+        ["t0", "t1", "t2", "t3"],
+        "the settings record is hidden"
+    );
+    let legs = WeightSpec {
+        only: true,
+        entries: vec![("legs".into(), 1.0)],
+    };
+    let specs = [
+        Spec::default(),
+        Spec {
+            measure: Measure::Euclid,
+            k: 4,
+            ..Spec::default()
+        },
+        Spec {
+            measure: Measure::Lcss(Band::Percent(10.0), 0.3),
+            ..Spec::default()
+        },
+        Spec {
+            stretch: Some(20.0),
+            k: 3,
+            ..Spec::default()
+        },
+        Spec {
+            within: Some(0.05),
+            ..Spec::default()
+        },
+    ];
+    let check = |db: &MotionDb, round: usize| {
+        for (k, spec) in specs.iter().enumerate() {
+            for space in [
+                FeatureSpace::Rotations,
+                FeatureSpace::Positions,
+                FeatureSpace::Angles,
+            ] {
+                let weights = if k % 2 == 0 {
+                    WeightSpec::default()
+                } else {
+                    legs.clone()
+                };
+                let range = FrameRange {
+                    start: 30 + 7 * k,
+                    end: 70 + 7 * k,
+                };
+                let run = |plan| {
+                    db.search_with("t1", range, space, &weights, spec, plan)
+                        .unwrap()
+                };
+                let (a, b, auto) = (run(Plan::Index), run(Plan::Scan), run(Plan::Auto));
+                let key = |r: &mocapdb::database::SearchResult| {
+                    r.matches
+                        .iter()
+                        .map(|f| (f.motion.clone(), f.range))
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(key(&a), key(&b), "round {round} spec {spec:?} {space:?}");
+                assert_eq!(a.stats.candidates, b.stats.candidates);
+                for (x, y) in a.matches.iter().zip(&b.matches) {
+                    assert!((x.distance - y.distance).abs() <= 1e-5 * y.distance.max(1e-9));
+                }
+                let want = if space == FeatureSpace::Angles {
+                    Plan::Scan
+                } else {
+                    Plan::Index
+                };
+                assert_eq!(auto.plan, want);
+            }
+        }
+    };
+    check(&db, 0);
+    db.delete("t2").unwrap();
+    db.insert(&take(7)).unwrap();
+    drop(db);
+    let db = MotionDb::open(&path).unwrap();
+    check(&db, 1);
+    assert!(db.storage().check().problems.is_empty());
+}

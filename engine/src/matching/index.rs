@@ -93,19 +93,43 @@ fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
     }
 }
 
+/// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
+/// this loop is most of the index plan's fixed cost.
+#[inline]
+fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
+    let mut lanes = [0.0f32; 8];
+    let chunks = hl
+        .chunks_exact(8)
+        .zip(hh.chunks_exact(8))
+        .zip(bl.chunks_exact(8).zip(bh.chunks_exact(8)));
+    for ((a, b), (lo, hi)) in chunks {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            let d = (lo[k] - b[k]).max(a[k] - hi[k]).max(0.0);
+            *lane += d * d;
+        }
+    }
+    let mut sum: f64 = lanes.iter().map(|&v| f64::from(v)).sum();
+    let full = hl.len() / 8 * 8;
+    for c in full..hl.len() {
+        let d = gap(hl[c], hh[c], bl[c], bh[c]);
+        sum += d * d;
+    }
+    sum
+}
+
 /// The per-search state of the index plan.
 struct Groups<'a> {
     m: usize,
     blocks: Blocks,
     /// Per target: the pair hulls of its segments (see [`Segments::pair_hulls`]).
-    hulls: Vec<Segments>,
+    hulls: Vec<&'a Segments>,
     targets: &'a [Target<'a>],
 }
 
 impl Groups<'_> {
     /// The bound of group `g` of target `t`, in distance units.
     fn bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
-        let hull = &self.hulls[t];
+        let hull = self.hulls[t];
         let w = self.blocks.width;
         let last = hull.count() - 1;
         match ctx.spec.measure {
@@ -135,16 +159,12 @@ impl Groups<'_> {
                 let mut sum = 0.0;
                 for b in 0..self.blocks.blocks() {
                     let seg = (g + b).min(last);
-                    let (hl, hh) = (hull.lo(seg), hull.hi(seg));
                     let (bl, bh) = (&self.blocks.lo[b * w..][..w], &self.blocks.hi[b * w..][..w]);
-                    let mut s = 0.0;
-                    for c in 0..w {
-                        let d = gap(hl[c], hh[c], bl[c], bh[c]);
-                        s += d * d;
-                    }
-                    sum += self.blocks.count[b] * s;
+                    sum += self.blocks.count[b] * block_gaps(hull.lo(seg), hull.hi(seg), bl, bh);
                 }
-                deflate(sum.sqrt())
+                // The gaps are summed in f32 (8 lanes, a few dozen terms each): shave more
+                // than their rounding could add, on top of the usual deflation.
+                deflate(sum.sqrt() * (1.0 - 1e-4))
             }
         }
     }
@@ -234,7 +254,7 @@ pub fn index_top_k_excluding(
         .map_or(crate::segment::DEFAULT_SEGMENT_FRAMES, |s| {
             s.segment_frames()
         });
-    let hulls: Vec<Segments> = targets
+    let rebuilt: Vec<Option<Segments>> = targets
         .par_iter()
         .enumerate()
         .map(|(i, t)| match segments.get(i) {
@@ -243,9 +263,17 @@ pub fn index_top_k_excluding(
                     && s.frames() == t.series.frames()
                     && s.segment_frames() == m =>
             {
-                s.pair_hulls()
+                None
             }
-            _ => Segments::of_series(t.series, m).pair_hulls(),
+            _ => Some(Segments::of_series(t.series, m)),
+        })
+        .collect();
+    let hulls: Vec<&Segments> = rebuilt
+        .iter()
+        .enumerate()
+        .map(|(i, r)| match r {
+            Some(r) => r.pair_hulls(),
+            None => segments[i].pair_hulls(),
         })
         .collect();
     let Some(blocks) = Blocks::new(&ctx, m) else {
@@ -290,7 +318,18 @@ pub fn index_top_k_excluding(
             })
         })
         .collect();
-    stats.lower_bounds += items.len() as u64;
+    stats.groups = live
+        .iter()
+        .map(|&t| {
+            let frames = targets[t].series.frames();
+            if frames < first {
+                0
+            } else {
+                ((frames - first) / m + 1) as u64
+            }
+        })
+        .sum();
+    stats.lower_bounds += stats.groups;
     let found = run(&ctx, items, Some(&groups), exclusions, &mut stats);
     (found, stats)
 }

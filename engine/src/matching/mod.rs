@@ -147,6 +147,10 @@ pub struct Stats {
     pub abandoned: u64,
     /// Candidates dropped by EXCLUDE clauses.
     pub excluded: u64,
+    /// Window groups the index plan bounded (0 for the scan plan).
+    pub groups: u64,
+    /// Window groups whose windows the index plan had to visit.
+    pub expanded: u64,
 }
 
 impl Stats {

@@ -131,11 +131,16 @@ pub fn select(matrix: &FeatureMatrix, weights: &[f32]) -> Result<Selection> {
     })
 }
 
+/// The column of `matrix` each selected name is, in selection order, or `None` if `matrix`
+/// lacks one.
+pub fn columns(matrix: &FeatureMatrix, sel: &Selection) -> Option<Vec<usize>> {
+    sel.names.iter().map(|n| matrix.find(n)).collect()
+}
+
 /// The scaled, frame-major series of the selected columns of `matrix`, or `None` if one of them
 /// is missing.
 pub fn series(matrix: &FeatureMatrix, sel: &Selection) -> Option<Series> {
-    let cols: Option<Vec<usize>> = sel.names.iter().map(|n| matrix.find(n)).collect();
-    let cols = cols?;
+    let cols = columns(matrix, sel)?;
     let frames = matrix.frame_count();
     let w = cols.len();
     let mut data = vec![0.0f32; frames * w];

@@ -165,13 +165,19 @@ impl<'a> Ctx<'a> {
     }
 
     /// A stronger lower bound (stage 0 -> 1).
-    fn refine(&self, it: &Item) -> f64 {
+    /// The bound may stop summing once it passes `tau` (a partial sum is still a bound).
+    fn refine(&self, it: &Item, tau: f64) -> f64 {
         let t = &self.targets[it.target as usize];
         let x = t.series.window(it.start as usize, it.len as usize);
         match self.spec.measure {
             Measure::Euclid => it.lb,
             Measure::Dtw(_) => {
-                let stop = f64::INFINITY;
+                // Squared units; a little above tau so the deflated bound still passes it.
+                let stop = if tau.is_finite() {
+                    tau * tau * 1.001
+                } else {
+                    f64::INFINITY
+                };
                 let mut lb = self.env(it.len as usize).lb(x, stop);
                 if let Some(rows) = self.row_bounds(it) {
                     lb = lb.max(rows.iter().sum());
@@ -321,7 +327,9 @@ pub(crate) fn run(
             .par_iter()
             .map(|it| match (it.stage, groups) {
                 (GROUP, Some(g)) => Step::Expanded(g.expand(ctx, it)),
-                (0, _) if !matches!(spec.measure, Measure::Euclid) => Step::Refined(ctx.refine(it)),
+                (0, _) if !matches!(spec.measure, Measure::Euclid) => {
+                    Step::Refined(ctx.refine(it, tau))
+                }
                 _ => Step::Exact(ctx.exact(it, tau)),
             })
             .collect();
@@ -329,6 +337,7 @@ pub(crate) fn run(
         for (mut it, step) in batch.into_iter().zip(work) {
             match step {
                 Step::Expanded(windows) => {
+                    stats.expanded += 1;
                     if !matches!(spec.measure, Measure::Lcss(..)) {
                         stats.lower_bounds += windows.len() as u64;
                     }
