@@ -243,6 +243,9 @@ fn measure(
 fn segments(w: &Workload, m: usize) -> (Vec<Segments>, f64) {
     let clock = Instant::now();
     let s: Vec<Segments> = w.series.iter().map(|s| Segments::of_series(s, m)).collect();
+    for seg in &s {
+        seg.wide_hulls();
+    }
     (s, clock.elapsed().as_secs_f64())
 }
 

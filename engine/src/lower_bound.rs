@@ -212,6 +212,66 @@ impl RowBands {
 }
 
 impl SeriesEnvelope {
+    /// The envelope of one window's frames at half-width `r` (van Herk / Gil-Werman: block
+    /// prefix and suffix extremes, about three comparisons per value, every column at once).
+    /// At frame `t` it holds the extremes over exactly `[t - r, t + r]` clipped to the window:
+    /// a row's allowed cells lie within its band centre +- `r` and inside the window, so this
+    /// is at least as tight as the whole series' envelope for [`SeriesEnvelope::lb_rows_banded`].
+    pub fn of_window(x: View<'_>, r: usize) -> SeriesEnvelope {
+        let (t, w) = (x.frames(), x.width);
+        let k = 2 * r + 1;
+        // g: extremes from the block start to t; h: from t to the block end.
+        let mut glo = x.data.to_vec();
+        let mut ghi = x.data.to_vec();
+        let mut hlo = x.data.to_vec();
+        let mut hhi = x.data.to_vec();
+        for f in 1..t {
+            if f % k != 0 {
+                let (prev, cur) = glo.split_at_mut(f * w);
+                let (prev_h, cur_h) = ghi.split_at_mut(f * w);
+                let p = &prev[(f - 1) * w..];
+                let ph = &prev_h[(f - 1) * w..];
+                for c in 0..w {
+                    cur[c] = cur[c].min(p[c]);
+                    cur_h[c] = cur_h[c].max(ph[c]);
+                }
+            }
+        }
+        for f in (0..t.saturating_sub(1)).rev() {
+            if (f + 1) % k != 0 {
+                let (cur, next) = hlo.split_at_mut((f + 1) * w);
+                let (cur_h, next_h) = hhi.split_at_mut((f + 1) * w);
+                let (cur, cur_h) = (&mut cur[f * w..], &mut cur_h[f * w..]);
+                for c in 0..w {
+                    cur[c] = cur[c].min(next[c]);
+                    cur_h[c] = cur_h[c].max(next_h[c]);
+                }
+            }
+        }
+        let mut lo = vec![0.0f32; t * w];
+        let mut hi = vec![0.0f32; t * w];
+        for f in 0..t {
+            let (a, b) = (f.saturating_sub(r), (f + r).min(t - 1));
+            let (lo, hi) = (&mut lo[f * w..][..w], &mut hi[f * w..][..w]);
+            if a / k != b / k {
+                // Adjacent blocks: [a, block end] and [block start, b] make exactly [a, b].
+                for c in 0..w {
+                    lo[c] = hlo[a * w + c].min(glo[b * w + c]);
+                    hi[c] = hhi[a * w + c].max(ghi[b * w + c]);
+                }
+            } else if a % k == 0 {
+                // One block from its start (the window is clipped at the left or is a block).
+                lo.copy_from_slice(&glo[b * w..][..w]);
+                hi.copy_from_slice(&ghi[b * w..][..w]);
+            } else {
+                // One block, not from its start: then b is the last frame (clipped right).
+                lo.copy_from_slice(&hlo[a * w..][..w]);
+                hi.copy_from_slice(&hhi[a * w..][..w]);
+            }
+        }
+        SeriesEnvelope { width: w, lo, hi }
+    }
+
     /// Per-row terms for a window of any length at `start`, with `self` built at half-width
     /// `bands.half`: `sum_c dist(q[i,c], env(start + centre_i))^2`. Returns their sum.
     pub fn lb_rows_banded(
@@ -226,11 +286,7 @@ impl SeriesEnvelope {
         for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
             let t = start + bands.centres[i];
             let (lo, hi) = (&self.lo[t * w..(t + 1) * w], &self.hi[t * w..(t + 1) * w]);
-            let mut s = 0.0;
-            for ((&v, &a), &b) in q.row(i).iter().zip(lo).zip(hi) {
-                let d = outside(v, a, b);
-                s += d * d;
-            }
+            let s = envelope_cost(q.row(i), lo, hi);
             *out = s;
             sum += s;
         }

@@ -33,7 +33,13 @@ pub struct Segments {
     hi: Vec<f32>,
     /// [`Segments::pair_hulls`], built on first use and kept: every query needs them.
     hulls: std::sync::OnceLock<Box<Segments>>,
+    /// [`Segments::wide_hulls`], likewise.
+    wide: std::sync::OnceLock<Box<Segments>>,
 }
+
+/// Segments per superblock, the index plan's coarse level: its bounds cover the windows
+/// starting in `SUPER_SEGMENTS` consecutive segments at once.
+pub const SUPER_SEGMENTS: usize = 8;
 
 impl Segments {
     /// MBRs of a frame-major series.
@@ -73,6 +79,7 @@ impl Segments {
             lo,
             hi,
             hulls: Default::default(),
+            wide: Default::default(),
         }
     }
 
@@ -96,6 +103,7 @@ impl Segments {
             lo,
             hi,
             hulls: Default::default(),
+            wide: Default::default(),
         })
     }
 
@@ -120,6 +128,7 @@ impl Segments {
             lo,
             hi,
             hulls: Default::default(),
+            wide: Default::default(),
         }
     }
 
@@ -175,11 +184,51 @@ impl Segments {
         self.hulls.get_or_init(|| Box::new(self.build_pair_hulls()))
     }
 
-    fn build_pair_hulls(&self) -> Segments {
-        let mut out = Segments {
+    /// Per segment `p`, the hull of segments `[p, p + SUPER_SEGMENTS]` (clamped to the last):
+    /// every frame the `b`-th block of a window starting in superblock `h` can reach, with
+    /// `p = h * SUPER_SEGMENTS + b`.
+    pub fn wide_hulls(&self) -> &Segments {
+        self.wide.get_or_init(|| {
+            // Doubling: hulls of 2, 4, 8 segments, then one more segment: 4 passes.
+            let mut span = self.pair_hulls().bare();
+            let mut width = 2;
+            while width < SUPER_SEGMENTS {
+                span = span.union_shifted(&span, width);
+                width *= 2;
+            }
+            Box::new(span.union_shifted(self, SUPER_SEGMENTS))
+        })
+    }
+
+    /// A copy without the cached hulls.
+    fn bare(&self) -> Segments {
+        Segments {
+            m: self.m,
+            width: self.width,
+            frames: self.frames,
+            lo: self.lo.clone(),
+            hi: self.hi.clone(),
             hulls: Default::default(),
-            ..self.clone()
-        };
+            wide: Default::default(),
+        }
+    }
+
+    /// Per segment `p`: this hull at `p` united with `other`'s at `p + shift` (if any).
+    fn union_shifted(&self, other: &Segments, shift: usize) -> Segments {
+        let mut out = self.bare();
+        let w = self.width;
+        for p in 0..self.count().saturating_sub(shift) {
+            let (a, b) = (p * w, (p + shift) * w);
+            for c in 0..w {
+                out.lo[a + c] = out.lo[a + c].min(other.lo[b + c]);
+                out.hi[a + c] = out.hi[a + c].max(other.hi[b + c]);
+            }
+        }
+        out
+    }
+
+    fn build_pair_hulls(&self) -> Segments {
+        let mut out = self.bare();
         let w = self.width;
         for g in 0..self.count().saturating_sub(1) {
             for c in 0..w {
@@ -223,6 +272,21 @@ mod tests {
         assert_eq!(hulls.bounds(4, 1), seg.bounds(4, 1));
         let (a, b) = (seg.bounds(1, 1), seg.bounds(2, 1));
         assert_eq!(hulls.bounds(1, 1), (a.0.min(b.0), a.1.max(b.1)));
+    }
+
+    #[test]
+    fn wide_hulls_cover_the_next_superblock_span() {
+        let data: Vec<f32> = (0..203 * 2).map(|k| ((k * 7919) % 211) as f32).collect();
+        let seg = Segments::of_series(&Series::new(2, data), 3);
+        let wide = seg.wide_hulls();
+        for p in 0..seg.count() {
+            for c in 0..2 {
+                let last = (p + SUPER_SEGMENTS).min(seg.count() - 1);
+                let lo = (p..=last).map(|q| seg.bounds(q, c).0).fold(f32::INFINITY, f32::min);
+                let hi = (p..=last).map(|q| seg.bounds(q, c).1).fold(f32::NEG_INFINITY, f32::max);
+                assert_eq!(wide.bounds(p, c), (lo, hi), "p {p} c {c}");
+            }
+        }
     }
 
     #[test]

@@ -130,7 +130,12 @@ proptest! {
             for s in 0..=x.frames() - l {
                 let w = Series::new(2, x.window(s, l).data.to_vec());
                 let exact = dtw_literal(&q, &w, r).powi(2) / (1.0 - 1e-5f64).powi(2);
-                prop_assert!(se.lb_rows_banded(q.view(), s, &bands, &mut rows) <= exact + 1e-12, "l {} s {}", l, s);
+                let full = se.lb_rows_banded(q.view(), s, &bands, &mut rows);
+                prop_assert!(full <= exact + 1e-12, "l {} s {}", l, s);
+                // The window's own envelope: still a bound, and at least as tight.
+                let local = SeriesEnvelope::of_window(w.view(), bands.half).lb_rows_banded(q.view(), 0, &bands, &mut rows);
+                prop_assert!(local <= exact + 1e-12, "local l {} s {}", l, s);
+                prop_assert!(local >= full - 1e-9, "local {} < full {}", local, full);
             }
         }
         for eps in [0.1, 0.5, 1.5] {

@@ -29,11 +29,11 @@
 //! adds, and it cannot dismiss a true match.
 
 use super::exclude::Exclusion;
-use super::scan::{Ctx, Expand, GROUP, Item, deflate, run};
+use super::scan::{Ctx, Expand, GROUP, Item, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::lower_bound::lb_kim;
 use crate::motion::FrameRange;
-use crate::segment::Segments;
+use crate::segment::{SUPER_SEGMENTS, Segments};
 use rayon::prelude::*;
 
 /// The query envelope cut into blocks of `m` window frames.
@@ -121,7 +121,7 @@ fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
 struct Groups<'a> {
     m: usize,
     blocks: Blocks,
-    /// Per target: the pair hulls of its segments (see [`Segments::pair_hulls`]).
+    /// Per target: its segments (their hulls are cached on them).
     hulls: Vec<&'a Segments>,
     targets: &'a [Target<'a>],
 }
@@ -129,7 +129,26 @@ struct Groups<'a> {
 impl Groups<'_> {
     /// The bound of group `g` of target `t`, in distance units.
     fn bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
-        let hull = self.hulls[t];
+        self.bound_from(ctx, self.hulls[t].pair_hulls(), g)
+    }
+
+    /// The bound of superblock `h` (groups `[h G, (h + 1) G)`) of target `t`.
+    fn super_bound(&self, ctx: &Ctx<'_>, t: usize, h: usize) -> f64 {
+        self.bound_from(ctx, self.hulls[t].wide_hulls(), h * SUPER_SEGMENTS)
+    }
+
+    /// Groups of target `t`.
+    fn group_count(&self, t: usize, first: usize) -> usize {
+        let frames = self.targets[t].series.frames();
+        if frames < first {
+            0
+        } else {
+            (frames - first) / self.m + 1
+        }
+    }
+
+    /// The bound over the windows whose `b`-th block of frames lies in `hull`'s entry `g + b`.
+    fn bound_from(&self, ctx: &Ctx<'_>, hull: &Segments, g: usize) -> f64 {
         let w = self.blocks.width;
         let last = hull.count() - 1;
         match ctx.spec.measure {
@@ -183,6 +202,18 @@ impl Groups<'_> {
 impl Expand for Groups<'_> {
     fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
         let t = it.target as usize;
+        if it.stage == SUPER {
+            let h = it.start as usize / (self.m * SUPER_SEGMENTS);
+            let count = self.group_count(t, *ctx.lens.start());
+            return (h * SUPER_SEGMENTS..((h + 1) * SUPER_SEGMENTS).min(count))
+                .map(|g| Item {
+                    lb: self.bound(ctx, t, g).max(it.lb),
+                    start: (g * self.m) as u32,
+                    stage: GROUP,
+                    ..*it
+                })
+                .collect();
+        }
         let target = &self.targets[t];
         let q = ctx.query.series.view();
         let g = it.start as usize / self.m;
@@ -271,11 +302,12 @@ pub fn index_top_k_excluding(
     let hulls: Vec<&Segments> = rebuilt
         .iter()
         .enumerate()
-        .map(|(i, r)| match r {
-            Some(r) => r.pair_hulls(),
-            None => segments[i].pair_hulls(),
-        })
+        .map(|(i, r)| r.as_ref().unwrap_or(segments[i]))
         .collect();
+    // Build the cached hulls in parallel, not inside the first bounds.
+    hulls.par_iter().for_each(|s| {
+        s.wide_hulls();
+    });
     let Some(blocks) = Blocks::new(&ctx, m) else {
         return (Vec::new(), stats);
     };
@@ -298,38 +330,23 @@ pub fn index_top_k_excluding(
     let items: Vec<Item> = live
         .par_iter()
         .flat_map_iter(|&t| {
-            let frames = targets[t].series.frames();
-            let count = if frames < first {
-                0
-            } else {
-                (frames - first) / m + 1
-            };
+            let supers = groups.group_count(t, first).div_ceil(SUPER_SEGMENTS);
             let (groups, ctx) = (&groups, &ctx);
-            (0..count).filter_map(move |g| {
-                let lb = groups.bound(ctx, t, g);
+            (0..supers).filter_map(move |h| {
+                let lb = groups.super_bound(ctx, t, h);
                 (lb <= ctx.within_d).then_some(Item {
                     lb,
                     rank: ctx.rank[t],
                     target: t as u32,
-                    start: (g * m) as u32,
+                    start: (h * SUPER_SEGMENTS * m) as u32,
                     len: 0,
-                    stage: GROUP,
+                    stage: SUPER,
                 })
             })
         })
         .collect();
-    stats.groups = live
-        .iter()
-        .map(|&t| {
-            let frames = targets[t].series.frames();
-            if frames < first {
-                0
-            } else {
-                ((frames - first) / m + 1) as u64
-            }
-        })
-        .sum();
-    stats.lower_bounds += stats.groups;
+    stats.groups = live.iter().map(|&t| groups.group_count(t, first) as u64).sum();
+    stats.lower_bounds += items.len() as u64;
     let found = run(&ctx, items, Some(&groups), exclusions, &mut stats);
     (found, stats)
 }

@@ -84,6 +84,8 @@ pub(crate) struct Ctx<'a> {
     bands: Vec<Option<RowBands>>,
     /// Per envelope half-width in use: each target's sliding envelope (DTW scan plan only).
     series_env: BTreeMap<usize, Vec<SeriesEnvelope>>,
+    /// Build candidate envelopes per window instead (index plan).
+    local_rows: bool,
 }
 
 impl<'a> Ctx<'a> {
@@ -141,6 +143,7 @@ impl<'a> Ctx<'a> {
             envelopes,
             bands,
             series_env,
+            local_rows: !series_envelopes,
         })
     }
 
@@ -153,15 +156,35 @@ impl<'a> Ctx<'a> {
     fn row_bounds(&self, it: &Item) -> Option<Vec<f64>> {
         let first = self.envelopes[0].len;
         let bands = self.bands.get(it.len as usize - first)?.as_ref()?;
-        let se = self.series_env.get(&bands.half)?.get(it.target as usize)?;
         let mut rows = vec![0.0; self.n];
-        se.lb_rows_banded(
-            self.query.series.view(),
-            it.start as usize,
-            bands,
-            &mut rows,
-        );
+        let q = self.query.series.view();
+        if self.local_rows {
+            // The index plan has no whole-target envelopes: build the window's own, which
+            // is at least as tight (it sees only the window's frames).
+            let t = &self.targets[it.target as usize];
+            let x = t.series.window(it.start as usize, it.len as usize);
+            SeriesEnvelope::of_window(x, bands.half).lb_rows_banded(q, 0, bands, &mut rows);
+        } else {
+            let se = self.series_env.get(&bands.half)?.get(it.target as usize)?;
+            se.lb_rows_banded(q, it.start as usize, bands, &mut rows);
+        }
         Some(rows)
+    }
+
+    /// Index plan, DTW: the candidate-envelope bound of a window that passed LB_Keogh, and
+    /// straight on to the exact distance (abandoning with those rows) if it stays below `tau`.
+    fn reverse_or_exact(&self, it: &Item, tau: f64) -> Step {
+        let Some(rows) = self.row_bounds(it) else {
+            return Step::Exact(self.exact(it, tau));
+        };
+        let lb = deflate(rows.iter().sum::<f64>().sqrt()).max(it.lb);
+        if lb > tau {
+            return Step::Refined(lb, REVERSED);
+        }
+        let t = &self.targets[it.target as usize];
+        let x = t.series.window(it.start as usize, it.len as usize);
+        let suffix = suffix_sums(&rows);
+        Step::Exact(dtw(self.query.series.view(), x, self.r, tau, Some(&suffix)))
     }
 
     /// A stronger lower bound (stage 0 -> 1).
@@ -179,7 +202,9 @@ impl<'a> Ctx<'a> {
                     f64::INFINITY
                 };
                 let mut lb = self.env(it.len as usize).lb(x, stop);
-                if let Some(rows) = self.row_bounds(it) {
+                if !self.local_rows
+                    && let Some(rows) = self.row_bounds(it)
+                {
                     lb = lb.max(rows.iter().sum());
                 }
                 deflate(lb.sqrt()).max(it.lb)
@@ -271,7 +296,8 @@ pub fn scan_top_k_excluding(
     (found, stats)
 }
 
-/// Expands a group item (stage [`GROUP`]) into its window items: the index plan's hook.
+/// Expands a group item (stage [`GROUP`]) into its window items, or a superblock (stage
+/// [`SUPER`]) into its groups: the index plan's hook.
 pub(crate) trait Expand: Sync {
     /// The windows of group `it`, each with a bound no lower than the group's.
     fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
@@ -279,10 +305,15 @@ pub(crate) trait Expand: Sync {
 
 /// The stage of an item standing for a group of windows (index plan).
 pub(crate) const GROUP: u8 = 3;
+/// The stage of an item standing for a superblock of groups (index plan).
+pub(crate) const SUPER: u8 = 4;
+
+/// The stage of a window whose candidate-envelope bound (index plan) is known.
+const REVERSED: u8 = 5;
 
 /// What a worker did to one item.
 enum Step {
-    Refined(f64),
+    Refined(f64, u8),
     Exact(Option<f64>),
     Expanded(Vec<Item>),
 }
@@ -315,10 +346,29 @@ pub(crate) fn run(
         // Pop a batch of items that are all still live, and work on them in parallel. Doing
         // an item the sequential order would have pruned later wastes time, never exactness;
         // the merge below runs in pop order, so results do not depend on thread timing.
+        // Accepted matches below every bound still queued are final: nothing computed later
+        // can sort before them. A window within the trivial-match radius of one of them can
+        // never be accepted (it sorts after it), nor suppress anything: drop it unseen.
+        let frontier = top.lb;
+        let radius = super::trivial_radius(n);
+        let shadowed = |it: &Item| {
+            it.stage < GROUP
+                && accepted.iter().any(|a| {
+                    a.distance < frontier
+                        && a.target == it.target as usize
+                        && a.start.abs_diff(it.start as usize) <= radius
+                })
+        };
         let mut batch = Vec::with_capacity(BATCH);
         while batch.len() < BATCH {
             match heap.peek() {
-                Some(it) if it.lb <= t_cur && it.lb <= within_d => batch.extend(heap.pop()),
+                Some(it) if it.lb <= t_cur && it.lb <= within_d => {
+                    if let Some(it) = heap.pop()
+                        && !shadowed(&it)
+                    {
+                        batch.push(it);
+                    }
+                }
                 _ => break,
             }
         }
@@ -326,9 +376,12 @@ pub(crate) fn run(
         let work: Vec<Step> = batch
             .par_iter()
             .map(|it| match (it.stage, groups) {
-                (GROUP, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+                (GROUP | SUPER, Some(g)) => Step::Expanded(g.expand(ctx, it)),
                 (0, _) if !matches!(spec.measure, Measure::Euclid) => {
-                    Step::Refined(ctx.refine(it, tau))
+                    Step::Refined(ctx.refine(it, tau), 1)
+                }
+                (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
+                    ctx.reverse_or_exact(it, tau)
                 }
                 _ => Step::Exact(ctx.exact(it, tau)),
             })
@@ -337,16 +390,18 @@ pub(crate) fn run(
         for (mut it, step) in batch.into_iter().zip(work) {
             match step {
                 Step::Expanded(windows) => {
-                    stats.expanded += 1;
-                    if !matches!(spec.measure, Measure::Lcss(..)) {
+                    if it.stage == GROUP {
+                        stats.expanded += 1;
+                    }
+                    if !matches!(spec.measure, Measure::Lcss(..)) || it.stage == SUPER {
                         stats.lower_bounds += windows.len() as u64;
                     }
                     heap.extend(windows.into_iter().filter(|w| w.lb <= within_d));
                 }
-                Step::Refined(lb) => {
+                Step::Refined(lb, stage) => {
                     stats.lower_bounds += 1;
                     it.lb = lb;
-                    it.stage = 1;
+                    it.stage = stage;
                     if it.lb <= within_d {
                         heap.push(it);
                     }
