@@ -282,8 +282,12 @@ mod tests {
         for p in 0..seg.count() {
             for c in 0..2 {
                 let last = (p + SUPER_SEGMENTS).min(seg.count() - 1);
-                let lo = (p..=last).map(|q| seg.bounds(q, c).0).fold(f32::INFINITY, f32::min);
-                let hi = (p..=last).map(|q| seg.bounds(q, c).1).fold(f32::NEG_INFINITY, f32::max);
+                let lo = (p..=last)
+                    .map(|q| seg.bounds(q, c).0)
+                    .fold(f32::INFINITY, f32::min);
+                let hi = (p..=last)
+                    .map(|q| seg.bounds(q, c).1)
+                    .fold(f32::NEG_INFINITY, f32::max);
                 assert_eq!(wide.bounds(p, c), (lo, hi), "p {p} c {c}");
             }
         }

@@ -43,6 +43,20 @@ struct Blocks {
     count: Vec<f64>,
     lo: Vec<f32>,
     hi: Vec<f32>,
+    /// Per start phase `p = s mod m`: the sub-blocks of one window (see [`Phase`]).
+    phases: Vec<Vec<Phase>>,
+}
+
+/// Window frames `[b m, b m + m - p)` of a window starting at `g m + p` lie in segment
+/// `g + b`, and `[b m + m - p, (b + 1) m)` in segment `g + b + 1`: one sub-block each, with
+/// the envelope's hull over its frames.
+struct Phase {
+    /// Segment offset from the window's first segment.
+    segment: usize,
+    /// Frames in the sub-block.
+    count: f64,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
 }
 
 impl Blocks {
@@ -55,23 +69,59 @@ impl Blocks {
         if live.is_empty() {
             return None;
         }
+        // The united envelope, frame by frame.
+        let mut flo = vec![f32::INFINITY; first * w];
+        let mut fhi = vec![f32::NEG_INFINITY; first * w];
+        for j in 0..first {
+            for env in &live {
+                let (lo, hi) = env.frame(j);
+                for c in 0..w {
+                    flo[j * w + c] = flo[j * w + c].min(lo[c]);
+                    fhi[j * w + c] = fhi[j * w + c].max(hi[c]);
+                }
+            }
+        }
+        let hull = |rows: std::ops::Range<usize>, segment: usize| {
+            let mut p = Phase {
+                segment,
+                count: rows.len() as f64,
+                lo: vec![f32::INFINITY; w],
+                hi: vec![f32::NEG_INFINITY; w],
+            };
+            for j in rows {
+                for c in 0..w {
+                    p.lo[c] = p.lo[c].min(flo[j * w + c]);
+                    p.hi[c] = p.hi[c].max(fhi[j * w + c]);
+                }
+            }
+            p
+        };
         let nb = first.div_ceil(m);
         let mut b = Blocks {
             width: w,
             count: vec![0.0; nb],
-            lo: vec![f32::INFINITY; nb * w],
-            hi: vec![f32::NEG_INFINITY; nb * w],
+            lo: Vec::with_capacity(nb * w),
+            hi: Vec::with_capacity(nb * w),
+            phases: Vec::with_capacity(m),
         };
-        for j in 0..first {
-            let k = j / m;
-            b.count[k] += 1.0;
-            for env in &live {
-                let (lo, hi) = env.frame(j);
-                for c in 0..w {
-                    b.lo[k * w + c] = b.lo[k * w + c].min(lo[c]);
-                    b.hi[k * w + c] = b.hi[k * w + c].max(hi[c]);
+        for k in 0..nb {
+            let whole = hull(k * m..((k + 1) * m).min(first), k);
+            b.count[k] = whole.count;
+            b.lo.extend_from_slice(&whole.lo);
+            b.hi.extend_from_slice(&whole.hi);
+        }
+        for p in 0..m {
+            let mut subs = Vec::with_capacity(2 * nb);
+            for k in 0..nb {
+                let (start, split, end) =
+                    (k * m, (k * m + m - p).min(first), ((k + 1) * m).min(first));
+                for (rows, segment) in [(start..split, k), (split..end, k + 1)] {
+                    if !rows.is_empty() {
+                        subs.push(hull(rows, segment));
+                    }
                 }
             }
+            b.phases.push(subs);
         }
         Some(b)
     }
@@ -188,6 +238,21 @@ impl Groups<'_> {
         }
     }
 
+    /// The segment bound of the windows starting at `s` (squared distance units, without
+    /// deflation): like the group bound, but each block split where the window crosses a
+    /// segment boundary, so every sub-block faces one segment's MBR instead of two.
+    fn window_bound(&self, t: usize, s: usize) -> f64 {
+        let seg = self.hulls[t];
+        let (g, last) = (s / self.m, seg.count() - 1);
+        let mut sum = 0.0;
+        for p in &self.blocks.phases[s % self.m] {
+            let k = (g + p.segment).min(last);
+            sum += p.count * block_gaps(seg.lo(k), seg.hi(k), &p.lo, &p.hi);
+        }
+        // The gaps are summed in f32 lanes: shave more than their rounding could add.
+        sum * (1.0 - 2e-4)
+    }
+
     /// The starts of group `g` of target `t` for windows of length `l`.
     fn starts(&self, t: usize, g: usize, l: usize) -> std::ops::Range<usize> {
         let frames = self.targets[t].series.frames();
@@ -217,6 +282,15 @@ impl Expand for Groups<'_> {
         let target = &self.targets[t];
         let q = ctx.query.series.view();
         let g = it.start as usize / self.m;
+        let first_start = g * self.m;
+        // Each start's own segment bound (squared units), shared by every length.
+        let window_bound: Vec<f64> = match ctx.spec.measure {
+            Measure::Lcss(..) => Vec::new(),
+            _ => self
+                .starts(t, g, *ctx.lens.start())
+                .map(|s| self.window_bound(t, s))
+                .collect(),
+        };
         let mut out = Vec::new();
         for l in ctx.lens.clone() {
             for s in self.starts(t, g, l) {
@@ -225,7 +299,10 @@ impl Expand for Groups<'_> {
                 }
                 let lb = match ctx.spec.measure {
                     Measure::Lcss(..) => it.lb,
-                    _ => deflate(lb_kim(q, target.series.window(s, l)).sqrt()).max(it.lb),
+                    _ => {
+                        let kim = lb_kim(q, target.series.window(s, l));
+                        deflate(kim.max(window_bound[s - first_start]).sqrt()).max(it.lb)
+                    }
                 };
                 out.push(Item {
                     lb,
@@ -345,7 +422,10 @@ pub fn index_top_k_excluding(
             })
         })
         .collect();
-    stats.groups = live.iter().map(|&t| groups.group_count(t, first) as u64).sum();
+    stats.groups = live
+        .iter()
+        .map(|&t| groups.group_count(t, first) as u64)
+        .sum();
     stats.lower_bounds += items.len() as u64;
     let found = run(&ctx, items, Some(&groups), exclusions, &mut stats);
     (found, stats)
