@@ -14,14 +14,13 @@
 //! index/scan ratio of medians over the same queries in the same run. Knobs:
 //! `MOCAPDB_BENCH_QUERIES` (default 50), `MOCAPDB_BENCH_SCAN_QUERIES` (scan-plan queries on the
 //! big workloads, default 5), `MOCAPDB_BENCH_M` (segment lengths to compare, default `8,16,32`),
-//! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M`).
+//! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M` or `ingest`),
+//! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000).
 
 use mocapdb::distance::Series;
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
-use mocapdb::matching::index::index_top_k;
-use mocapdb::matching::prepare::{query, select, series};
-use mocapdb::matching::scan::scan_top_k;
+use mocapdb::matching::prepare::{select, series};
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Stats, Target};
 use mocapdb::motion::FrameRange;
 use mocapdb::segment::Segments;
@@ -56,6 +55,30 @@ struct Workload {
     series: Vec<Series>,
     /// Which series a query may search (same skeleton); all of them if `None`.
     groups: Option<Vec<Vec<usize>>>,
+    /// Column subsets of the one skeleton (synthetic workloads): legs, arms.
+    parts: Option<Parts>,
+}
+
+/// Columns of the legs and of the arms, as indices into the default columns.
+#[derive(Clone)]
+struct Parts {
+    legs: Vec<usize>,
+    arms: Vec<usize>,
+}
+
+/// `cols` of every series (weights 1).
+fn columns_of(series: &[Series], cols: &[usize]) -> Vec<Series> {
+    series
+        .iter()
+        .map(|s| {
+            let mut data = Vec::with_capacity(s.frames() * cols.len());
+            for t in 0..s.frames() {
+                let row = s.row(t);
+                data.extend(cols.iter().map(|&c| row[c]));
+            }
+            Series::new(cols.len(), data)
+        })
+        .collect()
 }
 
 impl Workload {
@@ -84,7 +107,7 @@ fn warp(s: &Series, rng: &mut Rng) -> Series {
     Series::new(w, data)
 }
 
-fn synthetic(base: &[Series], frames: usize, label: &str) -> Workload {
+fn synthetic(base: &[Series], parts: &Parts, frames: usize, label: &str) -> Workload {
     let mut rng = Rng(0x5DEE_CE66_D1CE_4E5B);
     let (mut names, mut series, mut total) = (Vec::new(), Vec::new(), 0);
     while total < frames {
@@ -99,6 +122,7 @@ fn synthetic(base: &[Series], frames: usize, label: &str) -> Workload {
         names,
         series,
         groups: None,
+        parts: Some(parts.clone()),
     }
 }
 
@@ -135,25 +159,6 @@ fn clips(w: &Workload, count: usize) -> Vec<Clip> {
     out
 }
 
-fn targets<'a>(w: &'a Workload, c: &Clip) -> Vec<Target<'a>> {
-    let scope: Vec<usize> = match &w.groups {
-        Some(g) => g
-            .iter()
-            .find(|g| g.contains(&c.motion))
-            .cloned()
-            .unwrap_or_default(),
-        None => (0..w.series.len()).collect(),
-    };
-    scope
-        .into_iter()
-        .map(|i| Target {
-            name: &w.names[i],
-            series: &w.series[i],
-            exclude: (i == c.motion).then_some(c.range),
-        })
-        .collect()
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -171,43 +176,119 @@ fn same(a: &[Match], b: &[Match]) -> bool {
             .all(|(x, y)| (x.target, x.start, x.len) == (y.target, y.start, y.len))
 }
 
+/// One line of the report: a measure and the columns it compares.
+struct Variant {
+    what: &'static str,
+    spec: Spec,
+    /// Compare only these columns (`WEIGHTS ONLY (legs = 1)`).
+    columns: Option<Vec<usize>>,
+    /// `EXCLUDE arms WITHIN x`: the arms' columns and `x`.
+    exclude: Option<(Vec<usize>, f64)>,
+}
+
+/// The series, segments and clips one variant searches.
+struct Prepared<'a> {
+    w: &'a Workload,
+    series: std::borrow::Cow<'a, [Series]>,
+    segs: Vec<Segments>,
+    clips: Vec<Clip>,
+    /// Per series, its excluded columns (EXCLUDE), and the clips' own.
+    exclude: Option<(Vec<Series>, Vec<Query>, f64)>,
+}
+
+fn prepare<'a>(w: &'a Workload, v: &Variant, base: &[Clip], m: usize) -> Prepared<'a> {
+    let series: std::borrow::Cow<'a, [Series]> = match &v.columns {
+        Some(cols) => std::borrow::Cow::Owned(columns_of(&w.series, cols)),
+        None => std::borrow::Cow::Borrowed(&w.series),
+    };
+    let segs: Vec<Segments> = series.iter().map(|s| Segments::of_series(s, m)).collect();
+    for seg in &segs {
+        seg.wide_hulls();
+    }
+    let cut = |s: &Series, c: &Clip| Query {
+        series: Series::new(
+            s.width,
+            s.window(c.range.start, c.range.len()).data.to_vec(),
+        ),
+        weight_sum: s.width as f64,
+    };
+    let clips = base
+        .iter()
+        .map(|c| Clip {
+            motion: c.motion,
+            range: c.range,
+            query: cut(&series[c.motion], c),
+        })
+        .collect();
+    let exclude = v.exclude.as_ref().map(|(cols, x)| {
+        let arms = columns_of(&w.series, cols);
+        let qs = base.iter().map(|c| cut(&arms[c.motion], c)).collect();
+        (arms, qs, *x)
+    });
+    Prepared {
+        w,
+        series,
+        segs,
+        clips,
+        exclude,
+    }
+}
+
 /// Runs the index plan for every clip (and the scan plan for the first `scan_n`) in a pool of
 /// `threads`, and prints one line.
-fn measure(
-    w: &Workload,
-    segs: &[Segments],
-    clips: &[Clip],
-    spec: &Spec,
-    what: &str,
-    threads: usize,
-    scan_n: usize,
-) {
+fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
+    use mocapdb::matching::exclude::Exclusion;
+    use mocapdb::matching::index::index_top_k_excluding;
+    use mocapdb::matching::scan::scan_top_k_excluding;
     let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
         return;
     };
-    let (mut it, mut st, mut pruned, mut expanded) =
+    let (mut it, mut st, mut pruned, mut touched) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut ratios = Vec::new();
     let mut mismatches = 0;
     pool.install(|| {
-        for (k, c) in clips.iter().enumerate() {
-            let t = targets(w, c);
-            let s: Vec<&Segments> = t
+        for (k, c) in p.clips.iter().enumerate() {
+            let scope = scope(p.w, c);
+            let t: Vec<Target<'_>> = scope
                 .iter()
-                .map(|t| {
-                    let i = w.names.iter().position(|n| n == t.name).unwrap_or(0);
-                    &segs[i]
+                .map(|&i| Target {
+                    name: &p.w.names[i],
+                    series: &p.series[i],
+                    exclude: (i == c.motion).then_some(c.range),
+                })
+                .collect();
+            let s: Vec<&Segments> = scope.iter().map(|&i| &p.segs[i]).collect();
+            let ex: Vec<Exclusion<'_>> = p
+                .exclude
+                .iter()
+                .map(|(arms, qs, x)| Exclusion::Area {
+                    query: qs[k].clone(),
+                    targets: scope.iter().map(|&i| Some(&arms[i])).collect(),
+                    within: *x,
                 })
                 .collect();
             let clock = Instant::now();
-            let (found, stats): (Vec<Match>, Stats) = index_top_k(&c.query, &t, &s, spec);
+            let (found, stats): (Vec<Match>, Stats) =
+                index_top_k_excluding(&c.query, &t, &s, &v.spec, &ex);
             let ti = clock.elapsed().as_secs_f64() * 1e3;
             it.push(ti);
             pruned.push(stats.pruned());
-            expanded.push(stats.expanded as f64 / stats.groups.max(1) as f64);
+            // Curve frames the plan could read: each expanded group's windows span m + L_max
+            // frames; as a fraction of the scope's frames.
+            let m = s.first().map_or(16, |s| s.segment_frames());
+            let lmax = *mocapdb::matching::lengths(
+                c.query.series.frames(),
+                v.spec.measure,
+                v.spec.stretch,
+            )
+            .end();
+            let frames: usize = t.iter().map(|t| t.series.frames()).sum();
+            touched
+                .push((stats.expanded as f64 * (m + lmax) as f64 / frames.max(1) as f64).min(1.0));
             if k < scan_n {
                 let clock = Instant::now();
-                let (want, _) = scan_top_k(&c.query, &t, spec);
+                let (want, _) = scan_top_k_excluding(&c.query, &t, &v.spec, &ex);
                 let ts = clock.elapsed().as_secs_f64() * 1e3;
                 st.push(ts);
                 ratios.push(ts / ti);
@@ -219,7 +300,7 @@ fn measure(
         String::new()
     } else {
         format!(
-            "; scan median {:.1} ms over {} queries, index/scan speed-up median {:.1}x{}",
+            " | scan median {:.0} ms ({} q), speed-up median {:.1}x{}",
             median(&mut st),
             st.len(),
             median(&mut ratios),
@@ -231,25 +312,84 @@ fn measure(
         )
     };
     println!(
-        "  {what:<22} {threads} thr: index median {:7.1} ms, p95 {:7.1} ms; pruned median {:.2}% (min {:.2}%); groups expanded median {:.2}%{scan}",
+        "  {:<24} {threads} thr: median {:7.1} ms, p95 {:7.1} ms | pruned median {:.2}% (min {:.2}%) | curve data read median {:.2}%{scan}",
+        v.what,
         median(&mut it.clone()),
         p95(&mut it),
         median(&mut pruned.clone()) * 100.0,
         pruned.iter().cloned().fold(1.0, f64::min) * 100.0,
-        median(&mut expanded) * 100.0,
+        median(&mut touched) * 100.0,
     );
 }
 
-fn segments(w: &Workload, m: usize) -> (Vec<Segments>, f64) {
-    let clock = Instant::now();
-    let s: Vec<Segments> = w.series.iter().map(|s| Segments::of_series(s, m)).collect();
-    for seg in &s {
-        seg.wide_hulls();
+/// The series a clip searches.
+fn scope(w: &Workload, c: &Clip) -> Vec<usize> {
+    match &w.groups {
+        Some(g) => g
+            .iter()
+            .find(|g| g.contains(&c.motion))
+            .cloned()
+            .unwrap_or_default(),
+        None => (0..w.series.len()).collect(),
     }
-    (s, clock.elapsed().as_secs_f64())
 }
 
-fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize]) {
+fn variants(w: &Workload, all: bool) -> Vec<Variant> {
+    let dtw = Spec::default();
+    let mut v = vec![Variant {
+        what: "DTW 10%",
+        spec: dtw.clone(),
+        columns: None,
+        exclude: None,
+    }];
+    if !all {
+        return v;
+    }
+    v.push(Variant {
+        what: "Euclid",
+        spec: Spec {
+            measure: Measure::Euclid,
+            ..dtw.clone()
+        },
+        columns: None,
+        exclude: None,
+    });
+    v.push(Variant {
+        what: "LCSS 10%, eps 0.25",
+        spec: Spec {
+            measure: Measure::Lcss(Band::Percent(10.0), 0.25),
+            ..dtw.clone()
+        },
+        columns: None,
+        exclude: None,
+    });
+    v.push(Variant {
+        what: "DTW 10% STRETCH 20%",
+        spec: Spec {
+            stretch: Some(20.0),
+            ..dtw.clone()
+        },
+        columns: None,
+        exclude: None,
+    });
+    if let Some(parts) = &w.parts {
+        v.push(Variant {
+            what: "DTW 10% legs only",
+            spec: dtw.clone(),
+            columns: Some(parts.legs.clone()),
+            exclude: None,
+        });
+        v.push(Variant {
+            what: "DTW 10% EXCLUDE arms 0.1",
+            spec: dtw.clone(),
+            columns: None,
+            exclude: Some((parts.arms.clone(), 0.1)),
+        });
+    }
+    v
+}
+
+fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) {
     if std::env::var("MOCAPDB_BENCH_ONLY").is_ok_and(|o| !o.split(',').any(|o| o == w.label)) {
         return;
     }
@@ -261,37 +401,94 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize]) {
         w.series.len(),
         (frames * width * 4) as f64 / 1e6
     );
-    let cs = clips(w, queries);
-    let dtw = Spec {
-        measure: Measure::Dtw(Band::Percent(10.0)),
-        ..Spec::default()
-    };
+    let base = clips(w, queries);
     for &m in ms {
-        let (segs, secs) = segments(w, m);
         println!(
-            "  m = {m}: segments built at {:.0} frames/s; MBRs {:.1}% of the curve bytes",
-            frames as f64 / secs.max(1e-9),
+            "  m = {m}: MBRs are {:.1}% of the curve bytes",
             200.0 / m as f64
         );
-        for threads in [1, 2] {
-            measure(
-                w,
-                &segs,
-                &cs,
-                &dtw,
-                &format!("DTW 10% m={m}"),
-                threads,
-                if threads == 2 { scan_n } else { 0 },
-            );
+        for (k, v) in variants(w, all && m == ms[0]).iter().enumerate() {
+            let p = prepare(w, v, &base, m);
+            // A STRETCH scan of a big workload runs for minutes per query: one is enough.
+            let stretch_scan = match (v.spec.stretch, frames > 500_000) {
+                (None, _) => scan_n,
+                (Some(_), false) => scan_n.min(2),
+                (Some(_), true) => scan_n.min(1),
+            };
+            if k == 0 {
+                measure(&p, v, 1, 0);
+            }
+            measure(&p, v, 2, stretch_scan);
         }
     }
+}
+
+/// Import rate: every shared take inserted (features, curves, MBRs, commit) into a file
+/// database, repeated under new names until `frames` frames.
+fn ingest(paths: &[std::path::PathBuf], frames: usize) {
+    use mocapdb::database::MotionDb;
+    let motions: Vec<mocapdb::Motion> = paths
+        .iter()
+        .filter_map(|p| read_bvh(p, BvhOptions::default()).ok())
+        .map(|b| b.motion)
+        .collect();
+    let dir = std::env::temp_dir().join(format!("mocapdb-ingest-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&dir);
+    let path = dir.join("ingest.mocapdb");
+    let _ = std::fs::remove_file(&path);
+    let Ok(db) = MotionDb::create(&path) else {
+        return;
+    };
+    let (mut done, mut round) = (0, 0);
+    let clock = Instant::now();
+    // One transaction per round of takes, as `IMPORT 'dir/*.bvh'` does.
+    while done < frames {
+        let batch: Vec<mocapdb::Motion> = motions
+            .iter()
+            .map(|m| {
+                let mut m = m.clone();
+                m.set_name(format!("{}-{round}", m.name()));
+                m
+            })
+            .collect();
+        if db.insert_all(&batch).is_ok() {
+            done += batch.iter().map(|m| m.frame_count()).sum::<usize>();
+        }
+        round += 1;
+    }
+    let secs = clock.elapsed().as_secs_f64();
+    let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+    let clock = Instant::now();
+    let feature_frames: usize = motions
+        .iter()
+        .map(|m| {
+            MotionFeatures::compute(m)
+                .get(FeatureSpace::Rotations)
+                .frame_count()
+        })
+        .sum();
+    let feature_secs = clock.elapsed().as_secs_f64();
+    println!(
+        "  of which deriving features alone runs at {:.0} frames/s",
+        feature_frames as f64 / feature_secs
+    );
+    println!(
+        "ingest: {done} frames of {} real takes into a file database (parse excluded; features, curves, MBRs; one transaction per round of {} takes, {} thread(s)): {:.0} frames/s; file {:.0} MB",
+        motions.len(),
+        motions.len(),
+        rayon::current_num_threads(),
+        done as f64 / secs,
+        size as f64 / 1e6
+    );
+    drop(db);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn main() {
     let queries = env_usize("MOCAPDB_BENCH_QUERIES", 50);
     let scan_n = env_usize("MOCAPDB_BENCH_SCAN_QUERIES", 5);
     let ms: Vec<usize> = std::env::var("MOCAPDB_BENCH_M")
-        .unwrap_or_else(|_| "8,16,32".into())
+        .unwrap_or_else(|_| "16,8,32".into())
         .split(',')
         .filter_map(|v| v.trim().parse().ok())
         .collect();
@@ -300,8 +497,13 @@ fn main() {
         println!("../shared/mocap not found: nothing to measure");
         return;
     }
+    println!(
+        "rotations space, default weights, k = 10, {queries} clips of 60-240 frames per workload; \
+         scan plan on the first {scan_n} clips (STRETCH: 2, or 1 on 1M+ frames) in the same run"
+    );
     // Group the real takes by skeleton (joint names), rotations space, default weights.
-    let mut groups: BTreeMap<Vec<String>, Vec<(String, Series)>> = BTreeMap::new();
+    type Take = (String, Series, mocapdb::Motion, Vec<String>);
+    let mut groups: BTreeMap<Vec<String>, Vec<Take>> = BTreeMap::new();
     for p in &paths {
         let Ok(b) = read_bvh(p, BvhOptions::default()) else {
             continue;
@@ -319,21 +521,22 @@ fn main() {
             .iter()
             .map(|j| j.name.clone())
             .collect();
+        let name = b.motion.name().to_string();
         groups
             .entry(key)
             .or_default()
-            .push((b.motion.name().to_string(), s));
+            .push((name, s, b.motion, sel.names));
     }
-    let _ = query; // the real clips are cut from the series directly
     let mut real = Workload {
         label: "W-real".into(),
         names: Vec::new(),
         series: Vec::new(),
         groups: Some(Vec::new()),
+        parts: None,
     };
     for g in groups.values() {
         let ids: Vec<usize> = (real.series.len()..real.series.len() + g.len()).collect();
-        for (n, s) in g {
+        for (n, s, _, _) in g {
             real.names.push(n.clone());
             real.series.push(s.clone());
         }
@@ -341,23 +544,59 @@ fn main() {
             gs.push(ids);
         }
     }
-    report(&real, queries, queries, &ms);
-    let Some(base) = groups
+    if std::env::var("MOCAPDB_BENCH_ONLY").map_or(true, |o| o.split(',').any(|o| o == "ingest")) {
+        ingest(&paths, env_usize("MOCAPDB_BENCH_INGEST_FRAMES", 200_000));
+    }
+    report(&real, queries, queries, &ms, true);
+    let Some(group) = groups
         .values()
-        .max_by_key(|g| g.iter().map(|(_, s)| s.frames()).sum::<usize>())
+        .max_by_key(|g| g.iter().map(|(_, s, _, _)| s.frames()).sum::<usize>())
     else {
         return;
     };
-    let base: Vec<Series> = base.iter().map(|(_, s)| s.clone()).collect();
-    for (frames, label) in [(100_000, "W-0.1M"), (1_000_000, "W-1M")] {
-        report(&synthetic(&base, frames, label), queries, scan_n, &ms);
-    }
-    if std::env::var("MOCAPDB_BENCH_10M").is_ok() {
+    let base: Vec<Series> = group.iter().map(|(_, s, _, _)| s.clone()).collect();
+    let (_, _, motion, names) = &group[0];
+    let parts = mocapdb::BodyParts::resolve(motion.skeleton());
+    let cols_of = |g: &str| -> Vec<usize> {
+        let joints = parts.group(g).unwrap_or(&[]);
+        names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| {
+                let joint = n.split('.').next().unwrap_or("");
+                joints
+                    .iter()
+                    .any(|&j| motion.skeleton().joint(j).name == joint)
+            })
+            .map(|(i, _)| i)
+            .collect()
+    };
+    let parts = Parts {
+        legs: cols_of("legs"),
+        arms: cols_of("arms"),
+    };
+    let wanted = |label: &str| {
+        std::env::var("MOCAPDB_BENCH_ONLY").map_or(true, |o| o.split(',').any(|o| o == label))
+    };
+    for (frames, label, all) in [(100_000, "W-0.1M", false), (1_000_000, "W-1M", true)] {
+        if !wanted(label) {
+            continue;
+        }
         report(
-            &synthetic(&base, 10_000_000, "W-10M"),
+            &synthetic(&base, &parts, frames, label),
             queries,
             scan_n,
-            &[16],
+            &ms[..1],
+            all,
+        );
+    }
+    if std::env::var("MOCAPDB_BENCH_10M").is_ok() && wanted("W-10M") {
+        report(
+            &synthetic(&base, &parts, 10_000_000, "W-10M"),
+            queries,
+            1,
+            &ms[..1],
+            false,
         );
     }
 }

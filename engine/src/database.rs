@@ -27,7 +27,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Version of the motion record layout written by this build.
-pub const RECORD_VERSION: u32 = 1;
+/// Version 2 keeps every channel curve in one blob (`curves`); version 1 had one blob per
+/// channel, which cost a header page per channel. Both are read.
+pub const RECORD_VERSION: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct StoredJoint {
@@ -106,6 +108,10 @@ struct StoredMotion {
     floor: f64,
     height: f64,
     features: Vec<StoredFeatures>,
+    /// Version 2: the blob holding every channel curve, channel-major. Version 1: absent,
+    /// and blobs `0..channels` hold one curve each.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    curves: Option<usize>,
 }
 
 /// A database of motions.
@@ -155,80 +161,44 @@ impl MotionDb {
 
     /// Stores a motion under its name, with its derived features, in one transaction.
     pub fn insert(&self, motion: &Motion) -> Result<()> {
-        if motion.name().starts_with('\0') {
-            return Err(Error::InvalidMotion(
-                "a motion name cannot start with a NUL character".into(),
-            ));
-        }
-        let features = MotionFeatures::compute(motion);
-        let mut w = self.db.begin_write()?;
-        if w.get_record(motion.name())?.is_some() {
-            return Err(Error::MotionExists(motion.name().to_string()));
-        }
-        let s = motion.skeleton();
-        let mut blobs = Vec::with_capacity(s.channel_count() + 2);
-        for c in 0..s.channel_count() {
-            blobs.push(w.write_f32_blob(motion.curve(c))?);
+        self.insert_all(std::slice::from_ref(motion))
+    }
+
+    /// Stores several motions in one transaction: all of them or, on any error (a name taken
+    /// or repeated, a failed write), none. Features and MBRs are derived in parallel.
+    pub fn insert_all(&self, motions: &[Motion]) -> Result<()> {
+        use rayon::prelude::*;
+        for (i, m) in motions.iter().enumerate() {
+            if m.name().starts_with('\0') {
+                return Err(Error::InvalidMotion(
+                    "a motion name cannot start with a NUL character".into(),
+                ));
+            }
+            if motions[..i].iter().any(|o| o.name() == m.name()) {
+                return Err(Error::MotionExists(m.name().to_string()));
+            }
         }
         let segment_frames = self.config()?.segment_frames;
-        let mut stored_features = Vec::new();
-        for space in [FeatureSpace::Rotations, FeatureSpace::Positions] {
-            let m = features.get(space);
-            let columns: Vec<&[f32]> = (0..m.columns().len()).map(|c| m.column(c)).collect();
-            let seg = Segments::of_columns(&columns, segment_frames);
-            let mut bounds = seg.all_lo().to_vec();
-            bounds.extend_from_slice(seg.all_hi());
-            let mbrs = StoredMbrs {
-                segment_frames,
-                blob: blobs.len(),
-            };
-            blobs.push(w.write_f32_blob(&bounds)?);
-            stored_features.push(StoredFeatures {
-                mbrs: Some(mbrs),
-                space: space.name().to_string(),
-                columns: m
-                    .columns()
+        let derived: Vec<(MotionFeatures, Vec<Segments>)> = motions
+            .par_iter()
+            .map(|m| {
+                let f = MotionFeatures::compute(m);
+                let segs = STORED_SPACES
                     .iter()
-                    .map(|c| StoredColumn {
-                        name: c.name.clone(),
-                        joint: c.joint,
-                        rotation: c.rotation,
-                        velocity: c.velocity,
+                    .map(|&space| {
+                        let x = f.get(space);
+                        let cols: Vec<&[f32]> =
+                            (0..x.columns().len()).map(|c| x.column(c)).collect();
+                        Segments::of_columns(&cols, segment_frames)
                     })
-                    .collect(),
-                blob: blobs.len(),
-            });
-            blobs.push(w.write_f32_blob(m.data())?);
+                    .collect();
+                (f, segs)
+            })
+            .collect();
+        let mut w = self.db.begin_write()?;
+        for (motion, (features, segs)) in motions.iter().zip(&derived) {
+            write_motion(&mut w, motion, features, segs, segment_frames)?;
         }
-        let body = &features.body;
-        let doc = StoredMotion {
-            version: RECORD_VERSION,
-            frame_time: motion.frame_time(),
-            frames: motion.frame_count(),
-            joints: s
-                .joints()
-                .iter()
-                .map(|j| StoredJoint {
-                    name: j.name.clone(),
-                    parent: j.parent,
-                    offset: j.offset,
-                    channels: j
-                        .channels
-                        .iter()
-                        .map(|c| c.bvh_name().to_string())
-                        .collect(),
-                    end_site: j.end_site,
-                })
-                .collect(),
-            pelvis: body.pelvis,
-            across: body.across,
-            floor: body.floor,
-            height: body.height,
-            features: stored_features,
-        };
-        let data = serde_json::to_vec(&doc)
-            .map_err(|e| Error::InvalidMotion(format!("cannot encode '{}': {e}", motion.name())))?;
-        w.insert_record(motion.name(), &Record { data, blobs })?;
         w.commit()?;
         Ok(())
     }
@@ -349,6 +319,83 @@ impl MotionDb {
     }
 }
 
+/// The feature spaces stored (and indexed) with every motion; `angles` are its channels.
+const STORED_SPACES: [FeatureSpace; 2] = [FeatureSpace::Rotations, FeatureSpace::Positions];
+
+/// Writes one motion's record, curves, features and MBRs into `w`.
+fn write_motion(
+    w: &mut mocapdb_storage::WriteTxn,
+    motion: &Motion,
+    features: &MotionFeatures,
+    segs: &[Segments],
+    segment_frames: usize,
+) -> Result<()> {
+    if w.get_record(motion.name())?.is_some() {
+        return Err(Error::MotionExists(motion.name().to_string()));
+    }
+    let s = motion.skeleton();
+    let mut blobs = Vec::with_capacity(5);
+    blobs.push(w.write_f32_blob(motion.curves())?);
+    let mut stored_features = Vec::new();
+    for (&space, seg) in STORED_SPACES.iter().zip(segs) {
+        let m = features.get(space);
+        let mut bounds = seg.all_lo().to_vec();
+        bounds.extend_from_slice(seg.all_hi());
+        let mbrs = StoredMbrs {
+            segment_frames,
+            blob: blobs.len(),
+        };
+        blobs.push(w.write_f32_blob(&bounds)?);
+        stored_features.push(StoredFeatures {
+            mbrs: Some(mbrs),
+            space: space.name().to_string(),
+            columns: m
+                .columns()
+                .iter()
+                .map(|c| StoredColumn {
+                    name: c.name.clone(),
+                    joint: c.joint,
+                    rotation: c.rotation,
+                    velocity: c.velocity,
+                })
+                .collect(),
+            blob: blobs.len(),
+        });
+        blobs.push(w.write_f32_blob(m.data())?);
+    }
+    let body = &features.body;
+    let doc = StoredMotion {
+        version: RECORD_VERSION,
+        frame_time: motion.frame_time(),
+        frames: motion.frame_count(),
+        joints: s
+            .joints()
+            .iter()
+            .map(|j| StoredJoint {
+                name: j.name.clone(),
+                parent: j.parent,
+                offset: j.offset,
+                channels: j
+                    .channels
+                    .iter()
+                    .map(|c| c.bvh_name().to_string())
+                    .collect(),
+                end_site: j.end_site,
+            })
+            .collect(),
+        pelvis: body.pelvis,
+        across: body.across,
+        floor: body.floor,
+        height: body.height,
+        features: stored_features,
+        curves: Some(0),
+    };
+    let data = serde_json::to_vec(&doc)
+        .map_err(|e| Error::InvalidMotion(format!("cannot encode '{}': {e}", motion.name())))?;
+    w.insert_record(motion.name(), &Record { data, blobs })?;
+    Ok(())
+}
+
 /// The motion a decoded record describes, with its curves read from their blobs.
 fn motion_of(
     name: &str,
@@ -379,6 +426,24 @@ fn motion_of(
         .collect::<Result<Vec<_>>>()?;
     let skeleton = Skeleton::new(joints)?;
     let channels = skeleton.channel_count();
+    if let Some(i) = doc.curves {
+        let blob = *rec
+            .blobs
+            .get(i)
+            .ok_or_else(|| bad(name, "missing curves blob".into()))?;
+        let curves = r.blob_f32(blob)?;
+        if Some(curves.len()) != channels.checked_mul(doc.frames) {
+            return Err(bad(
+                name,
+                format!(
+                    "{} curve values for {channels} channels x {} frames",
+                    curves.len(),
+                    doc.frames
+                ),
+            ));
+        }
+        return Motion::new(name, skeleton, doc.frame_time, doc.frames, curves.to_vec());
+    }
     if rec.blobs.len() < channels {
         return Err(bad(
             name,

@@ -50,8 +50,30 @@ impl Segments {
 
     /// MBRs of channel-major columns of equal length (the stored layout).
     pub fn of_columns(columns: &[&[f32]], m: usize) -> Segments {
+        let m = m.max(1);
         let frames = columns.first().map_or(0, |c| c.len());
-        Segments::build(m.max(1), columns.len(), frames, |t, c| columns[c][t])
+        let (width, count) = (columns.len(), frames.div_ceil(m));
+        let mut lo = vec![f32::INFINITY; count * width];
+        let mut hi = vec![f32::NEG_INFINITY; count * width];
+        // Column by column: each segment's values are contiguous here.
+        for (c, col) in columns.iter().enumerate() {
+            for (g, chunk) in col.chunks(m).enumerate().take(count) {
+                let k = g * width + c;
+                for &v in chunk {
+                    lo[k] = lo[k].min(v);
+                    hi[k] = hi[k].max(v);
+                }
+            }
+        }
+        Segments {
+            m,
+            width,
+            frames,
+            lo,
+            hi,
+            hulls: Default::default(),
+            wide: Default::default(),
+        }
     }
 
     fn build(
@@ -291,6 +313,17 @@ mod tests {
                 assert_eq!(wide.bounds(p, c), (lo, hi), "p {p} c {c}");
             }
         }
+    }
+
+    #[test]
+    fn columns_and_rows_give_the_same_segments() {
+        let data: Vec<f32> = (0..53 * 4).map(|k| ((k * 31) % 97) as f32).collect();
+        let s = Series::new(4, data);
+        let cols: Vec<Vec<f32>> = (0..4)
+            .map(|c| (0..53).map(|t| s.data[t * 4 + c]).collect())
+            .collect();
+        let refs: Vec<&[f32]> = cols.iter().map(Vec::as_slice).collect();
+        assert_eq!(Segments::of_columns(&refs, 6), Segments::of_series(&s, 6));
     }
 
     #[test]
