@@ -439,25 +439,32 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize) {
     let Ok(db) = MotionDb::create(&path) else {
         return;
     };
-    let (mut done, mut round) = (0, 0);
+    // The real takes over and over under new names, as `IMPORT 'dir/*.bvh'` would read them.
+    let stream = (0..).flat_map(|round| {
+        motions.iter().map(move |m| {
+            let mut m = m.clone();
+            m.set_name(format!("{}-{round}", m.name()));
+            m
+        })
+    });
+    let mut total = 0;
+    let stream = stream.take_while(|m| {
+        total += m.frame_count();
+        total <= frames + m.frame_count()
+    });
     let clock = Instant::now();
-    // One transaction per round of takes, as `IMPORT 'dir/*.bvh'` does.
-    while done < frames {
-        let batch: Vec<mocapdb::Motion> = motions
-            .iter()
-            .map(|m| {
-                let mut m = m.clone();
-                m.set_name(format!("{}-{round}", m.name()));
-                m
-            })
-            .collect();
-        if db.insert_all(&batch).is_ok() {
-            done += batch.iter().map(|m| m.frame_count()).sum::<usize>();
-        }
-        round += 1;
-    }
+    let done = db.import(stream, 50_000, |_| {}).unwrap_or(0);
     let secs = clock.elapsed().as_secs_f64();
     let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+    println!(
+        "ingest: {done} frames of {} real takes into a file database (parse excluded; features, curves, MBRs; transactions of 50,000 frames, {} threads): {:.0} frames/s; file {:.0} MB",
+        motions.len(),
+        rayon::current_num_threads(),
+        done as f64 / secs,
+        size as f64 / 1e6
+    );
+    drop(db);
+    let _ = std::fs::remove_dir_all(&dir);
     let clock = Instant::now();
     let feature_frames: usize = motions
         .iter()
@@ -467,21 +474,10 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize) {
                 .frame_count()
         })
         .sum();
-    let feature_secs = clock.elapsed().as_secs_f64();
     println!(
-        "  of which deriving features alone runs at {:.0} frames/s",
-        feature_frames as f64 / feature_secs
+        "  deriving features alone, one thread: {:.0} frames/s",
+        feature_frames as f64 / clock.elapsed().as_secs_f64()
     );
-    println!(
-        "ingest: {done} frames of {} real takes into a file database (parse excluded; features, curves, MBRs; one transaction per round of {} takes, {} thread(s)): {:.0} frames/s; file {:.0} MB",
-        motions.len(),
-        motions.len(),
-        rayon::current_num_threads(),
-        done as f64 / secs,
-        size as f64 / 1e6
-    );
-    drop(db);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn main() {

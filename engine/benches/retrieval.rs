@@ -147,8 +147,14 @@ fn matrix(t: &Take, space: Option<FeatureSpace>) -> &FeatureMatrix {
     }
 }
 
-/// Default weights, plus `VEL_WEIGHT` on velocity columns of joints that are weighted.
-const VEL_WEIGHT: f32 = 0.01;
+/// Default weights, plus `VEL_WEIGHT` on velocity columns of joints that are weighted
+/// (`MOCAPDB_BENCH_VEL_WEIGHT` overrides it, to compare values).
+fn vel_weight() -> f32 {
+    std::env::var("MOCAPDB_BENCH_VEL_WEIGHT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.01)
+}
 
 fn weights(t: &Take, m: &FeatureMatrix) -> Vec<f32> {
     let mut w = default_weights(&t.motion, m);
@@ -157,19 +163,29 @@ fn weights(t: &Take, m: &FeatureMatrix) -> Vec<f32> {
             let base = m
                 .find(col.name.trim_end_matches(".vel"))
                 .map_or(0.0, |b| w[b]);
-            w[c] = if base > 0.0 { VEL_WEIGHT } else { 0.0 };
+            w[c] = if base > 0.0 { vel_weight() } else { 0.0 };
         }
     }
     w
 }
 
 /// Mean precision@10 and per-class means.
-fn evaluate(
-    takes: &[Take],
-    space: Option<FeatureSpace>,
-    measure: Measure,
-) -> (f64, BTreeMap<String, f64>, f64) {
+/// What [`evaluate`] measures.
+struct Quality {
+    /// Mean precision@10 over every query.
+    p10: f64,
+    /// Per class.
+    classes: BTreeMap<String, f64>,
+    /// Mean precision@10 over the queries whose class has another take (single-take classes
+    /// cannot score under this protocol), and the best any engine could reach on those:
+    /// per query, the most non-trivial windows the other takes of its class can supply.
+    multi: (f64, f64),
+    ms_per_query: f64,
+}
+
+fn evaluate(takes: &[Take], space: Option<FeatureSpace>, measure: Measure) -> Quality {
     let mut per: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    let (mut multi, mut best, mut multi_n) = (0.0, 0.0, 0usize);
     let started = Instant::now();
     let mut queries = 0;
     for (qi, q) in takes.iter().enumerate() {
@@ -251,6 +267,27 @@ fn evaluate(
                     }
                 })
                 .count();
+            // Non-trivial windows of n frames a take of F frames holds: starts more than
+            // ceil(n/2) apart.
+            let n = range.len();
+            let supply: usize = others
+                .iter()
+                .map(|(i, _)| &takes[*i])
+                .filter(|t| t.instances.is_empty() && t.label == label)
+                .map(|t| {
+                    let f = t.motion.frame_count();
+                    if f < n {
+                        0
+                    } else {
+                        (f - n) / (n.div_ceil(2) + 1) + 1
+                    }
+                })
+                .sum();
+            if supply > 0 {
+                multi += relevant as f64 / 10.0;
+                best += supply.min(10) as f64 / 10.0;
+                multi_n += 1;
+            }
             let e = per.entry(label).or_default();
             e.0 += relevant as f64 / 10.0;
             e.1 += 1;
@@ -263,7 +300,13 @@ fn evaluate(
         .map(|(k, (s, c))| (k, s / c as f64))
         .collect();
     let ms_per_query = started.elapsed().as_secs_f64() * 1e3 / queries.max(1) as f64;
-    (total / n.max(1) as f64, classes, ms_per_query)
+    let m = multi_n.max(1) as f64;
+    Quality {
+        p10: total / n.max(1) as f64,
+        classes,
+        multi: (multi / m, best / m),
+        ms_per_query,
+    }
 }
 
 fn overlap(a0: usize, a1: usize, b0: usize, b1: usize) -> usize {
@@ -271,13 +314,27 @@ fn overlap(a0: usize, a1: usize, b0: usize, b1: usize) -> usize {
 }
 
 fn main() {
-    let sets: Vec<(&str, Vec<Take>)> = vec![
-        ("synthetic (4 x 60 s)", synthetic_takes()),
-        ("CMU daz (56 takes)", cmu()),
-        ("Bandai (27 takes)", bandai()),
-    ];
-    println!("| data | space | measure | P@10 | per class | ms/query |");
-    println!("|---|---|---|---:|---|---:|");
+    // MOCAPDB_BENCH_SETS=synthetic,cmu,bandai picks data sets (default: all).
+    let wanted = |k: &str| {
+        std::env::var("MOCAPDB_BENCH_SETS").map_or(true, |v| v.split(',').any(|v| v == k))
+    };
+    let mut sets: Vec<(&str, Vec<Take>)> = Vec::new();
+    if wanted("synthetic") {
+        sets.push(("synthetic (4 x 60 s)", synthetic_takes()));
+    }
+    if wanted("cmu") {
+        sets.push(("CMU daz (56 takes)", cmu()));
+    }
+    if wanted("bandai") {
+        sets.push(("Bandai (27 takes)", bandai()));
+    }
+    println!(
+        "P@10 (all queries); P@10 on the queries whose class has another take, with the best possible there for CMU/Bandai"
+    );
+    println!(
+        "| data | space | measure | P@10 | P@10 multi-take classes (best possible) | per class | ms/query |"
+    );
+    println!("|---|---|---|---:|---:|---|---:|");
     for (name, takes) in &sets {
         if takes.is_empty() {
             println!("| {name} | - | - | - | missing: ../shared/mocap not found | - |");
@@ -285,16 +342,27 @@ fn main() {
         }
         let spaces = FeatureSpace::ALL.into_iter().map(Some).chain([None]);
         for space in spaces {
-            let label = space.map_or("rotations + .vel (w 0.01)", FeatureSpace::name);
+            let label = space.map_or_else(
+                || format!("rotations + .vel (w {})", vel_weight()),
+                |s| s.name().to_string(),
+            );
             for (mname, measure) in [
                 ("DTW 10%", Measure::Dtw(Band::Percent(10.0))),
                 ("Euclid", Measure::Euclid),
             ] {
-                let (p, classes, ms) = evaluate(takes, space, measure);
-                let cls: Vec<String> = classes.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
+                let q = evaluate(takes, space, measure);
+                let cls: Vec<String> = q
+                    .classes
+                    .iter()
+                    .map(|(k, v)| format!("{k} {v:.2}"))
+                    .collect();
                 println!(
-                    "| {name} | {label} | {mname} | {p:.3} | {} | {ms:.1} |",
-                    cls.join(", ")
+                    "| {name} | {label} | {mname} | {:.3} | {:.3} ({:.3}) | {} | {:.1} |",
+                    q.p10,
+                    q.multi.0,
+                    q.multi.1,
+                    cls.join(", "),
+                    q.ms_per_query
                 );
             }
         }

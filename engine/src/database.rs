@@ -167,36 +167,62 @@ impl MotionDb {
     /// Stores several motions in one transaction: all of them or, on any error (a name taken
     /// or repeated, a failed write), none. Features and MBRs are derived in parallel.
     pub fn insert_all(&self, motions: &[Motion]) -> Result<()> {
-        use rayon::prelude::*;
-        for (i, m) in motions.iter().enumerate() {
-            if m.name().starts_with('\0') {
-                return Err(Error::InvalidMotion(
-                    "a motion name cannot start with a NUL character".into(),
-                ));
-            }
-            if motions[..i].iter().any(|o| o.name() == m.name()) {
-                return Err(Error::MotionExists(m.name().to_string()));
-            }
-        }
+        check_names(motions)?;
         let segment_frames = self.config()?.segment_frames;
-        let derived: Vec<(MotionFeatures, Vec<Segments>)> = motions
-            .par_iter()
-            .map(|m| {
-                let f = MotionFeatures::compute(m);
-                let segs = STORED_SPACES
-                    .iter()
-                    .map(|&space| {
-                        let x = f.get(space);
-                        let cols: Vec<&[f32]> =
-                            (0..x.columns().len()).map(|c| x.column(c)).collect();
-                        Segments::of_columns(&cols, segment_frames)
-                    })
-                    .collect();
-                (f, segs)
-            })
-            .collect();
+        let derived = derive(motions, segment_frames);
+        self.write_batch(motions, &derived, segment_frames)
+    }
+
+    /// Imports a stream of motions in transactions of about `batch_frames` frames each, and
+    /// returns the frames imported. The next batch's features are derived while the current
+    /// batch is written and synced, so CPU and disk work overlap. Each batch is atomic; on an
+    /// error the batches before it stay committed and the error says which motion failed.
+    pub fn import(
+        &self,
+        motions: impl IntoIterator<Item = Motion>,
+        batch_frames: usize,
+        mut progress: impl FnMut(usize),
+    ) -> Result<usize> {
+        let segment_frames = self.config()?.segment_frames;
+        let mut source = motions.into_iter();
+        let mut next_batch = || {
+            let mut batch = Vec::new();
+            let mut frames = 0;
+            while frames < batch_frames.max(1) {
+                let Some(m) = source.next() else { break };
+                frames += m.frame_count();
+                batch.push(m);
+            }
+            batch
+        };
+        let mut batch = next_batch();
+        check_names(&batch)?;
+        let mut derived = derive(&batch, segment_frames);
+        let mut done = 0;
+        while !batch.is_empty() {
+            let upcoming = next_batch();
+            let (written, upcoming_derived) = rayon::join(
+                || self.write_batch(&batch, &derived, segment_frames),
+                || check_names(&upcoming).map(|()| derive(&upcoming, segment_frames)),
+            );
+            written?;
+            done += batch.iter().map(Motion::frame_count).sum::<usize>();
+            progress(done);
+            batch = upcoming;
+            derived = upcoming_derived?;
+        }
+        Ok(done)
+    }
+
+    /// Writes motions and what [`derive`] made of them in one transaction.
+    fn write_batch(
+        &self,
+        motions: &[Motion],
+        derived: &[(MotionFeatures, Vec<Segments>)],
+        segment_frames: usize,
+    ) -> Result<()> {
         let mut w = self.db.begin_write()?;
-        for (motion, (features, segs)) in motions.iter().zip(&derived) {
+        for (motion, (features, segs)) in motions.iter().zip(derived) {
             write_motion(&mut w, motion, features, segs, segment_frames)?;
         }
         w.commit()?;
@@ -317,6 +343,41 @@ impl MotionDb {
         let features = features_of(name, &r, &rec, &doc, &motion)?;
         Ok(Some((motion, features)))
     }
+}
+
+/// Refuses reserved names and names repeated within one batch.
+fn check_names(motions: &[Motion]) -> Result<()> {
+    for (i, m) in motions.iter().enumerate() {
+        if m.name().starts_with('\0') {
+            return Err(Error::InvalidMotion(
+                "a motion name cannot start with a NUL character".into(),
+            ));
+        }
+        if motions[..i].iter().any(|o| o.name() == m.name()) {
+            return Err(Error::MotionExists(m.name().to_string()));
+        }
+    }
+    Ok(())
+}
+
+/// Each motion's features and per-space MBRs, derived in parallel.
+fn derive(motions: &[Motion], segment_frames: usize) -> Vec<(MotionFeatures, Vec<Segments>)> {
+    use rayon::prelude::*;
+    motions
+        .par_iter()
+        .map(|m| {
+            let f = MotionFeatures::compute(m);
+            let segs = STORED_SPACES
+                .iter()
+                .map(|&space| {
+                    let x = f.get(space);
+                    let cols: Vec<&[f32]> = (0..x.columns().len()).map(|c| x.column(c)).collect();
+                    Segments::of_columns(&cols, segment_frames)
+                })
+                .collect();
+            (f, segs)
+        })
+        .collect()
 }
 
 /// The feature spaces stored (and indexed) with every motion; `angles` are its channels.
@@ -629,6 +690,23 @@ pub struct SearchResult {
 impl MotionDb {
     /// The exact top-k of `spec` for frames `range` of motion `name`, in feature space `space`
     /// with `weights`, over every motion of the database, by the planner's choice of plan.
+    ///
+    /// ```
+    /// use mocapdb::database::{MotionDb, Plan};
+    /// use mocapdb::matching::{Spec, prepare::WeightSpec};
+    /// use mocapdb::{FeatureSpace, FrameRange, synthetic};
+    ///
+    /// let db = MotionDb::in_memory().unwrap();
+    /// let take = synthetic::generate(&synthetic::Config { seconds: 8.0, fps: 30.0, ..Default::default() });
+    /// db.insert(&take.motion).unwrap();
+    /// let clip = FrameRange { start: 30, end: 60 };
+    /// let (space, weights, spec) = (FeatureSpace::Rotations, WeightSpec::default(), Spec::default());
+    /// let found = db.search("synthetic", clip, space, &weights, &spec).unwrap();
+    /// assert_eq!(found.plan, Plan::Index); // rotations are indexed
+    /// let scan = db.search_with("synthetic", clip, space, &weights, &spec, Plan::Scan).unwrap();
+    /// assert_eq!(found.matches, scan.matches); // both plans give the same answer
+    /// assert!(found.matches.iter().all(|m| !m.range.overlaps(&clip)));
+    /// ```
     pub fn search(
         &self,
         name: &str,

@@ -386,3 +386,45 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
     check(&db, 1);
     assert!(db.storage().check().problems.is_empty());
 }
+
+/// `import` commits batch by batch, overlapping feature work with writes, and stops at the
+/// first bad batch with the earlier ones kept.
+#[test]
+fn import_commits_in_batches_and_stops_at_a_bad_one() {
+    let db = MotionDb::in_memory().unwrap();
+    let take = |i: u64| {
+        synthetic::generate(&Config {
+            seconds: 2.0,
+            fps: 30.0,
+            seed: 7,
+            name: format!("m{i}"),
+            ..Default::default()
+        })
+        .motion
+    };
+    let frames = take(0).frame_count();
+    let mut seen = Vec::new();
+    let done = db
+        .import((0..5).map(take), frames * 2, |f| seen.push(f))
+        .unwrap();
+    assert_eq!(done, frames * 5);
+    assert_eq!(
+        seen,
+        [frames * 2, frames * 4, frames * 5],
+        "one progress call per batch"
+    );
+    assert_eq!(db.names().unwrap().len(), 5);
+    // Batches of two: [m5, m6] commits, [m7, m0] fails (m0 exists), m8 is never reached.
+    let err = db.import([5, 6, 7, 0, 8].map(take), frames * 2, |_| {});
+    assert!(matches!(err, Err(Error::MotionExists(n)) if n == "m0"));
+    assert_eq!(
+        db.names().unwrap(),
+        ["m0", "m1", "m2", "m3", "m4", "m5", "m6"]
+    );
+    let repeated = db.insert_all(&[take(9), take(9)]);
+    assert!(matches!(repeated, Err(Error::MotionExists(_))));
+    assert!(
+        db.load("m9").unwrap().is_none(),
+        "a failed batch leaves nothing"
+    );
+}
