@@ -356,11 +356,15 @@ fn main() {
                     .iter()
                     .map(|(k, v)| format!("{k} {v:.2}"))
                     .collect();
+                // Synthetic queries are scored on labelled instances: no take-level basis.
+                let multi = if q.multi.1 > 0.0 {
+                    format!("{:.3} ({:.3})", q.multi.0, q.multi.1)
+                } else {
+                    "-".to_string()
+                };
                 println!(
-                    "| {name} | {label} | {mname} | {:.3} | {:.3} ({:.3}) | {} | {:.1} |",
+                    "| {name} | {label} | {mname} | {:.3} | {multi} | {} | {:.1} |",
                     q.p10,
-                    q.multi.0,
-                    q.multi.1,
                     cls.join(", "),
                     q.ms_per_query
                 );
