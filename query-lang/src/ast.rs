@@ -1,0 +1,241 @@
+//! The syntax tree. Every name and clip carries its span for error messages; equality
+//! compares the syntax only, never the spans, so a tree parsed from its own printed form
+//! equals the original.
+
+use crate::span::Span;
+
+/// One statement.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Statement {
+    /// `MATCH clip clauses...`
+    Match(Match),
+    /// `EXPLAIN [ANALYZE] MATCH ...`
+    Explain {
+        /// `ANALYZE`: run the query and add the actual counts.
+        analyze: bool,
+        /// The query explained.
+        query: Match,
+    },
+    /// `SHOW MOTIONS`
+    ShowMotions,
+    /// `SHOW GROUPS [motion]`
+    ShowGroups(Option<Name>),
+    /// `DESCRIBE motion`
+    Describe(Name),
+    /// `IMPORT 'path/or/glob*.bvh' [AS name]`
+    Import {
+        /// A path or a glob.
+        path: String,
+        /// The motion's name (one file only).
+        name: Option<Name>,
+    },
+    /// `EXPORT clip [FEATURES space] TO 'file'`
+    Export {
+        /// What to export.
+        clip: Clip,
+        /// Export the feature vectors of this space instead of the channels.
+        features: Option<Space>,
+        /// `.bvh`, `.csv` or `.json`.
+        to: String,
+    },
+    /// `DELETE MOTION name`
+    Delete(Name),
+    /// `RENAME MOTION a TO b`
+    Rename {
+        /// The current name.
+        from: Name,
+        /// The new name.
+        to: Name,
+    },
+}
+
+/// A motion (or other) name: a bare word or a `"quoted identifier"`.
+#[derive(Debug, Clone)]
+pub struct Name {
+    /// The name.
+    pub text: String,
+    /// Where it was written.
+    pub span: Span,
+}
+
+impl PartialEq for Name {
+    fn eq(&self, o: &Name) -> bool {
+        self.text == o.text
+    }
+}
+
+impl Name {
+    /// A name with no source position.
+    pub fn new(text: impl Into<String>) -> Name {
+        Name {
+            text: text.into(),
+            span: Span::default(),
+        }
+    }
+}
+
+/// Where a clip's frames come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// A stored motion.
+    Motion(Name),
+    /// An external file (`'take.bvh'`).
+    File(String),
+}
+
+/// A clip: a source and an optional half-open frame range `[start:end]`.
+#[derive(Debug, Clone)]
+pub struct Clip {
+    /// Where its frames come from.
+    pub source: Source,
+    /// `[start:end]`, half-open; the whole motion if absent.
+    pub range: Option<(u64, u64)>,
+    /// Where it was written.
+    pub span: Span,
+}
+
+impl PartialEq for Clip {
+    fn eq(&self, o: &Clip) -> bool {
+        self.source == o.source && self.range == o.range
+    }
+}
+
+/// A feature space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Space {
+    /// The Euler channels.
+    Angles,
+    /// 6-D joint rotations.
+    Rotations,
+    /// Heading-aligned joint positions.
+    Positions,
+}
+
+impl Space {
+    /// Every space, in the order error messages list them.
+    pub const ALL: [Space; 3] = [Space::Angles, Space::Rotations, Space::Positions];
+
+    /// The keyword.
+    pub fn name(self) -> &'static str {
+        match self {
+            Space::Angles => "angles",
+            Space::Rotations => "rotations",
+            Space::Positions => "positions",
+        }
+    }
+}
+
+/// A DTW or LCSS time window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Window {
+    /// A radius in frames.
+    Frames(u64),
+    /// A percentage of the query length.
+    Percent(f64),
+}
+
+/// `WITH euclid | dtw(window = w) | lcss(window = w, epsilon = e)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Measure {
+    /// Euclidean distance.
+    Euclid,
+    /// DTW; the engine's default window if absent.
+    Dtw(Option<Window>),
+    /// LCSS: window (default if absent) and the spatial threshold.
+    Lcss(Option<Window>, f64),
+}
+
+/// `WEIGHTS [ONLY] (target = value, ...)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Weights {
+    /// `ONLY`: start from all zeros instead of the defaults.
+    pub only: bool,
+    /// Entries in order: a group, a joint glob or a channel glob, and its weight.
+    pub entries: Vec<(Name, f64)>,
+}
+
+/// A negative clause.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Exclude {
+    /// `EXCLUDE <group|glob> WITHIN x`
+    Area {
+        /// The body area.
+        area: Name,
+        /// The score threshold.
+        within: f64,
+    },
+    /// `EXCLUDE clip [WEIGHTS (...)] WITHIN x`
+    Clip {
+        /// The negative example.
+        clip: Clip,
+        /// Weights for comparing it.
+        weights: Option<Weights>,
+        /// The score threshold.
+        within: f64,
+    },
+}
+
+/// One entry of `IN`: a name or a quoted glob.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scope {
+    /// A motion name.
+    Name(Name),
+    /// A glob over motion names (`'walk*'`).
+    Glob(String),
+}
+
+/// `USING INDEX | USING SCAN`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plan {
+    /// The MBR index plan.
+    Index,
+    /// The sequential scan plan.
+    Scan,
+}
+
+/// A `MATCH` query. Clauses after the clip come in any order, each at most once, except
+/// `EXCLUDE`, which may repeat.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Match {
+    /// The query clip.
+    pub clip: Clip,
+    /// `ON space`
+    pub space: Option<Space>,
+    /// `WITH measure`
+    pub measure: Option<Measure>,
+    /// `WEIGHTS ...`
+    pub weights: Option<Weights>,
+    /// `EXCLUDE ...`, in order.
+    pub excludes: Vec<Exclude>,
+    /// `STRETCH k%`
+    pub stretch: Option<f64>,
+    /// `WITHIN x`
+    pub within: Option<f64>,
+    /// `IN a, 'b*'`
+    pub scope: Option<Vec<Scope>>,
+    /// `LIMIT k`
+    pub limit: Option<u64>,
+    /// `CLUSTER c`
+    pub cluster: Option<u64>,
+    /// `USING INDEX | SCAN`
+    pub plan: Option<Plan>,
+}
+
+impl Match {
+    /// A query with no clauses.
+    pub fn new(clip: Clip) -> Match {
+        Match {
+            clip,
+            space: None,
+            measure: None,
+            weights: None,
+            excludes: Vec::new(),
+            stretch: None,
+            within: None,
+            scope: None,
+            limit: None,
+            cluster: None,
+            plan: None,
+        }
+    }
+}

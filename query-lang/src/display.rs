@@ -1,0 +1,173 @@
+//! Printing a tree back as query text, in canonical form: keywords in upper case, clauses in
+//! grammar order, names quoted only when they must be. Parsing the output gives the same tree
+//! (a property test checks it).
+
+use crate::ast::*;
+use crate::parser::KEYWORDS;
+use std::fmt::{self, Display, Formatter};
+
+fn bare(text: &str) -> bool {
+    let mut chars = text.chars();
+    chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !KEYWORDS.iter().any(|k| k.eq_ignore_ascii_case(text))
+}
+
+fn quoted(f: &mut Formatter<'_>, text: &str, q: char) -> fmt::Result {
+    let doubled: String = [q, q].iter().collect();
+    write!(f, "{q}{}{q}", text.replace(q, &doubled))
+}
+
+impl Display for Name {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        if bare(&self.text) {
+            write!(f, "{}", self.text)
+        } else {
+            quoted(f, &self.text, '"')
+        }
+    }
+}
+
+impl Display for Clip {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        match &self.source {
+            Source::Motion(n) => write!(f, "{n}")?,
+            Source::File(p) => quoted(f, p, '\'')?,
+        }
+        if let Some((a, b)) = self.range {
+            write!(f, "[{a}:{b}]")?;
+        }
+        Ok(())
+    }
+}
+
+impl Display for Window {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        match self {
+            Window::Frames(r) => write!(f, "{r}"),
+            Window::Percent(p) => write!(f, "{p}%"),
+        }
+    }
+}
+
+impl Display for Measure {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        match self {
+            Measure::Euclid => write!(f, "euclid"),
+            Measure::Dtw(None) => write!(f, "dtw"),
+            Measure::Dtw(Some(w)) => write!(f, "dtw(window = {w})"),
+            Measure::Lcss(None, e) => write!(f, "lcss(epsilon = {e})"),
+            Measure::Lcss(Some(w), e) => write!(f, "lcss(window = {w}, epsilon = {e})"),
+        }
+    }
+}
+
+impl Display for Weights {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        write!(f, "WEIGHTS {}(", if self.only { "ONLY " } else { "" })?;
+        for (i, (n, v)) in self.entries.iter().enumerate() {
+            let sep = if i > 0 { ", " } else { "" };
+            write!(f, "{sep}{n} = {v}")?;
+        }
+        write!(f, ")")
+    }
+}
+
+impl Display for Match {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        write!(f, "MATCH {}", self.clip)?;
+        if let Some(s) = self.space {
+            write!(f, " ON {}", s.name())?;
+        }
+        if let Some(m) = self.measure {
+            write!(f, " WITH {m}")?;
+        }
+        if let Some(w) = &self.weights {
+            write!(f, " {w}")?;
+        }
+        for e in &self.excludes {
+            match e {
+                Exclude::Area { area, within } => write!(f, " EXCLUDE {area} WITHIN {within}")?,
+                Exclude::Clip {
+                    clip,
+                    weights,
+                    within,
+                } => {
+                    write!(f, " EXCLUDE {clip}")?;
+                    if let Some(w) = weights {
+                        write!(f, " {w}")?;
+                    }
+                    write!(f, " WITHIN {within}")?;
+                }
+            }
+        }
+        if let Some(k) = self.stretch {
+            write!(f, " STRETCH {k}%")?;
+        }
+        if let Some(x) = self.within {
+            write!(f, " WITHIN {x}")?;
+        }
+        if let Some(scope) = &self.scope {
+            write!(f, " IN ")?;
+            for (i, s) in scope.iter().enumerate() {
+                if i > 0 {
+                    write!(f, ", ")?;
+                }
+                match s {
+                    Scope::Name(n) => write!(f, "{n}")?,
+                    Scope::Glob(g) => quoted(f, g, '\'')?,
+                }
+            }
+        }
+        if let Some(k) = self.limit {
+            write!(f, " LIMIT {k}")?;
+        }
+        if let Some(c) = self.cluster {
+            write!(f, " CLUSTER {c}")?;
+        }
+        match self.plan {
+            Some(Plan::Index) => write!(f, " USING INDEX"),
+            Some(Plan::Scan) => write!(f, " USING SCAN"),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Display for Statement {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        match self {
+            Statement::Match(m) => write!(f, "{m}"),
+            Statement::Explain { analyze, query } => {
+                write!(
+                    f,
+                    "EXPLAIN {}{query}",
+                    if *analyze { "ANALYZE " } else { "" }
+                )
+            }
+            Statement::ShowMotions => write!(f, "SHOW MOTIONS"),
+            Statement::ShowGroups(None) => write!(f, "SHOW GROUPS"),
+            Statement::ShowGroups(Some(n)) => write!(f, "SHOW GROUPS {n}"),
+            Statement::Describe(n) => write!(f, "DESCRIBE {n}"),
+            Statement::Import { path, name } => {
+                write!(f, "IMPORT ")?;
+                quoted(f, path, '\'')?;
+                match name {
+                    Some(n) => write!(f, " AS {n}"),
+                    None => Ok(()),
+                }
+            }
+            Statement::Export { clip, features, to } => {
+                write!(f, "EXPORT {clip}")?;
+                if let Some(s) = features {
+                    write!(f, " FEATURES {}", s.name())?;
+                }
+                write!(f, " TO ")?;
+                quoted(f, to, '\'')
+            }
+            Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
+            Statement::Rename { from, to } => write!(f, "RENAME MOTION {from} TO {to}"),
+        }
+    }
+}

@@ -1,0 +1,597 @@
+//! Recursive descent over the tokens, one function per rule of the grammar in
+//! `docs/query-language.md`.
+
+use crate::ast::*;
+use crate::error::ParseError;
+use crate::lexer::{Tok, Token, lex};
+use crate::span::Span;
+
+/// Words that start statements or clauses. A motion named like one must be quoted.
+pub const KEYWORDS: &[&str] = &[
+    "MATCH",
+    "EXPLAIN",
+    "ANALYZE",
+    "ON",
+    "WITH",
+    "WEIGHTS",
+    "ONLY",
+    "EXCLUDE",
+    "STRETCH",
+    "WITHIN",
+    "IN",
+    "LIMIT",
+    "CLUSTER",
+    "USING",
+    "INDEX",
+    "SCAN",
+    "SHOW",
+    "MOTIONS",
+    "GROUPS",
+    "DESCRIBE",
+    "IMPORT",
+    "AS",
+    "EXPORT",
+    "FEATURES",
+    "TO",
+    "DELETE",
+    "MOTION",
+    "RENAME",
+    "EDIT",
+    "SET",
+    "REPLICATE",
+    "STRENGTH",
+    "BY",
+    "SIMILARITY",
+    "UNDO",
+    "HISTORY",
+    "RENDER",
+];
+
+const STATEMENTS: &[&str] = &[
+    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME",
+];
+
+const CLAUSES: &[&str] = &[
+    "ON", "WITH", "WEIGHTS", "EXCLUDE", "STRETCH", "WITHIN", "IN", "LIMIT", "CLUSTER", "USING",
+];
+
+/// Parses a script: statements separated by `;` (empty statements are skipped).
+pub fn parse_script(src: &str) -> Result<Vec<Statement>, ParseError> {
+    let mut p = Parser::new(src)?;
+    let mut out = Vec::new();
+    loop {
+        while p.eat_punct(';') {}
+        if p.at_end() {
+            return Ok(out);
+        }
+        out.push(p.statement()?);
+        if !p.at_end() && !p.eat_punct(';') {
+            return Err(p.unexpected("';' between statements"));
+        }
+    }
+}
+
+/// Parses exactly one statement (a trailing `;` is allowed).
+pub fn parse_statement(src: &str) -> Result<Statement, ParseError> {
+    let mut p = Parser::new(src)?;
+    if p.at_end() {
+        return Err(p.unexpected("a statement"));
+    }
+    let s = p.statement()?;
+    p.eat_punct(';');
+    if !p.at_end() {
+        return Err(p.unexpected("the end of the statement"));
+    }
+    Ok(s)
+}
+
+struct Parser<'a> {
+    src: &'a str,
+    toks: Vec<Token>,
+    pos: usize,
+}
+
+/// Levenshtein distance, case-insensitive, for "did you mean" hints.
+fn distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (
+        a.to_lowercase().chars().collect(),
+        b.to_lowercase().chars().collect(),
+    );
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.iter().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The closest candidate within two edits, if any.
+fn nearest<'c>(word: &str, candidates: &[&'c str]) -> Option<&'c str> {
+    candidates
+        .iter()
+        .map(|c| (distance(word, c), *c))
+        .filter(|(d, _)| *d <= 2 && *d < word.chars().count())
+        .min()
+        .map(|(_, c)| c)
+}
+
+impl<'a> Parser<'a> {
+    fn new(src: &'a str) -> Result<Parser<'a>, ParseError> {
+        Ok(Parser {
+            src,
+            toks: lex(src)?,
+            pos: 0,
+        })
+    }
+
+    fn at_end(&self) -> bool {
+        self.pos >= self.toks.len()
+    }
+
+    fn peek(&self) -> Option<&Token> {
+        self.toks.get(self.pos)
+    }
+
+    fn peek_at(&self, k: usize) -> Option<&Token> {
+        self.toks.get(self.pos + k)
+    }
+
+    /// The span of the next token, or an empty span at the end of the text.
+    fn here(&self) -> Span {
+        self.peek()
+            .map_or(Span::new(self.src.len(), self.src.len()), |t| t.span)
+    }
+
+    /// "expected X, found Y" at the next token.
+    fn unexpected(&self, expected: &str) -> ParseError {
+        let found = self
+            .peek()
+            .map_or("the end of the input".to_string(), |t| t.tok.describe());
+        ParseError::new(format!("expected {expected}, found {found}"), self.here())
+    }
+
+    /// Like [`Parser::unexpected`], with a hint if the next word is close to a candidate.
+    fn unexpected_word(&self, expected: &str, candidates: &[&str]) -> ParseError {
+        let e = self.unexpected(expected);
+        match self.peek().map(|t| &t.tok) {
+            Some(Tok::Word(w)) => match nearest(w, candidates) {
+                Some(c) => e.with_note(format!("did you mean '{c}'?")),
+                None => e,
+            },
+            _ => e,
+        }
+    }
+
+    fn is_word(&self, kw: &str) -> bool {
+        matches!(self.peek(), Some(Token { tok: Tok::Word(w), .. }) if w.eq_ignore_ascii_case(kw))
+    }
+
+    fn eat_word(&mut self, kw: &str) -> bool {
+        let yes = self.is_word(kw);
+        if yes {
+            self.pos += 1;
+        }
+        yes
+    }
+
+    fn expect_word(&mut self, kw: &str) -> Result<Span, ParseError> {
+        let span = self.here();
+        if self.eat_word(kw) {
+            Ok(span)
+        } else {
+            Err(self.unexpected_word(&format!("'{kw}'"), &[kw]))
+        }
+    }
+
+    fn eat_punct(&mut self, c: char) -> bool {
+        let yes = matches!(self.peek(), Some(Token { tok: Tok::Punct(p), .. }) if *p == c);
+        if yes {
+            self.pos += 1;
+        }
+        yes
+    }
+
+    fn expect_punct(&mut self, c: char) -> Result<(), ParseError> {
+        if self.eat_punct(c) {
+            Ok(())
+        } else {
+            Err(self.unexpected(&format!("'{c}'")))
+        }
+    }
+
+    fn statement(&mut self) -> Result<Statement, ParseError> {
+        let start = self.here();
+        if self.eat_word("MATCH") {
+            return Ok(Statement::Match(self.match_body()?));
+        }
+        if self.eat_word("EXPLAIN") {
+            let analyze = self.eat_word("ANALYZE");
+            self.expect_word("MATCH")?;
+            return Ok(Statement::Explain {
+                analyze,
+                query: self.match_body()?,
+            });
+        }
+        if self.eat_word("SHOW") {
+            if self.eat_word("MOTIONS") {
+                return Ok(Statement::ShowMotions);
+            }
+            if self.eat_word("GROUPS") {
+                let name = if self.at_end() || self.is_punct(';') {
+                    None
+                } else {
+                    Some(self.name("a motion name")?)
+                };
+                return Ok(Statement::ShowGroups(name));
+            }
+            return Err(self.unexpected_word("MOTIONS or GROUPS", &["MOTIONS", "GROUPS"]));
+        }
+        if self.eat_word("DESCRIBE") {
+            return Ok(Statement::Describe(self.name("a motion name")?));
+        }
+        if self.eat_word("IMPORT") {
+            let path = self.string("a quoted path or glob ('takes/*.bvh')")?;
+            let name = if self.eat_word("AS") {
+                Some(self.name("a motion name")?)
+            } else {
+                None
+            };
+            return Ok(Statement::Import { path, name });
+        }
+        if self.eat_word("EXPORT") {
+            let clip = self.clip()?;
+            let features = if self.eat_word("FEATURES") {
+                Some(self.space()?)
+            } else {
+                None
+            };
+            self.expect_word("TO")?;
+            let to = self.string("a quoted file name ('out.bvh', 'out.csv', 'out.json')")?;
+            return Ok(Statement::Export { clip, features, to });
+        }
+        if self.eat_word("DELETE") {
+            self.expect_word("MOTION")?;
+            return Ok(Statement::Delete(self.name("a motion name")?));
+        }
+        if self.eat_word("RENAME") {
+            self.expect_word("MOTION")?;
+            let from = self.name("a motion name")?;
+            self.expect_word("TO")?;
+            let to = self.name("the new name")?;
+            return Ok(Statement::Rename { from, to });
+        }
+        for (kw, issue) in [
+            ("EDIT", "replicated editing"),
+            ("UNDO", "edit history"),
+            ("HISTORY", "edit history"),
+            ("RENDER", "rendering"),
+        ] {
+            if self.is_word(kw) {
+                return Err(ParseError::new(
+                    format!(
+                        "{kw} is part of the grammar but not available yet ({issue} is still to come)"
+                    ),
+                    start,
+                ));
+            }
+        }
+        Err(self.unexpected_word(
+            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME)",
+            STATEMENTS,
+        ))
+    }
+
+    fn is_punct(&self, c: char) -> bool {
+        matches!(self.peek(), Some(Token { tok: Tok::Punct(p), .. }) if *p == c)
+    }
+
+    /// A bare word that is not a keyword, or a quoted identifier.
+    fn name(&mut self, what: &str) -> Result<Name, ParseError> {
+        match self.peek().cloned() {
+            Some(Token {
+                tok: Tok::Quoted(q),
+                span,
+            }) => {
+                self.pos += 1;
+                Ok(Name { text: q, span })
+            }
+            Some(Token {
+                tok: Tok::Word(w),
+                span,
+            }) => {
+                if KEYWORDS.iter().any(|k| k.eq_ignore_ascii_case(&w)) {
+                    return Err(ParseError::new(
+                        format!("expected {what}, found the keyword '{w}'"),
+                        span,
+                    )
+                    .with_note(format!("quote it to use it as a name: \"{w}\"")));
+                }
+                self.pos += 1;
+                Ok(Name { text: w, span })
+            }
+            _ => Err(self.unexpected(what)),
+        }
+    }
+
+    fn string(&mut self, what: &str) -> Result<String, ParseError> {
+        match self.peek().cloned() {
+            Some(Token {
+                tok: Tok::Str(s), ..
+            }) => {
+                self.pos += 1;
+                Ok(s)
+            }
+            _ => Err(self.unexpected(what)),
+        }
+    }
+
+    /// A finite number `>= 0`.
+    fn number(&mut self, what: &str) -> Result<f64, ParseError> {
+        match self.peek().cloned() {
+            Some(Token {
+                tok: Tok::Number(v, text),
+                span,
+            }) => {
+                if !v.is_finite() {
+                    return Err(ParseError::new(format!("{text} is too large"), span));
+                }
+                self.pos += 1;
+                Ok(v)
+            }
+            _ => Err(self.unexpected(what)),
+        }
+    }
+
+    /// A whole number written without a fraction or exponent.
+    fn integer(&mut self, what: &str) -> Result<u64, ParseError> {
+        match self.peek().cloned() {
+            Some(Token {
+                tok: Tok::Number(_, text),
+                span,
+            }) => {
+                let v: u64 = text
+                    .parse()
+                    .map_err(|_| ParseError::new(format!("expected {what}, found {text}"), span))?;
+                self.pos += 1;
+                Ok(v)
+            }
+            _ => Err(self.unexpected(what)),
+        }
+    }
+
+    fn clip(&mut self) -> Result<Clip, ParseError> {
+        let start = self.here();
+        let source = match self.peek().map(|t| &t.tok) {
+            Some(Tok::Str(_)) => Source::File(self.string("a file")?),
+            _ => Source::Motion(self.name("a clip: a motion name, optionally with [start:end]")?),
+        };
+        let mut range = None;
+        if self.eat_punct('[') {
+            let a_span = self.here();
+            let a = self.integer("a start frame")?;
+            self.expect_punct(':')?;
+            let b = self.integer("an end frame")?;
+            let b_span = self.toks[self.pos - 1].span;
+            if b <= a {
+                return Err(ParseError::new(
+                    format!(
+                        "the frame range [{a}:{b}] is empty: ranges are half-open [start:end] with end > start"
+                    ),
+                    a_span.to(b_span),
+                ));
+            }
+            self.expect_punct(']')?;
+            range = Some((a, b));
+        }
+        let end = self.toks[self.pos - 1].span;
+        Ok(Clip {
+            source,
+            range,
+            span: start.to(end),
+        })
+    }
+
+    fn space(&mut self) -> Result<Space, ParseError> {
+        for s in Space::ALL {
+            if self.eat_word(s.name()) {
+                return Ok(s);
+            }
+        }
+        Err(self.unexpected_word(
+            "a feature space (angles, rotations, positions)",
+            &["angles", "rotations", "positions"],
+        ))
+    }
+
+    /// `number` (frames) or `number %`.
+    fn window(&mut self) -> Result<Window, ParseError> {
+        let span = self.here();
+        let v = self.number("a window (frames, or a percentage like 10%)")?;
+        if self.eat_punct('%') {
+            return Ok(Window::Percent(v));
+        }
+        if v.fract() != 0.0 {
+            return Err(ParseError::new(
+                format!("a window in frames must be a whole number, found {v}"),
+                span,
+            )
+            .with_note("or give a percentage, like 10%"));
+        }
+        Ok(Window::Frames(v as u64))
+    }
+
+    fn measure(&mut self) -> Result<Measure, ParseError> {
+        if self.eat_word("euclid") {
+            return Ok(Measure::Euclid);
+        }
+        let dtw = self.is_word("dtw");
+        if !(dtw || self.is_word("lcss")) {
+            return Err(
+                self.unexpected_word("a measure (euclid, dtw, lcss)", &["euclid", "dtw", "lcss"])
+            );
+        }
+        let at = self.here();
+        self.pos += 1;
+        let (mut window, mut epsilon) = (None, None);
+        if self.eat_punct('(') {
+            loop {
+                let key = self.here();
+                if self.eat_word("window") {
+                    self.expect_punct('=')?;
+                    if window.replace(self.window()?).is_some() {
+                        return Err(ParseError::new("window given twice", key));
+                    }
+                } else if !dtw && self.eat_word("epsilon") {
+                    self.expect_punct('=')?;
+                    if epsilon
+                        .replace(self.number("epsilon (a number)")?)
+                        .is_some()
+                    {
+                        return Err(ParseError::new("epsilon given twice", key));
+                    }
+                } else {
+                    if dtw && self.is_word("epsilon") {
+                        return Err(self
+                            .unexpected("'window'")
+                            .with_note("epsilon is a parameter of lcss: WITH lcss(epsilon = 5)"));
+                    }
+                    let keys: &[&str] = if dtw {
+                        &["window"]
+                    } else {
+                        &["window", "epsilon"]
+                    };
+                    let what = if dtw {
+                        "'window'"
+                    } else {
+                        "'window' or 'epsilon'"
+                    };
+                    return Err(self.unexpected_word(what, keys));
+                }
+                if self.eat_punct(')') {
+                    break;
+                }
+                self.expect_punct(',')?;
+            }
+        }
+        if dtw {
+            return Ok(Measure::Dtw(window));
+        }
+        let eps = epsilon.ok_or_else(|| {
+            ParseError::new("lcss needs a spatial threshold", at)
+                .with_note("write lcss(epsilon = 5) or lcss(window = 10%, epsilon = 5)")
+        })?;
+        Ok(Measure::Lcss(window, eps))
+    }
+
+    fn weights(&mut self) -> Result<Weights, ParseError> {
+        let only = self.eat_word("ONLY");
+        self.expect_punct('(')?;
+        let mut entries = Vec::new();
+        loop {
+            let target = self.name("a group, joint or channel (\"LeftArm.Z*\")")?;
+            self.expect_punct('=')?;
+            let v = self.number("a weight (a number >= 0)")?;
+            entries.push((target, v));
+            if self.eat_punct(')') {
+                return Ok(Weights { only, entries });
+            }
+            self.expect_punct(',')?;
+        }
+    }
+
+    fn exclude(&mut self) -> Result<Exclude, ParseError> {
+        let clip_follows = matches!(self.peek().map(|t| &t.tok), Some(Tok::Str(_)))
+            || matches!(
+                self.peek_at(1),
+                Some(Token {
+                    tok: Tok::Punct('['),
+                    ..
+                })
+            );
+        if clip_follows {
+            let clip = self.clip()?;
+            let weights = if self.eat_word("WEIGHTS") {
+                Some(self.weights()?)
+            } else {
+                None
+            };
+            self.expect_word("WITHIN")?;
+            let within = self.number("a score threshold")?;
+            return Ok(Exclude::Clip {
+                clip,
+                weights,
+                within,
+            });
+        }
+        let area = self.name("a body area (a group or glob) or a clip (motion[start:end])")?;
+        self.expect_word("WITHIN")?;
+        let within = self.number("a score threshold")?;
+        Ok(Exclude::Area { area, within })
+    }
+
+    fn scope(&mut self) -> Result<Vec<Scope>, ParseError> {
+        let mut out = Vec::new();
+        loop {
+            out.push(match self.peek().map(|t| &t.tok) {
+                Some(Tok::Str(_)) => Scope::Glob(self.string("a glob")?),
+                _ => Scope::Name(self.name("a motion name or a quoted glob ('walk*')")?),
+            });
+            if !self.eat_punct(',') {
+                return Ok(out);
+            }
+        }
+    }
+
+    fn match_body(&mut self) -> Result<Match, ParseError> {
+        let mut m = Match::new(self.clip()?);
+        let mut seen: Vec<&str> = Vec::new();
+        while !self.at_end() && !self.is_punct(';') {
+            let at = self.here();
+            let Some(kw) = CLAUSES.iter().copied().find(|k| self.is_word(k)) else {
+                return Err(self.unexpected_word(
+                    "a clause (ON, WITH, WEIGHTS, EXCLUDE, STRETCH, WITHIN, IN, LIMIT, CLUSTER, USING) or ';'",
+                    CLAUSES,
+                ));
+            };
+            if kw != "EXCLUDE" && seen.contains(&kw) {
+                return Err(ParseError::new(format!("{kw} given twice"), at)
+                    .with_note("each clause may appear once (EXCLUDE may repeat)"));
+            }
+            seen.push(kw);
+            self.pos += 1;
+            match kw {
+                "ON" => m.space = Some(self.space()?),
+                "WITH" => m.measure = Some(self.measure()?),
+                "WEIGHTS" => m.weights = Some(self.weights()?),
+                "EXCLUDE" => m.excludes.push(self.exclude()?),
+                "STRETCH" => {
+                    m.stretch = Some(self.number("a stretch percentage (20%)")?);
+                    if !self.eat_punct('%') {
+                        return Err(
+                            self.unexpected("'%' (STRETCH takes a percentage: STRETCH 20%)")
+                        );
+                    }
+                }
+                "WITHIN" => m.within = Some(self.number("a score threshold")?),
+                "IN" => m.scope = Some(self.scope()?),
+                "LIMIT" => m.limit = Some(self.integer("a whole number of matches")?),
+                "CLUSTER" => m.cluster = Some(self.integer("a whole number of clusters")?),
+                _ => {
+                    m.plan = Some(if self.eat_word("INDEX") {
+                        Plan::Index
+                    } else if self.eat_word("SCAN") {
+                        Plan::Scan
+                    } else {
+                        return Err(self.unexpected_word("INDEX or SCAN", &["INDEX", "SCAN"]));
+                    })
+                }
+            }
+        }
+        Ok(m)
+    }
+}

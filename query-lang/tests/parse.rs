@@ -1,0 +1,310 @@
+//! The parser on every statement form, golden error messages, and the print/parse round trip.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use mocapdb_query::*;
+use proptest::prelude::*;
+
+fn one(src: &str) -> Statement {
+    parse_statement(src).unwrap_or_else(|e| panic!("{}", e.render(src)))
+}
+
+#[test]
+fn the_issue_example_parses_clause_by_clause() {
+    let src = "MATCH walk_02[120:240]
+      ON rotations                           -- feature space
+      WITH dtw(window = 10%)
+      WEIGHTS (arms = 0, \"LeftHand*\" = 2)
+      EXCLUDE arms WITHIN 4
+      EXCLUDE punch_01[30:75] WITHIN 6
+      STRETCH 20%
+      WITHIN 8
+      IN 'walk*', run_01
+      LIMIT 10
+      CLUSTER 3;";
+    let Statement::Match(m) = one(src) else {
+        panic!()
+    };
+    assert_eq!(m.clip.source, Source::Motion(Name::new("walk_02")));
+    assert_eq!(m.clip.range, Some((120, 240)));
+    assert_eq!(&src[m.clip.span.start..m.clip.span.end], "walk_02[120:240]");
+    assert_eq!(m.space, Some(Space::Rotations));
+    assert_eq!(m.measure, Some(Measure::Dtw(Some(Window::Percent(10.0)))));
+    let w = m.weights.unwrap();
+    assert!(!w.only);
+    assert_eq!(
+        w.entries,
+        vec![(Name::new("arms"), 0.0), (Name::new("LeftHand*"), 2.0)]
+    );
+    assert_eq!(m.excludes.len(), 2);
+    assert_eq!(
+        m.excludes[0],
+        Exclude::Area {
+            area: Name::new("arms"),
+            within: 4.0
+        }
+    );
+    let Exclude::Clip {
+        clip,
+        weights: None,
+        within,
+    } = &m.excludes[1]
+    else {
+        panic!()
+    };
+    assert_eq!((clip.range, *within), (Some((30, 75)), 6.0));
+    assert_eq!(
+        (m.stretch, m.within, m.limit, m.cluster),
+        (Some(20.0), Some(8.0), Some(10), Some(3))
+    );
+    assert_eq!(
+        m.scope.unwrap(),
+        vec![
+            Scope::Glob("walk*".into()),
+            Scope::Name(Name::new("run_01"))
+        ]
+    );
+}
+
+#[test]
+fn every_statement_form() {
+    let cases: &[(&str, Statement)] = &[
+        ("show motions", Statement::ShowMotions),
+        ("SHOW GROUPS", Statement::ShowGroups(None)),
+        (
+            "SHOW GROUPS \"walk 02\"",
+            Statement::ShowGroups(Some(Name::new("walk 02"))),
+        ),
+        (
+            "DESCRIBE walk_02;",
+            Statement::Describe(Name::new("walk_02")),
+        ),
+        (
+            "IMPORT 'takes/*.bvh'",
+            Statement::Import {
+                path: "takes/*.bvh".into(),
+                name: None,
+            },
+        ),
+        (
+            "IMPORT 'a.bvh' AS walk",
+            Statement::Import {
+                path: "a.bvh".into(),
+                name: Some(Name::new("walk")),
+            },
+        ),
+        ("DELETE MOTION walk", Statement::Delete(Name::new("walk"))),
+        (
+            "RENAME MOTION a TO \"b c\"",
+            Statement::Rename {
+                from: Name::new("a"),
+                to: Name::new("b c"),
+            },
+        ),
+    ];
+    for (src, want) in cases {
+        assert_eq!(&one(src), want, "{src}");
+    }
+    let Statement::Export { clip, features, to } =
+        one("EXPORT walk[0:10] FEATURES positions TO 'w.csv'")
+    else {
+        panic!()
+    };
+    assert_eq!(
+        (clip.range, features, to.as_str()),
+        (Some((0, 10)), Some(Space::Positions), "w.csv")
+    );
+    let Statement::Explain {
+        analyze: true,
+        query,
+    } = one("EXPLAIN ANALYZE MATCH 'take.bvh'[0:60] USING SCAN")
+    else {
+        panic!()
+    };
+    assert_eq!(query.clip.source, Source::File("take.bvh".into()));
+    assert_eq!(query.plan, Some(Plan::Scan));
+    let Statement::Match(m) =
+        one("match x[0:9] with LCSS(epsilon = 5, window = 3) weights only (legs = 1)")
+    else {
+        panic!()
+    };
+    assert_eq!(m.measure, Some(Measure::Lcss(Some(Window::Frames(3)), 5.0)));
+    assert!(m.weights.unwrap().only);
+    let script = parse_script("SHOW MOTIONS;; DESCRIBE a; -- trailing comment\n").unwrap();
+    assert_eq!(script.len(), 2);
+}
+
+/// Each input of `golden/errors.input` must fail with exactly the message in
+/// `golden/errors.expected`. `MOCAPDB_BLESS=1` rewrites the expected file.
+#[test]
+fn golden_error_messages() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let input = std::fs::read_to_string(dir.join("errors.input")).unwrap();
+    let mut got = String::new();
+    for case in input.trim_end().split("\n---\n") {
+        let err = parse_script(case).expect_err(case);
+        got.push_str(&format!(
+            "=== {}\n{}\n\n",
+            case.replace('\n', "\\n"),
+            err.render(case)
+        ));
+    }
+    let path = dir.join("errors.expected");
+    if std::env::var("MOCAPDB_BLESS").is_ok() {
+        std::fs::write(&path, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).unwrap_or_default();
+    if got != want {
+        let (g, w): (Vec<_>, Vec<_>) = (got.lines().collect(), want.lines().collect());
+        let first = g
+            .iter()
+            .zip(&w)
+            .position(|(a, b)| a != b)
+            .unwrap_or(g.len().min(w.len()));
+        panic!(
+            "error messages changed at line {} (MOCAPDB_BLESS=1 to accept):\n got: {:?}\nwant: {:?}",
+            first + 1,
+            g.get(first),
+            w.get(first)
+        );
+    }
+}
+
+fn name() -> impl Strategy<Value = Name> {
+    prop_oneof![
+        "[a-z_][a-z0-9_]{0,8}".prop_map(Name::new),
+        "[ -~]{1,10}".prop_map(Name::new),
+        Just(Name::new("limit")),
+        Just(Name::new("walk \"02\"")),
+    ]
+}
+
+fn num() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        (0u32..1000).prop_map(f64::from),
+        (0.0f64..1e6),
+        Just(1e-7),
+        Just(0.1)
+    ]
+}
+
+fn clip() -> impl Strategy<Value = Clip> {
+    let source = prop_oneof![
+        name().prop_map(Source::Motion),
+        "[ -~]{1,12}".prop_map(Source::File),
+    ];
+    let range = prop::option::of((0u64..10_000, 1u64..500).prop_map(|(a, l)| (a, a + l)));
+    (source, range).prop_map(|(source, range)| Clip {
+        source,
+        range,
+        span: Span::default(),
+    })
+}
+
+fn window() -> impl Strategy<Value = Window> {
+    prop_oneof![
+        (0u64..100).prop_map(Window::Frames),
+        num().prop_map(Window::Percent)
+    ]
+}
+
+fn weights() -> impl Strategy<Value = Weights> {
+    (any::<bool>(), prop::collection::vec((name(), num()), 1..4))
+        .prop_map(|(only, entries)| Weights { only, entries })
+}
+
+fn query() -> impl Strategy<Value = Match> {
+    let measure = prop_oneof![
+        Just(Measure::Euclid),
+        prop::option::of(window()).prop_map(Measure::Dtw),
+        (prop::option::of(window()), num()).prop_map(|(w, e)| Measure::Lcss(w, e)),
+    ];
+    let exclude = prop_oneof![
+        (name(), num()).prop_map(|(area, within)| Exclude::Area { area, within }),
+        (clip(), prop::option::of(weights()), num())
+            .prop_filter("a clip with a range", |(c, _, _)| c.range.is_some()
+                || matches!(c.source, Source::File(_)))
+            .prop_map(|(clip, weights, within)| Exclude::Clip {
+                clip,
+                weights,
+                within
+            }),
+    ];
+    let scope = prop::collection::vec(
+        prop_oneof![
+            name().prop_map(Scope::Name),
+            "[ -~]{1,8}".prop_map(Scope::Glob)
+        ],
+        1..4,
+    );
+    (
+        clip(),
+        prop::option::of(prop_oneof![
+            Just(Space::Angles),
+            Just(Space::Rotations),
+            Just(Space::Positions)
+        ]),
+        prop::option::of(measure),
+        prop::option::of(weights()),
+        prop::collection::vec(exclude, 0..3),
+        (
+            prop::option::of(num()),
+            prop::option::of(num()),
+            prop::option::of(scope),
+        ),
+        (
+            prop::option::of(0u64..100),
+            prop::option::of(0u64..9),
+            prop::option::of(prop_oneof![Just(Plan::Index), Just(Plan::Scan)]),
+        ),
+    )
+        .prop_map(
+            |(
+                clip,
+                space,
+                measure,
+                weights,
+                excludes,
+                (stretch, within, scope),
+                (limit, cluster, plan),
+            )| Match {
+                clip,
+                space,
+                measure,
+                weights,
+                excludes,
+                stretch,
+                within,
+                scope,
+                limit,
+                cluster,
+                plan,
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(
+        std::env::var("MOCAPDB_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(500)
+    ))]
+
+    /// Printing a tree and parsing the text gives the same tree.
+    #[test]
+    fn print_then_parse_is_the_identity(m in query(), explain in 0u8..3) {
+        let s = match explain {
+            0 => Statement::Match(m),
+            k => Statement::Explain { analyze: k == 2, query: m },
+        };
+        let text = s.to_string();
+        let back = parse_statement(&text).map_err(|e| TestCaseError::fail(e.render(&text)))?;
+        prop_assert_eq!(back, s, "{}", text);
+    }
+
+    /// Any input gives a tree or an error, never a panic, and an error's span lies in the text.
+    #[test]
+    fn any_input_parses_or_fails_cleanly(src in "[ -~\n]{0,80}") {
+        if let Err(e) = parse_script(&src) {
+            prop_assert!(e.span.start <= src.len() && e.span.end <= src.len());
+            let _ = e.render(&src);
+        }
+    }
+}
