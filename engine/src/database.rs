@@ -20,6 +20,7 @@
 use crate::error::{Error, Result};
 use crate::features::{BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures};
 use crate::motion::Motion;
+pub use crate::search::{Found, Plan, Request, SearchResult};
 use crate::segment::Segments;
 use crate::skeleton::{ChannelKind, Joint, Skeleton};
 use mocapdb_storage::{Database, MemBackend, Record};
@@ -85,20 +86,8 @@ impl Default for Config {
 /// Catalog name of the settings record. Motion names never start with a NUL.
 pub const CONFIG_RECORD: &str = "\0config";
 
-/// Which plan runs a search.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Plan {
-    /// The planner's choice: the index where the space is indexed, else the scan.
-    #[default]
-    Auto,
-    /// The MBR index plan (`USING INDEX`).
-    Index,
-    /// The sequential scan plan (`USING SCAN`), the oracle.
-    Scan,
-}
-
 #[derive(Serialize, Deserialize)]
-struct StoredMotion {
+pub(crate) struct StoredMotion {
     version: u32,
     frame_time: f64,
     frames: usize,
@@ -299,7 +288,7 @@ impl MotionDb {
         Ok(())
     }
 
-    fn record(
+    pub(crate) fn record(
         &self,
         name: &str,
     ) -> Result<Option<(mocapdb_storage::ReadTxn, Record, StoredMotion)>> {
@@ -458,7 +447,7 @@ fn write_motion(
 }
 
 /// The motion a decoded record describes, with its curves read from their blobs.
-fn motion_of(
+pub(crate) fn motion_of(
     name: &str,
     r: &mocapdb_storage::ReadTxn,
     rec: &Record,
@@ -530,7 +519,7 @@ fn motion_of(
 }
 
 /// The stored features of a decoded record (`angles` rebuilt from `motion`'s channels).
-fn features_of(
+pub(crate) fn features_of(
     name: &str,
     r: &mocapdb_storage::ReadTxn,
     rec: &Record,
@@ -580,7 +569,7 @@ fn reserved(name: &str) -> Result<()> {
 }
 
 /// One stored feature space of a decoded record and its MBRs (if the record has them).
-fn stored_space(
+pub(crate) fn stored_space(
     name: &str,
     r: &mocapdb_storage::ReadTxn,
     rec: &Record,
@@ -643,7 +632,7 @@ fn stored_matrix(
     })
 }
 
-fn bad(name: &str, message: String) -> Error {
+pub(crate) fn bad(name: &str, message: String) -> Error {
     Error::BadRecord {
         motion: name.to_string(),
         message,
@@ -659,201 +648,4 @@ fn not_found(e: mocapdb_storage::Error, name: &str) -> Error {
         },
         e => Error::Storage(e),
     }
-}
-
-/// One match of a database search.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Found {
-    /// Motion name.
-    pub motion: String,
-    /// Half-open frame range `[start, end)`.
-    pub range: crate::motion::FrameRange,
-    /// The measure's distance.
-    pub distance: f64,
-    /// The score (see [`crate::matching`]).
-    pub score: f64,
-}
-
-/// The answer of [`MotionDb::search`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct SearchResult {
-    /// The matches, best first.
-    pub matches: Vec<Found>,
-    /// What the scan did.
-    pub stats: crate::matching::Stats,
-    /// Motions skipped because they lack a column the query weights.
-    pub skipped: usize,
-    /// The plan that ran.
-    pub plan: Plan,
-}
-
-impl MotionDb {
-    /// The exact top-k of `spec` for frames `range` of motion `name`, in feature space `space`
-    /// with `weights`, over every motion of the database, by the planner's choice of plan.
-    ///
-    /// ```
-    /// use mocapdb::database::{MotionDb, Plan};
-    /// use mocapdb::matching::{Spec, prepare::WeightSpec};
-    /// use mocapdb::{FeatureSpace, FrameRange, synthetic};
-    ///
-    /// let db = MotionDb::in_memory().unwrap();
-    /// let take = synthetic::generate(&synthetic::Config { seconds: 8.0, fps: 30.0, ..Default::default() });
-    /// db.insert(&take.motion).unwrap();
-    /// let clip = FrameRange { start: 30, end: 60 };
-    /// let (space, weights, spec) = (FeatureSpace::Rotations, WeightSpec::default(), Spec::default());
-    /// let found = db.search("synthetic", clip, space, &weights, &spec).unwrap();
-    /// assert_eq!(found.plan, Plan::Index); // rotations are indexed
-    /// let scan = db.search_with("synthetic", clip, space, &weights, &spec, Plan::Scan).unwrap();
-    /// assert_eq!(found.matches, scan.matches); // both plans give the same answer
-    /// assert!(found.matches.iter().all(|m| !m.range.overlaps(&clip)));
-    /// ```
-    pub fn search(
-        &self,
-        name: &str,
-        range: crate::motion::FrameRange,
-        space: FeatureSpace,
-        weights: &crate::matching::prepare::WeightSpec,
-        spec: &crate::matching::Spec,
-    ) -> Result<SearchResult> {
-        self.search_with(name, range, space, weights, spec, Plan::Auto)
-    }
-
-    /// [`MotionDb::search`] with a forced plan. Both plans return the same matches; the
-    /// index plan needs the space's MBRs (`rotations`, `positions`) and falls back to
-    /// building them from the curves for records that lack them. `angles` are not indexed:
-    /// `Plan::Auto` scans them, and `Plan::Index` builds their MBRs per query.
-    pub fn search_with(
-        &self,
-        name: &str,
-        range: crate::motion::FrameRange,
-        space: FeatureSpace,
-        weights: &crate::matching::prepare::WeightSpec,
-        spec: &crate::matching::Spec,
-        plan: Plan,
-    ) -> Result<SearchResult> {
-        use crate::matching::prepare::{query, resolve_weights, select};
-        let (motion, features) = self.load_both(name)?.ok_or_else(|| Error::UnknownName {
-            kind: "motion",
-            name: name.to_string(),
-            suggestion: crate::body_parts::nearest(name, self.names().unwrap_or_default()),
-        })?;
-        let matrix = features.get(space);
-        let sel = select(matrix, &resolve_weights(&motion, matrix, weights)?)?;
-        let q = query(matrix, range, &sel)?;
-        let plan = match plan {
-            Plan::Auto if space == FeatureSpace::Angles => Plan::Scan,
-            Plan::Auto => Plan::Index,
-            p => p,
-        };
-        let (owned, skipped) = self.candidates(space, &sel, plan == Plan::Index)?;
-        let found = run_plan(&q, &owned, name, range, spec, plan);
-        let (found, stats) = found;
-        let matches = found
-            .into_iter()
-            .map(|m| Found {
-                motion: owned[m.target].name.clone(),
-                range: crate::motion::FrameRange {
-                    start: m.start,
-                    end: m.start + m.len,
-                },
-                distance: m.distance,
-                score: m.score,
-            })
-            .collect();
-        Ok(SearchResult {
-            matches,
-            stats,
-            skipped,
-            plan,
-        })
-    }
-
-    /// Every motion's series on the query's columns (and its MBRs on them, for the index
-    /// plan), and the count of motions lacking a column.
-    fn candidates(
-        &self,
-        space: FeatureSpace,
-        sel: &crate::matching::prepare::Selection,
-        with_mbrs: bool,
-    ) -> Result<(Vec<Candidate>, usize)> {
-        use crate::matching::prepare::{columns, series};
-        let mut out = Vec::new();
-        let mut skipped = 0;
-        for other in self.names()? {
-            let Some((r, rec, doc)) = self.record(&other)? else {
-                continue;
-            };
-            let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, space)? {
-                Some(x) => x,
-                None => {
-                    let motion = motion_of(&other, &r, &rec, &doc)?;
-                    (
-                        features_of(&other, &r, &rec, &doc, &motion)?.take(space),
-                        None,
-                    )
-                }
-            };
-            let Some(s) = series(&matrix, sel) else {
-                skipped += 1;
-                continue;
-            };
-            let mbrs = match (with_mbrs, mbrs, columns(&matrix, sel)) {
-                (true, Some(m), Some(cols)) => Some(m.select(&cols, &sel.scales)),
-                _ => None,
-            };
-            out.push(Candidate {
-                name: other,
-                series: s,
-                mbrs,
-            });
-        }
-        Ok((out, skipped))
-    }
-}
-
-/// A motion's part in one search.
-struct Candidate {
-    name: String,
-    series: crate::distance::Series,
-    mbrs: Option<Segments>,
-}
-
-fn run_plan(
-    q: &crate::matching::Query,
-    owned: &[Candidate],
-    name: &str,
-    range: crate::motion::FrameRange,
-    spec: &crate::matching::Spec,
-    plan: Plan,
-) -> (Vec<crate::matching::Match>, crate::matching::Stats) {
-    use crate::matching::{Target, index::index_top_k, scan::scan_top_k};
-    let targets: Vec<Target<'_>> = owned
-        .iter()
-        .map(|c| Target {
-            name: &c.name,
-            series: &c.series,
-            exclude: (c.name == name).then_some(range),
-        })
-        .collect();
-    if plan != Plan::Index {
-        return scan_top_k(q, &targets, spec);
-    }
-    // Records without MBRs get them built from their series (same segment length).
-    let m = owned
-        .iter()
-        .find_map(|c| c.mbrs.as_ref().map(Segments::segment_frames))
-        .unwrap_or(crate::segment::DEFAULT_SEGMENT_FRAMES);
-    let built: Vec<Option<Segments>> = owned
-        .iter()
-        .map(|c| match &c.mbrs {
-            Some(s) if s.segment_frames() == m => None,
-            _ => Some(Segments::of_series(&c.series, m)),
-        })
-        .collect();
-    let segs: Vec<&Segments> = owned
-        .iter()
-        .zip(&built)
-        .filter_map(|(c, b)| b.as_ref().or(c.mbrs.as_ref()))
-        .collect();
-    index_top_k(q, &targets, &segs, spec)
 }

@@ -84,6 +84,20 @@ pub enum Error {
         /// The nearest valid name, when one is close.
         suggestion: Option<String>,
     },
+    /// A statement that does not parse, rendered with the line and carets.
+    Query {
+        /// The rendered message (see `mocapdb_query::ParseError::render`).
+        message: String,
+    },
+    /// An error about the part of a statement's text between bytes `start` and `end`.
+    At {
+        /// First byte of the offending text.
+        start: usize,
+        /// One past its last byte.
+        end: usize,
+        /// What is wrong there.
+        error: Box<Error>,
+    },
 }
 
 impl fmt::Display for Error {
@@ -123,6 +137,8 @@ impl fmt::Display for Error {
                 }
                 Ok(())
             }
+            Error::Query { message } => f.write_str(message.trim_start_matches("error: ")),
+            Error::At { error, .. } => write!(f, "{error}"),
         }
     }
 }
@@ -132,6 +148,7 @@ impl std::error::Error for Error {
         match self {
             Error::Io { source, .. } => Some(source),
             Error::Storage(e) => Some(e),
+            Error::At { error, .. } => Some(error.as_ref()),
             _ => None,
         }
     }

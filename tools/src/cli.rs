@@ -68,6 +68,25 @@ pub enum Command {
         #[arg(long)]
         keep: Option<PathBuf>,
     },
+    /// Import BVH or AMC files into a database (created if missing), in transactions of
+    /// about 50,000 frames
+    Import {
+        /// The database file.
+        db: PathBuf,
+        /// Motion files; each becomes a motion named after its file stem.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Run query-language statements against a database, e.g.
+    /// "MATCH walk[120:240] WITH dtw(window = 10%) LIMIT 5" (grammar: docs/query-language.md)
+    Query {
+        /// The database file.
+        db: PathBuf,
+        /// One or more statements separated by ';'.
+        statements: String,
+    },
 }
 
 /// Options for reading motion files.

@@ -29,7 +29,7 @@ fn help_lists_the_subcommands() {
     let o = mocapdb(&["--help"]);
     assert!(o.status.success());
     let (out, _) = text(&o);
-    for cmd in ["inspect", "convert", "generate", "demo"] {
+    for cmd in ["inspect", "convert", "generate", "demo", "import", "query"] {
         assert!(out.contains(cmd), "{out}");
     }
     assert!(mocapdb(&["inspect", "--help"]).status.success());
@@ -188,4 +188,43 @@ fn convert_amc_to_bvh_and_back() {
     let o = mocapdb(&["inspect", fixed.to_str().unwrap()]);
     assert!(text(&o).0.contains("at 120.000 fps"));
     let _ = std::fs::remove_dir_all(Path::new(&d));
+}
+
+#[test]
+fn import_then_query_from_the_command_line() {
+    let d = tmp("query");
+    let take = d.join("take.bvh");
+    let db = d.join("takes.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    assert!(
+        mocapdb(&["generate", &s(&take), "--seconds", "20", "--fps", "30"])
+            .status
+            .success()
+    );
+    let o = mocapdb(&["import", &s(&db), &s(&take)]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("imported 1 motion(s)"), "{out}");
+    let o = mocapdb(&[
+        "query",
+        &s(&db),
+        "SHOW MOTIONS; MATCH take[30:90] LIMIT 3 CLUSTER 2; EXPLAIN MATCH take[30:90] ON angles",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("take") && out.contains("3 match(es)"), "{out}");
+    assert!(out.contains("(medoid)"), "{out}");
+    assert!(
+        out.contains("sequential scan (angles are not indexed)"),
+        "{out}"
+    );
+    // A typo is refused with the statement, a caret and a suggestion, and exit code 1.
+    let o = mocapdb(&["query", &s(&db), "MATCH take[30:90] WITH dwt"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("^^^ did you mean 'dtw'?"), "{err}");
+    let o = mocapdb(&["query", &s(&d.join("missing.mocapdb")), "SHOW MOTIONS"]);
+    assert!(text(&o).1.contains("no such database"));
+    let _ = std::fs::remove_dir_all(&d);
 }

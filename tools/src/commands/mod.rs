@@ -3,6 +3,7 @@
 mod demo;
 mod generate;
 mod inspect;
+mod query;
 
 use crate::cli::{Cli, Command, ReadArgs};
 use mocapdb::formats::{self, BvhOptions, LoadOptions};
@@ -55,6 +56,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             seed,
             keep,
         } => demo::run(seconds, seed, keep.as_deref()),
+        Command::Import { db, files, read } => query::import(&db, &files, &read),
+        Command::Query { db, statements } => query::run(&db, &statements),
     }
 }
 

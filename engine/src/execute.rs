@@ -1,0 +1,488 @@
+//! Running parsed statements of the query language against a [`MotionDb`]: names resolved
+//! against the catalog, ranges checked, clauses turned into a [`Request`], and the answer
+//! returned as an [`Output`] for the shell or `mocapdb query` to print.
+//!
+//! ```
+//! use mocapdb::database::MotionDb;
+//! use mocapdb::execute::Output;
+//! use mocapdb::synthetic;
+//!
+//! let db = MotionDb::in_memory().unwrap();
+//! let take = synthetic::generate(&synthetic::Config { seconds: 8.0, fps: 30.0, ..Default::default() });
+//! db.insert(&take.motion).unwrap();
+//! let out = db.execute_text("MATCH synthetic[30:60] WITH dtw(window = 10%) LIMIT 3").unwrap();
+//! let Output::Matches(found) = &out[0] else { panic!() };
+//! assert_eq!(found.matches.len(), 3);
+//! ```
+
+use crate::database::MotionDb;
+use crate::error::{Error, Result};
+use crate::features::FeatureSpace;
+use crate::matching::prepare::WeightSpec;
+use crate::matching::{Band, Measure, Spec};
+use crate::motion::{FrameRange, Motion};
+use crate::search::{ClipSource, NegativeClip, Plan, Request, SearchResult};
+use mocapdb_query as q;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What a statement produced.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// `MATCH`: the matches.
+    Matches(SearchResult),
+    /// `EXPLAIN [ANALYZE]`: the plan, as lines of text.
+    Explain(Vec<String>),
+    /// `SHOW MOTIONS`: name, frames, frames per second.
+    Motions(Vec<(String, usize, f64)>),
+    /// Anything else: lines to print.
+    Text(Vec<String>),
+}
+
+impl MotionDb {
+    /// Parses and runs a script of statements, stopping at the first error.
+    pub fn execute_text(&self, src: &str) -> Result<Vec<Output>> {
+        let mut out = Vec::new();
+        self.execute_each(src, |o| out.push(o))?;
+        Ok(out)
+    }
+
+    /// Parses a script, then runs its statements one by one, handing each answer to `each`
+    /// before the next runs; stops at the first error. A parse error runs nothing. Errors
+    /// come back rendered with the statement's line and carets ([`Error::Query`]).
+    pub fn execute_each(&self, src: &str, mut each: impl FnMut(Output)) -> Result<()> {
+        let statements = q::parse_script(src).map_err(|e| Error::Query {
+            message: e.render(src),
+        })?;
+        for s in &statements {
+            let out = self.execute(s).map_err(|e| match e {
+                Error::At { start, end, error } => Error::Query {
+                    message: format!(
+                        "error: {error}\n{}",
+                        q::span::caret(src, q::Span::new(start, end), None)
+                    ),
+                },
+                e => e,
+            })?;
+            each(out);
+        }
+        Ok(())
+    }
+
+    /// Runs one parsed statement. Errors about a name carry its span ([`Error::At`]).
+    pub fn execute(&self, stmt: &q::Statement) -> Result<Output> {
+        match stmt {
+            q::Statement::Match(m) => Ok(Output::Matches(self.run(&self.request(m)?)?)),
+            q::Statement::Explain { analyze, query } => self.explain(query, *analyze),
+            q::Statement::ShowMotions => {
+                let mut out = Vec::new();
+                for name in self.names()? {
+                    if let Some(m) = self.load(&name)? {
+                        out.push((name, m.frame_count(), m.fps()));
+                    }
+                }
+                Ok(Output::Motions(out))
+            }
+            q::Statement::ShowGroups(name) => self.show_groups(name.as_ref()),
+            q::Statement::Describe(name) => {
+                let m = self.stored(name)?;
+                let s = m.skeleton();
+                Ok(Output::Text(vec![
+                    format!(
+                        "{}: {} frames at {:.3} fps",
+                        m.name(),
+                        m.frame_count(),
+                        m.fps()
+                    ),
+                    format!(
+                        "skeleton: {} joints, {} channels, root {}",
+                        s.joint_count(),
+                        s.channel_count(),
+                        s.joint(0).name
+                    ),
+                ]))
+            }
+            q::Statement::Import { path, name } => self.import_files(path, name.as_ref()),
+            q::Statement::Export { clip, features, to } => self.export(clip, *features, to),
+            q::Statement::Delete(name) => {
+                self.delete(&name.text).map_err(|e| at(&name.span, e))?;
+                Ok(Output::Text(vec![format!("deleted {}", name.text)]))
+            }
+            q::Statement::Rename { from, to } => {
+                self.rename(&from.text, &to.text)
+                    .map_err(|e| at(&from.span, e))?;
+                Ok(Output::Text(vec![format!(
+                    "renamed {} to {}",
+                    from.text, to.text
+                )]))
+            }
+        }
+    }
+
+    fn stored(&self, name: &q::Name) -> Result<Motion> {
+        self.load(&name.text)?.ok_or_else(|| {
+            at(
+                &name.span,
+                Error::UnknownName {
+                    kind: "motion",
+                    name: name.text.clone(),
+                    suggestion: crate::body_parts::nearest(
+                        &name.text,
+                        self.names().unwrap_or_default(),
+                    ),
+                },
+            )
+        })
+    }
+
+    /// The clip's motion and frame range.
+    fn clip(&self, clip: &q::Clip) -> Result<(ClipSource, FrameRange)> {
+        let motion = match &clip.source {
+            q::Source::Motion(n) => self.stored(n)?,
+            q::Source::File(p) => {
+                crate::formats::load(Path::new(p), &Default::default())
+                    .map_err(|e| at(&clip.span, e))?
+                    .motion
+            }
+        };
+        let frames = motion.frame_count();
+        let range = match clip.range {
+            Some((a, b)) => {
+                FrameRange::new(a as usize, b as usize, frames).map_err(|e| at(&clip.span, e))?
+            }
+            None => FrameRange {
+                start: 0,
+                end: frames,
+            },
+        };
+        let source = match &clip.source {
+            q::Source::Motion(n) => ClipSource::Stored(n.text.clone()),
+            q::Source::File(_) => ClipSource::External(Box::new(motion)),
+        };
+        Ok((source, range))
+    }
+
+    /// A `MATCH` as a [`Request`].
+    fn request(&self, m: &q::Match) -> Result<Request> {
+        let (clip, range) = self.clip(&m.clip)?;
+        let space = match m.space.unwrap_or(q::Space::Rotations) {
+            q::Space::Angles => FeatureSpace::Angles,
+            q::Space::Rotations => FeatureSpace::Rotations,
+            q::Space::Positions => FeatureSpace::Positions,
+        };
+        let band = |w: Option<q::Window>| match w {
+            None => Band::default(),
+            Some(q::Window::Frames(r)) => Band::Frames(r as usize),
+            Some(q::Window::Percent(p)) => Band::Percent(p),
+        };
+        let measure = match m.measure {
+            None => Measure::default(),
+            Some(q::Measure::Euclid) => Measure::Euclid,
+            Some(q::Measure::Dtw(w)) => Measure::Dtw(band(w)),
+            Some(q::Measure::Lcss(w, e)) => Measure::Lcss(band(w), e),
+        };
+        let mut req = Request {
+            clip,
+            range,
+            space,
+            weights: weights(m.weights.as_ref()),
+            spec: Spec {
+                measure,
+                k: m.limit.map_or(10, |k| k as usize),
+                within: m.within,
+                stretch: m.stretch,
+            },
+            plan: match m.plan {
+                None => Plan::Auto,
+                Some(q::Plan::Index) => Plan::Index,
+                Some(q::Plan::Scan) => Plan::Scan,
+            },
+            scope: m.scope.as_ref().map(|v| {
+                v.iter()
+                    .map(|s| match s {
+                        q::Scope::Name(n) => n.text.clone(),
+                        q::Scope::Glob(g) => g.clone(),
+                    })
+                    .collect()
+            }),
+            exclude_areas: Vec::new(),
+            exclude_clips: Vec::new(),
+            cluster: m.cluster.map(|c| c as usize),
+        };
+        for e in &m.excludes {
+            match e {
+                q::Exclude::Area { area, within } => {
+                    req.exclude_areas.push((area.text.clone(), *within))
+                }
+                q::Exclude::Clip {
+                    clip,
+                    weights: w,
+                    within,
+                } => {
+                    let q::Source::Motion(name) = &clip.source else {
+                        return Err(at(
+                            &clip.span,
+                            Error::InvalidMotion(
+                                "EXCLUDE takes a stored motion's clip, not a file".into(),
+                            ),
+                        ));
+                    };
+                    let (_, range) = self.clip(clip)?;
+                    req.exclude_clips.push(NegativeClip {
+                        motion: name.text.clone(),
+                        range,
+                        weights: weights(w.as_ref()),
+                        within: *within,
+                    });
+                }
+            }
+        }
+        Ok(req)
+    }
+
+    fn explain(&self, m: &q::Match, analyze: bool) -> Result<Output> {
+        let req = self.request(m)?;
+        let plan = match req.plan {
+            Plan::Auto if req.space == FeatureSpace::Angles => Plan::Scan,
+            Plan::Auto => Plan::Index,
+            p => p,
+        };
+        let n = req.range.len();
+        let lens = crate::matching::lengths(n, req.spec.measure, req.spec.stretch);
+        let mut lines = vec![
+            format!("{m}"),
+            match plan {
+                Plan::Index => format!(
+                    "plan: index (segment MBRs of {} frames; superblocks -> groups -> windows), space {}",
+                    self.config()?.segment_frames,
+                    req.space.name()
+                ),
+                _ => format!(
+                    "plan: sequential scan{}, space {}",
+                    if req.space == FeatureSpace::Angles && req.plan == Plan::Auto {
+                        " (angles are not indexed)"
+                    } else {
+                        ""
+                    },
+                    req.space.name()
+                ),
+            },
+            format!(
+                "  measure {:?}, k = {}, window lengths {}..={}, {} EXCLUDE clause(s)",
+                req.spec.measure,
+                req.spec.k,
+                lens.start(),
+                lens.end(),
+                req.exclude_areas.len() + req.exclude_clips.len()
+            ),
+        ];
+        if analyze {
+            let clock = Instant::now();
+            let r = self.run(&req)?;
+            let s = r.stats;
+            lines.push(format!(
+                "  actual: {:.1} ms, {} motions searched ({} skipped), {} candidate windows, {} groups of which {} expanded, {} lower bounds, {} exact distances ({} abandoned), {} excluded, {:.2}% pruned, {} matches",
+                clock.elapsed().as_secs_f64() * 1e3,
+                r.searched,
+                r.skipped,
+                s.candidates,
+                s.groups,
+                s.expanded,
+                s.lower_bounds,
+                s.exact,
+                s.abandoned,
+                s.excluded,
+                s.pruned() * 100.0,
+                r.matches.len()
+            ));
+        }
+        Ok(Output::Explain(lines))
+    }
+
+    fn show_groups(&self, name: Option<&q::Name>) -> Result<Output> {
+        let Some(name) = name else {
+            return Ok(Output::Text(
+                crate::body_parts::GROUP_NAMES
+                    .iter()
+                    .map(|g| g.to_string())
+                    .collect(),
+            ));
+        };
+        let m = self.stored(name)?;
+        let parts = crate::BodyParts::resolve(m.skeleton());
+        Ok(Output::Text(
+            parts
+                .groups()
+                .map(|(g, joints)| {
+                    let names: Vec<&str> = joints
+                        .iter()
+                        .map(|&j| m.skeleton().joint(j).name.as_str())
+                        .collect();
+                    format!("{g:<11} {}", names.join(" "))
+                })
+                .collect(),
+        ))
+    }
+
+    fn import_files(&self, pattern: &str, name: Option<&q::Name>) -> Result<Output> {
+        let paths = expand(pattern)?;
+        if paths.is_empty() {
+            return Err(Error::InvalidMotion(format!("no file matches '{pattern}'")));
+        }
+        if name.is_some() && paths.len() > 1 {
+            return Err(Error::InvalidMotion(format!(
+                "AS names one motion, but '{pattern}' matches {} files",
+                paths.len()
+            )));
+        }
+        let mut motions = Vec::with_capacity(paths.len());
+        let mut lines = Vec::new();
+        for p in &paths {
+            let loaded = crate::formats::load(p, &Default::default())?;
+            let mut m = loaded.motion;
+            if let Some(n) = name {
+                m.set_name(n.text.clone());
+            }
+            lines.extend(
+                loaded
+                    .warnings
+                    .into_iter()
+                    .map(|w| format!("warning: {}: {w}", p.display())),
+            );
+            motions.push(m);
+        }
+        let count = motions.len();
+        let frames = self.import(motions, 50_000, |_| {})?;
+        lines.push(format!("imported {count} motion(s), {frames} frames"));
+        Ok(Output::Text(lines))
+    }
+
+    fn export(&self, clip: &q::Clip, features: Option<q::Space>, to: &str) -> Result<Output> {
+        let (source, range) = self.clip(clip)?;
+        let motion = match source {
+            ClipSource::Stored(n) => self
+                .load(&n)?
+                .ok_or_else(|| Error::InvalidMotion(format!("{n} vanished")))?,
+            ClipSource::External(m) => *m,
+        };
+        let part = motion.slice(range, motion.name())?;
+        let path = Path::new(to);
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match (ext.as_deref(), features) {
+            (Some("bvh"), None) => crate::formats::write_bvh(&part, path)?,
+            (Some("csv"), _) => write_csv(&part, features, path)?,
+            (Some("bvh"), Some(_)) => {
+                return Err(Error::InvalidMotion(
+                    "FEATURES export writes .csv files".into(),
+                ));
+            }
+            _ => {
+                return Err(Error::InvalidMotion(format!(
+                    "cannot export to '{to}': use a .bvh or .csv file"
+                )));
+            }
+        }
+        Ok(Output::Text(vec![format!(
+            "wrote {to} ({} frames{})",
+            part.frame_count(),
+            features.map_or(String::new(), |s| format!(", {} features", s.name()))
+        )]))
+    }
+}
+
+fn weights(w: Option<&q::Weights>) -> WeightSpec {
+    w.map_or_else(WeightSpec::default, |w| WeightSpec {
+        only: w.only,
+        entries: w
+            .entries
+            .iter()
+            .map(|(n, v)| (n.text.clone(), *v as f32))
+            .collect(),
+    })
+}
+
+/// Attaches a query span to an error.
+fn at(span: &q::Span, error: Error) -> Error {
+    match error {
+        e @ Error::At { .. } => e,
+        e => Error::At {
+            start: span.start,
+            end: span.end,
+            error: Box::new(e),
+        },
+    }
+}
+
+/// The files a path or a glob in its last component names, sorted.
+fn expand(pattern: &str) -> Result<Vec<PathBuf>> {
+    let path = Path::new(pattern);
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if !file.contains(['*', '?']) {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let mut out: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|f| crate::glob::matches(&file, &f.to_string_lossy()))
+        })
+        .collect();
+    out.sort();
+    Ok(out)
+}
+
+/// A header of column names, then one row per frame: the channels exactly as stored, or with
+/// `features` the feature vectors matching compares.
+fn write_csv(m: &Motion, features: Option<q::Space>, path: &Path) -> Result<()> {
+    use std::fmt::Write as _;
+    let mut text = String::new();
+    match features {
+        None => {
+            let s = m.skeleton();
+            let names: Vec<String> = (0..s.channel_count()).map(|c| s.channel_name(c)).collect();
+            text.push_str(&names.join(","));
+            text.push('\n');
+            for t in 0..m.frame_count() {
+                let row: Vec<String> = (0..s.channel_count())
+                    .map(|c| m.value(t, c).to_string())
+                    .collect();
+                let _ = writeln!(text, "{}", row.join(","));
+            }
+        }
+        Some(space) => {
+            let f = crate::MotionFeatures::compute(m);
+            let x = f.get(match space {
+                q::Space::Angles => FeatureSpace::Angles,
+                q::Space::Rotations => FeatureSpace::Rotations,
+                q::Space::Positions => FeatureSpace::Positions,
+            });
+            let names: Vec<&str> = x.columns().iter().map(|c| c.name.as_str()).collect();
+            text.push_str(&names.join(","));
+            text.push('\n');
+            for t in 0..x.frame_count() {
+                let row: Vec<String> = (0..names.len())
+                    .map(|c| x.column(c)[t].to_string())
+                    .collect();
+                let _ = writeln!(text, "{}", row.join(","));
+            }
+        }
+    }
+    std::fs::write(path, text).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })
+}

@@ -1,0 +1,404 @@
+//! Searching a [`MotionDb`]: a [`Request`] names the clip, the space, the weights, the
+//! measure and every other clause of a `MATCH`; [`MotionDb::run`] resolves them against the
+//! catalog, builds each motion's series (and MBRs for the index plan), and runs the plan.
+
+use crate::database::{MotionDb, features_of, motion_of, stored_space};
+use crate::distance::Series;
+use crate::error::{Error, Result};
+use crate::features::{FeatureSpace, MotionFeatures};
+use crate::matching::cluster::cluster_matches;
+use crate::matching::exclude::{Exclusion, clip_matches};
+use crate::matching::prepare::{
+    Selection, WeightSpec, columns, query, resolve_weights, select, series,
+};
+use crate::matching::{Match, Query, Spec, Stats, Target};
+use crate::motion::{FrameRange, Motion};
+use crate::segment::Segments;
+
+/// Which plan runs a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Plan {
+    /// The planner's choice: the index where the space is indexed, else the scan.
+    #[default]
+    Auto,
+    /// The MBR index plan (`USING INDEX`).
+    Index,
+    /// The sequential scan plan (`USING SCAN`), the oracle.
+    Scan,
+}
+
+/// Where the query clip comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClipSource {
+    /// A stored motion, by name (its own range is not a candidate).
+    Stored(String),
+    /// A motion from outside the database (`MATCH 'take.bvh'[0:60]`).
+    External(Box<Motion>),
+}
+
+/// `EXCLUDE clip [WEIGHTS (...)] WITHIN x`: a stored motion's frames as a negative example.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NegativeClip {
+    /// The motion.
+    pub motion: String,
+    /// Its frames.
+    pub range: FrameRange,
+    /// Weights for comparing it (default weights if empty).
+    pub weights: WeightSpec,
+    /// Score threshold.
+    pub within: f64,
+}
+
+/// Everything a `MATCH` asks for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Request {
+    /// The clip's motion.
+    pub clip: ClipSource,
+    /// The clip's frames.
+    pub range: FrameRange,
+    /// Feature space.
+    pub space: FeatureSpace,
+    /// `WEIGHTS`.
+    pub weights: WeightSpec,
+    /// Measure, k, `WITHIN`, `STRETCH`.
+    pub spec: Spec,
+    /// `USING`.
+    pub plan: Plan,
+    /// `IN`: motion names or globs; every motion if `None`.
+    pub scope: Option<Vec<String>>,
+    /// `EXCLUDE <area> WITHIN x`: group or glob, and `x`.
+    pub exclude_areas: Vec<(String, f64)>,
+    /// `EXCLUDE <clip> WITHIN x`.
+    pub exclude_clips: Vec<NegativeClip>,
+    /// `CLUSTER c`.
+    pub cluster: Option<usize>,
+}
+
+impl Request {
+    /// A request with the defaults: rotations, default weights, DTW 10%, k = 10, any plan.
+    pub fn new(motion: &str, range: FrameRange) -> Request {
+        Request {
+            clip: ClipSource::Stored(motion.to_string()),
+            range,
+            space: FeatureSpace::Rotations,
+            weights: WeightSpec::default(),
+            spec: Spec::default(),
+            plan: Plan::Auto,
+            scope: None,
+            exclude_areas: Vec::new(),
+            exclude_clips: Vec::new(),
+            cluster: None,
+        }
+    }
+}
+
+/// One match of a database search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Found {
+    /// Motion name.
+    pub motion: String,
+    /// Half-open frame range `[start, end)`.
+    pub range: FrameRange,
+    /// The measure's distance.
+    pub distance: f64,
+    /// The score (see [`crate::matching`]).
+    pub score: f64,
+    /// `CLUSTER`: the match's cluster (0 holds the best match) and whether it is a medoid.
+    pub cluster: Option<(usize, bool)>,
+}
+
+/// The answer of [`MotionDb::search`] and [`MotionDb::run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchResult {
+    /// The matches, best first.
+    pub matches: Vec<Found>,
+    /// What the plan did.
+    pub stats: Stats,
+    /// Motions in scope skipped because they lack a column the query weights.
+    pub skipped: usize,
+    /// Motions searched.
+    pub searched: usize,
+    /// The plan that ran.
+    pub plan: Plan,
+}
+
+impl MotionDb {
+    /// The exact top-k of `spec` for frames `range` of motion `name`, in feature space `space`
+    /// with `weights`, over every motion of the database, by the planner's choice of plan.
+    ///
+    /// ```
+    /// use mocapdb::database::{MotionDb, Plan};
+    /// use mocapdb::matching::{Spec, prepare::WeightSpec};
+    /// use mocapdb::{FeatureSpace, FrameRange, synthetic};
+    ///
+    /// let db = MotionDb::in_memory().unwrap();
+    /// let take = synthetic::generate(&synthetic::Config { seconds: 8.0, fps: 30.0, ..Default::default() });
+    /// db.insert(&take.motion).unwrap();
+    /// let clip = FrameRange { start: 30, end: 60 };
+    /// let (space, weights, spec) = (FeatureSpace::Rotations, WeightSpec::default(), Spec::default());
+    /// let found = db.search("synthetic", clip, space, &weights, &spec).unwrap();
+    /// assert_eq!(found.plan, Plan::Index); // rotations are indexed
+    /// let scan = db.search_with("synthetic", clip, space, &weights, &spec, Plan::Scan).unwrap();
+    /// assert_eq!(found.matches, scan.matches); // both plans give the same answer
+    /// assert!(found.matches.iter().all(|m| !m.range.overlaps(&clip)));
+    /// ```
+    pub fn search(
+        &self,
+        name: &str,
+        range: FrameRange,
+        space: FeatureSpace,
+        weights: &WeightSpec,
+        spec: &Spec,
+    ) -> Result<SearchResult> {
+        self.search_with(name, range, space, weights, spec, Plan::Auto)
+    }
+
+    /// [`MotionDb::search`] with a forced plan. Both plans return the same matches; the
+    /// index plan needs the space's MBRs (`rotations`, `positions`) and falls back to
+    /// building them from the curves for records that lack them. `angles` are not indexed:
+    /// `Plan::Auto` scans them, and `Plan::Index` builds their MBRs per query.
+    pub fn search_with(
+        &self,
+        name: &str,
+        range: FrameRange,
+        space: FeatureSpace,
+        weights: &WeightSpec,
+        spec: &Spec,
+        plan: Plan,
+    ) -> Result<SearchResult> {
+        self.run(&Request {
+            space,
+            weights: weights.clone(),
+            spec: spec.clone(),
+            plan,
+            ..Request::new(name, range)
+        })
+    }
+
+    /// Runs a full request: scope, negative clauses and clustering included.
+    pub fn run(&self, req: &Request) -> Result<SearchResult> {
+        let (motion, features, own) = self.clip_motion(&req.clip)?;
+        let matrix = features.get(req.space);
+        let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
+        let q = query(matrix, req.range, &sel)?;
+        let plan = match req.plan {
+            Plan::Auto if req.space == FeatureSpace::Angles => Plan::Scan,
+            Plan::Auto => Plan::Index,
+            p => p,
+        };
+        // Every selection the search compares: the query's, then each EXCLUDE's.
+        let mut sels = vec![sel];
+        let mut area_queries = Vec::new();
+        for (area, within) in &req.exclude_areas {
+            let only = WeightSpec {
+                only: true,
+                entries: vec![(area.clone(), 1.0)],
+            };
+            let s = select(matrix, &resolve_weights(&motion, matrix, &only)?)?;
+            area_queries.push((query(matrix, req.range, &s)?, *within));
+            sels.push(s);
+        }
+        let mut negatives = Vec::new();
+        for neg in &req.exclude_clips {
+            let (m, f, _) = self.clip_motion(&ClipSource::Stored(neg.motion.clone()))?;
+            let x = f.get(req.space);
+            let s = select(x, &resolve_weights(&m, x, &neg.weights)?)?;
+            negatives.push((query(x, neg.range, &s)?, neg.within));
+            sels.push(s);
+        }
+        let (owned, skipped) = self.candidates(req, &sels, plan == Plan::Index)?;
+        let exclude = |c: &Candidate| (Some(&c.name) == own.as_ref()).then_some(req.range);
+        let targets: Vec<Target<'_>> = owned
+            .iter()
+            .map(|c| Target {
+                name: &c.name,
+                series: &c.series,
+                exclude: exclude(c),
+            })
+            .collect();
+        let mut exclusions = Vec::new();
+        for (k, (aq, within)) in area_queries.into_iter().enumerate() {
+            exclusions.push(Exclusion::Area {
+                query: aq,
+                targets: owned.iter().map(|c| c.extra[k].as_ref()).collect(),
+                within,
+            });
+        }
+        let first_neg = req.exclude_areas.len();
+        for (k, (nq, within)) in negatives.iter().enumerate() {
+            let series: Vec<Series> = owned
+                .iter()
+                .map(|c| {
+                    c.extra[first_neg + k]
+                        .clone()
+                        .unwrap_or(Series::new(0, Vec::new()))
+                })
+                .collect();
+            let neg_targets: Vec<Target<'_>> = owned
+                .iter()
+                .zip(&series)
+                .map(|(c, s)| Target {
+                    name: &c.name,
+                    series: s,
+                    exclude: None,
+                })
+                .collect();
+            exclusions.push(Exclusion::Clip {
+                starts: clip_matches(nq, &neg_targets, req.spec.measure, *within),
+                len: nq.series.frames(),
+            });
+        }
+        let (found, stats) = run_plan(&q, &targets, &owned, &req.spec, plan, &exclusions);
+        let clusters = req
+            .cluster
+            .filter(|_| !found.is_empty())
+            .map(|c| cluster_matches(&q, &targets, &found, req.spec.measure, c));
+        let matches = found
+            .iter()
+            .enumerate()
+            .map(|(i, m)| Found {
+                motion: owned[m.target].name.clone(),
+                range: FrameRange {
+                    start: m.start,
+                    end: m.start + m.len,
+                },
+                distance: m.distance,
+                score: m.score,
+                cluster: clusters.as_ref().map(|c| (c.cluster[i], c.medoid[i])),
+            })
+            .collect();
+        Ok(SearchResult {
+            matches,
+            stats,
+            skipped,
+            searched: owned.len(),
+            plan,
+        })
+    }
+
+    /// The clip's motion and features, and its name if it is stored.
+    fn clip_motion(&self, clip: &ClipSource) -> Result<(Motion, MotionFeatures, Option<String>)> {
+        match clip {
+            ClipSource::Stored(name) => {
+                let Some((r, rec, doc)) = self.record(name)? else {
+                    return Err(Error::UnknownName {
+                        kind: "motion",
+                        name: name.clone(),
+                        suggestion: crate::body_parts::nearest(
+                            name,
+                            self.names().unwrap_or_default(),
+                        ),
+                    });
+                };
+                let motion = motion_of(name, &r, &rec, &doc)?;
+                let features = features_of(name, &r, &rec, &doc, &motion)?;
+                Ok((motion, features, Some(name.clone())))
+            }
+            ClipSource::External(m) => Ok(((**m).clone(), MotionFeatures::compute(m), None)),
+        }
+    }
+
+    /// Every motion in scope with its series on each selection (the first one required), its
+    /// MBRs on the first (for the index plan), and the count of motions lacking a column.
+    fn candidates(
+        &self,
+        req: &Request,
+        sels: &[Selection],
+        with_mbrs: bool,
+    ) -> Result<(Vec<Candidate>, usize)> {
+        let mut out = Vec::new();
+        let mut skipped = 0;
+        for other in self.names()? {
+            if let Some(scope) = &req.scope
+                && !scope
+                    .iter()
+                    .any(|p| p == &other || crate::glob::matches(p, &other))
+            {
+                continue;
+            }
+            let Some((r, rec, doc)) = self.record(&other)? else {
+                continue;
+            };
+            let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, req.space)? {
+                Some(x) => x,
+                None => {
+                    let motion = motion_of(&other, &r, &rec, &doc)?;
+                    (
+                        features_of(&other, &r, &rec, &doc, &motion)?.take(req.space),
+                        None,
+                    )
+                }
+            };
+            let Some(main) = series(&matrix, &sels[0]) else {
+                skipped += 1;
+                continue;
+            };
+            // A motion lacking an EXCLUDE's columns is never dropped by it.
+            let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
+            let mbrs = match (with_mbrs, mbrs, columns(&matrix, &sels[0])) {
+                (true, Some(m), Some(cols)) => Some(m.select(&cols, &sels[0].scales)),
+                _ => None,
+            };
+            out.push(Candidate {
+                name: other,
+                series: main,
+                extra,
+                mbrs,
+            });
+        }
+        if let Some(scope) = &req.scope
+            && out.is_empty()
+            && skipped == 0
+        {
+            return Err(Error::UnknownName {
+                kind: "motion or glob",
+                name: scope.join(", "),
+                suggestion: scope
+                    .first()
+                    .and_then(|s| crate::body_parts::nearest(s, self.names().unwrap_or_default())),
+            });
+        }
+        Ok((out, skipped))
+    }
+}
+
+/// A motion's part in one search: its series on each selection, and its MBRs.
+struct Candidate {
+    name: String,
+    series: Series,
+    /// On each EXCLUDE's selection, `None` where the motion lacks its columns.
+    extra: Vec<Option<Series>>,
+    mbrs: Option<Segments>,
+}
+
+fn run_plan(
+    q: &Query,
+    targets: &[Target<'_>],
+    owned: &[Candidate],
+    spec: &Spec,
+    plan: Plan,
+    exclusions: &[Exclusion<'_>],
+) -> (Vec<Match>, Stats) {
+    use crate::matching::{index::index_top_k_excluding, scan::scan_top_k_excluding};
+    if plan != Plan::Index {
+        return scan_top_k_excluding(q, targets, spec, exclusions);
+    }
+    // Records without MBRs get them built from their series (same segment length).
+    let m = owned
+        .iter()
+        .find_map(|c| c.mbrs.as_ref().map(Segments::segment_frames))
+        .unwrap_or(crate::segment::DEFAULT_SEGMENT_FRAMES);
+    let built: Vec<Option<Segments>> = owned
+        .iter()
+        .map(|c| match &c.mbrs {
+            Some(s) if s.segment_frames() == m => None,
+            _ => Some(Segments::of_series(&c.series, m)),
+        })
+        .collect();
+    let segs: Vec<&Segments> = owned
+        .iter()
+        .zip(&built)
+        .filter_map(|(c, b)| b.as_ref().or(c.mbrs.as_ref()))
+        .collect();
+    index_top_k_excluding(q, targets, &segs, spec, exclusions)
+}

@@ -1,0 +1,217 @@
+//! Query-language statements run against a database: every clause reaches the engine, and
+//! errors point at the offending text.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use mocapdb::database::{MotionDb, Plan};
+use mocapdb::execute::Output;
+use mocapdb::matching::prepare::WeightSpec;
+use mocapdb::matching::{Band, Measure, Spec};
+use mocapdb::search::SearchResult;
+use mocapdb::synthetic::{self, Config};
+use mocapdb::{Error, FeatureSpace, FrameRange};
+
+fn db() -> MotionDb {
+    let db = MotionDb::in_memory().unwrap();
+    for i in 0..3u64 {
+        let t = synthetic::generate(&Config {
+            seconds: 20.0,
+            fps: 30.0,
+            seed: 60 + i,
+            name: format!("take{i}"),
+            ..Default::default()
+        });
+        db.insert(&t.motion).unwrap();
+    }
+    db
+}
+
+fn matches(db: &MotionDb, src: &str) -> SearchResult {
+    match db.execute_text(src).unwrap_or_else(|e| panic!("{e}")).pop() {
+        Some(Output::Matches(r)) => r,
+        other => panic!("{other:?}"),
+    }
+}
+
+fn key(r: &SearchResult) -> Vec<(String, FrameRange)> {
+    r.matches
+        .iter()
+        .map(|m| (m.motion.clone(), m.range))
+        .collect()
+}
+
+#[test]
+fn match_clauses_reach_the_engine() {
+    let db = db();
+    let range = FrameRange {
+        start: 40,
+        end: 100,
+    };
+    let spec = Spec {
+        measure: Measure::Dtw(Band::Frames(5)),
+        k: 4,
+        within: Some(0.5),
+        stretch: Some(10.0),
+    };
+    let legs = WeightSpec {
+        only: true,
+        entries: vec![("legs".into(), 1.0), ("LeftLeg*".into(), 2.0)],
+    };
+    let want = db
+        .search_with(
+            "take0",
+            range,
+            FeatureSpace::Positions,
+            &legs,
+            &spec,
+            Plan::Scan,
+        )
+        .unwrap();
+    let text = "match take0[40:100] on positions with dtw(window = 5) weights only (legs = 1, \"LeftLeg*\" = 2) stretch 10% within 0.5 limit 4";
+    for plan in ["", " USING INDEX", " USING SCAN"] {
+        let got = matches(&db, &format!("{text}{plan}"));
+        assert_eq!(key(&got), key(&want), "{plan}");
+        let expected = match plan {
+            " USING SCAN" => Plan::Scan,
+            _ => Plan::Index,
+        };
+        assert_eq!(got.plan, expected);
+    }
+    // Angles are not indexed: the planner scans them.
+    assert_eq!(
+        matches(&db, "MATCH take0[40:100] ON angles").plan,
+        Plan::Scan
+    );
+}
+
+#[test]
+fn scope_exclusions_and_clusters() {
+    let db = db();
+    let all = matches(&db, "MATCH take0[40:100] LIMIT 20");
+    let scoped = matches(&db, "MATCH take0[40:100] IN take1, 'take2*' LIMIT 20");
+    assert!(scoped.matches.iter().all(|m| m.motion != "take0"));
+    assert_eq!(scoped.searched, 2);
+    assert!(all.matches.iter().any(|m| m.motion == "take0"));
+    // Every candidate scores below a huge threshold on the arms: all are dropped.
+    assert!(
+        matches(&db, "MATCH take0[40:100] EXCLUDE arms WITHIN 1e9")
+            .matches
+            .is_empty()
+    );
+    let none = matches(&db, "MATCH take0[40:100] EXCLUDE arms WITHIN 0 LIMIT 20");
+    assert_eq!(key(&none), key(&all));
+    // A negative clip drops the windows overlapping its own matches; the clip itself
+    // matches its own frames, so nothing overlapping take1[100:160] by half survives.
+    let neg = matches(
+        &db,
+        "MATCH take0[40:100] EXCLUDE take1[100:160] WITHIN 0.01 LIMIT 20",
+    );
+    assert!(
+        !neg.matches
+            .iter()
+            .any(|m| m.motion == "take1" && m.range.start.max(100) + 30 <= m.range.end.min(160))
+    );
+    let c = matches(&db, "MATCH take0[40:100] LIMIT 8 CLUSTER 3");
+    let ids: Vec<(usize, bool)> = c.matches.iter().map(|m| m.cluster.unwrap()).collect();
+    assert_eq!(ids[0].0, 0, "cluster 0 holds the best match");
+    assert_eq!(ids.iter().filter(|(_, medoid)| *medoid).count(), 3);
+}
+
+#[test]
+fn errors_point_at_the_statement_text() {
+    let db = db();
+    let msg = |src: &str| match db.execute_text(src) {
+        Err(Error::Query { message }) => message,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(
+        msg("MATCH tkae0[0:30]"),
+        "error: unknown motion 'tkae0'; did you mean 'take0'?\n  MATCH tkae0[0:30]\n        ^^^^^"
+    );
+    let m = msg("SHOW MOTIONS; MATCH take0[500:9000]");
+    assert!(m.contains("does not fit a motion of"), "{m}");
+    let carets = format!(
+        "\n  {}{}",
+        " ".repeat("SHOW MOTIONS; MATCH ".len()),
+        "^".repeat(15)
+    );
+    assert!(m.ends_with(&carets), "{m}");
+    assert!(msg("MATCH take0[0:30] WITH dwt").contains("did you mean 'dtw'?"));
+    assert!(matches!(
+        db.execute_text("MATCH take0[0:30] IN nothing"),
+        Err(Error::Query { .. }) | Err(Error::UnknownName { .. })
+    ));
+}
+
+#[test]
+fn import_export_show_describe_rename_delete() {
+    let db = db();
+    let dir = std::env::temp_dir().join(format!("mocapdb-stmt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let take = synthetic::generate(&Config {
+        seconds: 3.0,
+        fps: 30.0,
+        seed: 5,
+        ..Default::default()
+    });
+    for n in ["a", "b"] {
+        mocapdb::formats::write_bvh(&take.motion, &dir.join(format!("{n}.bvh"))).unwrap();
+    }
+    let d = dir.display();
+    db.execute_text(&format!("IMPORT '{d}/*.bvh'")).unwrap();
+    db.execute_text(&format!("IMPORT '{d}/a.bvh' AS \"third one\""))
+        .unwrap();
+    let Some(Output::Motions(list)) = db.execute_text("SHOW MOTIONS").unwrap().pop() else {
+        panic!()
+    };
+    let names: Vec<&str> = list.iter().map(|(n, _, _)| n.as_str()).collect();
+    assert_eq!(names, ["a", "b", "take0", "take1", "take2", "third one"]);
+    assert!(
+        db.execute_text(&format!("IMPORT '{d}/*.bvh' AS x"))
+            .is_err(),
+        "AS names one file"
+    );
+    let csv = dir.join("a.csv");
+    db.execute_text(&format!("EXPORT a[2:5] TO '{}'", csv.display()))
+        .unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "a header and 3 frames");
+    let s = take.motion.skeleton();
+    assert_eq!(lines[0].split(',').count(), s.channel_count());
+    assert_eq!(lines[0].split(',').next().unwrap(), s.channel_name(0));
+    let stored = db.load("a").unwrap().unwrap();
+    let first: Vec<f32> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(
+        first,
+        (0..s.channel_count())
+            .map(|c| stored.value(2, c))
+            .collect::<Vec<_>>()
+    );
+    let bvh = dir.join("out.bvh");
+    db.execute_text(&format!("EXPORT a[0:20] TO '{}'", bvh.display()))
+        .unwrap();
+    let back = mocapdb::formats::read_bvh(&bvh, Default::default()).unwrap();
+    assert_eq!(back.motion.frame_count(), 20);
+    let feat = dir.join("f.csv");
+    db.execute_text(&format!(
+        "EXPORT a[0:4] FEATURES rotations TO '{}'",
+        feat.display()
+    ))
+    .unwrap();
+    assert!(
+        std::fs::read_to_string(&feat)
+            .unwrap()
+            .starts_with(&db.load_features("a").unwrap().unwrap().rotations.columns()[0].name)
+    );
+    let Some(Output::Text(d)) = db.execute_text("DESCRIBE a").unwrap().pop() else {
+        panic!()
+    };
+    assert!(d[0].contains("frames at 30.000 fps"), "{d:?}");
+    db.execute_text("RENAME MOTION a TO z; DELETE MOTION b")
+        .unwrap();
+    assert_eq!(
+        db.names().unwrap(),
+        ["take0", "take1", "take2", "third one", "z"]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
