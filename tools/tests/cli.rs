@@ -130,6 +130,8 @@ fn demo_runs() {
         "{out}"
     );
     assert!(out.contains("ground truth"), "{out}");
+    assert!(out.contains("USING SCAN"), "{out}");
+    assert_eq!(out.matches("the same 10 matches").count(), 2, "{out}");
 }
 
 fn shared_files() -> Option<Vec<PathBuf>> {

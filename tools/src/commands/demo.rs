@@ -2,15 +2,16 @@
 //!
 //! What it shows grows with the engine. Today: a labelled synthetic take is generated, written
 //! as BVH, read back (checking the round trip and timing the parse), its body model, groups
-//! and feature spaces are reported next to the ground-truth labels, and two MATCH searches
-//! (every kick; every walk by the legs only) run on it with the exact scan plan, each match
-//! shown beside its ground-truth label.
+//! and feature spaces are reported next to the ground-truth labels. It is then imported into a
+//! database file, and two MATCH statements of the query language (every kick; every walk by
+//! the legs only) run on it with the index plan and again `USING SCAN`, each match shown
+//! beside its ground-truth label.
 
 use super::CliError;
+use mocapdb::database::MotionDb;
+use mocapdb::execute::Output;
 use mocapdb::formats::{self, BvhOptions};
-use mocapdb::matching::prepare::{self, WeightSpec, resolve_weights, select};
-use mocapdb::matching::scan::scan_top_k;
-use mocapdb::matching::{Band, Measure, Spec, Target};
+use mocapdb::search::SearchResult;
 use mocapdb::synthetic::{self, Action, Label};
 use mocapdb::{BodyParts, FeatureSpace, MotionFeatures, default_weights};
 use std::collections::BTreeMap;
@@ -133,46 +134,62 @@ fn demo_in(dir: &Path, seconds: f64, seed: u64) -> Result<(), CliError> {
         .map(|&j| s.joint(j).name.as_str())
         .collect();
     println!("  group legs = {}", legs.join(" "));
-    for (action, weights, title) in [
+    let db_path = dir.join("demo.mocapdb");
+    let _ = std::fs::remove_file(&db_path);
+    let db = MotionDb::create(&db_path)?;
+    let t = Instant::now();
+    db.import([back.motion.clone()], 50_000, |_| {})?;
+    println!(
+        "\nimported into {} in {:.0} ms (curves, rotations and positions features, segment MBRs: one transaction)",
+        db_path.display(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    for (action, clauses, title) in [
         (
             Action::Kick,
-            WeightSpec::default(),
+            "",
             "find every kick (rotations, DTW 10%, default weights)",
         ),
         (
             Action::Walk,
-            WeightSpec {
-                only: true,
-                entries: vec![("legs".into(), 1.0)],
-            },
-            "find every walk, legs only (WEIGHTS ONLY (legs = 1))",
+            " WEIGHTS ONLY (legs = 1)",
+            "find every walk by the legs only",
         ),
     ] {
-        demo_match(m, &features, &take.labels, action, &weights, title)?;
+        demo_match(&db, m, &take.labels, action, clauses, title)?;
     }
     println!(
-        "\nThese searches run the exact sequential scan plan in memory; the on-disk index plan, the query"
+        "\nEach statement ran on the index plan and again USING SCAN, and the two answers were checked equal"
     );
-    println!("language and the shell arrive with the next issues.");
+    println!(
+        "(the index plan is exact: docs/design.md 9.8). Try `mocapdb import` and `mocapdb query` on your own takes."
+    );
     Ok(())
+}
+
+fn run_match(db: &MotionDb, statement: &str) -> Result<(SearchResult, f64), CliError> {
+    let t = Instant::now();
+    match db.execute_text(statement)?.pop() {
+        Some(Output::Matches(r)) => Ok((r, t.elapsed().as_secs_f64() * 1e3)),
+        _ => Err(CliError::Message(format!(
+            "'{statement}' returned no matches"
+        ))),
+    }
 }
 
 /// One MATCH: the middle second of the first instance of `action` as the query, the top 10 in
 /// the rest of the take.
 fn demo_match(
+    db: &MotionDb,
     m: &mocapdb::Motion,
-    features: &MotionFeatures,
     labels: &[Label],
     action: Action,
-    weights: &WeightSpec,
+    clauses: &str,
     title: &str,
 ) -> Result<(), CliError> {
     let Some(q) = labels.iter().find(|l| l.action == action) else {
         return Ok(());
     };
-    let matrix = features.get(FeatureSpace::Rotations);
-    let w = resolve_weights(m, matrix, weights)?;
-    let sel = select(matrix, &w)?;
     let second = m.fps().round() as usize;
     let start = ((q.start + q.end) / 2)
         .saturating_sub(second / 2)
@@ -181,48 +198,34 @@ fn demo_match(
         start,
         end: (start + second).min(q.end),
     };
-    let query = prepare::query(matrix, range, &sel)?;
-    let Some(target_series) = prepare::series(matrix, &sel) else {
-        return Ok(());
-    };
-    let targets = [Target {
-        name: m.name(),
-        series: &target_series,
-        exclude: Some(range),
-    }];
-    let spec = Spec {
-        measure: Measure::Dtw(Band::Percent(10.0)),
-        k: 10,
-        within: None,
-        stretch: None,
-    };
-    let t = Instant::now();
-    let (found, stats) = scan_top_k(&query, &targets, &spec);
-    let ms = t.elapsed().as_secs_f64() * 1e3;
-    println!(
-        "\nMATCH demo[{}:{}] ({} frames): {title}, LIMIT 10",
-        range.start,
-        range.end,
-        range.len()
+    let statement = format!(
+        "MATCH demo[{}:{}]{clauses} LIMIT 10",
+        range.start, range.end
     );
+    let (result, ms) = run_match(db, &statement)?;
+    let (scan, scan_ms) = run_match(db, &format!("{statement} USING SCAN"))?;
+    let same = result.matches == scan.matches;
+    let (found, stats) = (&result.matches, result.stats);
+    println!("\n{statement}\n  ({} frames: {title})", range.len());
     println!("  rank  range          score   ground truth");
     let mut relevant = 0;
     for (i, f) in found.iter().enumerate() {
+        let (f_start, f_len) = (f.range.start, f.range.len());
         let truth = labels
             .iter()
             .map(|l| {
                 (
                     l,
                     l.end
-                        .min(f.start + f.len)
-                        .saturating_sub(l.start.max(f.start)),
+                        .min(f_start + f_len)
+                        .saturating_sub(l.start.max(f_start)),
                 )
             })
             .max_by_key(|(_, o)| *o)
             .filter(|(_, o)| *o > 0);
         let label = match truth {
             Some((l, o)) => {
-                if l.action == action && o * 2 >= f.len {
+                if l.action == action && o * 2 >= f_len {
                     relevant += 1;
                 }
                 format!("{} [{}:{})", l.action.name(), l.start, l.end)
@@ -232,8 +235,8 @@ fn demo_match(
         println!(
             "  {:>4}  [{:>5}:{:>5})  {:>6.3}  {label}",
             i + 1,
-            f.start,
-            f.start + f.len,
+            f_start,
+            f_start + f_len,
             f.score
         );
     }
@@ -242,11 +245,24 @@ fn demo_match(
         .filter(|l| l.action == action && !l.range().overlaps(&range))
         .count();
     println!(
-        "  {relevant} of the top 10 lie on a {} instance (the take has {others} besides the query's); {} candidate windows, {} exact distances ({:.1}% pruned), {ms:.0} ms",
+        "  {relevant} of the top 10 lie on a {} instance (the take has {others} besides the query's)",
         action.name(),
+    );
+    println!(
+        "  index plan {ms:.0} ms: {} candidate windows, {} exact distances ({:.1}% pruned); USING SCAN {scan_ms:.0} ms: {}",
         stats.candidates,
         stats.exact,
-        stats.pruned() * 100.0
+        stats.pruned() * 100.0,
+        if same {
+            "the same 10 matches"
+        } else {
+            "DIFFERENT MATCHES"
+        }
     );
+    if !same {
+        return Err(CliError::Message(
+            "the index and scan plans disagree".into(),
+        ));
+    }
     Ok(())
 }
