@@ -79,6 +79,11 @@ pub enum Command {
         #[command(flatten)]
         read: ReadArgs,
     },
+    /// An interactive shell on a database (created if missing): statements end with ';'
+    Shell {
+        /// The database file.
+        db: PathBuf,
+    },
     /// Run query-language statements against a database, e.g.
     /// "MATCH walk[120:240] WITH dtw(window = 10%) LIMIT 5" (grammar: docs/query-language.md)
     Query {

@@ -29,7 +29,9 @@ fn help_lists_the_subcommands() {
     let o = mocapdb(&["--help"]);
     assert!(o.status.success());
     let (out, _) = text(&o);
-    for cmd in ["inspect", "convert", "generate", "demo", "import", "query"] {
+    for cmd in [
+        "inspect", "convert", "generate", "demo", "import", "query", "shell",
+    ] {
         assert!(out.contains(cmd), "{out}");
     }
     assert!(mocapdb(&["inspect", "--help"]).status.success());
@@ -228,5 +230,57 @@ fn import_then_query_from_the_command_line() {
     assert!(err.contains("^^^ did you mean 'dtw'?"), "{err}");
     let o = mocapdb(&["query", &s(&d.join("missing.mocapdb")), "SHOW MOTIONS"]);
     assert!(text(&o).1.contains("no such database"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_shell_runs_a_piped_script() {
+    use std::io::Write;
+    let d = tmp("shell");
+    let take = d.join("take.bvh");
+    let db = d.join("shell.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    assert!(
+        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
+            .status
+            .success()
+    );
+    let script = format!(
+        "IMPORT '{}';\n.timer on\nMATCH take[30:60]\n  LIMIT 2;\nMATCH take[0:10] WITH dwt;\n.bogus\nSHOW MOTIONS;\n.quit\n",
+        s(&take)
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+        .args(["shell", &s(&db)])
+        .env("HOME", &d)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(script.as_bytes())
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("imported 1 motion(s)"), "{out}");
+    assert!(
+        out.contains("2 match(es)"),
+        "a statement over two lines runs: {out}"
+    );
+    assert!(out.contains(" ms)"), "the timer prints: {out}");
+    assert!(
+        err.contains("did you mean 'dtw'?"),
+        "errors go to stderr and the shell goes on: {err}"
+    );
+    assert!(err.contains("unknown shell command '.bogus'"), "{err}");
+    assert!(
+        out.contains("1 motion(s)"),
+        "statements after an error still run: {out}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -4,6 +4,7 @@ mod demo;
 mod generate;
 mod inspect;
 mod query;
+mod shell;
 
 use crate::cli::{Cli, Command, ReadArgs};
 use mocapdb::formats::{self, BvhOptions, LoadOptions};
@@ -58,6 +59,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         } => demo::run(seconds, seed, keep.as_deref()),
         Command::Import { db, files, read } => query::import(&db, &files, &read),
         Command::Query { db, statements } => query::run(&db, &statements),
+        Command::Shell { db } => shell::run(&db),
     }
 }
 

@@ -45,7 +45,8 @@ pub fn run(db: &Path, statements: &str) -> Result<(), CliError> {
     Ok(())
 }
 
-fn print(out: Output) {
+/// Prints one statement's answer.
+pub fn print(out: Output) {
     match out {
         Output::Matches(r) => {
             println!(
