@@ -90,7 +90,7 @@ pub const CONFIG_RECORD: &str = "\0config";
 pub(crate) struct StoredMotion {
     version: u32,
     frame_time: f64,
-    frames: usize,
+    pub(crate) frames: usize,
     joints: Vec<StoredJoint>,
     pelvis: usize,
     across: Option<(usize, usize)>,

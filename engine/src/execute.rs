@@ -276,6 +276,39 @@ impl MotionDb {
                 req.exclude_areas.len() + req.exclude_clips.len()
             ),
         ];
+        // Estimates from the catalog alone: frame counts, no curve read.
+        let mut motions = 0;
+        let (mut windows, mut groups) = (0u64, 0u64);
+        let m_seg = self.config()?.segment_frames as u64;
+        for name in self.names()? {
+            if let Some(scope) = &req.scope
+                && !scope
+                    .iter()
+                    .any(|p| p == &name || crate::glob::matches(p, &name))
+            {
+                continue;
+            }
+            let Some((_, _, doc)) = self.record(&name)? else {
+                continue;
+            };
+            motions += 1;
+            let frames = doc.frames as u64;
+            for l in lens.clone() {
+                windows += (frames + 1).saturating_sub(l as u64);
+            }
+            groups += frames.saturating_sub(*lens.start() as u64) / m_seg + 1;
+        }
+        lines.push(format!(
+            "  estimate: {motions} motion(s) in scope, about {windows} candidate windows{}",
+            if plan == Plan::Index {
+                format!(
+                    "; the index bounds {} superblocks of 8 segments first and opens only those that can beat the k-th match",
+                    groups.div_ceil(crate::segment::SUPER_SEGMENTS as u64)
+                )
+            } else {
+                "; the scan bounds every window (LB_Kim) before the cascade".to_string()
+            }
+        ));
         if analyze {
             let clock = Instant::now();
             let r = self.run(&req)?;

@@ -215,3 +215,31 @@ fn import_export_show_describe_rename_delete() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn explain_shows_the_plan_the_estimate_and_with_analyze_the_counts() {
+    let db = db();
+    let lines = |src: &str| match db.execute_text(src).unwrap().pop() {
+        Some(Output::Explain(l)) => l,
+        other => panic!("{other:?}"),
+    };
+    let plain = lines("EXPLAIN MATCH take0[40:100] IN take1");
+    assert!(plain[1].starts_with("plan: index"), "{plain:?}");
+    let frames = db.load("take1").unwrap().unwrap().frame_count();
+    assert!(
+        plain[3].contains(&format!("about {} candidate windows", frames - 60 + 1)),
+        "{plain:?}"
+    );
+    assert_eq!(plain.len(), 4, "no ANALYZE, no run");
+    let analyzed = lines("EXPLAIN ANALYZE MATCH take0[40:100] ON angles USING SCAN");
+    assert!(
+        analyzed[1].starts_with("plan: sequential scan"),
+        "{analyzed:?}"
+    );
+    assert!(
+        analyzed[4].contains("actual:") && analyzed[4].contains("pruned"),
+        "{analyzed:?}"
+    );
+    let auto = lines("EXPLAIN MATCH take0[40:100] ON angles");
+    assert!(auto[1].contains("(angles are not indexed)"), "{auto:?}");
+}
