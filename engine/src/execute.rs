@@ -405,7 +405,8 @@ impl MotionDb {
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match (ext.as_deref(), features) {
             (Some("bvh"), None) => crate::formats::write_bvh(&part, path)?,
-            (Some("csv"), _) => write_csv(&part, features, path)?,
+            (Some("csv"), _) => write_table(&part, features, path, Table::Csv)?,
+            (Some("json"), _) => write_table(&part, features, path, Table::Json)?,
             (Some("bvh"), Some(_)) => {
                 return Err(Error::InvalidMotion(
                     "FEATURES export writes .csv files".into(),
@@ -413,7 +414,7 @@ impl MotionDb {
             }
             _ => {
                 return Err(Error::InvalidMotion(format!(
-                    "cannot export to '{to}': use a .bvh or .csv file"
+                    "cannot export to '{to}': use a .bvh, .csv or .json file"
                 )));
             }
         }
@@ -478,23 +479,27 @@ fn expand(pattern: &str) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// A header of column names, then one row per frame: the channels exactly as stored, or with
-/// `features` the feature vectors matching compares.
-fn write_csv(m: &Motion, features: Option<q::Space>, path: &Path) -> Result<()> {
-    use std::fmt::Write as _;
-    let mut text = String::new();
-    match features {
+/// Table formats of `EXPORT`.
+#[derive(Clone, Copy)]
+enum Table {
+    /// A header of column names, then one row per frame.
+    Csv,
+    /// `{"motion", "fps", "columns": [...], "frames": [[...], ...]}`, one array per frame.
+    Json,
+}
+
+/// The channels exactly as stored, or with `features` the feature vectors matching compares,
+/// as a table: column names and one row per frame.
+fn write_table(m: &Motion, features: Option<q::Space>, path: &Path, format: Table) -> Result<()> {
+    let (names, rows): (Vec<String>, Vec<Vec<f32>>) = match features {
         None => {
             let s = m.skeleton();
-            let names: Vec<String> = (0..s.channel_count()).map(|c| s.channel_name(c)).collect();
-            text.push_str(&names.join(","));
-            text.push('\n');
-            for t in 0..m.frame_count() {
-                let row: Vec<String> = (0..s.channel_count())
-                    .map(|c| m.value(t, c).to_string())
-                    .collect();
-                let _ = writeln!(text, "{}", row.join(","));
-            }
+            (
+                (0..s.channel_count()).map(|c| s.channel_name(c)).collect(),
+                (0..m.frame_count())
+                    .map(|t| (0..s.channel_count()).map(|c| m.value(t, c)).collect())
+                    .collect(),
+            )
         }
         Some(space) => {
             let f = crate::MotionFeatures::compute(m);
@@ -503,17 +508,33 @@ fn write_csv(m: &Motion, features: Option<q::Space>, path: &Path) -> Result<()> 
                 q::Space::Rotations => FeatureSpace::Rotations,
                 q::Space::Positions => FeatureSpace::Positions,
             });
-            let names: Vec<&str> = x.columns().iter().map(|c| c.name.as_str()).collect();
-            text.push_str(&names.join(","));
-            text.push('\n');
-            for t in 0..x.frame_count() {
-                let row: Vec<String> = (0..names.len())
-                    .map(|c| x.column(c)[t].to_string())
-                    .collect();
-                let _ = writeln!(text, "{}", row.join(","));
-            }
+            (
+                x.columns().iter().map(|c| c.name.clone()).collect(),
+                (0..x.frame_count())
+                    .map(|t| (0..x.columns().len()).map(|c| x.column(c)[t]).collect())
+                    .collect(),
+            )
         }
-    }
+    };
+    let text = match format {
+        Table::Csv => {
+            let mut text = names.join(",");
+            text.push('\n');
+            for r in &rows {
+                let cells: Vec<String> = r.iter().map(f32::to_string).collect();
+                text.push_str(&cells.join(","));
+                text.push('\n');
+            }
+            text
+        }
+        Table::Json => serde_json::json!({
+            "motion": m.name(),
+            "fps": m.fps(),
+            "columns": names,
+            "frames": rows,
+        })
+        .to_string(),
+    };
     std::fs::write(path, text).map_err(|e| Error::Io {
         path: path.to_path_buf(),
         source: e,

@@ -203,6 +203,26 @@ fn import_export_show_describe_rename_delete() {
             .unwrap()
             .starts_with(&db.load_features("a").unwrap().unwrap().rotations.columns()[0].name)
     );
+    let json = dir.join("a.json");
+    db.execute_text(&format!("EXPORT a[2:5] TO '{}'", json.display()))
+        .unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["columns"][0], s.channel_name(0));
+    let row: Vec<f32> = v["frames"][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32)
+        .collect();
+    assert_eq!(row, first, "JSON holds the stored values exactly");
+    assert!(
+        db.execute_text(&format!(
+            "EXPORT a[0:2] TO '{}'",
+            dir.join("a.txt").display()
+        ))
+        .is_err()
+    );
     let Some(Output::Text(d)) = db.execute_text("DESCRIBE a").unwrap().pop() else {
         panic!()
     };
