@@ -463,6 +463,50 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize) {
         done as f64 / secs,
         size as f64 / 1e6
     );
+    // The whole database path: catalog, curve reads, series building, then the index plan.
+    let mut times = Vec::new();
+    let names = db.names().unwrap_or_default();
+    for (k, name) in names
+        .iter()
+        .step_by((names.len() / 10).max(1))
+        .take(10)
+        .enumerate()
+    {
+        let Ok(Some(m)) = db.load(name) else { continue };
+        let len = 60.min(m.frame_count() / 2).max(4);
+        let start = (k * 37) % (m.frame_count() - len).max(1);
+        let clip = mocapdb::FrameRange {
+            start,
+            end: start + len,
+        };
+        let run = || {
+            let clock = Instant::now();
+            db.search(
+                name,
+                clip,
+                FeatureSpace::Rotations,
+                &Default::default(),
+                &Spec::default(),
+            )
+            .ok()
+            .map(|_| clock.elapsed().as_secs_f64() * 1e3)
+        };
+        // Cold: the cache holds another skeleton's selection. Warm: the same query again.
+        if let (Some(cold), Some(warm)) = (run(), run()) {
+            times.push((cold, warm));
+        }
+    }
+    if !times.is_empty() {
+        let mut cold: Vec<f64> = times.iter().map(|t| t.0).collect();
+        let mut warm: Vec<f64> = times.iter().map(|t| t.1).collect();
+        println!(
+            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion's features read and copied), {:.0} ms warm (candidates cached since the last commit)",
+            names.len(),
+            times.len(),
+            median(&mut cold),
+            median(&mut warm),
+        );
+    }
     drop(db);
     let _ = std::fs::remove_dir_all(&dir);
     let clock = Instant::now();

@@ -107,6 +107,9 @@ pub(crate) struct StoredMotion {
 #[derive(Debug, Clone)]
 pub struct MotionDb {
     db: Database,
+    /// The series of the last search's selection, reused while nothing commits (see
+    /// [`crate::search`]).
+    pub(crate) cache: std::sync::Arc<std::sync::Mutex<Option<crate::search::Cached>>>,
 }
 
 impl MotionDb {
@@ -114,6 +117,7 @@ impl MotionDb {
     pub fn create(path: &Path) -> Result<MotionDb> {
         Ok(MotionDb {
             db: Database::create(path)?,
+            cache: Default::default(),
         })
     }
 
@@ -121,6 +125,7 @@ impl MotionDb {
     pub fn open(path: &Path) -> Result<MotionDb> {
         Ok(MotionDb {
             db: Database::open(path)?,
+            cache: Default::default(),
         })
     }
 
@@ -128,6 +133,7 @@ impl MotionDb {
     pub fn open_or_create(path: &Path) -> Result<MotionDb> {
         Ok(MotionDb {
             db: Database::open_or_create(path)?,
+            cache: Default::default(),
         })
     }
 
@@ -135,12 +141,16 @@ impl MotionDb {
     pub fn in_memory() -> Result<MotionDb> {
         Ok(MotionDb {
             db: Database::create_with(Box::new(MemBackend::new()))?,
+            cache: Default::default(),
         })
     }
 
     /// Wraps an open storage database.
     pub fn from_storage(db: Database) -> MotionDb {
-        MotionDb { db }
+        MotionDb {
+            db,
+            cache: Default::default(),
+        }
     }
 
     /// The underlying storage database (for checks and statistics).

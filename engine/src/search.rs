@@ -206,7 +206,7 @@ impl MotionDb {
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
         }
-        let (owned, skipped) = self.candidates(req, &sels, plan == Plan::Index)?;
+        let (owned, skipped) = self.cached_candidates(req, &sels, plan == Plan::Index)?;
         let exclude = |c: &Candidate| (Some(&c.name) == own.as_ref()).then_some(req.range);
         let targets: Vec<Target<'_>> = owned
             .iter()
@@ -298,6 +298,40 @@ impl MotionDb {
         }
     }
 
+    /// [`MotionDb::candidates`] through the one-entry cache (searches without EXCLUDE only:
+    /// their candidates carry just the query's selection).
+    fn cached_candidates(
+        &self,
+        req: &Request,
+        sels: &[Selection],
+        with_mbrs: bool,
+    ) -> Result<(std::sync::Arc<Vec<Candidate>>, usize)> {
+        if sels.len() > 1 {
+            let (c, s) = self.candidates(req, sels, with_mbrs)?;
+            return Ok((std::sync::Arc::new(c), s));
+        }
+        let key = CacheKey {
+            txn: self.storage().meta().txn_id,
+            space: req.space,
+            names: sels[0].names.clone(),
+            scales: sels[0].scales.clone(),
+            scope: req.scope.clone(),
+            with_mbrs,
+        };
+        let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
+            return Ok((c.candidates.clone(), c.skipped));
+        }
+        let (c, skipped) = self.candidates(req, sels, with_mbrs)?;
+        let candidates = std::sync::Arc::new(c);
+        *cache = Some(Cached {
+            key,
+            candidates: candidates.clone(),
+            skipped,
+        });
+        Ok((candidates, skipped))
+    }
+
     /// Every motion in scope with its series on each selection (the first one required), its
     /// MBRs on the first (for the index plan), and the count of motions lacking a column.
     fn candidates(
@@ -362,7 +396,29 @@ impl MotionDb {
     }
 }
 
+/// The candidates of one search, kept for the next one with the same key: rebuilding them
+/// reads and copies every motion's features, most of a query's cost on a big database.
+#[derive(Debug)]
+pub(crate) struct Cached {
+    key: CacheKey,
+    candidates: std::sync::Arc<Vec<Candidate>>,
+    skipped: usize,
+}
+
+/// What the cached candidates depend on. The transaction id changes with every commit, so
+/// an insert, delete, rename or import invalidates the cache.
+#[derive(Debug, PartialEq)]
+struct CacheKey {
+    txn: u64,
+    space: FeatureSpace,
+    names: Vec<String>,
+    scales: Vec<f32>,
+    scope: Option<Vec<String>>,
+    with_mbrs: bool,
+}
+
 /// A motion's part in one search: its series on each selection, and its MBRs.
+#[derive(Debug)]
 struct Candidate {
     name: String,
     series: Series,

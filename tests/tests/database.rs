@@ -428,3 +428,52 @@ fn import_commits_in_batches_and_stops_at_a_bad_one() {
         "a failed batch leaves nothing"
     );
 }
+
+/// The search cache never serves a stale answer: a commit in between (insert, rename,
+/// delete) is seen by the next search with the same selection.
+#[test]
+fn searches_see_every_commit_despite_the_cache() {
+    use mocapdb::matching::Spec;
+    use mocapdb::matching::prepare::WeightSpec;
+    use mocapdb::motion::FrameRange;
+    let db = MotionDb::in_memory().unwrap();
+    let mut take = synthetic::generate(&Config {
+        seconds: 10.0,
+        fps: 30.0,
+        seed: 9,
+        name: "a".into(),
+        ..Default::default()
+    })
+    .motion;
+    db.insert(&take).unwrap();
+    let clip = FrameRange { start: 30, end: 90 };
+    let search = |db: &MotionDb| {
+        db.search(
+            "a",
+            clip,
+            FeatureSpace::Rotations,
+            &WeightSpec::default(),
+            &Spec::default(),
+        )
+        .unwrap()
+    };
+    let first = search(&db);
+    assert!(first.matches.iter().all(|m| m.motion == "a"));
+    assert_eq!(
+        search(&db),
+        first,
+        "a repeated search (from the cache) is identical"
+    );
+    take.set_name("copy");
+    db.insert(&take).unwrap();
+    let second = search(&db);
+    assert_eq!(
+        second.matches[0].motion, "copy",
+        "the new exact copy ranks first"
+    );
+    assert_eq!(second.matches[0].range, clip);
+    db.rename("copy", "dup").unwrap();
+    assert_eq!(search(&db).matches[0].motion, "dup");
+    db.delete("dup").unwrap();
+    assert_eq!(search(&db), first);
+}
