@@ -156,8 +156,23 @@ fn vel_weight() -> f32 {
         .unwrap_or(0.01)
 }
 
-fn weights(t: &Take, m: &FeatureMatrix) -> Vec<f32> {
-    let mut w = default_weights(&t.motion, m);
+fn weights(t: &Take, m: &FeatureMatrix, extra: &[(&str, f32)]) -> Vec<f32> {
+    // `extra` are WEIGHTS entries on top of the defaults; MOCAPDB_BENCH_WEIGHTS=
+    // "torso=2,hands=0.5" adds more, to compare joint weightings.
+    let mut entries: Vec<(String, f32)> = extra.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+    if let Ok(spec) = std::env::var("MOCAPDB_BENCH_WEIGHTS") {
+        entries.extend(
+            spec.split(',')
+                .filter_map(|e| e.split_once('='))
+                .filter_map(|(k, v)| Some((k.trim().to_string(), v.trim().parse().ok()?))),
+        );
+    }
+    let ws = mocapdb::matching::prepare::WeightSpec {
+        only: false,
+        entries,
+    };
+    let mut w = mocapdb::matching::prepare::resolve_weights(&t.motion, m, &ws)
+        .unwrap_or_else(|_| default_weights(&t.motion, m));
     for (c, col) in m.columns().iter().enumerate() {
         if col.velocity {
             let base = m
@@ -168,6 +183,10 @@ fn weights(t: &Take, m: &FeatureMatrix) -> Vec<f32> {
     }
     w
 }
+
+/// One row of the table: a space (`None`: rotations with velocity columns) and WEIGHTS
+/// entries on top of its defaults.
+type Row = (Option<FeatureSpace>, &'static [(&'static str, f32)]);
 
 /// Mean precision@10 and per-class means.
 /// What [`evaluate`] measures.
@@ -183,14 +202,19 @@ struct Quality {
     ms_per_query: f64,
 }
 
-fn evaluate(takes: &[Take], space: Option<FeatureSpace>, measure: Measure) -> Quality {
+fn evaluate(
+    takes: &[Take],
+    space: Option<FeatureSpace>,
+    extra: &[(&str, f32)],
+    measure: Measure,
+) -> Quality {
     let mut per: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     let (mut multi, mut best, mut multi_n) = (0.0, 0.0, 0usize);
     let started = Instant::now();
     let mut queries = 0;
     for (qi, q) in takes.iter().enumerate() {
         let qm = matrix(q, space);
-        let Ok(sel) = select(qm, &weights(q, qm)) else {
+        let Ok(sel) = select(qm, &weights(q, qm, extra)) else {
             continue;
         };
         let len = (q.motion.fps().round() as usize).max(4);
@@ -340,17 +364,27 @@ fn main() {
             println!("| {name} | - | - | - | missing: ../shared/mocap not found | - |");
             continue;
         }
-        let spaces = FeatureSpace::ALL.into_iter().map(Some).chain([None]);
-        for space in spaces {
-            let label = space.map_or_else(
-                || format!("rotations + .vel (w {})", vel_weight()),
-                |s| s.name().to_string(),
-            );
+        // Rows: each space with its defaults; rotations plus velocity columns; and rotations
+        // with the hands down-weighted (WEIGHTS (hands = 0.25)).
+        let rows: Vec<Row> = FeatureSpace::ALL
+            .into_iter()
+            .map(|s| (Some(s), &[][..]))
+            .chain([
+                (None, &[][..]),
+                (Some(FeatureSpace::Rotations), &[("hands", 0.25)][..]),
+            ])
+            .collect();
+        for (space, extra) in rows {
+            let label = match (space, extra.is_empty()) {
+                (None, _) => format!("rotations + .vel (w {})", vel_weight()),
+                (Some(s), true) => s.name().to_string(),
+                (Some(s), false) => format!("{} WEIGHTS (hands = 0.25)", s.name()),
+            };
             for (mname, measure) in [
                 ("DTW 10%", Measure::Dtw(Band::Percent(10.0))),
                 ("Euclid", Measure::Euclid),
             ] {
-                let q = evaluate(takes, space, measure);
+                let q = evaluate(takes, space, extra, measure);
                 let cls: Vec<String> = q
                     .classes
                     .iter()
