@@ -32,6 +32,7 @@ pub mod execute;
 pub mod features;
 pub mod formats;
 pub mod glob;
+pub mod integrity;
 pub mod kinematics;
 pub mod lower_bound;
 pub mod matching;

@@ -477,3 +477,56 @@ fn searches_see_every_commit_despite_the_cache() {
     db.delete("dup").unwrap();
     assert_eq!(search(&db), first);
 }
+
+/// `check_file` passes a sound database, and finds an MBR blob that disagrees with the
+/// features it indexes even when every checksum is right.
+#[test]
+fn the_checker_compares_the_index_with_the_data() {
+    use mocapdb::integrity::check_file;
+    let path = temp("check");
+    {
+        let db = MotionDb::create(&path).unwrap();
+        let take = synthetic::generate(&Config {
+            seconds: 4.0,
+            fps: 30.0,
+            ..Default::default()
+        });
+        db.insert(&take.motion).unwrap();
+    }
+    let r = check_file(&path, false);
+    assert!(r.is_clean(), "{:?}", r.storage.problems);
+    assert_eq!(r.motions, 1);
+    assert!(r.segments > 0);
+    // Rewrite the rotations MBR blob with one bound moved, through the storage API, so every
+    // page checksum stays valid.
+    {
+        let db = mocapdb_storage::Database::open(&path).unwrap();
+        let mut w = db.begin_write().unwrap();
+        let mut rec = w.get_record("synthetic").unwrap().unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+        let i = doc["features"][0]["mbrs"]["blob"].as_u64().unwrap() as usize;
+        let bytes = w.blob(rec.blobs[i]).unwrap().into_owned();
+        let mut bounds: Vec<f32> = bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        bounds[3] -= 0.5;
+        rec.blobs[i] = w.write_f32_blob(&bounds).unwrap();
+        w.put_record("synthetic", &rec).unwrap();
+        w.commit().unwrap();
+    }
+    let quick = check_file(&path, true);
+    assert!(
+        quick.is_clean(),
+        "the storage layer alone sees nothing wrong"
+    );
+    let r = check_file(&path, false);
+    assert_eq!(r.storage.problems.len(), 1, "{:?}", r.storage.problems);
+    let p = r.storage.problems[0].to_string();
+    assert!(
+        p.contains("motion 'synthetic'")
+            && p.contains("rotations MBRs disagree")
+            && p.contains("segment 0"),
+        "{p}"
+    );
+}

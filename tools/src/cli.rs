@@ -84,6 +84,16 @@ pub enum Command {
         /// The database file.
         db: PathBuf,
     },
+    /// Verify a database file: pages, checksums, R-tree, catalog, free list, then every
+    /// motion's curves and features and its MBR index against them. Exit 0 clean, 1 damaged,
+    /// 2 not readable as a database
+    Check {
+        /// The database file.
+        db: PathBuf,
+        /// Only the storage layer (pages reachable from the newest meta slot), not the motions.
+        #[arg(long)]
+        quick: bool,
+    },
     /// Run query-language statements against a database, e.g.
     /// "MATCH walk[120:240] WITH dtw(window = 10%) LIMIT 5" (grammar: docs/query-language.md)
     Query {

@@ -284,3 +284,38 @@ fn the_shell_runs_a_piped_script() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn check_reports_clean_damaged_and_unreadable_with_exit_codes() {
+    let d = tmp("check");
+    let take = d.join("take.bvh");
+    let db = d.join("c.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    assert!(
+        mocapdb(&["generate", &s(&take), "--seconds", "5", "--fps", "30"])
+            .status
+            .success()
+    );
+    assert!(mocapdb(&["import", &s(&db), &s(&take)]).status.success());
+    let o = mocapdb(&["check", &s(&db)]);
+    let (out, _) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(
+        out.contains("1 motion(s) verified") && out.contains("clean"),
+        "{out}"
+    );
+    // Flip a byte in the middle of the file (curve data): damaged but readable, exit 1.
+    let mut bytes = std::fs::read(&db).unwrap();
+    let at = (bytes.len() / 4096 / 2) * 4096 + 1000;
+    bytes[at] ^= 0x5a;
+    std::fs::write(&db, &bytes).unwrap();
+    let o = mocapdb(&["check", &s(&db)]);
+    let (out, _) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(out.contains("problem: page"), "{out}");
+    // Not a database at all: exit 2.
+    let o = mocapdb(&["check", &s(&take)]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o).0);
+    let _ = std::fs::remove_dir_all(&d);
+}

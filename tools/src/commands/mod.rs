@@ -1,5 +1,6 @@
 //! The subcommands.
 
+mod check;
 mod demo;
 mod generate;
 mod inspect;
@@ -18,6 +19,8 @@ pub enum CliError {
     Engine(mocapdb::Error),
     /// From the tool itself.
     Message(String),
+    /// Already reported: exit with this code.
+    Exit(u8),
 }
 
 impl fmt::Display for CliError {
@@ -25,6 +28,7 @@ impl fmt::Display for CliError {
         match self {
             CliError::Engine(e) => write!(f, "{e}"),
             CliError::Message(m) => f.write_str(m),
+            CliError::Exit(code) => write!(f, "exit code {code}"),
         }
     }
 }
@@ -60,6 +64,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Import { db, files, read } => query::import(&db, &files, &read),
         Command::Query { db, statements } => query::run(&db, &statements),
         Command::Shell { db } => shell::run(&db),
+        Command::Check { db, quick } => check::run(&db, quick),
     }
 }
 
