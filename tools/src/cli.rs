@@ -68,14 +68,17 @@ pub enum Command {
         #[arg(long)]
         keep: Option<PathBuf>,
     },
-    /// Import BVH or AMC files into a database (created if missing), in transactions of
-    /// about 50,000 frames
+    /// Import BVH or AMC files into a database (created if missing), each file its own
+    /// transaction, named after its file stem
     Import {
         /// The database file.
         db: PathBuf,
         /// Motion files; each becomes a motion named after its file stem.
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        /// Name the motion this (one file only).
+        #[arg(long = "as")]
+        name: Option<String>,
         #[command(flatten)]
         read: ReadArgs,
     },
@@ -83,6 +86,9 @@ pub enum Command {
     Shell {
         /// The database file.
         db: PathBuf,
+        /// Run these statements and exit (exit code 1 on an error).
+        #[arg(short = 'c', long = "command")]
+        command: Option<String>,
     },
     /// Verify a database file: pages, checksums, R-tree, catalog, free list, then every
     /// motion's curves and features and its MBR index against them. Exit 0 clean, 1 damaged,
@@ -101,6 +107,9 @@ pub enum Command {
         db: PathBuf,
         /// One or more statements separated by ';'.
         statements: String,
+        /// Output format: aligned table, or stable JSON / CSV for programs.
+        #[arg(long, value_enum, default_value = "table")]
+        format: crate::commands::Format,
     },
 }
 

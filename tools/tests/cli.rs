@@ -233,26 +233,11 @@ fn import_then_query_from_the_command_line() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-#[test]
-fn the_shell_runs_a_piped_script() {
+fn shell(db: &Path, home: &Path, script: &str) -> Output {
     use std::io::Write;
-    let d = tmp("shell");
-    let take = d.join("take.bvh");
-    let db = d.join("shell.mocapdb");
-    let _ = std::fs::remove_file(&db);
-    let s = |p: &Path| p.to_string_lossy().into_owned();
-    assert!(
-        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
-            .status
-            .success()
-    );
-    let script = format!(
-        "IMPORT '{}';\n.timer on\nMATCH take[30:60]\n  LIMIT 2;\nMATCH take[0:10] WITH dwt;\n.bogus\nSHOW MOTIONS;\n.quit\n",
-        s(&take)
-    );
     let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
-        .args(["shell", &s(&db)])
-        .env("HOME", &d)
+        .args(["shell", &db.to_string_lossy()])
+        .env("HOME", home)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -264,9 +249,32 @@ fn the_shell_runs_a_piped_script() {
         .unwrap()
         .write_all(script.as_bytes())
         .unwrap();
-    let o = child.wait_with_output().unwrap();
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn the_shell_runs_a_piped_script() {
+    let d = tmp("shell");
+    let take = d.join("take.bvh");
+    let db = d.join("shell.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    assert!(
+        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
+            .status
+            .success()
+    );
+    let script = format!(
+        "IMPORT '{}';\n.timer on\nMATCH take[30:60]\n  LIMIT 2;\n.mode json\nSHOW MOTIONS;\n.quit\n",
+        s(&take)
+    );
+    let o = shell(&db, &d, &script);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
+    assert!(
+        !out.contains("mocapdb shell on"),
+        "no banner in script mode: {out}"
+    );
     assert!(out.contains("imported 1 motion(s)"), "{out}");
     assert!(
         out.contains("2 match(es)"),
@@ -274,14 +282,88 @@ fn the_shell_runs_a_piped_script() {
     );
     assert!(out.contains(" ms)"), "the timer prints: {out}");
     assert!(
-        err.contains("did you mean 'dtw'?"),
-        "errors go to stderr and the shell goes on: {err}"
+        out.contains(r#"{"motions":[{"fps":30.0,"frames":"#),
+        ".mode json: {out}"
     );
-    assert!(err.contains("unknown shell command '.bogus'"), "{err}");
+    // In script mode the first error ends the script, with exit code 1.
+    let o = shell(
+        &db,
+        &d,
+        "SHOW MOTIONS;\nMATCH take[0:10] WITH dwt;\nDELETE MOTION take;\n",
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("did you mean 'dtw'?"), "{err}");
+    let o = shell(&db, &d, ".bogus\n");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).1.contains("unknown shell command '.bogus'"));
+    // -c runs one statement; the motion survived the aborted script.
+    let o = mocapdb(&["shell", &s(&db), "-c", "DESCRIBE take"]);
     assert!(
-        out.contains("1 motion(s)"),
-        "statements after an error still run: {out}"
+        o.status.success() && text(&o).0.contains("take: "),
+        "{:?}",
+        text(&o)
     );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn query_prints_stable_json_and_csv() {
+    let d = tmp("json");
+    let take = d.join("take.bvh");
+    let db = d.join("j.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    assert!(
+        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
+            .status
+            .success()
+    );
+    assert!(mocapdb(&["import", &s(&db), &s(&take)]).status.success());
+    let o = mocapdb(&[
+        "query",
+        &s(&db),
+        "MATCH take[30:60] LIMIT 3 CLUSTER 2",
+        "--format",
+        "json",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let m = &v["matches"][0];
+    assert_eq!(m["rank"], 1);
+    assert_eq!(m["motion"], "take");
+    assert_eq!(
+        m["end"].as_u64().unwrap() - m["start"].as_u64().unwrap(),
+        m["length"].as_u64().unwrap()
+    );
+    assert!(m["distance"].is_number() && m["score"].is_number());
+    assert_eq!(m["cluster"], 0);
+    assert!(m["medoid"].is_boolean());
+    assert_eq!(v["stats"]["plan"], "index");
+    for k in [
+        "candidates",
+        "lower_bounds",
+        "exact",
+        "pruned",
+        "elapsed_ms",
+    ] {
+        assert!(v["stats"][k].is_number(), "{k}: {v}");
+    }
+    let o = mocapdb(&[
+        "query",
+        &s(&db),
+        "MATCH take[30:60] LIMIT 2",
+        "--format",
+        "csv",
+    ]);
+    let (out, _) = text(&o);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(
+        lines[0],
+        "rank,motion,start,end,length,distance,score,cluster,medoid"
+    );
+    assert_eq!(lines.len(), 3, "{out}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -1,9 +1,12 @@
 //! The subcommands.
 
+pub use output::Format;
+
 mod check;
 mod demo;
 mod generate;
 mod inspect;
+mod output;
 mod query;
 mod shell;
 
@@ -61,9 +64,18 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             seed,
             keep,
         } => demo::run(seconds, seed, keep.as_deref()),
-        Command::Import { db, files, read } => query::import(&db, &files, &read),
-        Command::Query { db, statements } => query::run(&db, &statements),
-        Command::Shell { db } => shell::run(&db),
+        Command::Import {
+            db,
+            files,
+            name,
+            read,
+        } => query::import(&db, &files, name.as_deref(), &read),
+        Command::Query {
+            db,
+            statements,
+            format,
+        } => query::run(&db, &statements, format),
+        Command::Shell { db, command } => shell::run(&db, command.as_deref()),
         Command::Check { db, quick } => check::run(&db, quick),
     }
 }

@@ -1,13 +1,26 @@
 //! `mocapdb import` and `mocapdb query`: the database from the command line.
 
+use super::output::{Format, render};
 use super::{CliError, load_options};
 use crate::cli::ReadArgs;
 use mocapdb::database::MotionDb;
-use mocapdb::execute::Output;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-/// Reads every file first (nothing is written if one fails), then imports them.
-pub fn import(db: &Path, files: &[PathBuf], read: &ReadArgs) -> Result<(), CliError> {
+/// Reads every file first (nothing is written if one fails), then imports them, each file
+/// its own transaction, named after its file stem (or `name`, for a single file).
+pub fn import(
+    db: &Path,
+    files: &[PathBuf],
+    name: Option<&str>,
+    read: &ReadArgs,
+) -> Result<(), CliError> {
+    if name.is_some() && files.len() != 1 {
+        return Err(CliError::Message(format!(
+            "--as names one motion, but {} files were given",
+            files.len()
+        )));
+    }
     let options = load_options(read)?;
     let mut motions = Vec::with_capacity(files.len());
     for f in files {
@@ -15,13 +28,19 @@ pub fn import(db: &Path, files: &[PathBuf], read: &ReadArgs) -> Result<(), CliEr
         for w in &loaded.warnings {
             eprintln!("warning: {}: {w}", f.display());
         }
-        motions.push(loaded.motion);
+        let mut m = loaded.motion;
+        if let Some(n) = name {
+            m.set_name(n);
+        }
+        motions.push(m);
     }
     let total: usize = motions.iter().map(|m| m.frame_count()).sum();
     let count = motions.len();
     let path = db;
     let db = MotionDb::open_or_create(path)?;
-    let frames = db.import(motions, 50_000, |done| {
+    // A batch of at least one frame closes after each motion: one transaction per file, so a
+    // name clash stops the import with the earlier files kept and says which name clashed.
+    let frames = db.import(motions, 1, |done| {
         eprintln!("  {done} of {total} frames");
     })?;
     println!(
@@ -31,8 +50,8 @@ pub fn import(db: &Path, files: &[PathBuf], read: &ReadArgs) -> Result<(), CliEr
     Ok(())
 }
 
-/// Parses and runs the statements, printing each answer.
-pub fn run(db: &Path, statements: &str) -> Result<(), CliError> {
+/// Parses and runs the statements, printing each answer in `format`.
+pub fn run(db: &Path, statements: &str, format: Format) -> Result<(), CliError> {
     if !db.exists() {
         return Err(CliError::Message(format!(
             "{}: no such database (create one with `mocapdb import {} FILES...`)",
@@ -41,51 +60,18 @@ pub fn run(db: &Path, statements: &str) -> Result<(), CliError> {
         )));
     }
     let db = MotionDb::open(db)?;
-    db.execute_each(statements, print)?;
-    Ok(())
+    run_on(&db, statements, format)
 }
 
-/// Prints one statement's answer.
-pub fn print(out: Output) {
-    match out {
-        Output::Matches(r) => {
-            println!(
-                "{} match(es) from {} motion(s) ({} skipped), plan {:?}, {:.2}% of {} windows pruned",
-                r.matches.len(),
-                r.searched,
-                r.skipped,
-                r.plan,
-                r.stats.pruned() * 100.0,
-                r.stats.candidates
-            );
-            println!(
-                "  #  motion                         range            score     distance  cluster"
-            );
-            for (i, m) in r.matches.iter().enumerate() {
-                let cluster = m.cluster.map_or(String::new(), |(c, medoid)| {
-                    format!("{c}{}", if medoid { " (medoid)" } else { "" })
-                });
-                println!(
-                    "{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster}",
-                    i + 1,
-                    m.motion,
-                    m.range.start,
-                    m.range.end,
-                    m.score,
-                    m.distance
-                );
-            }
-        }
-        Output::Explain(lines) | Output::Text(lines) => {
-            for l in &lines {
-                println!("{l}");
-            }
-        }
-        Output::Motions(v) => {
-            println!("{} motion(s)", v.len());
-            for (name, frames, fps) in v {
-                println!("  {name:<30} {frames:>8} frames at {fps:.3} fps");
-            }
-        }
-    }
+/// Runs statements on an open database, printing each answer as it comes.
+pub fn run_on(db: &MotionDb, statements: &str, format: Format) -> Result<(), CliError> {
+    let mut clock = Instant::now();
+    db.execute_each(statements, |out| {
+        println!(
+            "{}",
+            render(&out, format, clock.elapsed().as_secs_f64() * 1e3)
+        );
+        clock = Instant::now();
+    })?;
+    Ok(())
 }

@@ -1,15 +1,18 @@
 //! `mocapdb shell DB`: an interactive prompt for query-language statements.
 //!
 //! Statements end with `;` and may span lines (the prompt changes to `...>` until the `;`).
-//! Lines starting with `.` are shell commands: `.help`, `.timer on|off`, `.quit`. History is
-//! kept in `~/.mocapdb_history`. When stdin is not a terminal the shell reads it as a script,
-//! so `mocapdb shell DB < script.mql` works.
+//! Lines starting with `.` are shell commands: `.help`, `.mode table|json|csv`,
+//! `.timer on|off`, `.read FILE`, `.open DB`, `.quit`. History is kept in
+//! `~/.mocapdb_history`. When stdin is not a terminal the shell runs it as a script: no banner,
+//! no prompts, and the first error ends it with exit code 1. `-c "stmt"` runs one.
 
 use super::CliError;
-use super::query::print;
+use super::output::Format;
+use super::query::run_on;
 use mocapdb::database::MotionDb;
 use rustyline::DefaultEditor;
 use rustyline::error::ReadlineError;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -21,7 +24,7 @@ Statements end with ';' and may span lines. For example:
   IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
 The grammar is in docs/query-language.md.
-Shell commands: .help  .timer on|off  .quit";
+Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB  .quit";
 
 fn history_path() -> Option<PathBuf> {
     std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".mocapdb_history"))
@@ -53,27 +56,95 @@ fn complete(buffer: &str) -> bool {
     last_semicolon && quote.is_none()
 }
 
-/// Runs the shell until `.quit` or end of input.
-pub fn run(db: &Path) -> Result<(), CliError> {
-    let path = db;
-    let db = MotionDb::open_or_create(path)?;
+/// The shell's state between lines.
+struct Session {
+    db: MotionDb,
+    path: PathBuf,
+    mode: Format,
+    timer: bool,
+}
+
+impl Session {
+    /// Runs complete statements; errors are printed, and returned for script mode.
+    fn statements(&self, text: &str) -> Result<(), CliError> {
+        let clock = Instant::now();
+        let r = run_on(&self.db, text, self.mode);
+        if let Err(e) = &r {
+            eprintln!("error: {e}");
+        }
+        if self.timer {
+            println!("({:.1} ms)", clock.elapsed().as_secs_f64() * 1e3);
+        }
+        r.map_err(|_| CliError::Exit(1))
+    }
+
+    /// A `.command`; `Ok(false)` means quit.
+    fn dot(&mut self, line: &str) -> Result<bool, CliError> {
+        let (cmd, arg) = line
+            .split_once(' ')
+            .map_or((line, ""), |(c, a)| (c, a.trim()));
+        match cmd {
+            ".quit" | ".exit" => return Ok(false),
+            ".help" => println!("{HELP}"),
+            ".timer" if arg == "on" || arg == "off" => self.timer = arg == "on",
+            ".mode" => match Format::parse(arg) {
+                Some(f) => self.mode = f,
+                None => return fail(format!(".mode takes table, json or csv, not '{arg}'")),
+            },
+            ".read" if !arg.is_empty() => match std::fs::read_to_string(arg) {
+                Ok(text) => self.statements(&text)?,
+                Err(e) => return fail(format!("{arg}: {e}")),
+            },
+            ".open" if !arg.is_empty() => match MotionDb::open_or_create(Path::new(arg)) {
+                Ok(db) => {
+                    self.db = db;
+                    self.path = PathBuf::from(arg);
+                    println!("opened {arg}");
+                }
+                Err(e) => return fail(format!("{arg}: {e}")),
+            },
+            _ => return fail(format!("unknown shell command '{line}' (.help lists them)")),
+        }
+        Ok(true)
+    }
+}
+
+fn fail(message: String) -> Result<bool, CliError> {
+    eprintln!("error: {message}");
+    Err(CliError::Exit(1))
+}
+
+/// Runs the shell until `.quit` or end of input (or, with `command`, runs that and exits).
+pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
+    let mut session = Session {
+        db: MotionDb::open_or_create(db)?,
+        path: db.to_path_buf(),
+        mode: Format::Table,
+        timer: false,
+    };
+    if let Some(c) = command {
+        return session.statements(c);
+    }
+    let script = !std::io::stdin().is_terminal();
     let mut rl = DefaultEditor::new()
         .map_err(|e| CliError::Message(format!("cannot start the line editor: {e}")))?;
-    let history = history_path();
+    let history = history_path().filter(|_| !script);
     if let Some(h) = &history {
         let _ = rl.load_history(h);
     }
-    println!(
-        "mocapdb shell on {} ({} motions). Statements end with ';'. .help for help, .quit to leave.",
-        path.display(),
-        db.names()?.len()
-    );
-    let (mut buffer, mut timer) = (String::new(), false);
+    if !script {
+        println!(
+            "mocapdb shell on {} ({} motions). Statements end with ';'. .help for help, .quit to leave.",
+            session.path.display(),
+            session.db.names()?.len()
+        );
+    }
+    let mut buffer = String::new();
     loop {
-        let prompt = if buffer.is_empty() {
-            "mocapdb> "
-        } else {
-            "    ...> "
+        let prompt = match (script, buffer.is_empty()) {
+            (true, _) => "",
+            (false, true) => "mocapdb> ",
+            (false, false) => "    ...> ",
         };
         let line = match rl.readline(prompt) {
             Ok(l) => l,
@@ -87,14 +158,12 @@ pub fn run(db: &Path) -> Result<(), CliError> {
         let trimmed = line.trim();
         if buffer.is_empty() && trimmed.starts_with('.') {
             let _ = rl.add_history_entry(trimmed);
-            match trimmed {
-                ".quit" | ".exit" => break,
-                ".help" => println!("{HELP}"),
-                ".timer on" => timer = true,
-                ".timer off" => timer = false,
-                other => eprintln!("error: unknown shell command '{other}' (.help lists them)"),
+            match session.dot(trimmed) {
+                Ok(true) => continue,
+                Ok(false) => break,
+                Err(e) if script => return Err(e),
+                Err(_) => continue,
             }
-            continue;
         }
         if trimmed.is_empty() && buffer.is_empty() {
             continue;
@@ -105,17 +174,17 @@ pub fn run(db: &Path) -> Result<(), CliError> {
             continue;
         }
         let _ = rl.add_history_entry(buffer.trim_end());
-        let clock = Instant::now();
-        if let Err(e) = db.execute_each(&buffer, print) {
-            eprintln!("error: {e}");
-        }
-        if timer {
-            println!("({:.1} ms)", clock.elapsed().as_secs_f64() * 1e3);
-        }
+        let r = session.statements(&buffer);
         buffer.clear();
+        if script {
+            r?;
+        }
     }
     if !buffer.trim().is_empty() {
         eprintln!("warning: the last statement had no ';' and was not run");
+        if script {
+            return Err(CliError::Exit(1));
+        }
     }
     if let Some(h) = &history {
         let _ = rl.save_history(h);

@@ -1,0 +1,158 @@
+//! How answers are printed: aligned tables for a terminal, or stable JSON and CSV for
+//! programs (`--format`, `.mode`).
+//!
+//! The JSON of a `MATCH` is documented in the README:
+//! `{"matches":[{"rank":1,"motion":"walk_02","start":360,"end":480,"length":120,"distance":12.3,
+//! "score":1.9,"cluster":0,"medoid":true}, ...],"stats":{"plan":"index","candidates":...,
+//! "lower_bounds":...,"exact":...,"pruned":0.98,"elapsed_ms":3.2}}`, ranges half-open; `cluster`
+//! and `medoid` are `null` without `CLUSTER`.
+
+use mocapdb::database::Plan;
+use mocapdb::execute::Output;
+use serde_json::json;
+
+/// An output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Aligned columns for a terminal.
+    Table,
+    /// One JSON document per statement, on one line.
+    Json,
+    /// A header row, then one row per item.
+    Csv,
+}
+
+impl Format {
+    /// Parses `.mode` arguments.
+    pub fn parse(s: &str) -> Option<Format> {
+        match s {
+            "table" => Some(Format::Table),
+            "json" => Some(Format::Json),
+            "csv" => Some(Format::Csv),
+            _ => None,
+        }
+    }
+}
+
+fn plan_name(p: Plan) -> &'static str {
+    match p {
+        Plan::Index => "index",
+        Plan::Scan => "scan",
+        Plan::Auto => "auto",
+    }
+}
+
+/// Quotes a CSV field when it must be.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The text of one answer, `elapsed_ms` being the statement's run time.
+pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
+    match (out, format) {
+        (Output::Matches(r), Format::Json) => json!({
+            "matches": r.matches.iter().enumerate().map(|(i, m)| json!({
+                "rank": i + 1,
+                "motion": m.motion,
+                "start": m.range.start,
+                "end": m.range.end,
+                "length": m.range.len(),
+                "distance": m.distance,
+                "score": m.score,
+                "cluster": m.cluster.map(|c| c.0),
+                "medoid": m.cluster.map(|c| c.1),
+            })).collect::<Vec<_>>(),
+            "stats": {
+                "plan": plan_name(r.plan),
+                "motions": r.searched,
+                "skipped": r.skipped,
+                "candidates": r.stats.candidates,
+                "lower_bounds": r.stats.lower_bounds,
+                "exact": r.stats.exact,
+                "abandoned": r.stats.abandoned,
+                "excluded": r.stats.excluded,
+                "pruned": r.stats.pruned(),
+                "elapsed_ms": elapsed_ms,
+            },
+        })
+        .to_string(),
+        (Output::Matches(r), Format::Csv) => {
+            let mut s = String::from("rank,motion,start,end,length,distance,score,cluster,medoid\n");
+            for (i, m) in r.matches.iter().enumerate() {
+                let (c, med) = m
+                    .cluster
+                    .map_or((String::new(), String::new()), |(c, md)| (c.to_string(), md.to_string()));
+                s.push_str(&format!(
+                    "{},{},{},{},{},{},{},{c},{med}\n",
+                    i + 1,
+                    csv_field(&m.motion),
+                    m.range.start,
+                    m.range.end,
+                    m.range.len(),
+                    m.distance,
+                    m.score
+                ));
+            }
+            s.trim_end().to_string()
+        }
+        (Output::Matches(r), Format::Table) => {
+            let mut s = format!(
+                "{} match(es) from {} motion(s) ({} skipped), plan {}, {:.2}% of {} windows pruned\n",
+                r.matches.len(),
+                r.searched,
+                r.skipped,
+                plan_name(r.plan),
+                r.stats.pruned() * 100.0,
+                r.stats.candidates
+            );
+            s.push_str("  #  motion                         range            score     distance  cluster");
+            for (i, m) in r.matches.iter().enumerate() {
+                let cluster = m.cluster.map_or(String::new(), |(c, medoid)| {
+                    format!("{c}{}", if medoid { " (medoid)" } else { "" })
+                });
+                s.push_str(&format!(
+                    "\n{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster}",
+                    i + 1,
+                    m.motion,
+                    m.range.start,
+                    m.range.end,
+                    m.score,
+                    m.distance
+                ));
+            }
+            s
+        }
+        (Output::Motions(v), Format::Json) => json!({
+            "motions": v.iter().map(|(n, f, fps)| json!({"name": n, "frames": f, "fps": fps})).collect::<Vec<_>>()
+        })
+        .to_string(),
+        (Output::Motions(v), Format::Csv) => {
+            let mut s = String::from("name,frames,fps");
+            for (n, f, fps) in v {
+                s.push_str(&format!("\n{},{f},{fps}", csv_field(n)));
+            }
+            s
+        }
+        (Output::Motions(v), Format::Table) => {
+            let mut s = format!("{} motion(s)", v.len());
+            for (name, frames, fps) in v {
+                s.push_str(&format!("\n  {name:<30} {frames:>8} frames at {fps:.3} fps"));
+            }
+            s
+        }
+        (Output::Explain(lines) | Output::Text(lines), Format::Json) => json!({ "lines": lines }).to_string(),
+        (Output::Explain(lines) | Output::Text(lines), Format::Csv) => {
+            let mut s = String::from("line");
+            for l in lines {
+                s.push('\n');
+                s.push_str(&csv_field(l));
+            }
+            s
+        }
+        (Output::Explain(lines) | Output::Text(lines), Format::Table) => lines.join("\n"),
+    }
+}
