@@ -155,8 +155,28 @@ fn demo_in(dir: &Path, seconds: f64, seed: u64) -> Result<(), CliError> {
             " WEIGHTS ONLY (legs = 1)",
             "find every walk by the legs only",
         ),
+        (
+            Action::Walk,
+            " WEIGHTS ONLY (legs = 1) EXCLUDE arms WITHIN 0.05",
+            "walks by the legs, but not with the query's arm swing",
+        ),
     ] {
         demo_match(&db, m, &take.labels, action, clauses, title)?;
+    }
+    if let Some(kick) = take.labels.iter().find(|l| l.action == Action::Kick) {
+        let statement = format!(
+            "EXPLAIN ANALYZE MATCH demo[{}:{}] LIMIT 10",
+            kick.start,
+            kick.end.min(kick.start + take.motion.fps() as usize)
+        );
+        println!("\n{statement}");
+        for out in db.execute_text(&statement)? {
+            if let Output::Explain(lines) = out {
+                for l in lines.iter().skip(1) {
+                    println!("  {l}");
+                }
+            }
+        }
     }
     println!(
         "\nEach statement ran on the index plan and again USING SCAN, and the two answers were checked equal"
