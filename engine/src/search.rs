@@ -105,6 +105,9 @@ pub struct Found {
     pub score: f64,
     /// `CLUSTER`: the match's cluster (0 holds the best match) and whether it is a medoid.
     pub cluster: Option<(usize, bool)>,
+    /// Why it matched: the score on each body part's columns alone, along the same alignment
+    /// (the DTW path; Euclid's diagonal), best agreeing part first. Empty for LCSS.
+    pub parts: Vec<(String, f64)>,
 }
 
 /// The answer of [`MotionDb::search`] and [`MotionDb::run`].
@@ -249,6 +252,7 @@ impl MotionDb {
             });
         }
         let (found, stats) = run_plan(&q, &targets, &owned, &req.spec, plan, &exclusions);
+        let parts_of = part_columns(&motion, &sels[0]);
         let clusters = req
             .cluster
             .filter(|_| !found.is_empty())
@@ -265,6 +269,14 @@ impl MotionDb {
                 distance: m.distance,
                 score: m.score,
                 cluster: clusters.as_ref().map(|c| (c.cluster[i], c.medoid[i])),
+                parts: split_by_part(
+                    &q,
+                    &targets[m.target],
+                    m,
+                    &req.spec,
+                    &parts_of,
+                    &sels[0].scales,
+                ),
             })
             .collect();
         Ok(SearchResult {
@@ -457,4 +469,93 @@ fn run_plan(
         .filter_map(|(c, b)| b.as_ref().or(c.mbrs.as_ref()))
         .collect();
     index_top_k_excluding(q, targets, &segs, spec, exclusions)
+}
+
+/// The finest body-part group of each selected column, as (group name, column indices):
+/// hands and feet before arms and legs, so every column counts once.
+fn part_columns(motion: &Motion, sel: &Selection) -> Vec<(String, Vec<usize>)> {
+    const ORDER: [&str; 11] = [
+        "head",
+        "left_hand",
+        "right_hand",
+        "left_foot",
+        "right_foot",
+        "left_arm",
+        "right_arm",
+        "left_leg",
+        "right_leg",
+        "torso",
+        "root",
+    ];
+    let skeleton = motion.skeleton();
+    let parts = crate::BodyParts::resolve(skeleton);
+    let mut out: Vec<(String, Vec<usize>)> =
+        ORDER.iter().map(|g| (g.to_string(), Vec::new())).collect();
+    let mut other = Vec::new();
+    for (k, name) in sel.names.iter().enumerate() {
+        let joint = name.split('.').next().and_then(|j| skeleton.find_joint(j));
+        let slot = joint.and_then(|j| {
+            ORDER
+                .iter()
+                .position(|g| parts.group(g).is_some_and(|js| js.contains(&j)))
+        });
+        match slot {
+            Some(i) => out[i].1.push(k),
+            None => other.push(k),
+        }
+    }
+    out.push(("other".to_string(), other));
+    out.retain(|(_, c)| !c.is_empty());
+    out
+}
+
+/// Each part's score along the match's alignment: `sqrt(sum of its columns' squared
+/// differences over the path cells / (path cells * its weight))`, in the feature space's
+/// units, so parts compare with each other and with the match's score.
+fn split_by_part(
+    q: &Query,
+    target: &Target<'_>,
+    m: &Match,
+    spec: &Spec,
+    parts: &[(String, Vec<usize>)],
+    scales: &[f32],
+) -> Vec<(String, f64)> {
+    use crate::matching::Measure;
+    let x = target.series.window(m.start, m.len);
+    let n = q.series.frames();
+    let path: Vec<(usize, usize)> = match spec.measure {
+        Measure::Lcss(..) => return Vec::new(),
+        Measure::Euclid => (0..n).map(|i| (i, i)).collect(),
+        Measure::Dtw(b) => match crate::distance::dtw_path(q.series.view(), x, b.radius(n)) {
+            Some((_, p)) => p,
+            None => return Vec::new(),
+        },
+    };
+    let mut out: Vec<(String, f64)> = parts
+        .iter()
+        .map(|(name, cols)| {
+            // Columns are scaled by sqrt(w): the sum is already weighted, and the part's
+            // weight is the sum of its squared scales.
+            let mut sum = 0.0;
+            let mut weight = 0.0;
+            for &c in cols {
+                for &(i, j) in &path {
+                    let d = f64::from(q.series.row(i)[c] - x.row(j)[c]);
+                    sum += d * d;
+                }
+                weight += f64::from(scales[c]) * f64::from(scales[c]);
+            }
+            let cells = path.len() as f64 * weight;
+            (
+                name.clone(),
+                if cells > 0.0 {
+                    (sum / cells).sqrt()
+                } else {
+                    0.0
+                },
+            )
+        })
+        .collect();
+    out.sort_by(|a, b| a.1.total_cmp(&b.1));
+    out
 }

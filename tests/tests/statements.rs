@@ -263,3 +263,58 @@ fn explain_shows_the_plan_the_estimate_and_with_analyze_the_counts() {
     let auto = lines("EXPLAIN MATCH take0[40:100] ON angles");
     assert!(auto[1].contains("(angles are not indexed)"), "{auto:?}");
 }
+
+/// Why it matched: per body part scores along the alignment. Under Euclid the match's score
+/// is a weighted mean of the parts' (in squares), so it lies between the best and the worst
+/// part; an exact copy agrees everywhere.
+#[test]
+fn matches_explain_themselves_by_body_part() {
+    let db = db();
+    let mut copy = db.load("take1").unwrap().unwrap();
+    copy.set_name("copy1");
+    db.insert(&copy).unwrap();
+    let r = matches(&db, "MATCH take1[40:100] WITH euclid LIMIT 5");
+    let best = &r.matches[0];
+    assert_eq!(
+        (best.motion.as_str(), best.range),
+        (
+            "copy1",
+            FrameRange {
+                start: 40,
+                end: 100
+            }
+        )
+    );
+    assert!(
+        best.parts.iter().all(|(_, s)| *s == 0.0),
+        "{:?}",
+        best.parts
+    );
+    for m in &r.matches[1..] {
+        let names: Vec<&str> = m.parts.iter().map(|(n, _)| n.as_str()).collect();
+        assert!(
+            names.contains(&"left_leg") && names.contains(&"head"),
+            "{names:?}"
+        );
+        assert!(
+            m.parts.windows(2).all(|w| w[0].1 <= w[1].1),
+            "sorted best first"
+        );
+        let (lo, hi) = (m.parts[0].1, m.parts[m.parts.len() - 1].1);
+        assert!(
+            lo <= m.score * (1.0 + 1e-6) && m.score <= hi * (1.0 + 1e-6),
+            "{lo} {} {hi}",
+            m.score
+        );
+    }
+    let d = matches(&db, "MATCH take1[40:100] LIMIT 3");
+    assert!(
+        d.matches.iter().all(|m| !m.parts.is_empty()),
+        "DTW explains too"
+    );
+    let l = matches(&db, "MATCH take1[40:100] WITH lcss(epsilon = 0.5) LIMIT 3");
+    assert!(
+        l.matches.iter().all(|m| m.parts.is_empty()),
+        "LCSS has no per-part distance"
+    );
+}

@@ -134,7 +134,10 @@ fn demo_runs() {
     assert!(out.contains("ground truth"), "{out}");
     assert!(out.contains("USING SCAN"), "{out}");
     assert_eq!(out.matches("the same 10 matches").count(), 3, "{out}");
-    assert!(out.contains("EXCLUDE arms WITHIN") && out.contains("actual:"), "{out}");
+    assert!(
+        out.contains("EXCLUDE arms WITHIN") && out.contains("actual:"),
+        "{out}"
+    );
 }
 
 fn shared_files() -> Option<Vec<PathBuf>> {

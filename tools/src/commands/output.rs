@@ -5,7 +5,9 @@
 //! `{"matches":[{"rank":1,"motion":"walk_02","start":360,"end":480,"length":120,"distance":12.3,
 //! "score":1.9,"cluster":0,"medoid":true}, ...],"stats":{"plan":"index","candidates":...,
 //! "lower_bounds":...,"exact":...,"pruned":0.98,"elapsed_ms":3.2}}`, ranges half-open; `cluster`
-//! and `medoid` are `null` without `CLUSTER`.
+//! and `medoid` are `null` without `CLUSTER`. Each match also carries `"parts": [{"part":
+//! "left_leg", "score": 0.01}, ...]`: its score on each body part's columns alone along the same
+//! alignment, best agreeing first (empty for LCSS).
 
 use mocapdb::database::Plan;
 use mocapdb::execute::Output;
@@ -65,6 +67,7 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 "score": m.score,
                 "cluster": m.cluster.map(|c| c.0),
                 "medoid": m.cluster.map(|c| c.1),
+                "parts": m.parts.iter().map(|(p, v)| json!({"part": p, "score": v})).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
             "stats": {
                 "plan": plan_name(r.plan),
@@ -109,19 +112,28 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 r.stats.pruned() * 100.0,
                 r.stats.candidates
             );
-            s.push_str("  #  motion                         range            score     distance  cluster");
+            s.push_str("  #  motion                         range            score     distance  cluster     least alike");
             for (i, m) in r.matches.iter().enumerate() {
                 let cluster = m.cluster.map_or(String::new(), |(c, medoid)| {
                     format!("{c}{}", if medoid { " (medoid)" } else { "" })
                 });
+                // The two parts that differ most: what did not agree.
+                let worst: Vec<String> = m
+                    .parts
+                    .iter()
+                    .rev()
+                    .take(2)
+                    .map(|(p, v)| format!("{p} {v:.3}"))
+                    .collect();
                 s.push_str(&format!(
-                    "\n{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster}",
+                    "\n{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster:<11} {}",
                     i + 1,
                     m.motion,
                     m.range.start,
                     m.range.end,
                     m.score,
-                    m.distance
+                    m.distance,
+                    worst.join(", ")
                 ));
             }
             s
