@@ -11,8 +11,8 @@
 //! let take = synthetic::generate(&synthetic::Config { seconds: 8.0, fps: 30.0, ..Default::default() });
 //! db.insert(&take.motion).unwrap();
 //! let out = db.execute_text("MATCH synthetic[30:60] WITH dtw(window = 10%) LIMIT 3").unwrap();
-//! let Output::Matches(found) = &out[0] else { panic!() };
-//! assert_eq!(found.matches.len(), 3);
+//! let Output::Matches { set: 1, result } = &out[0] else { panic!() };
+//! assert_eq!(result.matches.len(), 3);
 //! ```
 
 use crate::database::MotionDb;
@@ -26,11 +26,55 @@ use mocapdb_query as q;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The result sets of a session: every `MATCH` answer, for `$1`, `$2`, ..., `$last`.
+#[derive(Debug, Clone, Default)]
+pub struct Session {
+    results: Vec<SearchResult>,
+}
+
+impl Session {
+    /// A session with no result sets.
+    pub fn new() -> Session {
+        Session::default()
+    }
+
+    /// Result sets kept so far (`$last` is number `len()`).
+    pub fn len(&self) -> usize {
+        self.results.len()
+    }
+
+    /// True before the first `MATCH`.
+    pub fn is_empty(&self) -> bool {
+        self.results.is_empty()
+    }
+
+    /// A result set by reference.
+    pub fn get(&self, set: q::ResultSet) -> Result<&SearchResult> {
+        let n = match set {
+            q::ResultSet::Last => self.results.len(),
+            q::ResultSet::Number(n) => n as usize,
+        };
+        n.checked_sub(1)
+            .and_then(|i| self.results.get(i))
+            .ok_or_else(|| {
+                Error::InvalidMotion(format!(
+                    "no result set {set}: this session has {} (each MATCH adds one)",
+                    self.results.len()
+                ))
+            })
+    }
+}
+
 /// What a statement produced.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
-    /// `MATCH`: the matches.
-    Matches(SearchResult),
+    /// `MATCH` (kept as result set `set`) or `SHOW $n`: the matches.
+    Matches {
+        /// The result set's number (`$set`).
+        set: usize,
+        /// The matches.
+        result: SearchResult,
+    },
     /// `EXPLAIN [ANALYZE]`: the plan, as lines of text.
     Explain(Vec<String>),
     /// `SHOW MOTIONS`: name, frames, frames per second.
@@ -50,12 +94,22 @@ impl MotionDb {
     /// Parses a script, then runs its statements one by one, handing each answer to `each`
     /// before the next runs; stops at the first error. A parse error runs nothing. Errors
     /// come back rendered with the statement's line and carets ([`Error::Query`]).
-    pub fn execute_each(&self, src: &str, mut each: impl FnMut(Output)) -> Result<()> {
+    pub fn execute_each(&self, src: &str, each: impl FnMut(Output)) -> Result<()> {
+        self.execute_each_in(&mut Session::new(), src, each)
+    }
+
+    /// [`MotionDb::execute_each`] in a session whose result sets persist across calls.
+    pub fn execute_each_in(
+        &self,
+        session: &mut Session,
+        src: &str,
+        mut each: impl FnMut(Output),
+    ) -> Result<()> {
         let statements = q::parse_script(src).map_err(|e| Error::Query {
             message: e.render(src),
         })?;
         for s in &statements {
-            let out = self.execute(s).map_err(|e| match e {
+            let out = self.execute_in(session, s).map_err(|e| match e {
                 Error::At { start, end, error } => Error::Query {
                     message: format!(
                         "error: {error}\n{}",
@@ -71,9 +125,30 @@ impl MotionDb {
 
     /// Runs one parsed statement. Errors about a name carry its span ([`Error::At`]).
     pub fn execute(&self, stmt: &q::Statement) -> Result<Output> {
+        self.execute_in(&mut Session::new(), stmt)
+    }
+
+    /// Runs one statement in a session: a `MATCH` adds a result set, and clips may refer to
+    /// earlier ones (`$2[1]`, `$last[3]`).
+    pub fn execute_in(&self, session: &mut Session, stmt: &q::Statement) -> Result<Output> {
         match stmt {
-            q::Statement::Match(m) => Ok(Output::Matches(self.run(&self.request(m)?)?)),
-            q::Statement::Explain { analyze, query } => self.explain(query, *analyze),
+            q::Statement::Match(m) => {
+                let result = self.run(&self.request(session, m)?)?;
+                session.results.push(result.clone());
+                Ok(Output::Matches {
+                    set: session.len(),
+                    result,
+                })
+            }
+            q::Statement::ShowResult(set) => {
+                let result = session.get(*set)?.clone();
+                let n = match set {
+                    q::ResultSet::Last => session.len(),
+                    q::ResultSet::Number(n) => *n as usize,
+                };
+                Ok(Output::Matches { set: n, result })
+            }
+            q::Statement::Explain { analyze, query } => self.explain(session, query, *analyze),
             q::Statement::ShowMotions => {
                 let mut out = Vec::new();
                 for name in self.names()? {
@@ -103,7 +178,9 @@ impl MotionDb {
                 ]))
             }
             q::Statement::Import { path, name } => self.import_files(path, name.as_ref()),
-            q::Statement::Export { clip, features, to } => self.export(clip, *features, to),
+            q::Statement::Export { clip, features, to } => {
+                self.export(session, clip, *features, to)
+            }
             q::Statement::Delete(name) => {
                 self.delete(&name.text).map_err(|e| at(&name.span, e))?;
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))
@@ -136,13 +213,32 @@ impl MotionDb {
     }
 
     /// The clip's motion and frame range.
-    fn clip(&self, clip: &q::Clip) -> Result<(ClipSource, FrameRange)> {
+    fn clip(&self, session: &Session, clip: &q::Clip) -> Result<(ClipSource, FrameRange)> {
+        if let q::Source::Result(set, k) = &clip.source {
+            let r = session.get(*set).map_err(|e| at(&clip.span, e))?;
+            let m = r.matches.get(*k as usize - 1).ok_or_else(|| {
+                at(
+                    &clip.span,
+                    Error::InvalidMotion(format!(
+                        "result set {set} has {} match(es), not {k}",
+                        r.matches.len()
+                    )),
+                )
+            })?;
+            return Ok((ClipSource::Stored(m.motion.clone()), m.range));
+        }
         let motion = match &clip.source {
             q::Source::Motion(n) => self.stored(n)?,
             q::Source::File(p) => {
                 crate::formats::load(Path::new(p), &Default::default())
                     .map_err(|e| at(&clip.span, e))?
                     .motion
+            }
+            // Answered above; kept exhaustive rather than panicking.
+            q::Source::Result(..) => {
+                return Err(Error::InvalidMotion(
+                    "a result reference was not resolved".into(),
+                ));
             }
         };
         let frames = motion.frame_count();
@@ -156,15 +252,15 @@ impl MotionDb {
             },
         };
         let source = match &clip.source {
-            q::Source::Motion(n) => ClipSource::Stored(n.text.clone()),
             q::Source::File(_) => ClipSource::External(Box::new(motion)),
+            _ => ClipSource::Stored(motion.name().to_string()),
         };
         Ok((source, range))
     }
 
     /// A `MATCH` as a [`Request`].
-    fn request(&self, m: &q::Match) -> Result<Request> {
-        let (clip, range) = self.clip(&m.clip)?;
+    fn request(&self, session: &Session, m: &q::Match) -> Result<Request> {
+        let (clip, range) = self.clip(session, &m.clip)?;
         let space = match m.space.unwrap_or(q::Space::Rotations) {
             q::Space::Angles => FeatureSpace::Angles,
             q::Space::Rotations => FeatureSpace::Rotations,
@@ -219,7 +315,7 @@ impl MotionDb {
                     weights: w,
                     within,
                 } => {
-                    let q::Source::Motion(name) = &clip.source else {
+                    let (ClipSource::Stored(name), range) = self.clip(session, clip)? else {
                         return Err(at(
                             &clip.span,
                             Error::InvalidMotion(
@@ -227,9 +323,8 @@ impl MotionDb {
                             ),
                         ));
                     };
-                    let (_, range) = self.clip(clip)?;
                     req.exclude_clips.push(NegativeClip {
-                        motion: name.text.clone(),
+                        motion: name,
                         range,
                         weights: weights(w.as_ref()),
                         within: *within,
@@ -240,8 +335,8 @@ impl MotionDb {
         Ok(req)
     }
 
-    fn explain(&self, m: &q::Match, analyze: bool) -> Result<Output> {
-        let req = self.request(m)?;
+    fn explain(&self, session: &Session, m: &q::Match, analyze: bool) -> Result<Output> {
+        let req = self.request(session, m)?;
         let plan = match req.plan {
             Plan::Auto if req.space == FeatureSpace::Angles => Plan::Scan,
             Plan::Auto => Plan::Index,
@@ -390,8 +485,14 @@ impl MotionDb {
         Ok(Output::Text(lines))
     }
 
-    fn export(&self, clip: &q::Clip, features: Option<q::Space>, to: &str) -> Result<Output> {
-        let (source, range) = self.clip(clip)?;
+    fn export(
+        &self,
+        session: &Session,
+        clip: &q::Clip,
+        features: Option<q::Space>,
+        to: &str,
+    ) -> Result<Output> {
+        let (source, range) = self.clip(session, clip)?;
         let motion = match source {
             ClipSource::Stored(n) => self
                 .load(&n)?

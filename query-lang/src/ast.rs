@@ -18,6 +18,8 @@ pub enum Statement {
     },
     /// `SHOW MOTIONS`
     ShowMotions,
+    /// `SHOW $n`: a result set again.
+    ShowResult(ResultSet),
     /// `SHOW GROUPS [motion]`
     ShowGroups(Option<Name>),
     /// `DESCRIBE motion`
@@ -81,6 +83,17 @@ pub enum Source {
     Motion(Name),
     /// An external file (`'take.bvh'`).
     File(String),
+    /// The `k`-th match (1-based) of a result set: `$2[1]`, `$last[3]`.
+    Result(ResultSet, u64),
+}
+
+/// A `MATCH` result kept by the session: `$n` (1-based) or `$last`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResultSet {
+    /// `$n`
+    Number(u64),
+    /// `$last`
+    Last,
 }
 
 /// A clip: a source and an optional half-open frame range `[start:end]`.

@@ -35,11 +35,21 @@ impl Display for Clip {
         match &self.source {
             Source::Motion(n) => write!(f, "{n}")?,
             Source::File(p) => quoted(f, p, '\'')?,
+            Source::Result(set, k) => write!(f, "{set}[{k}]")?,
         }
         if let Some((a, b)) = self.range {
             write!(f, "[{a}:{b}]")?;
         }
         Ok(())
+    }
+}
+
+impl Display for ResultSet {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        match self {
+            ResultSet::Number(n) => write!(f, "${n}"),
+            ResultSet::Last => write!(f, "$last"),
+        }
     }
 }
 
@@ -147,6 +157,7 @@ impl Display for Statement {
                 )
             }
             Statement::ShowMotions => write!(f, "SHOW MOTIONS"),
+            Statement::ShowResult(r) => write!(f, "SHOW {r}"),
             Statement::ShowGroups(None) => write!(f, "SHOW GROUPS"),
             Statement::ShowGroups(Some(n)) => write!(f, "SHOW GROUPS {n}"),
             Statement::Describe(n) => write!(f, "DESCRIBE {n}"),

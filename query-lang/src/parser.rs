@@ -221,6 +221,9 @@ impl<'a> Parser<'a> {
             if self.eat_word("MOTIONS") {
                 return Ok(Statement::ShowMotions);
             }
+            if self.eat_punct('$') {
+                return Ok(Statement::ShowResult(self.result_set()?));
+            }
             if self.eat_word("GROUPS") {
                 let name = if self.at_end() || self.is_punct(';') {
                     None
@@ -229,7 +232,10 @@ impl<'a> Parser<'a> {
                 };
                 return Ok(Statement::ShowGroups(name));
             }
-            return Err(self.unexpected_word("MOTIONS or GROUPS", &["MOTIONS", "GROUPS"]));
+            return Err(self.unexpected_word(
+                "MOTIONS, GROUPS or a result set ($1, $last)",
+                &["MOTIONS", "GROUPS"],
+            ));
         }
         if self.eat_word("DESCRIBE") {
             return Ok(Statement::Describe(self.name("a motion name")?));
@@ -364,8 +370,37 @@ impl<'a> Parser<'a> {
         }
     }
 
+    /// `$n` or `$last`, after its `$`.
+    fn result_set(&mut self) -> Result<ResultSet, ParseError> {
+        if self.eat_word("last") {
+            return Ok(ResultSet::Last);
+        }
+        let span = self.here();
+        let n = self.integer("a result number or 'last' after '$' ($1, $last)")?;
+        if n == 0 {
+            return Err(ParseError::new("result sets are numbered from $1", span));
+        }
+        Ok(ResultSet::Number(n))
+    }
+
     fn clip(&mut self) -> Result<Clip, ParseError> {
         let start = self.here();
+        if self.eat_punct('$') {
+            let set = self.result_set()?;
+            self.expect_punct('[')?;
+            let at = self.here();
+            let k = self.integer("a match number (1 is the best match)")?;
+            if k == 0 {
+                return Err(ParseError::new("matches are numbered from 1", at));
+            }
+            self.expect_punct(']')?;
+            let end = self.toks[self.pos - 1].span;
+            return Ok(Clip {
+                source: Source::Result(set, k),
+                range: None,
+                span: start.to(end),
+            });
+        }
         let source = match self.peek().map(|t| &t.tok) {
             Some(Tok::Str(_)) => Source::File(self.string("a file")?),
             _ => Source::Motion(self.name("a clip: a motion name, optionally with [start:end]")?),
@@ -505,14 +540,16 @@ impl<'a> Parser<'a> {
     }
 
     fn exclude(&mut self) -> Result<Exclude, ParseError> {
-        let clip_follows = matches!(self.peek().map(|t| &t.tok), Some(Tok::Str(_)))
-            || matches!(
-                self.peek_at(1),
-                Some(Token {
-                    tok: Tok::Punct('['),
-                    ..
-                })
-            );
+        let clip_follows = matches!(
+            self.peek().map(|t| &t.tok),
+            Some(Tok::Str(_) | Tok::Punct('$'))
+        ) || matches!(
+            self.peek_at(1),
+            Some(Token {
+                tok: Tok::Punct('['),
+                ..
+            })
+        );
         if clip_follows {
             let clip = self.clip()?;
             let weights = if self.eat_word("WEIGHTS") {

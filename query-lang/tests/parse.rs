@@ -69,6 +69,8 @@ fn the_issue_example_parses_clause_by_clause() {
 fn every_statement_form() {
     let cases: &[(&str, Statement)] = &[
         ("show motions", Statement::ShowMotions),
+        ("SHOW $last", Statement::ShowResult(ResultSet::Last)),
+        ("SHOW $12", Statement::ShowResult(ResultSet::Number(12))),
         ("SHOW GROUPS", Statement::ShowGroups(None)),
         (
             "SHOW GROUPS \"walk 02\"",
@@ -222,7 +224,7 @@ fn query() -> impl Strategy<Value = Match> {
         (name(), num()).prop_map(|(area, within)| Exclude::Area { area, within }),
         (clip(), prop::option::of(weights()), num())
             .prop_filter("a clip with a range", |(c, _, _)| c.range.is_some()
-                || matches!(c.source, Source::File(_)))
+                || !matches!(c.source, Source::Motion(_)))
             .prop_map(|(clip, weights, within)| Exclude::Clip {
                 clip,
                 weights,

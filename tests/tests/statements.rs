@@ -27,7 +27,7 @@ fn db() -> MotionDb {
 
 fn matches(db: &MotionDb, src: &str) -> SearchResult {
     match db.execute_text(src).unwrap_or_else(|e| panic!("{e}")).pop() {
-        Some(Output::Matches(r)) => r,
+        Some(Output::Matches { result, .. }) => result,
         other => panic!("{other:?}"),
     }
 }
@@ -317,4 +317,78 @@ fn matches_explain_themselves_by_body_part() {
         l.matches.iter().all(|m| m.parts.is_empty()),
         "LCSS has no per-part distance"
     );
+}
+
+/// Result sets: every MATCH is kept as `$n` in the session; `$last[k]` and `$n[k]` name a
+/// match as a clip (find more like it, export it), and `SHOW $n` prints a set again.
+#[test]
+fn result_sets_are_kept_and_referenced() {
+    use mocapdb::execute::Session;
+    let db = db();
+    let mut session = Session::new();
+    let mut outs = Vec::new();
+    db.execute_each_in(
+        &mut session,
+        "MATCH take0[40:100] LIMIT 3; MATCH $last[2] LIMIT 2; SHOW $1",
+        |o| outs.push(o),
+    )
+    .unwrap();
+    let [
+        Output::Matches {
+            set: 1,
+            result: first,
+        },
+        Output::Matches {
+            set: 2,
+            result: second,
+        },
+        Output::Matches {
+            set: 1,
+            result: shown,
+        },
+    ] = &outs[..]
+    else {
+        panic!("{outs:?}")
+    };
+    assert_eq!(shown, first);
+    // `$last[2]` was the second match of $1: its own range is excluded from $2.
+    let clip = &first.matches[1];
+    assert!(
+        second
+            .matches
+            .iter()
+            .all(|m| m.motion != clip.motion || !m.range.overlaps(&clip.range))
+    );
+    assert_eq!(session.len(), 2);
+    // The session persists across calls; a set or match that does not exist is an error
+    // pointing at the reference.
+    let dir = std::env::temp_dir().join(format!("mocapdb-sets-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("m.bvh");
+    db.execute_each_in(
+        &mut session,
+        &format!("EXPORT $1[1] TO '{}'", out.display()),
+        |_| {},
+    )
+    .unwrap();
+    let back = mocapdb::formats::read_bvh(&out, Default::default()).unwrap();
+    assert_eq!(back.motion.frame_count(), first.matches[0].range.len());
+    let err = db
+        .execute_each_in(&mut session, "MATCH $9[1]", |_| {})
+        .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("no result set $9: this session has 2"),
+        "{err}"
+    );
+    let err = db
+        .execute_each_in(&mut session, "MATCH $2[7]", |_| {})
+        .unwrap_err();
+    assert!(
+        err.to_string().contains("has 2 match(es), not 7") && err.to_string().contains("^^^^^"),
+        "{err}"
+    );
+    // Without a session (execute_text), nothing is kept between calls.
+    assert!(db.execute_text("SHOW $last").is_err());
+    let _ = std::fs::remove_dir_all(&dir);
 }

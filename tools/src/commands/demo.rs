@@ -190,7 +190,7 @@ fn demo_in(dir: &Path, seconds: f64, seed: u64) -> Result<(), CliError> {
 fn run_match(db: &MotionDb, statement: &str) -> Result<(SearchResult, f64), CliError> {
     let t = Instant::now();
     match db.execute_text(statement)?.pop() {
-        Some(Output::Matches(r)) => Ok((r, t.elapsed().as_secs_f64() * 1e3)),
+        Some(Output::Matches { result, .. }) => Ok((result, t.elapsed().as_secs_f64() * 1e3)),
         _ => Err(CliError::Message(format!(
             "'{statement}' returned no matches"
         ))),

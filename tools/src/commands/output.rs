@@ -2,7 +2,7 @@
 //! programs (`--format`, `.mode`).
 //!
 //! The JSON of a `MATCH` is documented in the README:
-//! `{"matches":[{"rank":1,"motion":"walk_02","start":360,"end":480,"length":120,"distance":12.3,
+//! `{"set":1,"matches":[{"rank":1,"motion":"walk_02","start":360,"end":480,"length":120,"distance":12.3,
 //! "score":1.9,"cluster":0,"medoid":true}, ...],"stats":{"plan":"index","candidates":...,
 //! "lower_bounds":...,"exact":...,"pruned":0.98,"elapsed_ms":3.2}}`, ranges half-open; `cluster`
 //! and `medoid` are `null` without `CLUSTER`. Each match also carries `"parts": [{"part":
@@ -56,7 +56,8 @@ fn csv_field(s: &str) -> String {
 /// The text of one answer, `elapsed_ms` being the statement's run time.
 pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
     match (out, format) {
-        (Output::Matches(r), Format::Json) => json!({
+        (Output::Matches { set, result: r }, Format::Json) => json!({
+            "set": set,
             "matches": r.matches.iter().enumerate().map(|(i, m)| json!({
                 "rank": i + 1,
                 "motion": m.motion,
@@ -83,7 +84,7 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             },
         })
         .to_string(),
-        (Output::Matches(r), Format::Csv) => {
+        (Output::Matches { result: r, .. }, Format::Csv) => {
             let mut s = String::from("rank,motion,start,end,length,distance,score,cluster,medoid\n");
             for (i, m) in r.matches.iter().enumerate() {
                 let (c, med) = m
@@ -102,9 +103,9 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             }
             s.trim_end().to_string()
         }
-        (Output::Matches(r), Format::Table) => {
+        (Output::Matches { set, result: r }, Format::Table) => {
             let mut s = format!(
-                "{} match(es) from {} motion(s) ({} skipped), plan {}, {:.2}% of {} windows pruned\n",
+                "${set}: {} match(es) from {} motion(s) ({} skipped), plan {}, {:.2}% of {} windows pruned\n",
                 r.matches.len(),
                 r.searched,
                 r.skipped,

@@ -4,6 +4,7 @@ use super::output::{Format, render};
 use super::{CliError, load_options};
 use crate::cli::ReadArgs;
 use mocapdb::database::MotionDb;
+use mocapdb::execute::Session;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -60,13 +61,19 @@ pub fn run(db: &Path, statements: &str, format: Format) -> Result<(), CliError> 
         )));
     }
     let db = MotionDb::open(db)?;
-    run_on(&db, statements, format)
+    run_on(&db, &mut Session::new(), statements, format)
 }
 
-/// Runs statements on an open database, printing each answer as it comes.
-pub fn run_on(db: &MotionDb, statements: &str, format: Format) -> Result<(), CliError> {
+/// Runs statements on an open database, printing each answer as it comes; result sets
+/// (`$1`, `$last`) persist in `session`.
+pub fn run_on(
+    db: &MotionDb,
+    session: &mut Session,
+    statements: &str,
+    format: Format,
+) -> Result<(), CliError> {
     let mut clock = Instant::now();
-    db.execute_each(statements, |out| {
+    db.execute_each_in(session, statements, |out| {
         println!(
             "{}",
             render(&out, format, clock.elapsed().as_secs_f64() * 1e3)

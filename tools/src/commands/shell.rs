@@ -10,6 +10,7 @@ use super::CliError;
 use super::output::Format;
 use super::query::run_on;
 use mocapdb::database::MotionDb;
+use mocapdb::execute::Session;
 use rustyline::DefaultEditor;
 use rustyline::error::ReadlineError;
 use std::io::IsTerminal;
@@ -57,18 +58,20 @@ fn complete(buffer: &str) -> bool {
 }
 
 /// The shell's state between lines.
-struct Session {
+struct Shell {
     db: MotionDb,
     path: PathBuf,
     mode: Format,
     timer: bool,
+    /// Result sets, kept until `.open` switches databases.
+    results: Session,
 }
 
-impl Session {
+impl Shell {
     /// Runs complete statements; errors are printed, and returned for script mode.
-    fn statements(&self, text: &str) -> Result<(), CliError> {
+    fn statements(&mut self, text: &str) -> Result<(), CliError> {
         let clock = Instant::now();
-        let r = run_on(&self.db, text, self.mode);
+        let r = run_on(&self.db, &mut self.results, text, self.mode);
         if let Err(e) = &r {
             eprintln!("error: {e}");
         }
@@ -99,6 +102,7 @@ impl Session {
                 Ok(db) => {
                     self.db = db;
                     self.path = PathBuf::from(arg);
+                    self.results = Session::new();
                     println!("opened {arg}");
                 }
                 Err(e) => return fail(format!("{arg}: {e}")),
@@ -116,11 +120,12 @@ fn fail(message: String) -> Result<bool, CliError> {
 
 /// Runs the shell until `.quit` or end of input (or, with `command`, runs that and exits).
 pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
-    let mut session = Session {
+    let mut session = Shell {
         db: MotionDb::open_or_create(db)?,
         path: db.to_path_buf(),
         mode: Format::Table,
         timer: false,
+        results: Session::new(),
     };
     if let Some(c) = command {
         return session.statements(c);
