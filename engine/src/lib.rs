@@ -45,6 +45,11 @@ pub mod synthetic;
 pub mod unwrap;
 
 pub use body_parts::BodyParts;
+
+/// The query language's keywords (for shells that complete them).
+pub fn query_keywords() -> &'static [&'static str] {
+    mocapdb_query::parser::KEYWORDS
+}
 pub use error::{Error, Format, Result};
 pub use features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
 pub use motion::{FrameRange, Motion};

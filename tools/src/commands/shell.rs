@@ -11,8 +11,13 @@ use super::output::Format;
 use super::query::run_on;
 use mocapdb::database::MotionDb;
 use mocapdb::execute::Session;
-use rustyline::DefaultEditor;
+use rustyline::completion::Completer;
 use rustyline::error::ReadlineError;
+use rustyline::highlight::Highlighter;
+use rustyline::hint::Hinter;
+use rustyline::history::DefaultHistory;
+use rustyline::validate::Validator;
+use rustyline::{Context, Editor, Helper};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -26,6 +31,90 @@ Statements end with ';' and may span lines. For example:
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
 The grammar is in docs/query-language.md.
 Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB  .quit";
+
+/// Tab completion: keywords, dot commands, feature spaces, measures and motion names.
+struct Completion {
+    words: Vec<String>,
+}
+
+impl Completion {
+    fn new(db: &MotionDb) -> Completion {
+        let mut words: Vec<String> = mocapdb::query_keywords()
+            .iter()
+            .map(|k| k.to_string())
+            .collect();
+        words.extend(
+            [
+                "angles",
+                "rotations",
+                "positions",
+                "euclid",
+                "dtw",
+                "lcss",
+                "window",
+                "epsilon",
+            ]
+            .iter()
+            .map(|w| w.to_string()),
+        );
+        words.extend(
+            [".help", ".mode", ".timer", ".read", ".open", ".quit"]
+                .iter()
+                .map(|w| w.to_string()),
+        );
+        words.extend(db.names().unwrap_or_default());
+        Completion { words }
+    }
+
+    /// Candidates for the word before `pos`, matched case-insensitively; keywords keep the
+    /// case the user started typing in.
+    fn candidates(&self, line: &str, pos: usize) -> (usize, Vec<String>) {
+        let start = line[..pos]
+            .rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.'))
+            .map_or(0, |i| i + 1);
+        let word = &line[start..pos];
+        if word.is_empty() {
+            return (start, Vec::new());
+        }
+        let lower = word.chars().next().is_some_and(char::is_lowercase);
+        let mut out: Vec<String> = self
+            .words
+            .iter()
+            .filter(|w| w.len() > word.len() && w.to_lowercase().starts_with(&word.to_lowercase()))
+            .map(|w| {
+                let keyword = w.chars().all(|c| c.is_ascii_uppercase() || c == '_');
+                if keyword && lower {
+                    w.to_lowercase()
+                } else {
+                    w.clone()
+                }
+            })
+            .collect();
+        out.sort();
+        out.dedup();
+        (start, out)
+    }
+}
+
+impl Completer for Completion {
+    type Candidate = String;
+
+    fn complete(
+        &self,
+        line: &str,
+        pos: usize,
+        _: &Context<'_>,
+    ) -> rustyline::Result<(usize, Vec<String>)> {
+        Ok(self.candidates(line, pos))
+    }
+}
+
+impl Hinter for Completion {
+    type Hint = String;
+}
+impl Highlighter for Completion {}
+impl Validator for Completion {}
+impl Helper for Completion {}
 
 fn history_path() -> Option<PathBuf> {
     std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".mocapdb_history"))
@@ -65,6 +154,8 @@ struct Shell {
     timer: bool,
     /// Result sets, kept until `.open` switches databases.
     results: Session,
+    /// Set by `.open`: completion must learn the new motion names.
+    reopened: bool,
 }
 
 impl Shell {
@@ -103,6 +194,7 @@ impl Shell {
                     self.db = db;
                     self.path = PathBuf::from(arg);
                     self.results = Session::new();
+                    self.reopened = true;
                     println!("opened {arg}");
                 }
                 Err(e) => return fail(format!("{arg}: {e}")),
@@ -126,13 +218,15 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
         mode: Format::Table,
         timer: false,
         results: Session::new(),
+        reopened: false,
     };
     if let Some(c) = command {
         return session.statements(c);
     }
     let script = !std::io::stdin().is_terminal();
-    let mut rl = DefaultEditor::new()
+    let mut rl: Editor<Completion, DefaultHistory> = Editor::new()
         .map_err(|e| CliError::Message(format!("cannot start the line editor: {e}")))?;
+    rl.set_helper(Some(Completion::new(&session.db)));
     let history = history_path().filter(|_| !script);
     if let Some(h) = &history {
         let _ = rl.load_history(h);
@@ -164,7 +258,12 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
         if buffer.is_empty() && trimmed.starts_with('.') {
             let _ = rl.add_history_entry(trimmed);
             match session.dot(trimmed) {
-                Ok(true) => continue,
+                Ok(true) => {
+                    if std::mem::take(&mut session.reopened) {
+                        rl.set_helper(Some(Completion::new(&session.db)));
+                    }
+                    continue;
+                }
                 Ok(false) => break,
                 Err(e) if script => return Err(e),
                 Err(_) => continue,
@@ -180,6 +279,8 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
         }
         let _ = rl.add_history_entry(buffer.trim_end());
         let r = session.statements(&buffer);
+        // Statements may have imported, renamed or deleted motions.
+        rl.set_helper(Some(Completion::new(&session.db)));
         buffer.clear();
         if script {
             r?;
@@ -200,6 +301,23 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
 #[cfg(test)]
 mod tests {
     use super::complete;
+
+    #[test]
+    fn completion_offers_keywords_in_the_users_case_and_motion_names() {
+        let db = mocapdb::database::MotionDb::in_memory().unwrap();
+        let c = super::Completion::new(&db);
+        assert_eq!(
+            c.candidates("MATCH walk[0:9] LIM", 19),
+            (16, vec!["LIMIT".to_string()])
+        );
+        assert_eq!(
+            c.candidates("match walk[0:9] on rot", 22),
+            (19, vec!["rotations".to_string()])
+        );
+        assert_eq!(c.candidates("ma", 2).1, ["match"]);
+        assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
+        assert!(c.candidates("MATCH ", 6).1.is_empty());
+    }
 
     #[test]
     fn a_statement_is_complete_at_a_semicolon_outside_quotes_and_comments() {
