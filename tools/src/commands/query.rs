@@ -5,6 +5,7 @@ use super::{CliError, load_options};
 use crate::cli::ReadArgs;
 use mocapdb::database::MotionDb;
 use mocapdb::execute::Session;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -41,9 +42,25 @@ pub fn import(
     let db = MotionDb::open_or_create(path)?;
     // A batch of at least one frame closes after each motion: one transaction per file, so a
     // name clash stops the import with the earlier files kept and says which name clashed.
-    let frames = db.import(motions, 1, |done| {
-        eprintln!("  {done} of {total} frames");
-    })?;
+    // A progress bar on a terminal; nothing between the lines of a log.
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(total as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    });
+    let result = db.import(motions, 1, |done| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let frames = result?;
     println!(
         "imported {count} motion(s), {frames} frames into {}",
         path.display()
