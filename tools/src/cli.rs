@@ -5,11 +5,19 @@ use std::path::PathBuf;
 
 /// mocapdb: find every similar occurrence of a motion-capture clip, and edit them all at once.
 #[derive(Debug, Parser)]
-#[command(name = "mocapdb", version)]
+#[command(
+    name = "mocapdb",
+    version,
+    args_conflicts_with_subcommands = true,
+    subcommand_required = false,
+    arg_required_else_help = true
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    /// `mocapdb DB` alone opens the shell on DB.
+    pub db: Option<PathBuf>,
 }
 
 /// Subcommands.

@@ -44,7 +44,24 @@ impl From<mocapdb::Error> for CliError {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
-    match cli.command {
+    let command = match (cli.command, cli.db) {
+        (Some(c), _) => c,
+        // Only an existing file: a mistyped command must not create a database.
+        (None, Some(db)) if db.is_file() => Command::Shell { db, command: None },
+        (None, Some(db)) => {
+            eprintln!(
+                "error: '{}' is neither a command nor an existing database file (see mocapdb --help)",
+                db.display()
+            );
+            return Err(CliError::Exit(2));
+        }
+        (None, None) => {
+            return Err(CliError::Message(
+                "give a command, or a database file to open the shell on (see --help)".into(),
+            ));
+        }
+    };
+    match command {
         Command::Inspect { files, tree, read } => inspect::run(&files, tree, &read),
         Command::Convert {
             input,
