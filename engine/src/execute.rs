@@ -376,11 +376,7 @@ impl MotionDb {
         let (mut windows, mut groups) = (0u64, 0u64);
         let m_seg = self.config()?.segment_frames as u64;
         for name in self.names()? {
-            if let Some(scope) = &req.scope
-                && !scope
-                    .iter()
-                    .any(|p| p == &name || crate::glob::matches(p, &name))
-            {
+            if !req.in_scope(&name) {
                 continue;
             }
             let Some((_, _, doc)) = self.record(&name)? else {

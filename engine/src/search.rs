@@ -75,6 +75,15 @@ pub struct Request {
 }
 
 impl Request {
+    /// True if `IN` admits the motion `name` (by name or glob), or there is no `IN`.
+    pub fn in_scope(&self, name: &str) -> bool {
+        self.scope.as_ref().is_none_or(|scope| {
+            scope
+                .iter()
+                .any(|p| p == name || crate::glob::matches(p, name))
+        })
+    }
+
     /// A request with the defaults: rotations, default weights, DTW 10%, k = 10, any plan.
     pub fn new(motion: &str, range: FrameRange) -> Request {
         Request {
@@ -355,11 +364,7 @@ impl MotionDb {
         let mut out = Vec::new();
         let mut skipped = 0;
         for other in self.names()? {
-            if let Some(scope) = &req.scope
-                && !scope
-                    .iter()
-                    .any(|p| p == &other || crate::glob::matches(p, &other))
-            {
+            if !req.in_scope(&other) {
                 continue;
             }
             let Some((r, rec, doc)) = self.record(&other)? else {

@@ -42,6 +42,18 @@ pub struct Segments {
 pub const SUPER_SEGMENTS: usize = 8;
 
 impl Segments {
+    fn from_bounds(m: usize, width: usize, frames: usize, lo: Vec<f32>, hi: Vec<f32>) -> Segments {
+        Segments {
+            m,
+            width,
+            frames,
+            lo,
+            hi,
+            hulls: Default::default(),
+            wide: Default::default(),
+        }
+    }
+
     /// MBRs of a frame-major series.
     pub fn of_series(series: &Series, m: usize) -> Segments {
         let w = series.width;
@@ -65,15 +77,7 @@ impl Segments {
                 }
             }
         }
-        Segments {
-            m,
-            width,
-            frames,
-            lo,
-            hi,
-            hulls: Default::default(),
-            wide: Default::default(),
-        }
+        Segments::from_bounds(m, width, frames, lo, hi)
     }
 
     fn build(
@@ -94,15 +98,7 @@ impl Segments {
                 hi[k] = hi[k].max(v);
             }
         }
-        Segments {
-            m,
-            width,
-            frames,
-            lo,
-            hi,
-            hulls: Default::default(),
-            wide: Default::default(),
-        }
+        Segments::from_bounds(m, width, frames, lo, hi)
     }
 
     /// Rebuilds segments from their stored parts, checking that the sizes agree.
@@ -118,15 +114,7 @@ impl Segments {
             && lo.len() == count * width
             && hi.len() == lo.len()
             && lo.iter().zip(&hi).all(|(a, b)| a <= b);
-        ok.then_some(Segments {
-            m,
-            width,
-            frames,
-            lo,
-            hi,
-            hulls: Default::default(),
-            wide: Default::default(),
-        })
+        ok.then(|| Segments::from_bounds(m, width, frames, lo, hi))
     }
 
     /// The columns `cols` (in that order), each multiplied by `scales[k] >= 0`: the MBRs of
@@ -143,15 +131,7 @@ impl Segments {
                 hi[g * w + k] = self.hi[g * self.width + c] * s;
             }
         }
-        Segments {
-            m: self.m,
-            width: w,
-            frames: self.frames,
-            lo,
-            hi,
-            hulls: Default::default(),
-            wide: Default::default(),
-        }
+        Segments::from_bounds(self.m, w, self.frames, lo, hi)
     }
 
     /// Segment length in frames.
@@ -224,15 +204,13 @@ impl Segments {
 
     /// A copy without the cached hulls.
     fn bare(&self) -> Segments {
-        Segments {
-            m: self.m,
-            width: self.width,
-            frames: self.frames,
-            lo: self.lo.clone(),
-            hi: self.hi.clone(),
-            hulls: Default::default(),
-            wide: Default::default(),
-        }
+        Segments::from_bounds(
+            self.m,
+            self.width,
+            self.frames,
+            self.lo.clone(),
+            self.hi.clone(),
+        )
     }
 
     /// Per segment `p`: this hull at `p` united with `other`'s at `p + shift` (if any).

@@ -24,6 +24,23 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// A folder with a generated take (`take.bvh`, `seconds` long at 30 fps) and the path of a
+/// database beside it (absent, unless `import` is set).
+fn take_and_db(name: &str, seconds: &str, import: bool) -> (PathBuf, PathBuf, PathBuf) {
+    let d = tmp(name);
+    let take = d.join("take.bvh");
+    let db = d.join("db.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let o = mocapdb(&["generate", &s(&take), "--seconds", seconds, "--fps", "30"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    if import {
+        let o = mocapdb(&["import", &s(&db), &s(&take)]);
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    (d, take, db)
+}
+
 #[test]
 fn help_lists_the_subcommands() {
     let o = mocapdb(&["--help"]);
@@ -200,16 +217,8 @@ fn convert_amc_to_bvh_and_back() {
 
 #[test]
 fn import_then_query_from_the_command_line() {
-    let d = tmp("query");
-    let take = d.join("take.bvh");
-    let db = d.join("takes.mocapdb");
-    let _ = std::fs::remove_file(&db);
+    let (d, take, db) = take_and_db("query", "20", false);
     let s = |p: &Path| p.to_string_lossy().into_owned();
-    assert!(
-        mocapdb(&["generate", &s(&take), "--seconds", "20", "--fps", "30"])
-            .status
-            .success()
-    );
     let o = mocapdb(&["import", &s(&db), &s(&take)]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
@@ -258,16 +267,8 @@ fn shell(db: &Path, home: &Path, script: &str) -> Output {
 
 #[test]
 fn the_shell_runs_a_piped_script() {
-    let d = tmp("shell");
-    let take = d.join("take.bvh");
-    let db = d.join("shell.mocapdb");
-    let _ = std::fs::remove_file(&db);
+    let (d, take, db) = take_and_db("shell", "10", false);
     let s = |p: &Path| p.to_string_lossy().into_owned();
-    assert!(
-        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
-            .status
-            .success()
-    );
     let script = format!(
         "IMPORT '{}';\n.timer on\nMATCH take[30:60]\n  LIMIT 2;\n.mode json\nSHOW MOTIONS;\n.quit\n",
         s(&take)
@@ -313,17 +314,8 @@ fn the_shell_runs_a_piped_script() {
 
 #[test]
 fn query_prints_stable_json_and_csv() {
-    let d = tmp("json");
-    let take = d.join("take.bvh");
-    let db = d.join("j.mocapdb");
-    let _ = std::fs::remove_file(&db);
+    let (d, _, db) = take_and_db("json", "10", true);
     let s = |p: &Path| p.to_string_lossy().into_owned();
-    assert!(
-        mocapdb(&["generate", &s(&take), "--seconds", "10", "--fps", "30"])
-            .status
-            .success()
-    );
-    assert!(mocapdb(&["import", &s(&db), &s(&take)]).status.success());
     let o = mocapdb(&[
         "query",
         &s(&db),
@@ -373,17 +365,8 @@ fn query_prints_stable_json_and_csv() {
 
 #[test]
 fn check_reports_clean_damaged_and_unreadable_with_exit_codes() {
-    let d = tmp("check");
-    let take = d.join("take.bvh");
-    let db = d.join("c.mocapdb");
-    let _ = std::fs::remove_file(&db);
+    let (d, take, db) = take_and_db("check", "5", true);
     let s = |p: &Path| p.to_string_lossy().into_owned();
-    assert!(
-        mocapdb(&["generate", &s(&take), "--seconds", "5", "--fps", "30"])
-            .status
-            .success()
-    );
-    assert!(mocapdb(&["import", &s(&db), &s(&take)]).status.success());
     let o = mocapdb(&["check", &s(&db)]);
     let (out, _) = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
