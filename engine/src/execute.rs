@@ -476,7 +476,8 @@ impl MotionDb {
             motions.push(m);
         }
         let count = motions.len();
-        let frames = self.import(motions, 50_000, |_| {})?;
+        // One transaction per file, as `mocapdb import` does.
+        let frames = self.import(motions, 1, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));
         Ok(Output::Text(lines))
     }
