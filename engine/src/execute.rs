@@ -419,6 +419,18 @@ impl MotionDb {
                 s.pruned() * 100.0,
                 r.matches.len()
             ));
+            if plan == Plan::Index && s.groups > 0 {
+                // Each expanded group's windows span at most m + L_max frames: an upper bound
+                // on the curve pages the query touched, as a share of the scope's.
+                let spans = s.expanded * (m_seg + *lens.end() as u64);
+                let frames = s.groups * m_seg;
+                lines.push(format!(
+                    "  curve data read: at most {:.1}% ({} of {} groups opened); every superblock's MBRs read",
+                    (spans as f64 / frames.max(1) as f64 * 100.0).min(100.0),
+                    s.expanded,
+                    s.groups
+                ));
+            }
         }
         Ok(Output::Explain(lines))
     }

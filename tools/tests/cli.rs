@@ -226,7 +226,8 @@ fn import_then_query_from_the_command_line() {
     let o = mocapdb(&[
         "query",
         &s(&db),
-        "SHOW MOTIONS; MATCH take[30:90] LIMIT 3 CLUSTER 2; EXPLAIN MATCH take[30:90] ON angles",
+        "SHOW MOTIONS; MATCH take[30:90] LIMIT 3 CLUSTER 2; EXPLAIN MATCH take[30:90] ON angles; \
+         MATCH $1[2] LIMIT 2; SHOW $1; EXPLAIN ANALYZE MATCH $last[1]",
     ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
@@ -236,6 +237,10 @@ fn import_then_query_from_the_command_line() {
         out.contains("sequential scan (angles are not indexed)"),
         "{out}"
     );
+    // Result sets live for the whole call: $1 is the first MATCH, shown again by SHOW $1.
+    assert!(out.contains("$2: 2 match(es)"), "{out}");
+    assert_eq!(out.matches("$1: 3 match(es)").count(), 2, "{out}");
+    assert!(out.contains("curve data read: at most"), "{out}");
     // A typo is refused with the statement, a caret and a suggestion, and exit code 1.
     let o = mocapdb(&["query", &s(&db), "MATCH take[30:90] WITH dwt"]);
     let (_, err) = text(&o);
