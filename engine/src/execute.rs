@@ -216,15 +216,19 @@ impl MotionDb {
     fn clip(&self, session: &Session, clip: &q::Clip) -> Result<(ClipSource, FrameRange)> {
         if let q::Source::Result(set, k) = &clip.source {
             let r = session.get(*set).map_err(|e| at(&clip.span, e))?;
-            let m = r.matches.get(*k as usize - 1).ok_or_else(|| {
-                at(
-                    &clip.span,
-                    Error::InvalidMotion(format!(
-                        "result set {set} has {} match(es), not {k}",
-                        r.matches.len()
-                    )),
-                )
-            })?;
+            // `k` is 1-based; a tree built by hand may hold 0, which matches nothing.
+            let m = (*k as usize)
+                .checked_sub(1)
+                .and_then(|i| r.matches.get(i))
+                .ok_or_else(|| {
+                    at(
+                        &clip.span,
+                        Error::InvalidMotion(format!(
+                            "result set {set} has {} match(es), not {k}",
+                            r.matches.len()
+                        )),
+                    )
+                })?;
             return Ok((ClipSource::Stored(m.motion.clone()), m.range));
         }
         let motion = match &clip.source {
