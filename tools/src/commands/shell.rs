@@ -69,9 +69,12 @@ impl Completion {
     /// Candidates for the word before `pos`, matched case-insensitively; keywords keep the
     /// case the user started typing in.
     fn candidates(&self, line: &str, pos: usize) -> (usize, Vec<String>) {
+        let pos = pos.min(line.len());
         let start = line[..pos]
-            .rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.'))
-            .map_or(0, |i| i + 1);
+            .char_indices()
+            .rev()
+            .find(|&(_, c)| !(c.is_alphanumeric() || c == '_' || c == '.'))
+            .map_or(0, |(i, c)| i + c.len_utf8());
         let word = &line[start..pos];
         if word.is_empty() {
             return (start, Vec::new());
@@ -317,6 +320,8 @@ mod tests {
         assert_eq!(c.candidates("ma", 2).1, ["match"]);
         assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
         assert!(c.candidates("MATCH ", 6).1.is_empty());
+        // A multi-byte separator before the word must not split a character.
+        assert_eq!(c.candidates("—lim", "—lim".len()).1, ["limit"]);
     }
 
     #[test]
