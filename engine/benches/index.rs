@@ -258,7 +258,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
                     exclude: (i == c.motion).then_some(c.range),
                 })
                 .collect();
-            let s: Vec<&Segments> = scope.iter().map(|&i| &p.segs[i]).collect();
+            let s: Vec<Option<&Segments>> = scope.iter().map(|&i| Some(&p.segs[i])).collect();
             let ex: Vec<Exclusion<'_>> = p
                 .exclude
                 .iter()
@@ -276,7 +276,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
             pruned.push(stats.pruned());
             // Curve frames the plan could read: each expanded group's windows span m + L_max
             // frames; as a fraction of the scope's frames.
-            let m = s.first().map_or(16, |s| s.segment_frames());
+            let m = s.iter().flatten().next().map_or(16, |s| s.segment_frames());
             let lmax = *mocapdb::matching::lengths(
                 c.query.series.frames(),
                 v.spec.measure,

@@ -341,11 +341,7 @@ impl MotionDb {
 
     fn explain(&self, session: &Session, m: &q::Match, analyze: bool) -> Result<Output> {
         let req = self.request(session, m)?;
-        let plan = match req.plan {
-            Plan::Auto if req.space == FeatureSpace::Angles => Plan::Scan,
-            Plan::Auto => Plan::Index,
-            p => p,
-        };
+        let plan = req.resolved_plan();
         let n = req.range.len();
         let lens = crate::matching::lengths(n, req.spec.measure, req.spec.stretch);
         let mut lines = vec![

@@ -23,15 +23,22 @@ pub fn lb_kim(q: View<'_>, x: View<'_>) -> f64 {
     cost(q.row(0), x.row(0)) + cost(q.row(n - 1), x.row(l - 1))
 }
 
+/// Distance from the interval `[a, b]` to `[lo, hi]` (0 if they meet), in `f64` like every
+/// bound. A point is the interval `[v, v]`.
 #[inline]
-fn outside(v: f32, lo: f32, hi: f32) -> f64 {
-    if v < lo {
-        f64::from(lo) - f64::from(v)
-    } else if v > hi {
-        f64::from(v) - f64::from(hi)
+pub(crate) fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
+    if b < lo {
+        f64::from(lo) - f64::from(b)
+    } else if a > hi {
+        f64::from(a) - f64::from(hi)
     } else {
         0.0
     }
+}
+
+#[inline]
+fn outside(v: f32, lo: f32, hi: f32) -> f64 {
+    gap(v, v, lo, hi)
 }
 
 /// `sum_c outside(v_c, [lo_c, hi_c])^2`, the cost of one frame against an envelope, in `f32`

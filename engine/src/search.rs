@@ -75,6 +75,16 @@ pub struct Request {
 }
 
 impl Request {
+    /// The plan that runs: `Auto` becomes the index for the indexed spaces (`rotations`,
+    /// `positions`) and the scan for `angles`, whose MBRs are not stored.
+    pub fn resolved_plan(&self) -> Plan {
+        match self.plan {
+            Plan::Auto if self.space == FeatureSpace::Angles => Plan::Scan,
+            Plan::Auto => Plan::Index,
+            p => p,
+        }
+    }
+
     /// True if `IN` admits the motion `name` (by name or glob), or there is no `IN`.
     pub fn in_scope(&self, name: &str) -> bool {
         self.scope.as_ref().is_none_or(|scope| {
@@ -193,11 +203,7 @@ impl MotionDb {
         let matrix = features.get(req.space);
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
         let q = query(matrix, req.range, &sel)?;
-        let plan = match req.plan {
-            Plan::Auto if req.space == FeatureSpace::Angles => Plan::Scan,
-            Plan::Auto => Plan::Index,
-            p => p,
-        };
+        let plan = req.resolved_plan();
         // Every selection the search compares: the query's, then each EXCLUDE's.
         let mut sels = vec![sel];
         let mut area_queries = Vec::new();
@@ -456,23 +462,8 @@ fn run_plan(
     if plan != Plan::Index {
         return scan_top_k_excluding(q, targets, spec, exclusions);
     }
-    // Records without MBRs get them built from their series (same segment length).
-    let m = owned
-        .iter()
-        .find_map(|c| c.mbrs.as_ref().map(Segments::segment_frames))
-        .unwrap_or(crate::segment::DEFAULT_SEGMENT_FRAMES);
-    let built: Vec<Option<Segments>> = owned
-        .iter()
-        .map(|c| match &c.mbrs {
-            Some(s) if s.segment_frames() == m => None,
-            _ => Some(Segments::of_series(&c.series, m)),
-        })
-        .collect();
-    let segs: Vec<&Segments> = owned
-        .iter()
-        .zip(&built)
-        .filter_map(|(c, b)| b.as_ref().or(c.mbrs.as_ref()))
-        .collect();
+    // Records without MBRs get them built from their series by the index plan itself.
+    let segs: Vec<Option<&Segments>> = owned.iter().map(|c| c.mbrs.as_ref()).collect();
     index_top_k_excluding(q, targets, &segs, spec, exclusions)
 }
 

@@ -66,7 +66,7 @@ fuzz_target!(|data: &[u8]| {
         })
         .collect();
     let segs: Vec<Segments> = series.iter().map(|s| Segments::of_series(s, m)).collect();
-    let refs: Vec<&Segments> = segs.iter().collect();
+    let refs: Vec<Option<&Segments>> = segs.iter().map(Some).collect();
     let (want, ws) = scan_top_k(&q, &ts, &spec);
     let (got, gs) = index_top_k(&q, &ts, &refs, &spec);
     assert_eq!(ws.candidates, gs.candidates);

@@ -233,7 +233,7 @@ proptest! {
         prop_assert!(stats.exact <= stats.candidates + stats.abandoned);
         // The index plan, on segments of m frames: the same answer, the same candidates.
         let segs: Vec<Segments> = serieses.iter().map(|s| Segments::of_series(s, m)).collect();
-        let refs: Vec<&Segments> = segs.iter().collect();
+        let refs: Vec<Option<&Segments>> = segs.iter().map(Some).collect();
         let (got, istats) = index_top_k(&query, &targets, &refs, &spec);
         prop_assert_eq!(got.len(), want.len(), "index m {} {:?}\ngot {:?}\nwant {:?}", m, spec, got, want);
         for (g, w) in got.iter().zip(&want) {
@@ -412,7 +412,7 @@ proptest! {
         let key = |v: &[Match]| v.iter().map(|m| (m.target, m.start, m.len)).collect::<Vec<_>>();
         prop_assert_eq!(key(&got), key(&want), "{:?}", spec);
         let segs: Vec<Segments> = main.iter().map(|s| Segments::of_series(s, m)).collect();
-        let refs: Vec<&Segments> = segs.iter().collect();
+        let refs: Vec<Option<&Segments>> = segs.iter().map(Some).collect();
         let (got, _) = index_top_k_excluding(&query, &targets, &refs, &spec, &exclusions);
         prop_assert_eq!(key(&got), key(&want), "index m {} {:?}", m, spec);
     }

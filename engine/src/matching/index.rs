@@ -31,7 +31,7 @@
 use super::exclude::Exclusion;
 use super::scan::{Ctx, Expand, GROUP, Item, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
-use crate::lower_bound::lb_kim;
+use crate::lower_bound::{gap, lb_kim};
 use crate::motion::FrameRange;
 use crate::segment::{SUPER_SEGMENTS, Segments};
 use rayon::prelude::*;
@@ -128,18 +128,6 @@ impl Blocks {
 
     fn blocks(&self) -> usize {
         self.count.len()
-    }
-}
-
-/// Distance from `[a, b]` to `[lo, hi]` (0 if they meet), in `f64` like every bound.
-#[inline]
-fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
-    if b < lo {
-        f64::from(lo) - f64::from(b)
-    } else if a > hi {
-        f64::from(a) - f64::from(hi)
-    } else {
-        0.0
     }
 }
 
@@ -335,11 +323,12 @@ pub fn window_count(frames: usize, l: usize, exclude: Option<FrameRange>) -> u64
 }
 
 /// The index plan: the same answer as [`super::scan::scan_top_k`], from `segments[i]`, the
-/// MBRs of `targets[i].series` (segments of the wrong shape are rebuilt from the series).
+/// MBRs of `targets[i].series`. Missing segments (`None`, or fewer entries than targets) and
+/// segments of the wrong shape are built from the series, with the first one's length.
 pub fn index_top_k(
     query: &Query,
     targets: &[Target<'_>],
-    segments: &[&Segments],
+    segments: &[Option<&Segments>],
     spec: &Spec,
 ) -> (Vec<Match>, Stats) {
     index_top_k_excluding(query, targets, segments, spec, &[])
@@ -349,7 +338,7 @@ pub fn index_top_k(
 pub fn index_top_k_excluding(
     query: &Query,
     targets: &[Target<'_>],
-    segments: &[&Segments],
+    segments: &[Option<&Segments>],
     spec: &Spec,
     exclusions: &[Exclusion<'_>],
 ) -> (Vec<Match>, Stats) {
@@ -358,14 +347,16 @@ pub fn index_top_k_excluding(
         return (Vec::new(), stats);
     };
     let m = segments
-        .first()
+        .iter()
+        .flatten()
+        .next()
         .map_or(crate::segment::DEFAULT_SEGMENT_FRAMES, |s| {
             s.segment_frames()
         });
     let rebuilt: Vec<Option<Segments>> = targets
         .par_iter()
         .enumerate()
-        .map(|(i, t)| match segments.get(i) {
+        .map(|(i, t)| match segments.get(i).copied().flatten() {
             Some(s)
                 if s.width() == t.series.width
                     && s.frames() == t.series.frames()
@@ -379,7 +370,7 @@ pub fn index_top_k_excluding(
     let hulls: Vec<&Segments> = rebuilt
         .iter()
         .enumerate()
-        .map(|(i, r)| r.as_ref().unwrap_or(segments[i]))
+        .filter_map(|(i, r)| r.as_ref().or(segments.get(i).copied().flatten()))
         .collect();
     // Build the cached hulls in parallel, not inside the first bounds.
     hulls.par_iter().for_each(|s| {
