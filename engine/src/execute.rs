@@ -197,19 +197,29 @@ impl MotionDb {
     }
 
     fn stored(&self, name: &q::Name) -> Result<Motion> {
-        self.load(&name.text)?.ok_or_else(|| {
-            at(
-                &name.span,
-                Error::UnknownName {
-                    kind: "motion",
-                    name: name.text.clone(),
-                    suggestion: crate::body_parts::nearest(
-                        &name.text,
-                        self.names().unwrap_or_default(),
-                    ),
-                },
-            )
-        })
+        self.load(&name.text)?.ok_or_else(|| self.unknown(name))
+    }
+
+    /// A stored motion's frame count, from its catalog record alone.
+    fn frames_of(&self, name: &q::Name) -> Result<usize> {
+        match self.record(&name.text)? {
+            Some((_, _, doc)) => Ok(doc.frames),
+            None => Err(self.unknown(name)),
+        }
+    }
+
+    fn unknown(&self, name: &q::Name) -> Error {
+        at(
+            &name.span,
+            Error::UnknownName {
+                kind: "motion",
+                name: name.text.clone(),
+                suggestion: crate::body_parts::nearest(
+                    &name.text,
+                    self.names().unwrap_or_default(),
+                ),
+            },
+        )
     }
 
     /// The clip's motion and frame range.
@@ -231,12 +241,16 @@ impl MotionDb {
                 })?;
             return Ok((ClipSource::Stored(m.motion.clone()), m.range));
         }
-        let motion = match &clip.source {
-            q::Source::Motion(n) => self.stored(n)?,
+        // A stored clip needs only its frame count here (from the catalog, no curve read);
+        // the search loads the motion once.
+        let (source, frames) = match &clip.source {
+            q::Source::Motion(n) => (ClipSource::Stored(n.text.clone()), self.frames_of(n)?),
             q::Source::File(p) => {
-                crate::formats::load(Path::new(p), &Default::default())
+                let motion = crate::formats::load(Path::new(p), &Default::default())
                     .map_err(|e| at(&clip.span, e))?
-                    .motion
+                    .motion;
+                let frames = motion.frame_count();
+                (ClipSource::External(Box::new(motion)), frames)
             }
             // Answered above; kept exhaustive rather than panicking.
             q::Source::Result(..) => {
@@ -245,7 +259,6 @@ impl MotionDb {
                 ));
             }
         };
-        let frames = motion.frame_count();
         let range = match clip.range {
             Some((a, b)) => {
                 FrameRange::new(a as usize, b as usize, frames).map_err(|e| at(&clip.span, e))?
@@ -254,10 +267,6 @@ impl MotionDb {
                 start: 0,
                 end: frames,
             },
-        };
-        let source = match &clip.source {
-            q::Source::File(_) => ClipSource::External(Box::new(motion)),
-            _ => ClipSource::Stored(motion.name().to_string()),
         };
         Ok((source, range))
     }
