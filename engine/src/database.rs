@@ -360,7 +360,10 @@ fn check_names(motions: &[Motion]) -> Result<()> {
 }
 
 /// Each motion's features and per-space MBRs, derived in parallel.
-fn derive(motions: &[Motion], segment_frames: usize) -> Vec<(MotionFeatures, Vec<Segments>)> {
+pub(crate) fn derive(
+    motions: &[Motion],
+    segment_frames: usize,
+) -> Vec<(MotionFeatures, Vec<Segments>)> {
     use rayon::prelude::*;
     motions
         .par_iter()
@@ -383,7 +386,7 @@ fn derive(motions: &[Motion], segment_frames: usize) -> Vec<(MotionFeatures, Vec
 const STORED_SPACES: [FeatureSpace; 2] = [FeatureSpace::Rotations, FeatureSpace::Positions];
 
 /// Writes one motion's record, curves, features and MBRs into `w`.
-fn write_motion(
+pub(crate) fn write_motion(
     w: &mut mocapdb_storage::WriteTxn,
     motion: &Motion,
     features: &MotionFeatures,
@@ -567,7 +570,7 @@ pub(crate) fn features_of(
 }
 
 /// Refuses the catalog names mocapdb keeps for itself.
-fn reserved(name: &str) -> Result<()> {
+pub(crate) fn reserved(name: &str) -> Result<()> {
     if name.starts_with('\0') {
         return Err(Error::UnknownName {
             kind: "motion",

@@ -55,6 +55,8 @@ pub enum Error {
     InvalidSkeleton(String),
     /// A motion whose curves do not fit its skeleton.
     InvalidMotion(String),
+    /// An edit that cannot be carried out as given.
+    Edit(String),
     /// A half-open frame range that does not fit the motion.
     FrameRange {
         /// First frame of the range.
@@ -113,6 +115,7 @@ impl fmt::Display for Error {
             } => write!(f, "{file}:{line}:{column}: {format} error: {message}"),
             Error::InvalidSkeleton(m) => write!(f, "invalid skeleton: {m}"),
             Error::InvalidMotion(m) => write!(f, "invalid motion: {m}"),
+            Error::Edit(m) => write!(f, "cannot edit: {m}"),
             Error::FrameRange { start, end, frames } => write!(
                 f,
                 "frame range [{start}:{end}) does not fit a motion of {frames} frames \

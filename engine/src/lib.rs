@@ -27,11 +27,13 @@
 pub mod body_parts;
 pub mod database;
 pub mod distance;
+pub mod edit;
 pub mod error;
 pub mod execute;
 pub mod features;
 pub mod formats;
 pub mod glob;
+pub mod history;
 pub mod integrity;
 pub mod kinematics;
 pub mod lower_bound;

@@ -81,6 +81,93 @@ pub fn to_euler(m: &Mat3, order: [Axis; 3]) -> [f64; 3] {
     [a.to_degrees(), b.to_degrees(), c.to_degrees()]
 }
 
+/// A unit quaternion `[w, x, y, z]`.
+pub type Quat = [f64; 4];
+
+/// The unit quaternion of a rotation matrix (Shepperd's method: pivot on the largest of
+/// the four squared components, so no branch divides by a small number).
+pub fn to_quat(m: &Mat3) -> Quat {
+    let tr = m[0][0] + m[1][1] + m[2][2];
+    let q = if tr > m[0][0].max(m[1][1]).max(m[2][2]) {
+        let s = (1.0 + tr).sqrt() * 2.0;
+        [
+            0.25 * s,
+            (m[2][1] - m[1][2]) / s,
+            (m[0][2] - m[2][0]) / s,
+            (m[1][0] - m[0][1]) / s,
+        ]
+    } else if m[0][0] >= m[1][1] && m[0][0] >= m[2][2] {
+        let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt() * 2.0;
+        [
+            (m[2][1] - m[1][2]) / s,
+            0.25 * s,
+            (m[0][1] + m[1][0]) / s,
+            (m[0][2] + m[2][0]) / s,
+        ]
+    } else if m[1][1] >= m[2][2] {
+        let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt() * 2.0;
+        [
+            (m[0][2] - m[2][0]) / s,
+            (m[0][1] + m[1][0]) / s,
+            0.25 * s,
+            (m[1][2] + m[2][1]) / s,
+        ]
+    } else {
+        let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt() * 2.0;
+        [
+            (m[1][0] - m[0][1]) / s,
+            (m[0][2] + m[2][0]) / s,
+            (m[1][2] + m[2][1]) / s,
+            0.25 * s,
+        ]
+    };
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    q.map(|v| v / n)
+}
+
+/// The rotation matrix of a unit quaternion.
+pub fn from_quat(q: &Quat) -> Mat3 {
+    let [w, x, y, z] = *q;
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
+/// Spherical linear interpolation from `a` (at `t = 0`) to `b` (at `t = 1`) along the
+/// shorter arc.
+pub fn slerp(a: &Quat, b: &Quat, t: f64) -> Quat {
+    let mut dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let mut b = *b;
+    if dot < 0.0 {
+        dot = -dot;
+        b = b.map(|v| -v);
+    }
+    let (wa, wb) = if dot > 0.9995 {
+        (1.0 - t, t) // nearly parallel: lerp, then normalise
+    } else {
+        let theta = dot.acos();
+        let s = theta.sin();
+        (((1.0 - t) * theta).sin() / s, (t * theta).sin() / s)
+    };
+    let q = [0, 1, 2, 3].map(|k| wa * a[k] + wb * b[k]);
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    q.map(|v| v / n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,6 +188,29 @@ mod tests {
         [Axis::Z, Axis::X, Axis::Y],
         [Axis::Z, Axis::Y, Axis::X],
     ];
+
+    proptest! {
+        #[test]
+        fn quaternions_round_trip_and_slerp_ends(a in -180.0f64..180.0, b in -89.0f64..89.0, c in -180.0f64..180.0, t in 0.0f64..1.0) {
+            let m = from_euler(&[Axis::Z, Axis::X, Axis::Y], &[a, b, c]);
+            let q = to_quat(&m);
+            prop_assert!(close(&from_quat(&q), &m));
+            let q2 = to_quat(&from_euler(&[Axis::Y], &[40.0]));
+            prop_assert!(close(&from_quat(&slerp(&q, &q2, 0.0)), &m));
+            let mid = slerp(&q, &q2, t);
+            prop_assert!((mid.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn slerp_halves_an_axis_rotation() {
+        let a = to_quat(&IDENTITY);
+        let b = to_quat(&axis_rotation(Axis::X, 80.0));
+        assert!(close(
+            &from_quat(&slerp(&a, &b, 0.5)),
+            &axis_rotation(Axis::X, 40.0)
+        ));
+    }
 
     #[test]
     fn ninety_about_z_turns_x_into_y() {

@@ -1,0 +1,349 @@
+//! Replicated editing: an edit made on the query clip, carried to every selected match.
+//!
+//! For each match the DTW alignment path between the query and the match is computed in the
+//! result set's feature space, with its weights and its measure's band (Euclid: the diagonal;
+//! LCSS: DTW with the LCSS window). Then each step of the edit, in order:
+//! - **filter-type** steps ([`Kind::Filter`]: smooth, filter, waveshape, effort, exaggerate,
+//!   scale timewarp) are re-applied to the match's own frames, at the match's strength;
+//! - **displacement-type** steps ([`Kind::Displacement`]: displace, blend) are applied to the
+//!   query, and the query's per-frame displacement `d(i) = edited(i) - original(i)` of each
+//!   changed channel becomes the match's displacement `d_m(j) = mean of d(i) over the path
+//!   cells (i, j)`, times the strength and the match's own fade (so its boundaries keep
+//!   their values whatever the path pairs there), on the match's channel of the same name;
+//! - **retime** steps ([`Kind::Retime`]: keyed timewarp) compose the query's time map `tau`
+//!   with the path: `tau_m = P_m . tau . P_q`, where `P_q(j)` is the mean query frame paired
+//!   with match frame `j` and `P_m(u)` the mean match frame paired with query time `u`
+//!   (linear between frames and beyond the ends), blended towards the identity by the strength.
+//!
+//! A path is recomputed after a step changes a clip's length. Matches in one motion are edited
+//! one after the other; a step that changes lengths refuses overlapping clips, since
+//! re-timing one would move the frames of the other.
+
+use super::timewarp::{TimeMap, resample};
+use super::{Kind, Op, Step, apply, channels};
+use crate::distance::dtw_path;
+use crate::error::{Error, Result};
+use crate::features::{FeatureSpace, MotionFeatures};
+use crate::matching::Measure;
+use crate::matching::prepare::{WeightSpec, resolve_weights, select, series};
+use crate::motion::{FrameRange, Motion};
+use std::collections::BTreeMap;
+
+/// How matches are aligned to the query: the result set's space, weights and measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Alignment {
+    /// Feature space.
+    pub space: FeatureSpace,
+    /// Weights.
+    pub weights: WeightSpec,
+    /// Measure (its band bounds the path).
+    pub measure: Measure,
+}
+
+/// A match an edit is replicated to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// Motion name.
+    pub motion: String,
+    /// The match's frames.
+    pub range: FrameRange,
+    /// Strength in [0, 1] (see [`strengths`]).
+    pub strength: f64,
+}
+
+/// `STRENGTH BY SIMILARITY`: `strength = clamp(1 - score / T, 0, 1)`, linear in the score,
+/// 1 for a perfect match and 0 at the threshold `T`: the query's `WITHIN` if it had one,
+/// else the worst selected score (a worst score of 0 gives every match strength 1).
+pub fn strengths(scores: &[f64], within: Option<f64>) -> Vec<f64> {
+    let t = within.unwrap_or_else(|| scores.iter().copied().fold(0.0, f64::max));
+    scores
+        .iter()
+        .map(|&s| {
+            if t <= 0.0 {
+                1.0
+            } else {
+                (1.0 - s / t).clamp(0.0, 1.0)
+            }
+        })
+        .collect()
+}
+
+/// Where the query and each target ended up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The query clip's frames after the edit.
+    pub query: FrameRange,
+    /// Each target's frames after the edit, in target order.
+    pub targets: Vec<FrameRange>,
+}
+
+/// Applies `steps` to frames `query` of motion `query_motion` and replicates them onto
+/// `targets`, editing `motions` (which must hold every motion named) in place.
+pub fn replicate(
+    motions: &mut BTreeMap<String, Motion>,
+    query_motion: &str,
+    query: FrameRange,
+    targets: &[Target],
+    steps: &[Step],
+    align: &Alignment,
+) -> Result<Outcome> {
+    let mut clips: Vec<(String, FrameRange)> = vec![(query_motion.to_string(), query)];
+    clips.extend(targets.iter().map(|t| (t.motion.clone(), t.range)));
+    let mut paths: Vec<Option<Vec<(usize, usize)>>> = vec![None; clips.len()];
+    for step in steps {
+        if step.op.retimes() {
+            refuse_overlaps(&clips)?;
+        }
+        if step.op.kind() != Kind::Filter {
+            for k in 1..clips.len() {
+                if paths[k].is_none() {
+                    paths[k] = Some(alignment_path(motions, &clips[0], &clips[k], align)?);
+                }
+            }
+        }
+        let before = get(motions, &clips[0].0)?.clone();
+        let q_range = clips[0].1;
+        // The paths pair the clips as they were before this step; a re-timed query makes
+        // them all stale, but only after the targets have used them.
+        let query_retimed = set(motions, &mut clips, 0, apply(&before, q_range, step, 1.0)?);
+        for k in 1..clips.len() {
+            let (name, range) = clips[k].clone();
+            let m = get(motions, &name)?;
+            let s = targets[k - 1].strength;
+            let path = paths[k].as_deref();
+            let out = match step.op.kind() {
+                Kind::Filter => apply(m, range, step, s)?,
+                Kind::Displacement => {
+                    let (path, now) = (path.unwrap_or(&[]), get(motions, &clips[0].0)?);
+                    (
+                        displaced(&before, q_range, now, m, range, step, path, s)?,
+                        range,
+                    )
+                }
+                Kind::Retime => {
+                    let Op::TimeKeys(keys) = &step.op else {
+                        return Err(Error::Edit("only keyed timewarps re-time a match".into()));
+                    };
+                    let tau = TimeMap::keys(q_range, keys)?;
+                    let map = compose(path.unwrap_or(&[]), q_range.len(), range.len(), &tau)?;
+                    resample(m, range, &map.with_strength(s)?)?
+                }
+            };
+            if set(motions, &mut clips, k, out) || query_retimed {
+                paths[k] = None;
+            }
+        }
+    }
+    Ok(Outcome {
+        query: clips[0].1,
+        targets: clips[1..].iter().map(|c| c.1).collect(),
+    })
+}
+
+fn get<'m>(motions: &'m BTreeMap<String, Motion>, name: &str) -> Result<&'m Motion> {
+    motions
+        .get(name)
+        .ok_or_else(|| Error::Edit(format!("motion '{name}' is not loaded")))
+}
+
+/// Stores clip `k`'s edited motion and shifts the clips after it in the same motion by its
+/// change in length; true if its length changed.
+fn set(
+    motions: &mut BTreeMap<String, Motion>,
+    clips: &mut [(String, FrameRange)],
+    k: usize,
+    (motion, range): (Motion, FrameRange),
+) -> bool {
+    let (name, old) = clips[k].clone();
+    let delta = range.end as isize - old.end as isize;
+    for (j, (n, r)) in clips.iter_mut().enumerate() {
+        if j != k && *n == name && r.start >= old.end {
+            r.start = (r.start as isize + delta) as usize;
+            r.end = (r.end as isize + delta) as usize;
+        }
+    }
+    clips[k].1 = range;
+    motions.insert(name, motion);
+    delta != 0
+}
+
+fn refuse_overlaps(clips: &[(String, FrameRange)]) -> Result<()> {
+    for (i, a) in clips.iter().enumerate() {
+        for b in &clips[i + 1..] {
+            if a.0 == b.0 && a.1.overlaps(&b.1) {
+                return Err(Error::Edit(format!(
+                    "'{}' [{}:{}] and [{}:{}] overlap, and a timewarp of one would move the \
+                     other's frames: replicate to non-overlapping matches (e.g. $last[1,3])",
+                    a.0, a.1.start, a.1.end, b.1.start, b.1.end
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The DTW path `(query frame, match frame)` between two clips under `align`.
+pub fn alignment_path(
+    motions: &BTreeMap<String, Motion>,
+    query: &(String, FrameRange),
+    target: &(String, FrameRange),
+    align: &Alignment,
+) -> Result<Vec<(usize, usize)>> {
+    let q = get(motions, &query.0)?.slice(query.1, "query")?;
+    let m = get(motions, &target.0)?.slice(target.1, "match")?;
+    let (n, l) = (q.frame_count(), m.frame_count());
+    let radius = match align.measure {
+        Measure::Euclid if n == l => return Ok((0..n).map(|i| (i, i)).collect()),
+        Measure::Euclid => 0,
+        Measure::Dtw(b) | Measure::Lcss(b, _) => b.radius(n),
+    };
+    let qf = MotionFeatures::compute(&q);
+    let mf = MotionFeatures::compute(&m);
+    let qm = qf.get(align.space);
+    let sel = select(qm, &resolve_weights(&q, qm, &align.weights)?)?;
+    let (Some(qs), Some(ms)) = (series(qm, &sel), series(mf.get(align.space), &sel)) else {
+        return Err(Error::Edit(format!(
+            "'{}' lacks a column the query weights",
+            target.0
+        )));
+    };
+    dtw_path(qs.view(), ms.view(), radius)
+        .or_else(|| dtw_path(qs.view(), ms.view(), n.max(l)))
+        .map(|(_, p)| p)
+        .ok_or_else(|| Error::Edit(format!("'{}' cannot be aligned to the query", target.0)))
+}
+
+/// The match's edit for a displacement-type step: the query's displacement on each channel
+/// it changed, remapped through the path, scaled by `strength`.
+#[allow(clippy::too_many_arguments)]
+fn displaced(
+    before: &Motion,
+    q_range: FrameRange,
+    after: &Motion,
+    m: &Motion,
+    range: FrameRange,
+    step: &Step,
+    path: &[(usize, usize)],
+    strength: f64,
+) -> Result<Motion> {
+    let frames = m.frame_count();
+    let mut curves = m.curves().to_vec();
+    for c in channels(before, &step.targets)? {
+        let name = before.skeleton().channel_name(c);
+        let d: Vec<f64> = (q_range.start..q_range.end)
+            .map(|t| f64::from(after.value(t, c)) - f64::from(before.value(t, c)))
+            .collect();
+        let mc = (0..m.skeleton().channel_count())
+            .find(|&k| m.skeleton().channel_name(k) == name)
+            .ok_or_else(|| Error::Edit(format!("match '{}' has no channel {name}", m.name())))?;
+        let dm = remap(path, &d, range.len());
+        let dst = &mut curves[mc * frames + range.start..mc * frames + range.end];
+        let len = range.len();
+        for (j, (v, x)) in dst.iter_mut().zip(&dm).enumerate() {
+            *v = (f64::from(*v) + strength * super::fade(j, len) * x) as f32;
+        }
+    }
+    Motion::new(
+        m.name(),
+        m.skeleton().clone(),
+        m.frame_time(),
+        frames,
+        curves,
+    )
+}
+
+/// `d_m(j)`: the mean of `d(i)` over the path cells `(i, j)`.
+pub fn remap(path: &[(usize, usize)], d: &[f64], len: usize) -> Vec<f64> {
+    if path.is_empty() {
+        // No path (the caller had none): stretch linearly.
+        return (0..len)
+            .map(|j| d[(j * d.len().saturating_sub(1)) / len.saturating_sub(1).max(1)])
+            .collect();
+    }
+    let mut sum = vec![0.0; len];
+    let mut count = vec![0usize; len];
+    for &(i, j) in path {
+        sum[j] += d[i];
+        count[j] += 1;
+    }
+    sum.iter()
+        .zip(&count)
+        .map(|(s, &c)| s / c.max(1) as f64)
+        .collect()
+}
+
+/// `tau_m = P_m . tau . P_q` sampled at each match frame.
+pub fn compose(path: &[(usize, usize)], n: usize, l: usize, tau: &TimeMap) -> Result<TimeMap> {
+    let mean_of =
+        |count: usize, key: fn(&(usize, usize)) -> usize, val: fn(&(usize, usize)) -> usize| {
+            let mut sum = vec![0.0; count];
+            let mut c = vec![0usize; count];
+            for p in path {
+                sum[key(p)] += val(p) as f64;
+                c[key(p)] += 1;
+            }
+            sum.iter()
+                .zip(&c)
+                .enumerate()
+                .map(|(k, (s, &c))| if c == 0 { k as f64 } else { s / c as f64 })
+                .collect::<Vec<f64>>()
+        };
+    let pq = mean_of(l, |p| p.1, |p| p.0);
+    let pm = mean_of(n, |p| p.0, |p| p.1);
+    let slope = (l.max(2) - 1) as f64 / (n.max(2) - 1) as f64;
+    let p_m = |u: f64| -> f64 {
+        let last = (n - 1) as f64;
+        if u <= 0.0 {
+            return pm[0] + u * slope;
+        }
+        if u >= last {
+            return pm[n - 1] + (u - last) * slope;
+        }
+        let i = u.floor() as usize;
+        let a = u - i as f64;
+        pm[i] * (1.0 - a) + pm[(i + 1).min(n - 1)] * a
+    };
+    let samples: Vec<f64> = (0..l).map(|j| p_m(tau.forward(pq[j]))).collect();
+    let first = samples[0];
+    TimeMap::from_samples(&samples.iter().map(|v| v - first).collect::<Vec<f64>>())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn similarity_strength_is_linear_down_to_the_threshold() {
+        assert_eq!(strengths(&[0.0, 1.0, 2.0], Some(4.0)), vec![1.0, 0.75, 0.5]);
+        assert_eq!(strengths(&[0.0, 1.0, 2.0], None), vec![1.0, 0.5, 0.0]);
+        assert_eq!(strengths(&[0.0, 0.0], None), vec![1.0, 1.0]);
+        assert_eq!(strengths(&[5.0], Some(4.0)), vec![0.0]);
+    }
+
+    #[test]
+    fn remap_averages_over_the_cells_of_each_match_frame() {
+        // Match frame 1 pairs with query frames 1 and 2.
+        let path = [(0, 0), (1, 1), (2, 1), (3, 2)];
+        assert_eq!(remap(&path, &[0.0, 2.0, 4.0, 6.0], 3), vec![0.0, 3.0, 6.0]);
+    }
+
+    #[test]
+    fn composing_with_a_diagonal_path_keeps_the_time_map() {
+        let path: Vec<(usize, usize)> = (0..40).map(|i| (i, i)).collect();
+        let r = FrameRange { start: 0, end: 40 };
+        let tau = TimeMap::keys(r, &[(20.0, 30.0)]).unwrap();
+        let m = compose(&path, 40, 40, &tau).unwrap();
+        assert_eq!(m.new_len(), tau.new_len());
+        assert!((m.forward(20.0) - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn composing_with_a_half_speed_path_doubles_the_shift() {
+        // The match is the query at half speed: match frame j pairs with query frame j / 2.
+        let path: Vec<(usize, usize)> = (0..79).map(|j| (j / 2, j)).collect();
+        let r = FrameRange { start: 0, end: 40 };
+        let tau = TimeMap::keys(r, &[(20.0, 25.0)]).unwrap(); // +5 query frames from 20 on
+        let m = compose(&path, 40, 79, &tau).unwrap();
+        assert_eq!(m.new_len(), 79 + 10);
+    }
+}
