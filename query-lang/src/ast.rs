@@ -49,6 +49,112 @@ pub enum Statement {
         /// The new name.
         to: Name,
     },
+    /// `EDIT clip SET op, ... [REPLICATE TO $n[...]] [STRENGTH BY SIMILARITY]`
+    Edit(Edit),
+    /// `HISTORY`: the edits that `UNDO` can revert.
+    History,
+    /// `UNDO`: revert the newest edit.
+    Undo,
+}
+
+/// An `EDIT` statement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Edit {
+    /// The edited clip (a stored motion's range, or `$n[k]`).
+    pub clip: Clip,
+    /// The operations, applied in order.
+    pub ops: Vec<EditOp>,
+    /// `REPLICATE TO`.
+    pub replicate: Option<Replicate>,
+    /// `STRENGTH BY SIMILARITY`.
+    pub by_similarity: bool,
+}
+
+/// `REPLICATE TO $n` or `$n[1, 3, 4]`.
+#[derive(Debug, Clone)]
+pub struct Replicate {
+    /// The result set.
+    pub set: ResultSet,
+    /// 1-based match numbers, or every match if `None`.
+    pub picks: Option<Vec<u64>>,
+    /// Where it was written.
+    pub span: Span,
+}
+
+/// One operation of an `EDIT`: `name(targets..., key = value, ...)`.
+#[derive(Debug, Clone)]
+pub struct EditOp {
+    /// The operation and its parameters.
+    pub kind: OpKind,
+    /// Channels it changes: groups, joint globs or channel globs; empty for every channel.
+    pub targets: Vec<Name>,
+    /// Where it was written.
+    pub span: Span,
+}
+
+impl PartialEq for Replicate {
+    fn eq(&self, o: &Replicate) -> bool {
+        self.set == o.set && self.picks == o.picks
+    }
+}
+
+impl PartialEq for EditOp {
+    fn eq(&self, o: &EditOp) -> bool {
+        self.kind == o.kind && self.targets == o.targets
+    }
+}
+
+/// `(x: y, ...)` pairs of a keyed parameter.
+pub type Keys = Vec<(f64, f64)>;
+
+/// A blend weight: a number or keys `(frame: weight, ...)`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BlendWeight {
+    /// One weight for every frame.
+    Constant(f64),
+    /// A keyed weight curve.
+    Keys(Keys),
+}
+
+/// The operations and their parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OpKind {
+    /// `smooth(sigma = s)`
+    Smooth(f64),
+    /// `filter(median = w)`
+    Median(u64),
+    /// `filter(average = w)`
+    Average(u64),
+    /// `filter(lowpass = hz)`
+    LowPass(f64),
+    /// `waveshape(gain = g)`
+    Gain(f64),
+    /// `waveshape(cubic = a)`
+    Cubic(f64),
+    /// `waveshape(curve = (x: y, ...))`
+    Curve(Keys),
+    /// `displace(keys = (frame: offset, ...))`
+    Displace(Keys),
+    /// `timewarp(scale = s)`
+    TimeScale(f64),
+    /// `timewarp(keys = (old: new, ...))`
+    TimeKeys(Keys),
+    /// `blend(clip = c [, weight = w])`
+    Blend {
+        /// The blended clip.
+        clip: Clip,
+        /// Its weight (1 if absent).
+        weight: Option<BlendWeight>,
+    },
+    /// `effort(bands = (g, ...) [, timing = t])`
+    Effort {
+        /// Gains per band, finest first.
+        bands: Vec<f64>,
+        /// Time scale.
+        timing: Option<f64>,
+    },
+    /// `exaggerate(amount = a)`
+    Exaggerate(f64),
 }
 
 /// A motion (or other) name: a bare word or a `"quoted identifier"`.

@@ -179,6 +179,96 @@ impl Display for Statement {
             }
             Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
             Statement::Rename { from, to } => write!(f, "RENAME MOTION {from} TO {to}"),
+            Statement::Edit(e) => write!(f, "{e}"),
+            Statement::History => write!(f, "HISTORY"),
+            Statement::Undo => write!(f, "UNDO"),
         }
+    }
+}
+
+struct KeysText<'a>(&'a [(f64, f64)]);
+
+impl Display for KeysText<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        write!(f, "(")?;
+        for (i, (x, y)) in self.0.iter().enumerate() {
+            let sep = if i > 0 { ", " } else { "" };
+            write!(f, "{sep}{x}: {y}")?;
+        }
+        write!(f, ")")
+    }
+}
+
+impl Display for EditOp {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let name = match self.kind {
+            OpKind::Smooth(_) => "smooth",
+            OpKind::Median(_) | OpKind::Average(_) | OpKind::LowPass(_) => "filter",
+            OpKind::Gain(_) | OpKind::Cubic(_) | OpKind::Curve(_) => "waveshape",
+            OpKind::Displace(_) => "displace",
+            OpKind::TimeScale(_) | OpKind::TimeKeys(_) => "timewarp",
+            OpKind::Blend { .. } => "blend",
+            OpKind::Effort { .. } => "effort",
+            OpKind::Exaggerate(_) => "exaggerate",
+        };
+        write!(f, "{name}(")?;
+        for t in &self.targets {
+            write!(f, "{t}, ")?;
+        }
+        match &self.kind {
+            OpKind::Smooth(s) => write!(f, "sigma = {s}")?,
+            OpKind::Median(w) => write!(f, "median = {w}")?,
+            OpKind::Average(w) => write!(f, "average = {w}")?,
+            OpKind::LowPass(hz) => write!(f, "lowpass = {hz}")?,
+            OpKind::Gain(g) => write!(f, "gain = {g}")?,
+            OpKind::Cubic(a) => write!(f, "cubic = {a}")?,
+            OpKind::Curve(k) => write!(f, "curve = {}", KeysText(k))?,
+            OpKind::Displace(k) => write!(f, "keys = {}", KeysText(k))?,
+            OpKind::TimeScale(s) => write!(f, "scale = {s}")?,
+            OpKind::TimeKeys(k) => write!(f, "keys = {}", KeysText(k))?,
+            OpKind::Blend { clip, weight } => {
+                write!(f, "clip = {clip}")?;
+                match weight {
+                    Some(BlendWeight::Constant(w)) => write!(f, ", weight = {w}")?,
+                    Some(BlendWeight::Keys(k)) => write!(f, ", weight = {}", KeysText(k))?,
+                    None => {}
+                }
+            }
+            OpKind::Effort { bands, timing } => {
+                write!(f, "bands = (")?;
+                for (i, b) in bands.iter().enumerate() {
+                    write!(f, "{}{b}", if i > 0 { ", " } else { "" })?;
+                }
+                write!(f, ")")?;
+                if let Some(t) = timing {
+                    write!(f, ", timing = {t}")?;
+                }
+            }
+            OpKind::Exaggerate(a) => write!(f, "amount = {a}")?,
+        }
+        write!(f, ")")
+    }
+}
+
+impl Display for Edit {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        write!(f, "EDIT {} SET ", self.clip)?;
+        for (i, op) in self.ops.iter().enumerate() {
+            write!(f, "{}{op}", if i > 0 { ", " } else { "" })?;
+        }
+        if let Some(r) = &self.replicate {
+            write!(f, " REPLICATE TO {}", r.set)?;
+            if let Some(p) = &r.picks {
+                write!(f, "[")?;
+                for (i, k) in p.iter().enumerate() {
+                    write!(f, "{}{k}", if i > 0 { ", " } else { "" })?;
+                }
+                write!(f, "]")?;
+            }
+        }
+        if self.by_similarity {
+            write!(f, " STRENGTH BY SIMILARITY")?;
+        }
+        Ok(())
     }
 }

@@ -4,8 +4,9 @@
 //!   parser, so `match` and `MATCH` are the same);
 //! - quoted identifiers `"walk 02"` and strings `'take*.bvh'`, a doubled quote standing for
 //!   itself (`"say ""hi"""`);
-//! - numbers: `12`, `2.5`, `1e-3` (no sign: a leading `-` would start a comment);
-//! - punctuation `[ ] : , ( ) = ; % $`;
+//! - numbers: `12`, `2.5`, `1e-3` (unsigned: a sign is the punctuation `-`, which the parser
+//!   accepts where a value may be negative; `--` starts a comment);
+//! - punctuation `[ ] : , ( ) = ; % $ -`;
 //! - comments from `--` to the end of the line, and whitespace, are skipped.
 
 use crate::error::ParseError;
@@ -85,7 +86,7 @@ pub fn lex(src: &str) -> Result<Vec<Token>, ParseError> {
             };
             out.push(token(tok, i, end));
             i = end;
-        } else if b"[]:,()=;%$".contains(&c) {
+        } else if b"[]:,()=;%$-".contains(&c) {
             out.push(token(Tok::Punct(c as char), i, i + 1));
             i += 1;
         } else {

@@ -48,7 +48,20 @@ pub const KEYWORDS: &[&str] = &[
 ];
 
 const STATEMENTS: &[&str] = &[
-    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME",
+    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "EDIT",
+    "HISTORY", "UNDO",
+];
+
+/// Edit operations and the parameters each takes.
+const OPS: &[(&str, &[&str])] = &[
+    ("smooth", &["sigma"]),
+    ("filter", &["median", "average", "lowpass"]),
+    ("waveshape", &["gain", "cubic", "curve"]),
+    ("displace", &["keys"]),
+    ("timewarp", &["scale", "keys"]),
+    ("blend", &["clip", "weight"]),
+    ("effort", &["bands", "timing"]),
+    ("exaggerate", &["amount"]),
 ];
 
 const CLAUSES: &[&str] = &[
@@ -271,12 +284,16 @@ impl<'a> Parser<'a> {
             let to = self.name("the new name")?;
             return Ok(Statement::Rename { from, to });
         }
-        for (kw, issue) in [
-            ("EDIT", "replicated editing"),
-            ("UNDO", "edit history"),
-            ("HISTORY", "edit history"),
-            ("RENDER", "rendering"),
-        ] {
+        if self.eat_word("EDIT") {
+            return Ok(Statement::Edit(self.edit_body()?));
+        }
+        if self.eat_word("HISTORY") {
+            return Ok(Statement::History);
+        }
+        if self.eat_word("UNDO") {
+            return Ok(Statement::Undo);
+        }
+        for (kw, issue) in [("RENDER", "rendering")] {
             if self.is_word(kw) {
                 return Err(ParseError::new(
                     format!(
@@ -287,7 +304,7 @@ impl<'a> Parser<'a> {
             }
         }
         Err(self.unexpected_word(
-            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME)",
+            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME, EDIT, HISTORY, UNDO)",
             STATEMENTS,
         ))
     }
@@ -631,4 +648,319 @@ impl<'a> Parser<'a> {
         }
         Ok(m)
     }
+
+    /// A number with an optional leading `-`.
+    fn signed(&mut self, what: &str) -> Result<f64, ParseError> {
+        let neg = self.eat_punct('-');
+        let v = self.number(what)?;
+        Ok(if neg { -v } else { v })
+    }
+
+    /// `(x: y, ...)`.
+    fn keys(&mut self, what: &str) -> Result<Keys, ParseError> {
+        self.expect_punct('(').map_err(|e| {
+            e.with_note(format!(
+                "{what} are written (x: y, ...), e.g. (130: 10, 180: -5)"
+            ))
+        })?;
+        let mut out = Vec::new();
+        loop {
+            let x = self.signed("a key (x: y)")?;
+            self.expect_punct(':')?;
+            let y = self.signed("a key's value")?;
+            out.push((x, y));
+            if self.eat_punct(')') {
+                return Ok(out);
+            }
+            self.expect_punct(',')?;
+        }
+    }
+
+    /// `(v, ...)`.
+    fn numbers(&mut self, what: &str) -> Result<Vec<f64>, ParseError> {
+        self.expect_punct('(')?;
+        let mut out = Vec::new();
+        loop {
+            out.push(self.signed(what)?);
+            if self.eat_punct(')') {
+                return Ok(out);
+            }
+            self.expect_punct(',')?;
+        }
+    }
+
+    fn edit_body(&mut self) -> Result<Edit, ParseError> {
+        let clip = self.clip()?;
+        self.expect_word("SET")?;
+        let mut ops = vec![self.edit_op()?];
+        while self.eat_punct(',') {
+            ops.push(self.edit_op()?);
+        }
+        let mut edit = Edit {
+            clip,
+            ops,
+            replicate: None,
+            by_similarity: false,
+        };
+        while !self.at_end() && !self.is_punct(';') {
+            let at = self.here();
+            if self.eat_word("REPLICATE") {
+                if edit.replicate.is_some() {
+                    return Err(ParseError::new("REPLICATE given twice", at));
+                }
+                self.expect_word("TO")?;
+                if !self.eat_punct('$') {
+                    return Err(self.unexpected("a result set ($1, $last)"));
+                }
+                let set = self.result_set()?;
+                let mut picks = None;
+                if self.eat_punct('[') {
+                    let mut p = Vec::new();
+                    loop {
+                        let k_at = self.here();
+                        let k = self.integer("a match number (1 is the best match)")?;
+                        if k == 0 {
+                            return Err(ParseError::new("matches are numbered from 1", k_at));
+                        }
+                        p.push(k);
+                        if self.eat_punct(']') {
+                            break;
+                        }
+                        self.expect_punct(',')?;
+                    }
+                    picks = Some(p);
+                }
+                let end = self.toks[self.pos - 1].span;
+                edit.replicate = Some(Replicate {
+                    set,
+                    picks,
+                    span: at.to(end),
+                });
+            } else if self.eat_word("STRENGTH") {
+                if edit.by_similarity {
+                    return Err(ParseError::new("STRENGTH given twice", at));
+                }
+                self.expect_word("BY")?;
+                self.expect_word("SIMILARITY")?;
+                edit.by_similarity = true;
+            } else {
+                return Err(self.unexpected_word(
+                    "',' and another operation, REPLICATE TO, STRENGTH BY SIMILARITY or ';'",
+                    &["REPLICATE", "STRENGTH"],
+                ));
+            }
+        }
+        Ok(edit)
+    }
+
+    /// `name(targets..., key = value, ...)`.
+    fn edit_op(&mut self) -> Result<EditOp, ParseError> {
+        let start = self.here();
+        let names: Vec<&str> = OPS.iter().map(|o| o.0).collect();
+        let Some(&(op, allowed)) = OPS.iter().find(|o| self.is_word(o.0)) else {
+            return Err(self.unexpected_word(
+                "an edit operation (smooth, filter, waveshape, displace, timewarp, blend, effort, exaggerate)",
+                &names,
+            ));
+        };
+        self.pos += 1;
+        self.expect_punct('(')?;
+        let mut targets = Vec::new();
+        let mut params: Vec<(String, Span, Param)> = Vec::new();
+        loop {
+            let at = self.here();
+            let is_param = matches!(
+                self.peek_at(1),
+                Some(Token {
+                    tok: Tok::Punct('='),
+                    ..
+                })
+            );
+            if is_param {
+                let key = match self.peek().map(|t| &t.tok) {
+                    Some(Tok::Word(w)) => w.to_ascii_lowercase(),
+                    _ => return Err(self.unexpected("a parameter name")),
+                };
+                if !allowed.contains(&key.as_str()) {
+                    return Err(self.unexpected_word(
+                        &format!("a parameter of {op} ({})", allowed.join(", ")),
+                        allowed,
+                    ));
+                }
+                if params.iter().any(|p| p.0 == key) {
+                    return Err(ParseError::new(format!("{key} given twice"), at));
+                }
+                self.pos += 2;
+                let value = self.param(&key)?;
+                params.push((key, at, value));
+            } else {
+                if !params.is_empty() {
+                    return Err(self
+                        .unexpected("a parameter (name = value)")
+                        .with_note("the channels come first: smooth(arms, legs, sigma = 3)"));
+                }
+                if op == "timewarp" {
+                    return Err(ParseError::new(
+                        "timewarp re-times every channel: it takes no channels",
+                        at,
+                    )
+                    .with_note("write timewarp(scale = 1.5) or timewarp(keys = (130: 140))"));
+                }
+                targets.push(self.name(&format!(
+                    "a group, joint or channel glob, or a parameter of {op} ({})",
+                    allowed.join(", ")
+                ))?);
+            }
+            if self.eat_punct(')') {
+                break;
+            }
+            self.expect_punct(',')?;
+        }
+        let end = self.toks[self.pos - 1].span;
+        let span = start.to(end);
+        let kind = op_kind(op, allowed, params, span)?;
+        Ok(EditOp {
+            kind,
+            targets,
+            span,
+        })
+    }
+
+    fn param(&mut self, key: &str) -> Result<Param, ParseError> {
+        Ok(match key {
+            "curve" | "keys" => Param::Keys(self.keys("keys")?),
+            "bands" => Param::List(self.numbers("a band gain")?),
+            "clip" => Param::Clip(self.clip()?),
+            "weight" if self.is_punct('(') => Param::Keys(self.keys("weight keys")?),
+            _ => {
+                let at = self.here();
+                Param::Number(self.signed(&format!("a number for {key}"))?, at)
+            }
+        })
+    }
+}
+
+/// A parsed parameter value.
+enum Param {
+    Number(f64, Span),
+    Keys(Keys),
+    List(Vec<f64>),
+    Clip(Clip),
+}
+
+/// The operation `op` with its parameters, checked: required ones present, alternatives
+/// exclusive, whole numbers where frames are counted.
+fn op_kind(
+    op: &str,
+    allowed: &[&str],
+    mut params: Vec<(String, Span, Param)>,
+    span: Span,
+) -> Result<OpKind, ParseError> {
+    let exclusive = matches!(op, "filter" | "waveshape" | "timewarp");
+    if exclusive && params.len() != 1 {
+        let at = params.get(1).map_or(span, |p| p.1);
+        return Err(ParseError::new(
+            format!("{op} takes exactly one of {}", allowed.join(", ")),
+            at,
+        ));
+    }
+    let mut take = |k: &str| {
+        params
+            .iter()
+            .position(|p| p.0 == k)
+            .map(|i| params.remove(i))
+    };
+    let missing = |k: &str| ParseError::new(format!("{op} needs {k} = ..."), span);
+    let number =
+        |p: Option<(String, Span, Param)>, k: &str| -> Result<Option<(f64, Span)>, ParseError> {
+            match p {
+                None => Ok(None),
+                Some((_, _, Param::Number(v, at))) => Ok(Some((v, at))),
+                Some((_, at, _)) => Err(ParseError::new(format!("{k} takes a number"), at)),
+            }
+        };
+    let whole = |p: Option<(String, Span, Param)>, k: &str| -> Result<Option<u64>, ParseError> {
+        match number(p, k)? {
+            None => Ok(None),
+            Some((v, _)) if v >= 1.0 && v.fract() == 0.0 && v <= 1e6 => Ok(Some(v as u64)),
+            Some((v, at)) => Err(ParseError::new(
+                format!("{k} is a whole number of frames >= 1, found {v}"),
+                at,
+            )),
+        }
+    };
+    let keys = |p: Option<(String, Span, Param)>| match p {
+        Some((_, _, Param::Keys(k))) => Some(k),
+        _ => None,
+    };
+    Ok(match op {
+        "smooth" => OpKind::Smooth(
+            number(take("sigma"), "sigma")?
+                .ok_or_else(|| missing("sigma"))?
+                .0,
+        ),
+        "filter" => {
+            if let Some(w) = whole(take("median"), "median")? {
+                OpKind::Median(w)
+            } else if let Some(w) = whole(take("average"), "average")? {
+                OpKind::Average(w)
+            } else {
+                OpKind::LowPass(
+                    number(take("lowpass"), "lowpass")?
+                        .ok_or_else(|| missing("lowpass"))?
+                        .0,
+                )
+            }
+        }
+        "waveshape" => {
+            if let Some((g, _)) = number(take("gain"), "gain")? {
+                OpKind::Gain(g)
+            } else if let Some((a, _)) = number(take("cubic"), "cubic")? {
+                OpKind::Cubic(a)
+            } else {
+                OpKind::Curve(keys(take("curve")).ok_or_else(|| missing("curve"))?)
+            }
+        }
+        "displace" => OpKind::Displace(keys(take("keys")).ok_or_else(|| missing("keys"))?),
+        "timewarp" => {
+            if let Some((s, _)) = number(take("scale"), "scale")? {
+                OpKind::TimeScale(s)
+            } else {
+                OpKind::TimeKeys(keys(take("keys")).ok_or_else(|| missing("keys"))?)
+            }
+        }
+        "blend" => {
+            let clip = match take("clip") {
+                Some((_, _, Param::Clip(c))) => c,
+                _ => return Err(missing("clip")),
+            };
+            let weight = match take("weight") {
+                None => None,
+                Some((_, _, Param::Number(v, _))) => Some(BlendWeight::Constant(v)),
+                Some((_, _, Param::Keys(k))) => Some(BlendWeight::Keys(k)),
+                Some((_, at, _)) => {
+                    return Err(ParseError::new("weight takes a number or keys", at));
+                }
+            };
+            OpKind::Blend { clip, weight }
+        }
+        "effort" => {
+            let bands = match take("bands") {
+                Some((_, _, Param::List(b))) => b,
+                _ => {
+                    return Err(missing("bands")
+                        .with_note("e.g. effort(arms, bands = (1, 1.5, 1.5), timing = 0.9)"));
+                }
+            };
+            OpKind::Effort {
+                bands,
+                timing: number(take("timing"), "timing")?.map(|t| t.0),
+            }
+        }
+        _ => OpKind::Exaggerate(
+            number(take("amount"), "amount")?
+                .ok_or_else(|| missing("amount"))?
+                .0,
+        ),
+    })
 }

@@ -135,6 +135,46 @@ fn every_statement_form() {
     assert_eq!(script.len(), 2);
 }
 
+#[test]
+fn edit_statements_parse_clause_by_clause() {
+    let Statement::Edit(e) = one(
+        "EDIT walk_02[120:240] SET smooth(arms, sigma = 3), displace(\"LeftArm.Z*\", legs, keys = (130: 10, 180: -5)) \
+         REPLICATE TO $last[1, 3, 4] STRENGTH BY SIMILARITY",
+    ) else {
+        panic!()
+    };
+    assert_eq!(e.clip.range, Some((120, 240)));
+    assert_eq!(e.ops.len(), 2);
+    assert_eq!(e.ops[0].kind, OpKind::Smooth(3.0));
+    assert_eq!(e.ops[0].targets, vec![Name::new("arms")]);
+    assert_eq!(e.ops[1].kind, OpKind::Displace(vec![(130.0, 10.0), (180.0, -5.0)]));
+    assert_eq!(e.ops[1].targets.len(), 2);
+    let r = e.replicate.unwrap();
+    assert_eq!((r.set, r.picks), (ResultSet::Last, Some(vec![1, 3, 4])));
+    assert!(e.by_similarity);
+    let Statement::Edit(e) = one(
+        "edit $2[1] set timewarp(keys = (10: 12)), blend(head, clip = nod[0:30], weight = (0: 0, 15: 1)), \
+         effort(arms, bands = (1, 1.5), timing = 0.9), exaggerate(amount = 1.2), filter(lowpass = 6), \
+         waveshape(arms, curve = (-1: -1, 1: 1))",
+    ) else {
+        panic!()
+    };
+    assert_eq!(e.clip.source, Source::Result(ResultSet::Number(2), 1));
+    assert_eq!(e.ops[0].kind, OpKind::TimeKeys(vec![(10.0, 12.0)]));
+    assert!(matches!(&e.ops[1].kind, OpKind::Blend { weight: Some(BlendWeight::Keys(k)), .. } if k.len() == 2));
+    assert_eq!(
+        e.ops[2].kind,
+        OpKind::Effort {
+            bands: vec![1.0, 1.5],
+            timing: Some(0.9)
+        }
+    );
+    assert!(e.ops[3].targets.is_empty());
+    assert_eq!(e.ops[4].kind, OpKind::LowPass(6.0));
+    assert_eq!(one("HISTORY"), Statement::History);
+    assert_eq!(one("undo;"), Statement::Undo);
+}
+
 /// Each input of `golden/errors.input` must fail with exactly the message in
 /// `golden/errors.expected`. `MOCAPDB_BLESS=1` rewrites the expected file.
 #[test]
@@ -284,6 +324,71 @@ fn query() -> impl Strategy<Value = Match> {
         )
 }
 
+fn signed() -> impl Strategy<Value = f64> {
+    prop_oneof![num(), num().prop_map(|v| -v)]
+}
+
+fn keys() -> impl Strategy<Value = Keys> {
+    prop::collection::vec((signed(), signed()), 1..4)
+}
+
+fn edit() -> impl Strategy<Value = Edit> {
+    let kind = prop_oneof![
+        num().prop_map(OpKind::Smooth),
+        (1u64..50).prop_map(OpKind::Median),
+        (1u64..50).prop_map(OpKind::Average),
+        num().prop_map(OpKind::LowPass),
+        signed().prop_map(OpKind::Gain),
+        signed().prop_map(OpKind::Cubic),
+        keys().prop_map(OpKind::Curve),
+        keys().prop_map(OpKind::Displace),
+        num().prop_map(OpKind::TimeScale),
+        keys().prop_map(OpKind::TimeKeys),
+        (
+            clip(),
+            prop::option::of(prop_oneof![
+                num().prop_map(BlendWeight::Constant),
+                keys().prop_map(BlendWeight::Keys)
+            ])
+        )
+            .prop_map(|(clip, weight)| OpKind::Blend { clip, weight }),
+        (
+            prop::collection::vec(signed(), 1..5),
+            prop::option::of(num())
+        )
+            .prop_map(|(bands, timing)| OpKind::Effort { bands, timing }),
+        signed().prop_map(OpKind::Exaggerate),
+    ];
+    let op = (kind, prop::collection::vec(name(), 0..3)).prop_map(|(kind, targets)| {
+        let timewarp = matches!(kind, OpKind::TimeScale(_) | OpKind::TimeKeys(_));
+        EditOp {
+            kind,
+            targets: if timewarp { Vec::new() } else { targets },
+            span: Span::default(),
+        }
+    });
+    let set = prop_oneof![Just(ResultSet::Last), (1u64..20).prop_map(ResultSet::Number)];
+    let replicate = (set, prop::option::of(prop::collection::vec(1u64..30, 1..4))).prop_map(
+        |(set, picks)| Replicate {
+            set,
+            picks,
+            span: Span::default(),
+        },
+    );
+    (
+        clip(),
+        prop::collection::vec(op, 1..4),
+        prop::option::of(replicate),
+        any::<bool>(),
+    )
+        .prop_map(|(clip, ops, replicate, by_similarity)| Edit {
+            clip,
+            ops,
+            replicate,
+            by_similarity,
+        })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(
         std::env::var("MOCAPDB_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(500)
@@ -296,6 +401,15 @@ proptest! {
             0 => Statement::Match(m),
             k => Statement::Explain { analyze: k == 2, query: m },
         };
+        let text = s.to_string();
+        let back = parse_statement(&text).map_err(|e| TestCaseError::fail(e.render(&text)))?;
+        prop_assert_eq!(back, s, "{}", text);
+    }
+
+    /// The same for edits: every operation and parameter form.
+    #[test]
+    fn print_then_parse_is_the_identity_for_edits(e in edit()) {
+        let s = Statement::Edit(e);
         let text = s.to_string();
         let back = parse_statement(&text).map_err(|e| TestCaseError::fail(e.render(&text)))?;
         prop_assert_eq!(back, s, "{}", text);
