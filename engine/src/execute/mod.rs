@@ -26,10 +26,15 @@ use mocapdb_query as q;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod edit;
+
 /// The result sets of a session: every `MATCH` answer, for `$1`, `$2`, ..., `$last`.
 #[derive(Debug, Clone, Default)]
 pub struct Session {
     results: Vec<SearchResult>,
+    /// The request behind each result set (`EDIT ... REPLICATE TO` aligns with its space,
+    /// weights and measure).
+    requests: Vec<Request>,
 }
 
 impl Session {
@@ -46,6 +51,22 @@ impl Session {
     /// True before the first `MATCH`.
     pub fn is_empty(&self) -> bool {
         self.results.is_empty()
+    }
+
+    /// The request behind a result set.
+    pub fn request(&self, set: q::ResultSet) -> Result<&crate::search::Request> {
+        let n = match set {
+            q::ResultSet::Last => self.requests.len(),
+            q::ResultSet::Number(n) => n as usize,
+        };
+        n.checked_sub(1)
+            .and_then(|i| self.requests.get(i))
+            .ok_or_else(|| {
+                Error::InvalidMotion(format!(
+                    "no result set {set}: this session has {} (each MATCH adds one)",
+                    self.requests.len()
+                ))
+            })
     }
 
     /// A result set by reference.
@@ -133,8 +154,10 @@ impl MotionDb {
     pub fn execute_in(&self, session: &mut Session, stmt: &q::Statement) -> Result<Output> {
         match stmt {
             q::Statement::Match(m) => {
-                let result = self.run(&self.request(session, m)?)?;
+                let req = self.request(session, m)?;
+                let result = self.run(&req)?;
                 session.results.push(result.clone());
+                session.requests.push(req);
                 Ok(Output::Matches {
                     set: session.len(),
                     result,
@@ -185,6 +208,9 @@ impl MotionDb {
                 self.delete(&name.text).map_err(|e| at(&name.span, e))?;
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))
             }
+            q::Statement::Edit(e) => self.edit_statement(session, e),
+            q::Statement::History => self.history_statement(),
+            q::Statement::Undo => self.undo_statement(),
             q::Statement::Rename { from, to } => {
                 self.rename(&from.text, &to.text)
                     .map_err(|e| at(&from.span, e))?;
