@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 const LOG_PREFIX: &str = "\0edit/";
-const UNDO_PREFIX: &str = "\0undo/";
+pub(crate) const UNDO_PREFIX: &str = "\0undo/";
 
 /// An `EDIT`: the clip, the steps, and the matches to replicate them to.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,7 +83,7 @@ fn log_name(id: u64) -> String {
     format!("{LOG_PREFIX}{id:010}")
 }
 
-fn undo_name(id: u64, motion: &str) -> String {
+pub(crate) fn undo_name(id: u64, motion: &str) -> String {
     format!("{UNDO_PREFIX}{id:010}/{motion}")
 }
 

@@ -4,7 +4,8 @@
 //! (`mocapdb_storage::check`). On a file that passes, every motion record must then decode,
 //! its curves and features must read back (each blob page's CRC is verified on read), and
 //! every stored MBR blob must equal the MBRs recomputed from the stored features: the index
-//! agrees with the data, segment by segment, nothing missing and nothing extra.
+//! agrees with the data, segment by segment, nothing missing and nothing extra. The records
+//! saved for `UNDO` get the same checks, and each must belong to an edit of the history.
 
 use crate::database::MotionDb;
 use crate::features::FeatureSpace;
@@ -81,37 +82,89 @@ fn check_motions(db: &MotionDb, report: &mut CheckReport) {
     };
     for name in names {
         report.motions += 1;
-        let stored = match db.stored_mbrs(&name) {
-            Ok(s) => s,
-            Err(e) => {
-                problem(report, &name, e.to_string());
-                continue;
-            }
-        };
-        for (space, matrix, mbrs) in stored {
-            let Some(mbrs) = mbrs else {
-                continue;
-            };
-            let cols: Vec<&[f32]> = (0..matrix.columns().len())
-                .map(|c| matrix.column(c))
-                .collect();
-            let want = Segments::of_columns(&cols, mbrs.segment_frames());
-            report.segments += want.count() as u64;
-            if want.all_lo() != mbrs.all_lo() || want.all_hi() != mbrs.all_hi() {
-                let bad = (0..want.count())
-                    .find(|&g| want.lo(g) != mbrs.lo(g) || want.hi(g) != mbrs.hi(g))
-                    .unwrap_or(0);
-                problem(
+        check_motion(db, &name, &name, report);
+    }
+    check_history(db, report);
+}
+
+/// Every edit in the history must have the saved record of each motion it changed (what
+/// `UNDO` restores), intact; and every saved record must belong to an edit.
+fn check_history(db: &MotionDb, report: &mut CheckReport) {
+    let history = match db.history() {
+        Ok(h) => h,
+        Err(e) => return problem(report, "history", e.to_string()),
+    };
+    let mut expected = Vec::new();
+    for e in &history {
+        for (motion, _) in &e.motions {
+            let saved = crate::history::undo_name(e.id, motion);
+            let label = format!(
+                "{motion}' before edit {}, '{}",
+                e.id,
+                saved.escape_default()
+            );
+            match db.record(&saved) {
+                Ok(Some(_)) => check_motion(db, &saved, &label, report),
+                Ok(None) => problem(
                     report,
-                    &name,
-                    format!(
-                        "{} MBRs disagree with the stored features, first at segment {bad} (frames {}..{})",
-                        space.name(),
-                        bad * mbrs.segment_frames(),
-                        (bad + 1) * mbrs.segment_frames()
-                    ),
-                );
+                    &label,
+                    "missing: UNDO of this edit cannot restore it".into(),
+                ),
+                Err(err) => problem(report, &label, err.to_string()),
             }
+            expected.push(saved);
+        }
+    }
+    let names = match db.storage().begin_read().record_names() {
+        Ok(n) => n,
+        Err(e) => return problem(report, "catalog", e.to_string()),
+    };
+    for n in names
+        .iter()
+        .filter(|n| n.starts_with(crate::history::UNDO_PREFIX))
+    {
+        if !expected.contains(n) {
+            problem(
+                report,
+                &n.escape_default().to_string(),
+                "a saved record that no edit in the history refers to".into(),
+            );
+        }
+    }
+}
+
+/// One motion record (`name` in the catalog, reported as `label`) against its MBRs.
+fn check_motion(db: &MotionDb, name: &str, label: &str, report: &mut CheckReport) {
+    let stored = match db.stored_mbrs(name) {
+        Ok(s) => s,
+        Err(e) => {
+            problem(report, label, e.to_string());
+            return;
+        }
+    };
+    for (space, matrix, mbrs) in stored {
+        let Some(mbrs) = mbrs else {
+            continue;
+        };
+        let cols: Vec<&[f32]> = (0..matrix.columns().len())
+            .map(|c| matrix.column(c))
+            .collect();
+        let want = Segments::of_columns(&cols, mbrs.segment_frames());
+        report.segments += want.count() as u64;
+        if want.all_lo() != mbrs.all_lo() || want.all_hi() != mbrs.all_hi() {
+            let bad = (0..want.count())
+                .find(|&g| want.lo(g) != mbrs.lo(g) || want.hi(g) != mbrs.hi(g))
+                .unwrap_or(0);
+            problem(
+                report,
+                label,
+                format!(
+                    "{} MBRs disagree with the stored features, first at segment {bad} (frames {}..{})",
+                    space.name(),
+                    bad * mbrs.segment_frames(),
+                    (bad + 1) * mbrs.segment_frames()
+                ),
+            );
         }
     }
 }

@@ -513,3 +513,36 @@ fn an_edit_is_atomic_under_crashes() {
     assert!(points >= 4, "only {points} crash points");
     eprintln!("edit atomicity: {points} crash points, {images} images");
 }
+
+#[test]
+fn the_checker_verifies_the_saved_records_of_the_history() {
+    let dir = std::env::temp_dir().join(format!("mocapdb-editcheck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("c.mocapdb");
+    let _ = std::fs::remove_file(&path);
+    let (take, _, _) = oracle_motions();
+    {
+        let db = MotionDb::create(&path).unwrap();
+        db.insert(&take).unwrap();
+        db.execute_text("EDIT query[10:50] SET smooth(sigma = 2)").unwrap();
+    }
+    assert!(mocapdb::integrity::check_file(&path, false).is_clean());
+    {
+        let db = Database::open(&path).unwrap();
+        let mut w = db.begin_write().unwrap();
+        w.rename_record("\0undo/0000000001/query", "\0undo/0000000009/query")
+            .unwrap();
+        w.commit().unwrap();
+    }
+    let report = mocapdb::integrity::check_file(&path, false);
+    let text: Vec<String> = report.storage.problems.iter().map(|p| p.to_string()).collect();
+    assert!(
+        text.iter().any(|p| p.contains("missing: UNDO of this edit cannot restore it")),
+        "{text:?}"
+    );
+    assert!(
+        text.iter().any(|p| p.contains("no edit in the history refers to")),
+        "{text:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -393,3 +393,51 @@ fn check_reports_clean_damaged_and_unreadable_with_exit_codes() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o).0);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn the_shell_edits_replicates_undoes_and_exports() {
+    let (d, _, db) = take_and_db("edit", "12", true);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let before = d.join("before.csv");
+    let after = d.join("after.csv");
+    let script = format!(
+        "EXPORT take TO '{}';\n\
+         MATCH take[30:60] LIMIT 3;\n\
+         EDIT take[30:60] SET smooth(arms, sigma = 2), displace(legs, keys = (45: 6)) REPLICATE TO $last[1,2] STRENGTH BY SIMILARITY;\n\
+         HISTORY;\n\
+         EXPORT take TO '{}';\n\
+         UNDO;\nHISTORY;\n",
+        s(&before),
+        s(&after)
+    );
+    let o = shell(&db, &d, &script);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("edit 1: 3 clip(s) in 1 motion(s) changed in one transaction"),
+        "{out}"
+    );
+    assert!(
+        out.contains("edit 1: EDIT take[30:60] SET smooth(arms, sigma = 2)"),
+        "{out}"
+    );
+    assert!(out.contains("undid edit 1"), "{out}");
+    assert!(out.contains("no edits to undo"), "{out}");
+    let (b, a) = (
+        std::fs::read_to_string(&before).unwrap(),
+        std::fs::read_to_string(&after).unwrap(),
+    );
+    assert_ne!(b, a, "EXPORT writes the edited motion");
+    // After UNDO the motion exports as before, byte for byte.
+    let o = mocapdb(&[
+        "shell",
+        &s(&db),
+        "-c",
+        &format!("EXPORT take TO '{}'", s(&after)),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(std::fs::read_to_string(&after).unwrap(), b);
+    let o = mocapdb(&["check", &s(&db)]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}

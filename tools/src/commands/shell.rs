@@ -29,6 +29,10 @@ Statements end with ';' and may span lines. For example:
   EXPLAIN ANALYZE MATCH walk_02[120:240] EXCLUDE arms WITHIN 0.1;
   IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
+  EDIT walk_02[120:240] SET smooth(arms, sigma = 3), displace(legs, keys = (150: 8))
+    REPLICATE TO $last[1,3] STRENGTH BY SIMILARITY;  HISTORY;  UNDO;
+Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cubic|curve)
+  displace(keys) timewarp(scale|keys) blend(clip, weight) effort(bands, timing) exaggerate(amount)
 The grammar is in docs/query-language.md.
 Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB  .quit";
 
@@ -53,6 +57,28 @@ impl Completion {
                 "lcss",
                 "window",
                 "epsilon",
+                "smooth",
+                "filter",
+                "waveshape",
+                "displace",
+                "timewarp",
+                "blend",
+                "effort",
+                "exaggerate",
+                "sigma",
+                "median",
+                "average",
+                "lowpass",
+                "gain",
+                "cubic",
+                "curve",
+                "keys",
+                "scale",
+                "clip",
+                "weight",
+                "bands",
+                "timing",
+                "amount",
             ]
             .iter()
             .map(|w| w.to_string()),
