@@ -17,6 +17,17 @@ pub fn unwrap_degrees(curve: &mut [f32]) {
     if curve.is_empty() {
         return;
     }
+    // Fast path, and the common case: no step of 180 degrees or more, and the mean already
+    // in range, so nothing changes (`round` of a ratio under one half is 0).
+    let smooth = curve
+        .windows(2)
+        .all(|w| (f64::from(w[0]) - f64::from(w[1])).abs() < 180.0);
+    if smooth {
+        let mean = curve.iter().map(|&v| f64::from(v)).sum::<f64>() / curve.len() as f64;
+        if 360.0 * ((mean - 180.0) / 360.0).ceil() == 0.0 {
+            return;
+        }
+    }
     let mut prev = f64::from(curve[0]);
     let mut values: Vec<f64> = Vec::with_capacity(curve.len());
     values.push(prev);

@@ -21,11 +21,11 @@
 
 use super::timewarp::{TimeMap, resample};
 use super::{Kind, Op, Step, apply, channels};
-use crate::distance::dtw_path;
+use crate::distance::{Series, dtw_path};
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::Measure;
-use crate::matching::prepare::{WeightSpec, resolve_weights, select, series};
+use crate::matching::prepare::{Selection, WeightSpec, resolve_weights, select, series};
 use crate::motion::{FrameRange, Motion};
 use std::collections::BTreeMap;
 
@@ -94,10 +94,11 @@ pub fn replicate(
         if step.op.retimes() {
             refuse_overlaps(&clips)?;
         }
-        if step.op.kind() != Kind::Filter {
+        if step.op.kind() != Kind::Filter && paths[1..].iter().any(Option::is_none) {
+            let query = clip_series(motions, &clips[0], align, None)?;
             for k in 1..clips.len() {
                 if paths[k].is_none() {
-                    paths[k] = Some(alignment_path(motions, &clips[0], &clips[k], align)?);
+                    paths[k] = Some(path_to(motions, &query, &clips[k], align)?);
                 }
             }
         }
@@ -189,24 +190,44 @@ pub fn alignment_path(
     target: &(String, FrameRange),
     align: &Alignment,
 ) -> Result<Vec<(usize, usize)>> {
-    let q = get(motions, &query.0)?.slice(query.1, "query")?;
-    let m = get(motions, &target.0)?.slice(target.1, "match")?;
-    let (n, l) = (q.frame_count(), m.frame_count());
+    let q = clip_series(motions, query, align, None)?;
+    path_to(motions, &q, target, align)
+}
+
+/// A clip's scaled feature series under `align` (the query's own selection if `sel` is
+/// `None`), and the selection.
+fn clip_series(
+    motions: &BTreeMap<String, Motion>,
+    clip: &(String, FrameRange),
+    align: &Alignment,
+    sel: Option<&Selection>,
+) -> Result<(Series, Selection)> {
+    let m = get(motions, &clip.0)?.slice(clip.1, clip.0.clone())?;
+    let f = MotionFeatures::compute(&m);
+    let x = f.get(align.space);
+    let sel = match sel {
+        Some(s) => s.clone(),
+        None => select(x, &resolve_weights(&m, x, &align.weights)?)?,
+    };
+    let s = series(x, &sel)
+        .ok_or_else(|| Error::Edit(format!("'{}' lacks a column the query weights", clip.0)))?;
+    Ok((s, sel))
+}
+
+/// The path from the query's series to a target clip.
+fn path_to(
+    motions: &BTreeMap<String, Motion>,
+    (qs, sel): &(Series, Selection),
+    target: &(String, FrameRange),
+    align: &Alignment,
+) -> Result<Vec<(usize, usize)>> {
+    let (n, l) = (qs.frames(), target.1.len());
     let radius = match align.measure {
         Measure::Euclid if n == l => return Ok((0..n).map(|i| (i, i)).collect()),
         Measure::Euclid => 0,
         Measure::Dtw(b) | Measure::Lcss(b, _) => b.radius(n),
     };
-    let qf = MotionFeatures::compute(&q);
-    let mf = MotionFeatures::compute(&m);
-    let qm = qf.get(align.space);
-    let sel = select(qm, &resolve_weights(&q, qm, &align.weights)?)?;
-    let (Some(qs), Some(ms)) = (series(qm, &sel), series(mf.get(align.space), &sel)) else {
-        return Err(Error::Edit(format!(
-            "'{}' lacks a column the query weights",
-            target.0
-        )));
-    };
+    let (ms, _) = clip_series(motions, target, align, Some(sel))?;
     dtw_path(qs.view(), ms.view(), radius)
         .or_else(|| dtw_path(qs.view(), ms.view(), n.max(l)))
         .map(|(_, p)| p)
