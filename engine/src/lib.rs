@@ -3,8 +3,10 @@
 //! An embedded motion-capture database engine, after Cardle, Vlachos, Brooks and Gunopulos,
 //! *Fast Motion Capture Matching with Replicated Motion Editing*. This crate is the library
 //! users embed: motions and skeletons, BVH and ASF/AMC import and export, forward kinematics,
-//! the feature spaces matching compares, body-part groups, and a synthetic motion generator
-//! with ground-truth labels.
+//! the feature spaces matching compares, body-part groups, a synthetic motion generator
+//! with ground-truth labels, the motion database with its exact index and scan search plans
+//! ([`database`], [`search`]), replicated editing with undo ([`edit`], [`history`]), and the
+//! query language's executor ([`execute`]).
 //!
 //! Frame ranges are half-open everywhere: `[start, end)`.
 //!
