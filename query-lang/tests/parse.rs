@@ -147,7 +147,10 @@ fn edit_statements_parse_clause_by_clause() {
     assert_eq!(e.ops.len(), 2);
     assert_eq!(e.ops[0].kind, OpKind::Smooth(3.0));
     assert_eq!(e.ops[0].targets, vec![Name::new("arms")]);
-    assert_eq!(e.ops[1].kind, OpKind::Displace(vec![(130.0, 10.0), (180.0, -5.0)]));
+    assert_eq!(
+        e.ops[1].kind,
+        OpKind::Displace(vec![(130.0, 10.0), (180.0, -5.0)])
+    );
     assert_eq!(e.ops[1].targets.len(), 2);
     let r = e.replicate.unwrap();
     assert_eq!((r.set, r.picks), (ResultSet::Last, Some(vec![1, 3, 4])));
@@ -161,7 +164,9 @@ fn edit_statements_parse_clause_by_clause() {
     };
     assert_eq!(e.clip.source, Source::Result(ResultSet::Number(2), 1));
     assert_eq!(e.ops[0].kind, OpKind::TimeKeys(vec![(10.0, 12.0)]));
-    assert!(matches!(&e.ops[1].kind, OpKind::Blend { weight: Some(BlendWeight::Keys(k)), .. } if k.len() == 2));
+    assert!(
+        matches!(&e.ops[1].kind, OpKind::Blend { weight: Some(BlendWeight::Keys(k)), .. } if k.len() == 2)
+    );
     assert_eq!(
         e.ops[2].kind,
         OpKind::Effort {
@@ -367,14 +372,18 @@ fn edit() -> impl Strategy<Value = Edit> {
             span: Span::default(),
         }
     });
-    let set = prop_oneof![Just(ResultSet::Last), (1u64..20).prop_map(ResultSet::Number)];
-    let replicate = (set, prop::option::of(prop::collection::vec(1u64..30, 1..4))).prop_map(
-        |(set, picks)| Replicate {
-            set,
-            picks,
-            span: Span::default(),
-        },
-    );
+    let set = prop_oneof![
+        Just(ResultSet::Last),
+        (1u64..20).prop_map(ResultSet::Number)
+    ];
+    let replicate =
+        (set, prop::option::of(prop::collection::vec(1u64..30, 1..4))).prop_map(|(set, picks)| {
+            Replicate {
+                set,
+                picks,
+                span: Span::default(),
+            }
+        });
     (
         clip(),
         prop::collection::vec(op, 1..4),

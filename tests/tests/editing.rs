@@ -524,7 +524,8 @@ fn the_checker_verifies_the_saved_records_of_the_history() {
     {
         let db = MotionDb::create(&path).unwrap();
         db.insert(&take).unwrap();
-        db.execute_text("EDIT query[10:50] SET smooth(sigma = 2)").unwrap();
+        db.execute_text("EDIT query[10:50] SET smooth(sigma = 2)")
+            .unwrap();
     }
     assert!(mocapdb::integrity::check_file(&path, false).is_clean());
     {
@@ -535,13 +536,20 @@ fn the_checker_verifies_the_saved_records_of_the_history() {
         w.commit().unwrap();
     }
     let report = mocapdb::integrity::check_file(&path, false);
-    let text: Vec<String> = report.storage.problems.iter().map(|p| p.to_string()).collect();
+    let text: Vec<String> = report
+        .storage
+        .problems
+        .iter()
+        .map(|p| p.to_string())
+        .collect();
     assert!(
-        text.iter().any(|p| p.contains("missing: UNDO of this edit cannot restore it")),
+        text.iter()
+            .any(|p| p.contains("missing: UNDO of this edit cannot restore it")),
         "{text:?}"
     );
     assert!(
-        text.iter().any(|p| p.contains("no edit in the history refers to")),
+        text.iter()
+            .any(|p| p.contains("no edit in the history refers to")),
         "{text:?}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
