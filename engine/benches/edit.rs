@@ -11,6 +11,8 @@
 //! Knobs: `MOCAPDB_BENCH_RUNS` (repetitions per figure, default 5), `MOCAPDB_BENCH_TAKES`
 //! (takes in the replication database, default 40), `MOCAPDB_BENCH_SIZES` (default
 //! `10,40,160`).
+// A failed setup step ends the benchmark with its message: there is nothing to measure.
+#![allow(clippy::expect_used)]
 
 use mocapdb::database::MotionDb;
 use mocapdb::edit::replicate::{Alignment, Target, replicate};
