@@ -79,6 +79,11 @@ pub fn curves_crc(m: &Motion) -> u32 {
     h.finalize()
 }
 
+/// True for the catalog names the edit history owns (log entries and saved records).
+pub fn is_history(name: &str) -> bool {
+    name.starts_with(LOG_PREFIX) || name.starts_with(UNDO_PREFIX)
+}
+
 fn log_name(id: u64) -> String {
     format!("{LOG_PREFIX}{id:010}")
 }

@@ -27,6 +27,7 @@
 #![forbid(unsafe_code)]
 
 pub mod body_parts;
+pub mod compact;
 pub mod database;
 pub mod distance;
 pub mod edit;
@@ -56,5 +57,7 @@ pub fn query_keywords() -> &'static [&'static str] {
 }
 pub use error::{Error, Format, Result};
 pub use features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
+/// The storage crate, for its error and statistics types.
+pub use mocapdb_storage as storage;
 pub use motion::{FrameRange, Motion};
 pub use skeleton::{Axis, Channel, ChannelKind, Joint, JointId, Skeleton};

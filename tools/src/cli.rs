@@ -108,6 +108,18 @@ pub enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Rewrite a database with only its live data (offline): motions contiguous, R-tree
+    /// rebuilt, free pages dropped; verified by the full checker and sample queries before it
+    /// replaces DB (or is written to OUT). Refuses while another process holds DB
+    Compact {
+        /// The database file.
+        db: PathBuf,
+        /// Write the compacted database here instead of replacing DB (must not exist).
+        out: Option<PathBuf>,
+        /// Drop the edit history too (UNDO then has nothing to undo).
+        #[arg(long)]
+        drop_history: bool,
+    },
     /// Run query-language statements against a database, e.g.
     /// "MATCH walk[120:240] WITH dtw(window = 10%) LIMIT 5" (grammar: docs/query-language.md)
     Query {

@@ -441,3 +441,71 @@ fn the_shell_edits_replicates_undoes_and_exports() {
     assert!(o.status.success(), "{:?}", text(&o));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn compact_reports_and_survives_being_killed_at_any_moment() {
+    let (d, take, db) = take_and_db("compact", "40", true);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    // Churn: an edit (history) and a second, deleted copy (free pages).
+    let o = mocapdb(&[
+        "shell",
+        &s(&db),
+        "-c",
+        &format!(
+            "IMPORT '{}' AS spare; DELETE MOTION spare; MATCH take[30:90] LIMIT 3; EDIT take[30:90] SET smooth(sigma = 2) REPLICATE TO $last",
+            s(&take)
+        ),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let query = |db: &Path| {
+        let o = mocapdb(&[
+            "query",
+            &s(db),
+            "MATCH take[100:160] LIMIT 5; HISTORY",
+            "--format",
+            "csv",
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        text(&o).0
+    };
+    let want = query(&db);
+    let rounds: u64 = std::env::var("MOCAPDB_KILL_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(6);
+    let t = std::time::Instant::now();
+    let o = mocapdb(&["compact", &s(&db), &s(&d.join("copy.mocapdb"))]);
+    let took = t.elapsed();
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    for line in [
+        "file size",
+        "free pages",
+        "R-tree fill",
+        "identical",
+        "verified: full check clean",
+    ] {
+        assert!(out.contains(line), "{line}: {out}");
+    }
+    for round in 0..rounds {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+            .args(["compact", &s(&db)])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // Spread the kills over the whole run, the rename included.
+        let at = took.mul_f64((round as f64 + 0.5) / rounds as f64);
+        std::thread::sleep(at);
+        let _ = child.kill();
+        let _ = child.wait();
+        let o = mocapdb(&["check", &s(&db)]);
+        assert!(o.status.success(), "round {round}: {:?}", text(&o));
+        assert_eq!(query(&db), want, "round {round}: answers changed");
+    }
+    // A run to the end, over whatever scratch file the kills left.
+    let o = mocapdb(&["compact", &s(&db)]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(query(&db), want);
+    let _ = std::fs::remove_dir_all(&d);
+}

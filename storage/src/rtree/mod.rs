@@ -20,7 +20,7 @@ mod insert;
 mod search;
 mod split;
 
-pub use search::{BestFirst, Query};
+pub use search::{BestFirst, Query, TreeShape};
 
 use crate::db::PageRead;
 use crate::error::{Error, PageId, Result};

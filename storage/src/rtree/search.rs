@@ -192,6 +192,47 @@ impl<R: PageRead, N: FnMut(&Rect) -> Option<f64>, E: FnMut(&Rect, &Payload) -> O
     }
 }
 
+/// The shape of an R-tree (what compaction reports before and after).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TreeShape {
+    /// Levels above the leaves (0 for a tree of one leaf; 0 when empty too).
+    pub height: u32,
+    /// Nodes, leaves included.
+    pub nodes: u64,
+    /// Leaf nodes.
+    pub leaves: u64,
+    /// Leaf entries.
+    pub entries: u64,
+    /// Mean entries per node over the node capacity, in [0, 1] (0 when empty).
+    pub fill: f64,
+}
+
+fn shape(src: &impl PageRead, root: Root) -> Result<TreeShape> {
+    let mut s = TreeShape {
+        height: root.height,
+        ..TreeShape::default()
+    };
+    if root.page == 0 {
+        return Ok(s);
+    }
+    check_root(root)?;
+    let mut slots = 0u64;
+    let mut stack: Vec<(PageId, u32)> = vec![(root.page, root.height)];
+    while let Some((page, level)) = stack.pop() {
+        let entries = node_entries(src, page, level)?;
+        s.nodes += 1;
+        slots += entries.len() as u64;
+        if level == 0 {
+            s.leaves += 1;
+            s.entries += entries.len() as u64;
+        } else {
+            stack.extend(entries.iter().map(|e| (e.child(), level - 1)));
+        }
+    }
+    s.fill = slots as f64 / (s.nodes as f64 * super::MAX_ENTRIES as f64);
+    Ok(s)
+}
+
 macro_rules! queries {
     ($t:ty, $root:ident) => {
         impl $t {
@@ -216,6 +257,11 @@ macro_rules! queries {
             /// Number of entries in the tree.
             pub fn rtree_len(&self) -> u64 {
                 self.rtree_count()
+            }
+
+            /// The tree's shape: height, nodes, leaves and how full they are.
+            pub fn rtree_shape(&self) -> Result<TreeShape> {
+                shape(self, self.$root())
             }
         }
     };

@@ -3,6 +3,7 @@
 pub use output::Format;
 
 mod check;
+mod compact;
 mod demo;
 mod generate;
 mod inspect;
@@ -94,6 +95,11 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         } => query::run(&db, &statements, format),
         Command::Shell { db, command } => shell::run(&db, command.as_deref()),
         Command::Check { db, quick } => check::run(&db, quick),
+        Command::Compact {
+            db,
+            out,
+            drop_history,
+        } => compact::run(&db, out.as_deref(), drop_history),
     }
 }
 
