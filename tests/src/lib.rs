@@ -64,3 +64,6 @@ pub fn proptest_cases(default: u32) -> u32 {
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
 }
+
+/// A three-bone ASF skeleton (root, hip, femur with 3 dofs, tibia with 1), for small AMC tests.
+pub const TINY_ASF: &str = "# comment\r\n:version 1.10\r\n:name tiny\r\n:units\r\n  mass 1.0\r\n  length 0.45\r\n  angle deg\r\n:root\r\n   order TX TY TZ RX RY RZ\r\n   axis XYZ\r\n   position 0 0 0\r\n   orientation 0 0 0\r\n:bonedata\r\n  begin\r\n     id 1\r\n     name hip\r\n     direction 1 0 0\r\n     length 2\r\n     axis 0 0 0 XYZ\r\n  end\r\n  begin\r\n     id 2\r\n     name femur\r\n     direction 0 -1 0\r\n     length 10\r\n     axis 0 0 90 XYZ\r\n     dof rx ry rz\r\n     limits (-160.0 20.0)\r\n            (-70.0 70.0)\r\n            (-60.0 70.0)\r\n  end\r\n  begin\r\n     id 3\r\n     name tibia\r\n     direction 0 -1 0\r\n     length 8\r\n     axis 0 0 0 XYZ\r\n     dof rx\r\n  end\r\n:hierarchy\r\n  begin\r\n    root hip\r\n    hip femur\r\n    femur tibia\r\n  end\r\n";

@@ -5,7 +5,7 @@ use mocapdb::Error;
 use mocapdb::formats::{parse_amc, parse_asf};
 use mocapdb::kinematics::pose;
 
-const ASF: &str = "# comment\r\n:version 1.10\r\n:name tiny\r\n:units\r\n  mass 1.0\r\n  length 0.45\r\n  angle deg\r\n:root\r\n   order TX TY TZ RX RY RZ\r\n   axis XYZ\r\n   position 0 0 0\r\n   orientation 0 0 0\r\n:bonedata\r\n  begin\r\n     id 1\r\n     name hip\r\n     direction 1 0 0\r\n     length 2\r\n     axis 0 0 0 XYZ\r\n  end\r\n  begin\r\n     id 2\r\n     name femur\r\n     direction 0 -1 0\r\n     length 10\r\n     axis 0 0 90 XYZ\r\n     dof rx ry rz\r\n     limits (-160.0 20.0)\r\n            (-70.0 70.0)\r\n            (-60.0 70.0)\r\n  end\r\n  begin\r\n     id 3\r\n     name tibia\r\n     direction 0 -1 0\r\n     length 8\r\n     axis 0 0 0 XYZ\r\n     dof rx\r\n  end\r\n:hierarchy\r\n  begin\r\n    root hip\r\n    hip femur\r\n    femur tibia\r\n  end\r\n";
+use mocapdb_tests::TINY_ASF as ASF;
 
 fn amc(frames: &[(&str, &str, &str)]) -> String {
     let mut s = String::from("#!OML:ASF tiny.asf\n:FULLY-SPECIFIED\n:DEGREES\n");
