@@ -88,7 +88,8 @@ fn log_name(id: u64) -> String {
     format!("{LOG_PREFIX}{id:010}")
 }
 
-pub(crate) fn undo_name(id: u64, motion: &str) -> String {
+/// The catalog name of the record an edit saved for `UNDO`.
+pub fn undo_name(id: u64, motion: &str) -> String {
     format!("{UNDO_PREFIX}{id:010}/{motion}")
 }
 

@@ -55,6 +55,32 @@ pub enum Statement {
     History,
     /// `UNDO`: revert the newest edit.
     Undo,
+    /// `RENDER what [TO 'file'] [FRAMES k] [CHANNELS a, b]`
+    Render(Render),
+}
+
+/// What a `RENDER` draws.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RenderSource {
+    /// A result set: the query beside its matches.
+    Result(ResultSet),
+    /// One clip.
+    Clip(Clip),
+    /// An edit's clips before and after (`EDIT n`; the newest if no number).
+    Edit(Option<u64>),
+}
+
+/// A `RENDER` statement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Render {
+    /// What to draw.
+    pub what: RenderSource,
+    /// `TO 'file.png' | 'file.svg'`.
+    pub to: Option<String>,
+    /// `FRAMES k`: figures per row.
+    pub frames: Option<u64>,
+    /// `CHANNELS ...`: groups or globs whose curves are plotted.
+    pub channels: Option<Vec<Name>>,
 }
 
 /// An `EDIT` statement.

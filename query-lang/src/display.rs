@@ -182,6 +182,7 @@ impl Display for Statement {
             Statement::Edit(e) => write!(f, "{e}"),
             Statement::History => write!(f, "HISTORY"),
             Statement::Undo => write!(f, "UNDO"),
+            Statement::Render(r) => write!(f, "{r}"),
         }
     }
 }
@@ -268,6 +269,32 @@ impl Display for Edit {
         }
         if self.by_similarity {
             write!(f, " STRENGTH BY SIMILARITY")?;
+        }
+        Ok(())
+    }
+}
+
+impl Display for Render {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        write!(f, "RENDER ")?;
+        match &self.what {
+            RenderSource::Result(set) => write!(f, "{set}")?,
+            RenderSource::Clip(c) => write!(f, "{c}")?,
+            RenderSource::Edit(None) => write!(f, "EDIT")?,
+            RenderSource::Edit(Some(n)) => write!(f, "EDIT {n}")?,
+        }
+        if let Some(t) = &self.to {
+            write!(f, " TO ")?;
+            quoted(f, t, '\'')?;
+        }
+        if let Some(k) = self.frames {
+            write!(f, " FRAMES {k}")?;
+        }
+        if let Some(c) = &self.channels {
+            write!(f, " CHANNELS ")?;
+            for (i, n) in c.iter().enumerate() {
+                write!(f, "{}{n}", if i > 0 { ", " } else { "" })?;
+            }
         }
         Ok(())
     }

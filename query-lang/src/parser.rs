@@ -45,11 +45,13 @@ pub const KEYWORDS: &[&str] = &[
     "UNDO",
     "HISTORY",
     "RENDER",
+    "FRAMES",
+    "CHANNELS",
 ];
 
 const STATEMENTS: &[&str] = &[
     "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "EDIT",
-    "HISTORY", "UNDO",
+    "HISTORY", "UNDO", "RENDER",
 ];
 
 /// Edit operations and the parameters each takes.
@@ -218,7 +220,6 @@ impl<'a> Parser<'a> {
     }
 
     fn statement(&mut self) -> Result<Statement, ParseError> {
-        let start = self.here();
         if self.eat_word("MATCH") {
             return Ok(Statement::Match(self.match_body()?));
         }
@@ -293,18 +294,11 @@ impl<'a> Parser<'a> {
         if self.eat_word("UNDO") {
             return Ok(Statement::Undo);
         }
-        for (kw, issue) in [("RENDER", "rendering")] {
-            if self.is_word(kw) {
-                return Err(ParseError::new(
-                    format!(
-                        "{kw} is part of the grammar but not available yet ({issue} is still to come)"
-                    ),
-                    start,
-                ));
-            }
+        if self.eat_word("RENDER") {
+            return Ok(Statement::Render(self.render_body()?));
         }
         Err(self.unexpected_word(
-            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME, EDIT, HISTORY, UNDO)",
+            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME, EDIT, HISTORY, UNDO, RENDER)",
             STATEMENTS,
         ))
     }
@@ -647,6 +641,78 @@ impl<'a> Parser<'a> {
             }
         }
         Ok(m)
+    }
+
+    fn render_body(&mut self) -> Result<Render, ParseError> {
+        let what = if self.eat_word("EDIT") {
+            let n = if matches!(self.peek().map(|t| &t.tok), Some(Tok::Number(..))) {
+                let at = self.here();
+                let n = self.integer("an edit number (HISTORY lists them)")?;
+                if n == 0 {
+                    return Err(ParseError::new("edits are numbered from 1", at));
+                }
+                Some(n)
+            } else {
+                None
+            };
+            RenderSource::Edit(n)
+        } else if self.is_punct('$')
+            && !matches!(
+                self.peek_at(2),
+                Some(Token {
+                    tok: Tok::Punct('['),
+                    ..
+                })
+            )
+        {
+            self.pos += 1;
+            RenderSource::Result(self.result_set()?)
+        } else {
+            RenderSource::Clip(self.clip()?)
+        };
+        let mut r = Render {
+            what,
+            to: None,
+            frames: None,
+            channels: None,
+        };
+        let mut seen: Vec<&str> = Vec::new();
+        while !self.at_end() && !self.is_punct(';') {
+            let at = self.here();
+            let Some(kw) = ["TO", "FRAMES", "CHANNELS"]
+                .into_iter()
+                .find(|k| self.is_word(k))
+            else {
+                return Err(self.unexpected_word(
+                    "TO 'file.png', FRAMES k, CHANNELS ... or ';'",
+                    &["TO", "FRAMES", "CHANNELS"],
+                ));
+            };
+            if seen.contains(&kw) {
+                return Err(ParseError::new(format!("{kw} given twice"), at));
+            }
+            seen.push(kw);
+            self.pos += 1;
+            match kw {
+                "TO" => r.to = Some(self.string("a quoted file name ('sheet.png', 'sheet.svg')")?),
+                "FRAMES" => {
+                    let at = self.here();
+                    let k = self.integer("a whole number of figures per row")?;
+                    if k == 0 || k > 24 {
+                        return Err(ParseError::new("FRAMES takes 1 to 24 figures per row", at));
+                    }
+                    r.frames = Some(k);
+                }
+                _ => {
+                    let mut names = vec![self.name("a group, joint or channel glob")?];
+                    while self.eat_punct(',') {
+                        names.push(self.name("a group, joint or channel glob")?);
+                    }
+                    r.channels = Some(names);
+                }
+            }
+        }
+        Ok(r)
     }
 
     /// A number with an optional leading `-`.

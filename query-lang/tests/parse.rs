@@ -176,6 +176,32 @@ fn edit_statements_parse_clause_by_clause() {
     );
     assert!(e.ops[3].targets.is_empty());
     assert_eq!(e.ops[4].kind, OpKind::LowPass(6.0));
+    let Statement::Render(r) =
+        one("RENDER $last TO 'm.png' FRAMES 6 CHANNELS legs, \"LeftArm.Z*\"")
+    else {
+        panic!()
+    };
+    assert_eq!(r.what, RenderSource::Result(ResultSet::Last));
+    assert_eq!((r.to.as_deref(), r.frames), (Some("m.png"), Some(6)));
+    assert_eq!(r.channels.unwrap().len(), 2);
+    let Statement::Render(r) = one("render walk[0:30]") else {
+        panic!()
+    };
+    assert!(matches!(r.what, RenderSource::Clip(_)));
+    let Statement::Render(r) = one("RENDER $2[1] TO 'x.svg'") else {
+        panic!()
+    };
+    assert!(matches!(
+        r.what,
+        RenderSource::Clip(Clip {
+            source: Source::Result(ResultSet::Number(2), 1),
+            ..
+        })
+    ));
+    let Statement::Render(r) = one("RENDER EDIT 3") else {
+        panic!()
+    };
+    assert_eq!(r.what, RenderSource::Edit(Some(3)));
     assert_eq!(one("HISTORY"), Statement::History);
     assert_eq!(one("undo;"), Statement::Undo);
 }
@@ -419,6 +445,24 @@ proptest! {
     #[test]
     fn print_then_parse_is_the_identity_for_edits(e in edit()) {
         let s = Statement::Edit(e);
+        let text = s.to_string();
+        let back = parse_statement(&text).map_err(|e| TestCaseError::fail(e.render(&text)))?;
+        prop_assert_eq!(back, s, "{}", text);
+    }
+
+    /// The same for RENDER.
+    #[test]
+    fn print_then_parse_is_the_identity_for_renders(
+        what in prop_oneof![
+            prop_oneof![Just(ResultSet::Last), (1u64..20).prop_map(ResultSet::Number)].prop_map(RenderSource::Result),
+            clip().prop_map(RenderSource::Clip),
+            prop::option::of(1u64..50).prop_map(RenderSource::Edit),
+        ],
+        to in prop::option::of("[ -~]{1,12}"),
+        frames in prop::option::of(1u64..25),
+        channels in prop::option::of(prop::collection::vec(name(), 1..3)),
+    ) {
+        let s = Statement::Render(Render { what, to, frames, channels });
         let text = s.to_string();
         let back = parse_statement(&text).map_err(|e| TestCaseError::fail(e.render(&text)))?;
         prop_assert_eq!(back, s, "{}", text);

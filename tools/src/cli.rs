@@ -108,6 +108,26 @@ pub enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Draw a contact sheet (PNG or SVG): a clip, or with --match the clip beside its
+    /// matches (stick figures at aligned frames, and the chosen channels' curves overlaid)
+    Render {
+        /// The database file.
+        db: PathBuf,
+        /// The clip, e.g. 'walk_02[120:240]' (a motion name alone is the whole motion).
+        clip: String,
+        /// MATCH clauses: search for the clip's matches and draw them too, e.g. "LIMIT 4".
+        #[arg(long = "match")]
+        matches: Option<String>,
+        /// Output file (.png or .svg).
+        #[arg(short, long, default_value = "render.png")]
+        output: PathBuf,
+        /// Figures per row.
+        #[arg(long, default_value_t = 5)]
+        frames: u32,
+        /// Plot the curves of these groups or globs (comma-separated), e.g. legs.
+        #[arg(long)]
+        channels: Option<String>,
+    },
     /// Rewrite a database with only its live data (offline): motions contiguous, R-tree
     /// rebuilt, free pages dropped; verified by the full checker and sample queries before it
     /// replaces DB (or is written to OUT). Refuses while another process holds DB

@@ -509,3 +509,62 @@ fn compact_reports_and_survives_being_killed_at_any_moment() {
     assert_eq!(query(&db), want);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn render_writes_pictures_from_the_command_line_and_the_shell() {
+    let (d, _, db) = take_and_db("render", "12", true);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let png = d.join("sheet.png");
+    let o = mocapdb(&[
+        "render",
+        &s(&db),
+        "take[30:60]",
+        "--match",
+        "LIMIT 2",
+        "-o",
+        &s(&png),
+        "--frames",
+        "3",
+        "--channels",
+        "legs",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains(&format!("wrote {}", s(&png))), "{out}");
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+    // `.render` writes and prints the path (no viewer); in the current directory by default.
+    let o = shell_in(
+        &d,
+        &db,
+        "MATCH take[30:60] LIMIT 2;\n.render\n.render take[0:20] TO 'one.svg'\n",
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("wrote render-1.png"), "{out}");
+    assert!(out.contains("wrote one.svg"), "{out}");
+    assert!(d.join("render-1.png").is_file() && d.join("one.svg").is_file());
+    let o = mocapdb(&["render", &s(&db), "take[0:20]", "-o", &s(&d.join("x.gif"))]);
+    assert!(!o.status.success() && text(&o).1.contains(".png or .svg"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The shell on `db` with `script` on stdin, run in `dir`.
+fn shell_in(dir: &Path, db: &Path, script: &str) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+        .args(["shell", &db.to_string_lossy()])
+        .current_dir(dir)
+        .env("HOME", dir)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(script.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}

@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 mod edit;
+mod render;
 
 /// The result sets of a session: every `MATCH` answer, for `$1`, `$2`, ..., `$last`.
 #[derive(Debug, Clone, Default)]
@@ -211,6 +212,7 @@ impl MotionDb {
             q::Statement::Edit(e) => self.edit_statement(session, e),
             q::Statement::History => self.history_statement(),
             q::Statement::Undo => self.undo_statement(),
+            q::Statement::Render(r) => self.render_statement(session, r),
             q::Statement::Rename { from, to } => {
                 self.rename(&from.text, &to.text)
                     .map_err(|e| at(&from.span, e))?;

@@ -95,6 +95,21 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         } => query::run(&db, &statements, format),
         Command::Shell { db, command } => shell::run(&db, command.as_deref()),
         Command::Check { db, quick } => check::run(&db, quick),
+        Command::Render {
+            db,
+            clip,
+            matches,
+            output,
+            frames,
+            channels,
+        } => query::render_picture(
+            &db,
+            &clip,
+            matches.as_deref(),
+            &output,
+            frames,
+            channels.as_deref(),
+        ),
         Command::Compact {
             db,
             out,

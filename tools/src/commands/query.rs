@@ -99,3 +99,39 @@ pub fn run_on(
     })?;
     Ok(())
 }
+
+/// `mocapdb render`: the clip (and with `matches`, its matches) as a picture.
+pub fn render_picture(
+    db: &Path,
+    clip: &str,
+    matches: Option<&str>,
+    output: &Path,
+    frames: u32,
+    channels: Option<&str>,
+) -> Result<(), CliError> {
+    if !db.is_file() {
+        return Err(CliError::Message(format!(
+            "{}: no such database file",
+            db.display()
+        )));
+    }
+    let mut script = String::new();
+    let what = match matches {
+        Some(clauses) => {
+            script.push_str(&format!("MATCH {clip} {clauses};\n"));
+            "$last".to_string()
+        }
+        None => clip.to_string(),
+    };
+    let out = output.to_string_lossy().replace('\'', "''");
+    script.push_str(&format!("RENDER {what} TO '{out}' FRAMES {frames}"));
+    if let Some(c) = channels {
+        script.push_str(&format!(" CHANNELS {c}"));
+    }
+    run_on(
+        &MotionDb::open(db)?,
+        &mut Session::new(),
+        &script,
+        Format::Table,
+    )
+}

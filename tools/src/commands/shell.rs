@@ -2,7 +2,7 @@
 //!
 //! Statements end with `;` and may span lines (the prompt changes to `...>` until the `;`).
 //! Lines starting with `.` are shell commands: `.help`, `.mode table|json|csv`,
-//! `.timer on|off`, `.read FILE`, `.open DB`, `.quit`. History is kept in
+//! `.timer on|off`, `.read FILE`, `.open DB`, `.render [what]`, `.quit`. History is kept in
 //! `~/.mocapdb_history`. When stdin is not a terminal the shell runs it as a script: no banner,
 //! no prompts, and the first error ends it with exit code 1. `-c "stmt"` runs one.
 
@@ -34,7 +34,9 @@ Statements end with ';' and may span lines. For example:
 Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cubic|curve)
   displace(keys) timewarp(scale|keys) blend(clip, weight) effort(bands, timing) exaggerate(amount)
 The grammar is in docs/query-language.md.
-Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB  .quit";
+  RENDER $last TO 'matches.png' FRAMES 5 CHANNELS legs;  RENDER EDIT;
+Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB
+  .render [what] (RENDER what, $last by default: writes the picture, prints its path)  .quit";
 
 /// Tab completion: keywords, dot commands, feature spaces, measures and motion names.
 struct Completion {
@@ -84,9 +86,11 @@ impl Completion {
             .map(|w| w.to_string()),
         );
         words.extend(
-            [".help", ".mode", ".timer", ".read", ".open", ".quit"]
-                .iter()
-                .map(|w| w.to_string()),
+            [
+                ".help", ".mode", ".timer", ".read", ".open", ".render", ".quit",
+            ]
+            .iter()
+            .map(|w| w.to_string()),
         );
         words.extend(db.names().unwrap_or_default());
         Completion { words }
@@ -218,6 +222,11 @@ impl Shell {
                 Ok(text) => self.statements(&text)?,
                 Err(e) => return fail(format!("{arg}: {e}")),
             },
+            // Writes the picture and prints its path; it opens no viewer.
+            ".render" => {
+                let what = if arg.is_empty() { "$last" } else { arg };
+                self.statements(&format!("RENDER {what}"))?;
+            }
             ".open" if !arg.is_empty() => match MotionDb::open_or_create(Path::new(arg)) {
                 Ok(db) => {
                     self.db = db;

@@ -1,0 +1,44 @@
+//! Pictures of motion: a contact sheet of a query beside its matches, and before/after
+//! pictures of an edit, as PNG or SVG.
+//!
+//! A sheet has one row per clip (the query first). Each row is a strip of stick figures at
+//! aligned frames, and a label (motion, range, score, cluster). Below the rows, one plot per
+//! chosen channel overlays the rows' curves on the query's time axis. Rows are aligned through
+//! the DTW path of the search: the figure in column `k` of a match row is the match frame the
+//! path pairs with the query frame of column `k`, so the columns show the same moment of
+//! each motion. [`canvas`] is the display list; [`png`] rasterises it with tiny-skia and
+//! [`svg`] writes it as text, so both formats hold the same shapes at the same pixels.
+
+pub mod canvas;
+pub mod png;
+pub mod rows;
+pub mod sheet;
+pub mod svg;
+
+pub use canvas::{Canvas, Rgb, Shape};
+pub use sheet::{Row, Sheet, SheetOptions, project, sheet};
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// Writes a canvas to `path`, as PNG or SVG by the extension.
+pub fn write(canvas: &Canvas, path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let bytes = match ext.as_str() {
+        "png" => png::encode(canvas)?,
+        "svg" => svg::encode(canvas).into_bytes(),
+        _ => {
+            return Err(Error::InvalidMotion(format!(
+                "{}: a picture is written as .png or .svg",
+                path.display()
+            )));
+        }
+    };
+    std::fs::write(path, bytes).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
