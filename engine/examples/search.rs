@@ -32,7 +32,22 @@ fn main() -> Result<(), mocapdb::Error> {
         &WeightSpec::default(),
         &Spec::default(),
     )?;
-    assert_eq!(found.plan, Plan::Index);
+    // The planner picked a plan by its cost estimate; both give the same matches.
+    println!("plan: {:?}", found.plan);
+    let other = if found.plan == Plan::Index {
+        Plan::Scan
+    } else {
+        Plan::Index
+    };
+    let check = db.search_with(
+        "synthetic",
+        clip,
+        FeatureSpace::Rotations,
+        &WeightSpec::default(),
+        &Spec::default(),
+        other,
+    )?;
+    assert_eq!(check.matches, found.matches);
     for m in &found.matches {
         println!(
             "{} [{}:{}) score {:.3}",

@@ -103,6 +103,15 @@ pub(crate) struct StoredMotion {
     curves: Option<usize>,
 }
 
+impl StoredMotion {
+    /// True if the record stores MBRs of feature space `space`.
+    pub(crate) fn has_mbrs(&self, space: &str) -> bool {
+        self.features
+            .iter()
+            .any(|f| f.space == space && f.mbrs.is_some())
+    }
+}
+
 /// A database of motions.
 #[derive(Debug, Clone)]
 pub struct MotionDb {
@@ -110,6 +119,8 @@ pub struct MotionDb {
     /// The series of the last search's selection, reused while nothing commits (see
     /// [`crate::search`]).
     pub(crate) cache: std::sync::Arc<std::sync::Mutex<Option<crate::search::Cached>>>,
+    /// The planner's catalog statistics of the last scope, reused while nothing commits.
+    pub(crate) stats: std::sync::Arc<std::sync::Mutex<Option<crate::planner::CachedStats>>>,
 }
 
 impl MotionDb {
@@ -118,6 +129,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::create(path)?,
             cache: Default::default(),
+            stats: Default::default(),
         })
     }
 
@@ -126,6 +138,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::open(path)?,
             cache: Default::default(),
+            stats: Default::default(),
         })
     }
 
@@ -134,6 +147,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::open_or_create(path)?,
             cache: Default::default(),
+            stats: Default::default(),
         })
     }
 
@@ -142,6 +156,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::create_with(Box::new(MemBackend::new()))?,
             cache: Default::default(),
+            stats: Default::default(),
         })
     }
 
@@ -150,6 +165,7 @@ impl MotionDb {
         MotionDb {
             db,
             cache: Default::default(),
+            stats: Default::default(),
         }
     }
 

@@ -42,6 +42,7 @@ pub mod kinematics;
 pub mod lower_bound;
 pub mod matching;
 pub mod motion;
+pub mod planner;
 pub mod render;
 pub mod rotation;
 pub mod search;

@@ -18,7 +18,8 @@ use crate::segment::Segments;
 /// Which plan runs a search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Plan {
-    /// The planner's choice: the index where the space is indexed, else the scan.
+    /// The planner's choice, by a cost estimate from catalog statistics
+    /// ([`crate::planner`]).
     #[default]
     Auto,
     /// The MBR index plan (`USING INDEX`).
@@ -75,16 +76,6 @@ pub struct Request {
 }
 
 impl Request {
-    /// The plan that runs: `Auto` becomes the index for the indexed spaces (`rotations`,
-    /// `positions`) and the scan for `angles`, whose MBRs are not stored.
-    pub fn resolved_plan(&self) -> Plan {
-        match self.plan {
-            Plan::Auto if self.space == FeatureSpace::Angles => Plan::Scan,
-            Plan::Auto => Plan::Index,
-            p => p,
-        }
-    }
-
     /// True if `IN` admits the motion `name` (by name or glob), or there is no `IN`.
     pub fn in_scope(&self, name: &str) -> bool {
         self.scope.as_ref().is_none_or(|scope| {
@@ -159,7 +150,8 @@ impl MotionDb {
     /// let clip = FrameRange { start: 30, end: 60 };
     /// let (space, weights, spec) = (FeatureSpace::Rotations, WeightSpec::default(), Spec::default());
     /// let found = db.search("synthetic", clip, space, &weights, &spec).unwrap();
-    /// assert_eq!(found.plan, Plan::Index); // rotations are indexed
+    /// // One 8 s take: nearly every window competes, and the planner's estimate picks the scan.
+    /// assert_eq!(found.plan, Plan::Scan);
     /// let scan = db.search_with("synthetic", clip, space, &weights, &spec, Plan::Scan).unwrap();
     /// assert_eq!(found.matches, scan.matches); // both plans give the same answer
     /// assert!(found.matches.iter().all(|m| !m.range.overlaps(&clip)));
@@ -175,10 +167,10 @@ impl MotionDb {
         self.search_with(name, range, space, weights, spec, Plan::Auto)
     }
 
-    /// [`MotionDb::search`] with a forced plan. Both plans return the same matches; the
-    /// index plan needs the space's MBRs (`rotations`, `positions`) and falls back to
-    /// building them from the curves for records that lack them. `angles` are not indexed:
-    /// `Plan::Auto` scans them, and `Plan::Index` builds their MBRs per query.
+    /// [`MotionDb::search`] with a forced plan (`Plan::Auto`: the planner's, see
+    /// [`crate::planner`]). Both plans return the same matches; the index plan needs the
+    /// space's MBRs (`rotations`, `positions`) and builds them from the features for records
+    /// that lack them, and for `angles`, which are not stored.
     pub fn search_with(
         &self,
         name: &str,
@@ -203,7 +195,7 @@ impl MotionDb {
         let matrix = features.get(req.space);
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
         let q = query(matrix, req.range, &sel)?;
-        let plan = req.resolved_plan();
+        let (plan, _) = self.choose_plan(req)?;
         // Every selection the search compares: the query's, then each EXCLUDE's.
         let mut sels = vec![sel];
         let mut area_queries = Vec::new();

@@ -369,12 +369,15 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
                 for (x, y) in a.matches.iter().zip(&b.matches) {
                     assert!((x.distance - y.distance).abs() <= 1e-5 * y.distance.max(1e-9));
                 }
-                let want = if space == FeatureSpace::Angles {
-                    Plan::Scan
-                } else {
-                    Plan::Index
+                // Auto runs the planner's choice, with the same answer.
+                let req = mocapdb::search::Request {
+                    space,
+                    weights: weights.clone(),
+                    spec: spec.clone(),
+                    ..mocapdb::search::Request::new("t1", range)
                 };
-                assert_eq!(auto.plan, want);
+                assert_eq!(auto.plan, db.choose_plan(&req).unwrap().0);
+                assert_eq!(key(&auto), key(&a));
             }
         }
     };

@@ -76,7 +76,8 @@ fn match_clauses_reach_the_engine() {
         };
         assert_eq!(got.plan, expected);
     }
-    // Angles are not indexed: the planner scans them.
+    // Angles have no stored MBRs: on this small scope building them costs more than the
+    // index saves, and the planner scans.
     assert_eq!(
         matches(&db, "MATCH take0[40:100] ON angles").plan,
         Plan::Scan
@@ -244,24 +245,73 @@ fn explain_shows_the_plan_the_estimate_and_with_analyze_the_counts() {
         other => panic!("{other:?}"),
     };
     let plain = lines("EXPLAIN MATCH take0[40:100] IN take1");
-    assert!(plain[1].starts_with("plan: index"), "{plain:?}");
-    let frames = db.load("take1").unwrap().unwrap().frame_count();
+    assert!(plain[1].starts_with("plan: "), "{plain:?}");
     assert!(
-        plain[3].contains(&format!("about {} candidate windows", frames - 60 + 1)),
+        plain[1].contains("the cheaper by the cost estimate"),
         "{plain:?}"
     );
-    assert_eq!(plain.len(), 4, "no ANALYZE, no run");
+    let frames = db.load("take1").unwrap().unwrap().frame_count();
+    let scan = plain
+        .iter()
+        .find(|l| l.contains(" scan: rotations"))
+        .unwrap();
+    assert!(
+        scan.contains(&format!("~{} windows of length 60..=60", frames - 60 + 1)),
+        "{plain:?}"
+    );
+    assert!(
+        plain.iter().all(|l| !l.contains("[actual")),
+        "no ANALYZE, no run"
+    );
     let analyzed = lines("EXPLAIN ANALYZE MATCH take0[40:100] ON angles USING SCAN");
     assert!(
-        analyzed[1].starts_with("plan: sequential scan"),
+        analyzed[1].starts_with("plan: sequential scan, forced by USING"),
         "{analyzed:?}"
+    );
+    let windows = analyzed.iter().find(|l| l.contains("windows: ")).unwrap();
+    assert!(
+        windows.contains("[actual:") && windows.contains("pruned"),
+        "{analyzed:?}"
+    );
+    let index = lines("EXPLAIN ANALYZE MATCH take0[40:100] ON angles USING INDEX");
+    assert!(
+        index
+            .iter()
+            .any(|l| l.contains("MBRs built for this query")),
+        "{index:?}"
     );
     assert!(
-        analyzed[4].contains("actual:") && analyzed[4].contains("pruned"),
-        "{analyzed:?}"
+        index
+            .iter()
+            .any(|l| l.contains("groups: ") && l.contains("opened]"))
     );
-    let auto = lines("EXPLAIN MATCH take0[40:100] ON angles");
-    assert!(auto[1].contains("(angles are not indexed)"), "{auto:?}");
+    assert!(
+        index
+            .iter()
+            .any(|l| l.starts_with("curve data read: at most"))
+    );
+    let excluded = lines("EXPLAIN MATCH take0[40:100] EXCLUDE arms WITHIN 0.1");
+    assert!(
+        excluded
+            .iter()
+            .any(|l| l == "  exclude: body area arms WITHIN 0.1"),
+        "{excluded:?}"
+    );
+}
+
+/// The planner's choice follows its cost estimate: a query short next to a large scope takes
+/// the index; one whose windows nearly all compete (here: the whole scope is one short motion
+/// and k is large) takes the scan.
+#[test]
+fn the_planner_chooses_by_cost() {
+    let db = db();
+    let plan_of = |src: &str| match db.execute_text(src).unwrap().pop() {
+        Some(Output::Matches { result, .. }) => result.plan,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(plan_of("MATCH take0[40:70] LIMIT 3"), Plan::Index);
+    assert_eq!(plan_of("MATCH take0[40:160] IN take1 LIMIT 50"), Plan::Scan);
+    assert_eq!(plan_of("MATCH take0[40:70] LIMIT 3 USING SCAN"), Plan::Scan);
 }
 
 /// Why it matched: per body part scores along the alignment. Under Euclid the match's score

@@ -152,7 +152,7 @@ fn demo_runs() {
     assert!(out.contains("USING SCAN"), "{out}");
     assert_eq!(out.matches("the same 10 matches").count(), 3, "{out}");
     assert!(
-        out.contains("EXCLUDE arms WITHIN") && out.contains("actual:"),
+        out.contains("EXCLUDE arms WITHIN") && out.contains("[actual: "),
         "{out}"
     );
 }
@@ -233,14 +233,11 @@ fn import_then_query_from_the_command_line() {
     assert!(o.status.success(), "{err}");
     assert!(out.contains("take") && out.contains("3 match(es)"), "{out}");
     assert!(out.contains("(medoid)"), "{out}");
-    assert!(
-        out.contains("sequential scan (angles are not indexed)"),
-        "{out}"
-    );
+    assert!(out.contains("the cheaper by the cost estimate"), "{out}");
     // Result sets live for the whole call: $1 is the first MATCH, shown again by SHOW $1.
     assert!(out.contains("$2: 2 match(es)"), "{out}");
     assert_eq!(out.matches("$1: 3 match(es)").count(), 2, "{out}");
-    assert!(out.contains("curve data read: at most"), "{out}");
+    assert!(out.contains("[actual: "), "{out}");
     // A typo is refused with the statement, a caret and a suggestion, and exit code 1.
     let o = mocapdb(&["query", &s(&db), "MATCH take[30:90] WITH dwt"]);
     let (_, err) = text(&o);
@@ -341,7 +338,8 @@ fn query_prints_stable_json_and_csv() {
     assert!(m["distance"].is_number() && m["score"].is_number());
     assert_eq!(m["cluster"], 0);
     assert!(m["medoid"].is_boolean());
-    assert_eq!(v["stats"]["plan"], "index");
+    // One 10 s take: the planner's estimate picks the scan here.
+    assert_eq!(v["stats"]["plan"], "scan");
     for k in [
         "candidates",
         "lower_bounds",

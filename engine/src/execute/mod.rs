@@ -378,96 +378,158 @@ impl MotionDb {
 
     fn explain(&self, session: &Session, m: &q::Match, analyze: bool) -> Result<Output> {
         let req = self.request(session, m)?;
-        let plan = req.resolved_plan();
+        let (plan, chosen_by) = self.choose_plan(&req)?;
+        // The estimate is printed for forced plans too: what the planner would have weighed.
+        let e = match chosen_by {
+            Some(e) => e,
+            None => crate::planner::estimate(
+                &req,
+                &self.scope_stats(&req)?,
+                self.config()?.segment_frames,
+            ),
+        };
         let n = req.range.len();
         let lens = crate::matching::lengths(n, req.spec.measure, req.spec.stretch);
-        let mut lines = vec![
-            format!("{m}"),
-            match plan {
-                Plan::Index => format!(
-                    "plan: index (segment MBRs of {} frames; superblocks -> groups -> windows), space {}",
-                    self.config()?.segment_frames,
-                    req.space.name()
-                ),
-                _ => format!(
-                    "plan: sequential scan{}, space {}",
-                    if req.space == FeatureSpace::Angles && req.plan == Plan::Auto {
-                        " (angles are not indexed)"
-                    } else {
-                        ""
-                    },
-                    req.space.name()
-                ),
-            },
-            format!(
-                "  measure {:?}, k = {}, window lengths {}..={}, {} EXCLUDE clause(s)",
-                req.spec.measure,
-                req.spec.k,
-                lens.start(),
-                lens.end(),
-                req.exclude_areas.len() + req.exclude_clips.len()
-            ),
-        ];
-        // Estimates from the catalog alone: frame counts, no curve read.
-        let mut motions = 0;
-        let (mut windows, mut groups) = (0u64, 0u64);
-        let m_seg = self.config()?.segment_frames as u64;
-        for name in self.names()? {
-            if !req.in_scope(&name) {
-                continue;
-            }
-            let Some((_, _, doc)) = self.record(&name)? else {
-                continue;
-            };
-            motions += 1;
-            let frames = doc.frames as u64;
-            for l in lens.clone() {
-                windows += (frames + 1).saturating_sub(l as u64);
-            }
-            groups += frames.saturating_sub(*lens.start() as u64) / m_seg + 1;
-        }
-        lines.push(format!(
-            "  estimate: {motions} motion(s) in scope, about {windows} candidate windows{}",
-            if plan == Plan::Index {
-                format!(
-                    "; the index bounds {} superblocks of 8 segments first and opens only those that can beat the k-th match",
-                    groups.div_ceil(crate::segment::SUPER_SEGMENTS as u64)
-                )
-            } else {
-                "; the scan bounds every window (LB_Kim) before the cascade".to_string()
-            }
-        ));
-        if analyze {
+        let actual = if analyze {
             let clock = Instant::now();
             let r = self.run(&req)?;
-            let s = r.stats;
+            Some((r, clock.elapsed().as_secs_f64() * 1e3))
+        } else {
+            None
+        };
+        let act = |text: String| {
+            if analyze {
+                format!("  [actual: {text}]")
+            } else {
+                String::new()
+            }
+        };
+        let stats = actual.as_ref().map(|(r, _)| r.stats);
+        let costs = format!(
+            "index {:.3e}, scan {:.3e} column-frame comparisons",
+            e.index_cost, e.scan_cost
+        );
+        let mut lines = vec![
+            format!("{m}"),
+            match req.plan {
+                Plan::Auto => format!(
+                    "plan: {}, the cheaper by the cost estimate ({costs})",
+                    plan_name(plan)
+                ),
+                _ => format!(
+                    "plan: {}, forced by USING (the estimate: {costs})",
+                    plan_name(plan)
+                ),
+            },
+        ];
+        let within = req
+            .spec
+            .within
+            .map_or_else(|| "none".to_string(), |w| w.to_string());
+        lines.push(format!(
+            "top-k: k = {}, starts at least {} frames apart, WITHIN {within}{}",
+            req.spec.k,
+            n.div_ceil(2),
+            act(actual.as_ref().map_or_else(String::new, |(r, ms)| {
+                format!("{} matches in {ms:.1} ms", r.matches.len())
+            }))
+        ));
+        let mut depth = 1;
+        for (area, w) in &req.exclude_areas {
             lines.push(format!(
-                "  actual: {:.1} ms, {} motions searched ({} skipped), {} candidate windows, {} groups of which {} expanded, {} lower bounds, {} exact distances ({} abandoned), {} excluded, {:.2}% pruned, {} matches",
-                clock.elapsed().as_secs_f64() * 1e3,
-                r.searched,
-                r.skipped,
-                s.candidates,
-                s.groups,
-                s.expanded,
-                s.lower_bounds,
-                s.exact,
-                s.abandoned,
-                s.excluded,
-                s.pruned() * 100.0,
-                r.matches.len()
+                "{}exclude: body area {area} WITHIN {w}",
+                "  ".repeat(depth)
             ));
-            if plan == Plan::Index && s.groups > 0 {
-                // Each expanded group's windows span at most m + L_max frames: an upper bound
+        }
+        for c in &req.exclude_clips {
+            lines.push(format!(
+                "{}exclude: clip {}[{}:{}] WITHIN {}",
+                "  ".repeat(depth),
+                c.motion,
+                c.range.start,
+                c.range.end,
+                c.within
+            ));
+        }
+        if !req.exclude_areas.is_empty() || !req.exclude_clips.is_empty() {
+            if let (Some(s), Some(last)) = (stats, lines.last_mut()) {
+                last.push_str(&act(format!("{} candidates excluded", s.excluded)));
+            }
+            depth += 1;
+        }
+        let pad = "  ".repeat(depth);
+        let scope = format!(
+            "{}, {} motion(s), {} frames, ~{} windows of length {}..={}",
+            req.space.name(),
+            e.motions,
+            e.frames,
+            e.windows,
+            lens.start(),
+            lens.end()
+        );
+        let searched = actual.as_ref().map_or_else(String::new, |(r, _)| {
+            format!("{} searched, {} skipped", r.searched, r.skipped)
+        });
+        let exact = match req.spec.measure {
+            crate::matching::Measure::Euclid => "euclid".to_string(),
+            crate::matching::Measure::Dtw(b) => format!("dtw (band {})", b.radius(n)),
+            crate::matching::Measure::Lcss(b, eps) => {
+                format!("lcss (window {}, epsilon {eps})", b.radius(n))
+            }
+        };
+        let windows = |bounds: &str| {
+            format!(
+                "{pad}  windows: {bounds}, then exact {exact}; ~{:.1}% expected to compete{}",
+                e.competitive * 100.0,
+                act(stats.map_or_else(String::new, |s| format!(
+                    "{} windows, {} lower bounds, {} exact ({} abandoned), {:.2}% pruned",
+                    s.candidates,
+                    s.lower_bounds,
+                    s.exact,
+                    s.abandoned,
+                    s.pruned() * 100.0
+                )))
+            )
+        };
+        if plan == Plan::Index {
+            let built = if e.indexed {
+                ""
+            } else {
+                " (MBRs built for this query: the space is not indexed)"
+            };
+            lines.push(format!("{pad}index scan: {scope}{built}{}", act(searched)));
+            lines.push(format!(
+                "{pad}  superblocks: {} of {} segments, bounded against the query envelope",
+                e.groups.div_ceil(crate::segment::SUPER_SEGMENTS as u64),
+                crate::segment::SUPER_SEGMENTS
+            ));
+            lines.push(format!(
+                "{pad}  groups: {} segments of {} frames, ~{:.1}% expected to open{}",
+                e.groups,
+                e.segment_frames,
+                e.expanded * 100.0,
+                act(stats.map_or_else(String::new, |s| format!(
+                    "{} of {} opened",
+                    s.expanded, s.groups
+                )))
+            ));
+            lines.push(windows("LB_Kim, LB_Keogh, the window's own envelope"));
+            if let Some(s) = stats.filter(|s| s.groups > 0) {
+                // Each opened group's windows span at most m + L_max frames: an upper bound
                 // on the curve pages the query touched, as a share of the scope's.
+                let m_seg = e.segment_frames as u64;
                 let spans = s.expanded * (m_seg + *lens.end() as u64);
                 let frames = s.groups * m_seg;
                 lines.push(format!(
-                    "  curve data read: at most {:.1}% ({} of {} groups opened); every superblock's MBRs read",
+                    "curve data read: at most {:.1}% ({} of {} groups opened); every superblock's MBRs read",
                     (spans as f64 / frames.max(1) as f64 * 100.0).min(100.0),
                     s.expanded,
                     s.groups
                 ));
             }
+        } else {
+            lines.push(format!("{pad}sequential scan: {scope}{}", act(searched)));
+            lines.push(windows("LB_Kim, LB_Keogh (abandoning)"));
         }
         Ok(Output::Explain(lines))
     }
@@ -570,6 +632,13 @@ impl MotionDb {
             part.frame_count(),
             features.map_or(String::new(), |s| format!(", {} features", s.name()))
         )]))
+    }
+}
+
+fn plan_name(p: Plan) -> &'static str {
+    match p {
+        Plan::Index => "index",
+        _ => "sequential scan",
     }
 }
 

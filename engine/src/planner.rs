@@ -1,0 +1,205 @@
+//! Choosing the plan of a `MATCH` by a cost estimate from catalog statistics.
+//!
+//! The statistics come from the catalog records alone, no curve read: each motion in scope's
+//! frame count and whether MBRs of the space are stored. From them and the query (length `n`,
+//! window lengths, band `r`, `k`, the `EXCLUDE` clauses) both plans get a cost in the same
+//! unit: one column of one frame compared (the column count multiplies both alike).
+//!
+//! - `W` windows, `F` frames, `G = F / m` groups of `m`-frame segments, `B = 2 (n / m + 1)`
+//!   blocks per group bound; a DTW window costs `n (2r + 1)`, Euclid `n`.
+//! - The **competitive fraction** `c` is the share of windows whose distance can still beat
+//!   the k-th match: the accepted matches and their trivial-match neighbourhoods, and as many
+//!   again rejected by `EXCLUDE`: `c = min(1, 2 k' n / F)`, `k' = k (1 + number of EXCLUDE
+//!   clauses)`. The scan's cascade lets about that share reach the exact distance.
+//! - The index **expands** groups holding competitive windows, a segment's worth of neighbours
+//!   each: `e = min(1, 0.002 + c (1 + m / n))`.
+//! - `scan  = F + W (4 + n) + c W exact`: the envelope, LB_Kim and LB_Keogh on every window,
+//!   exact distances on the competitive ones.
+//! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
+//!   group bounds, then LB_Keogh and the window's own envelope on the expanded windows.
+//!
+//! The index wins when the scope is large next to `k n` (then `e` is tiny), and loses when
+//! nearly every window is competitive (a small take, a long query, many exclusions), where
+//! its bounds are pure overhead. The constants come from the measurements in
+//! docs/design.md 9.9 and 13; the estimate is a guide, and `USING INDEX | SCAN` overrides it.
+
+use crate::database::MotionDb;
+use crate::error::Result;
+use crate::features::FeatureSpace;
+use crate::matching::{Measure, lengths};
+use crate::search::{Plan, Request};
+
+/// The last scope's statistics, valid while its transaction is the newest.
+#[derive(Debug, Clone)]
+pub(crate) struct CachedStats {
+    key: (u64, FeatureSpace, Option<Vec<String>>),
+    stats: Vec<(u64, bool)>,
+}
+
+/// Catalog statistics and the two plans' estimated costs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Motions in scope.
+    pub motions: usize,
+    /// Their frames.
+    pub frames: u64,
+    /// Candidate windows (every window length counted).
+    pub windows: u64,
+    /// Segment groups the index bounds.
+    pub groups: u64,
+    /// Segment length of the database.
+    pub segment_frames: usize,
+    /// True if every motion in scope has stored MBRs of the space.
+    pub indexed: bool,
+    /// Share of windows expected to compete with the k-th match.
+    pub competitive: f64,
+    /// Share of groups the index is expected to expand.
+    pub expanded: f64,
+    /// Cost of the scan plan (column-frame comparisons).
+    pub scan_cost: f64,
+    /// Cost of the index plan.
+    pub index_cost: f64,
+}
+
+impl Estimate {
+    /// The cheaper plan.
+    pub fn cheaper(&self) -> Plan {
+        if self.index_cost < self.scan_cost {
+            Plan::Index
+        } else {
+            Plan::Scan
+        }
+    }
+}
+
+/// The estimate for `req` over motions of the given frame counts (and whether each has
+/// stored MBRs), with segments of `m` frames.
+pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
+    let n = req.range.len().max(1);
+    let lens = lengths(n, req.spec.measure, req.spec.stretch);
+    let frames: u64 = scope.iter().map(|s| s.0).sum();
+    let mut windows = 0u64;
+    let mut groups = 0u64;
+    for &(f, _) in scope {
+        for l in lens.clone() {
+            windows += (f + 1).saturating_sub(l as u64);
+        }
+        groups += f.saturating_sub(*lens.start() as u64) / m.max(1) as u64 + 1;
+    }
+    let exact_per_window = match req.spec.measure {
+        Measure::Euclid => n as f64,
+        Measure::Dtw(b) | Measure::Lcss(b, _) => (n * (2 * b.radius(n) + 1)) as f64,
+    };
+    let excludes = req.exclude_areas.len() + req.exclude_clips.len();
+    let k = (req.spec.k.max(1) * (1 + excludes)) as f64;
+    let (nf, mf, w, f) = (
+        n as f64,
+        m.max(1) as f64,
+        windows as f64,
+        frames.max(1) as f64,
+    );
+    let competitive = (2.0 * k * nf / f).min(1.0);
+    let expanded = (0.002 + competitive * (1.0 + mf / nf)).min(1.0);
+    let indexed = scope.iter().all(|s| s.1);
+    let blocks = 2.0 * (nf / mf + 1.0);
+    let scan_cost = f + w * (4.0 + nf) + competitive * w * exact_per_window;
+    let index_cost = if indexed { 0.0 } else { f }
+        + 1.125 * groups as f64 * blocks
+        + expanded * w * 2.0 * nf
+        + competitive * w * exact_per_window;
+    Estimate {
+        motions: scope.len(),
+        frames,
+        windows,
+        groups,
+        segment_frames: m,
+        indexed,
+        competitive,
+        expanded,
+        scan_cost,
+        index_cost,
+    }
+}
+
+impl MotionDb {
+    /// The catalog statistics of `req`'s scope: each motion's frame count and whether it has
+    /// stored MBRs of the space (`angles` never do).
+    pub fn scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
+        let mut out = Vec::new();
+        for name in self.names()? {
+            if !req.in_scope(&name) {
+                continue;
+            }
+            let Some((_, _, doc)) = self.record(&name)? else {
+                continue;
+            };
+            let stored = req.space != FeatureSpace::Angles && doc.has_mbrs(req.space.name());
+            out.push((doc.frames as u64, stored));
+        }
+        Ok(out)
+    }
+
+    /// [`MotionDb::scope_stats`] through a one-entry cache keyed by the committed transaction.
+    fn cached_scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
+        let key = (self.storage().meta().txn_id, req.space, req.scope.clone());
+        let mut cache = self.stats.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
+            return Ok(c.stats.clone());
+        }
+        let stats = self.scope_stats(req)?;
+        *cache = Some(CachedStats {
+            key,
+            stats: stats.clone(),
+        });
+        Ok(stats)
+    }
+
+    /// The plan `req` runs: the forced one (`USING`), or the cheaper by [`estimate`]; with the
+    /// estimate when one was made.
+    pub fn choose_plan(&self, req: &Request) -> Result<(Plan, Option<Estimate>)> {
+        if req.plan != Plan::Auto {
+            return Ok((req.plan, None));
+        }
+        let e = estimate(
+            req,
+            &self.cached_scope_stats(req)?,
+            self.config()?.segment_frames,
+        );
+        Ok((e.cheaper(), Some(e)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::FrameRange;
+
+    fn req(n: usize, k: usize) -> Request {
+        let mut r = Request::new("q", FrameRange { start: 0, end: n });
+        r.spec.k = k;
+        r
+    }
+
+    #[test]
+    fn a_large_scope_takes_the_index_and_a_crowded_one_the_scan() {
+        let big = vec![(10_000u64, true); 100];
+        assert_eq!(estimate(&req(120, 10), &big, 16).cheaper(), Plan::Index);
+        // One short take where every window competes: the bounds are pure overhead.
+        let small = [(1_900u64, true)];
+        let mut r = req(123, 10);
+        r.exclude_areas.push(("arms".into(), 0.05));
+        let e = estimate(&r, &small, 16);
+        assert_eq!(e.competitive, 1.0);
+        assert_eq!(e.cheaper(), Plan::Scan);
+    }
+
+    #[test]
+    fn unindexed_spaces_pay_for_their_mbrs_and_still_win_when_large() {
+        let scope = vec![(10_000u64, false); 100];
+        let e = estimate(&req(120, 10), &scope, 16);
+        assert!(!e.indexed);
+        assert_eq!(e.cheaper(), Plan::Index);
+        let tiny = [(200u64, false)];
+        assert_eq!(estimate(&req(60, 10), &tiny, 16).cheaper(), Plan::Scan);
+    }
+}
