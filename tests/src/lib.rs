@@ -8,6 +8,8 @@
 
 #![forbid(unsafe_code)]
 
+pub mod fuzz;
+
 use std::path::{Path, PathBuf};
 
 /// The `shared/` folder, or `None` (after printing why) when it is absent and not required.
