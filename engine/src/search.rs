@@ -118,6 +118,9 @@ pub struct Found {
     /// Why it matched: the score on each body part's columns alone, along the same alignment
     /// (the DTW path; Euclid's diagonal), best agreeing part first. Empty for LCSS.
     pub parts: Vec<(String, f64)>,
+    /// The same split by joint (the joints the query weights), best agreeing first: the last
+    /// ones are the joints that differ most. Empty for LCSS.
+    pub joints: Vec<(String, f64)>,
 }
 
 /// The answer of [`MotionDb::search`] and [`MotionDb::run`].
@@ -260,6 +263,7 @@ impl MotionDb {
         }
         let (found, stats) = run_plan(&q, &targets, &owned, &req.spec, plan, &exclusions);
         let parts_of = part_columns(&motion, &sels[0]);
+        let joints_of = joint_columns(&sels[0]);
         let clusters = req
             .cluster
             .filter(|_| !found.is_empty())
@@ -282,6 +286,14 @@ impl MotionDb {
                     m,
                     &req.spec,
                     &parts_of,
+                    &sels[0].scales,
+                ),
+                joints: split_by_part(
+                    &q,
+                    &targets[m.target],
+                    m,
+                    &req.spec,
+                    &joints_of,
                     &sels[0].scales,
                 ),
             })
@@ -500,6 +512,19 @@ fn part_columns(motion: &Motion, sel: &Selection) -> Vec<(String, Vec<usize>)> {
 /// Each part's score along the match's alignment: `sqrt(sum of its columns' squared
 /// differences over the path cells / (path cells * its weight))`, in the feature space's
 /// units, so parts compare with each other and with the match's score.
+/// The selection's columns grouped by joint (the name before the '.'), in column order.
+fn joint_columns(sel: &Selection) -> Vec<(String, Vec<usize>)> {
+    let mut out: Vec<(String, Vec<usize>)> = Vec::new();
+    for (k, name) in sel.names.iter().enumerate() {
+        let joint = name.split('.').next().unwrap_or(name);
+        match out.iter_mut().find(|(j, _)| j == joint) {
+            Some((_, cols)) => cols.push(k),
+            None => out.push((joint.to_string(), vec![k])),
+        }
+    }
+    out
+}
+
 fn split_by_part(
     q: &Query,
     target: &Target<'_>,

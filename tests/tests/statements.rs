@@ -340,6 +340,7 @@ fn matches_explain_themselves_by_body_part() {
         "{:?}",
         best.parts
     );
+    assert!(best.joints.iter().all(|(_, s)| *s == 0.0));
     for m in &r.matches[1..] {
         let names: Vec<&str> = m.parts.iter().map(|(n, _)| n.as_str()).collect();
         assert!(
@@ -350,6 +351,12 @@ fn matches_explain_themselves_by_body_part() {
             m.parts.windows(2).all(|w| w[0].1 <= w[1].1),
             "sorted best first"
         );
+        // The same split by joint: a part's score is a weighted RMS of its joints', so the
+        // worst joint differs at least as much as the worst part.
+        assert!(m.joints.len() > m.parts.len(), "{:?}", m.joints);
+        assert!(m.joints.windows(2).all(|w| w[0].1 <= w[1].1));
+        let worst_joint = m.joints[m.joints.len() - 1].1;
+        assert!(worst_joint >= m.parts[m.parts.len() - 1].1 * (1.0 - 1e-9));
         let (lo, hi) = (m.parts[0].1, m.parts[m.parts.len() - 1].1);
         assert!(
             lo <= m.score * (1.0 + 1e-6) && m.score <= hi * (1.0 + 1e-6),

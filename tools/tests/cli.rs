@@ -338,6 +338,10 @@ fn query_prints_stable_json_and_csv() {
     assert!(m["distance"].is_number() && m["score"].is_number());
     assert_eq!(m["cluster"], 0);
     assert!(m["medoid"].is_boolean());
+    assert!(
+        !m["joints"].as_array().unwrap().is_empty(),
+        "the split by joint"
+    );
     // One 10 s take: the planner's estimate picks the scan here.
     assert_eq!(v["stats"]["plan"], "scan");
     for k in [

@@ -7,7 +7,8 @@
 //! "lower_bounds":...,"exact":...,"pruned":0.98,"elapsed_ms":3.2}}`, ranges half-open; `cluster`
 //! and `medoid` are `null` without `CLUSTER`. Each match also carries `"parts": [{"part":
 //! "left_leg", "score": 0.01}, ...]`: its score on each body part's columns alone along the same
-//! alignment, best agreeing first (empty for LCSS).
+//! alignment, best agreeing first (empty for LCSS), and `"joints": [{"joint": "LeftFoot",
+//! "score": 0.02}, ...]`, the same split by joint.
 
 use mocapdb::database::Plan;
 use mocapdb::execute::Output;
@@ -69,6 +70,7 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 "cluster": m.cluster.map(|c| c.0),
                 "medoid": m.cluster.map(|c| c.1),
                 "parts": m.parts.iter().map(|(p, v)| json!({"part": p, "score": v})).collect::<Vec<_>>(),
+                "joints": m.joints.iter().map(|(j, v)| json!({"joint": j, "score": v})).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
             "stats": {
                 "plan": plan_name(r.plan),
@@ -118,13 +120,14 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 let cluster = m.cluster.map_or(String::new(), |(c, medoid)| {
                     format!("{c}{}", if medoid { " (medoid)" } else { "" })
                 });
-                // The two parts that differ most: what did not agree.
+                // The two parts and the joint that differ most: what did not agree.
                 let worst: Vec<String> = m
                     .parts
                     .iter()
                     .rev()
                     .take(2)
                     .map(|(p, v)| format!("{p} {v:.3}"))
+                    .chain(m.joints.last().map(|(j, v)| format!("joint {j} {v:.3}")))
                     .collect();
                 s.push_str(&format!(
                     "\n{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster:<11} {}",
