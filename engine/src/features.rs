@@ -403,7 +403,8 @@ fn rest_positions(skeleton: &Skeleton) -> Vec<Vec3> {
     out
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of the finite values of `v` (NaN if there are none).
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.retain(|x| x.is_finite());
     if v.is_empty() {
         return f64::NAN;

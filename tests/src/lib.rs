@@ -58,6 +58,15 @@ pub fn files_with_ext(dir: &Path, ext: &str) -> Vec<PathBuf> {
     out
 }
 
+/// A numeric knob from the environment (`default` when unset or unparsable): how the long
+/// forms of the crash, soak and fuzz-replay tests are asked for.
+pub fn knob(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 /// Property-test case count: `default`, or `MOCAPDB_PROPTEST_CASES` when set (the knob for
 /// longer runs; `.ci/run` keeps the defaults so CI stays bounded).
 pub fn proptest_cases(default: u32) -> u32 {

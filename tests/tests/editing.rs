@@ -10,13 +10,7 @@ use mocapdb::execute::{Output, Session};
 use mocapdb::{FrameRange, Motion, synthetic};
 use mocapdb_storage::Database;
 use mocapdb_storage::sim::{CrashBackend, SimRng};
-
-fn knob(name: &str, default: u64) -> u64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+use mocapdb_tests::knob;
 
 /// The query take (a 4 s walk-like synthetic take) and copies of its frames [30:90) under
 /// known time warps: scale 1.2, scale 0.85 and a keyed warp, each its own motion.

@@ -73,10 +73,7 @@ fn mutate(rng: &mut SimRng, input: &[u8]) -> Vec<u8> {
 }
 
 fn replay(target: &str, body: fn(&[u8])) {
-    let rounds: u64 = std::env::var("MOCAPDB_FUZZ_REPLAY")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
+    let rounds = mocapdb_tests::knob("MOCAPDB_FUZZ_REPLAY", 2000);
     let corpus = seeds(target);
     for s in &corpus {
         body(s);

@@ -21,14 +21,8 @@ use mocapdb::{FeatureSpace, FrameRange, Motion, synthetic};
 use mocapdb_storage::Database;
 use mocapdb_storage::compact::copy_live;
 use mocapdb_storage::sim::{CrashBackend, SimRng};
+use mocapdb_tests::knob;
 use std::collections::BTreeMap;
-
-fn knob(name: &str, default: u64) -> u64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// One undoable edit in the model: what it touched, before and after.
 #[derive(Debug, Clone, PartialEq)]

@@ -249,22 +249,7 @@ fn import_then_query_from_the_command_line() {
 }
 
 fn shell(db: &Path, home: &Path, script: &str) -> Output {
-    use std::io::Write;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
-        .args(["shell", &db.to_string_lossy()])
-        .env("HOME", home)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(script.as_bytes())
-        .unwrap();
-    child.wait_with_output().unwrap()
+    shell_in(home, db, script)
 }
 
 #[test]

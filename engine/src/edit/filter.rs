@@ -57,16 +57,7 @@ pub fn moving_average(curve: &[f32], range: FrameRange, width: usize) -> Vec<f64
 
 /// Centred running median over `width` frames: removes spikes, keeps steps.
 pub fn median(curve: &[f32], range: FrameRange, width: usize) -> Vec<f64> {
-    window_map(curve, range, width, |w| {
-        let mut v = w.to_vec();
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    })
+    window_map(curve, range, width, |w| crate::features::median(w.to_vec()))
 }
 
 fn window_map(
