@@ -18,6 +18,10 @@
 //! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
 //!   group bounds, then LB_Keogh and the window's own envelope on the expanded windows.
 //!
+//! A space that is not indexed in the whole scope (`angles`, whose MBRs are not stored) runs
+//! the scan whatever the estimate; `USING INDEX` still builds its MBRs for the query, and the
+//! estimate then includes that pass.
+//!
 //! The index wins when the scope is large next to `k n` (then `e` is tiny), and loses when
 //! nearly every window is competitive (a small take, a long query, many exclusions), where
 //! its bounds are pure overhead. The constants come from the measurements in
@@ -62,9 +66,10 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// The cheaper plan.
+    /// The plan `Plan::Auto` runs: the scan when the space is not indexed in the whole scope
+    /// (`angles`, or records written before the index), else the cheaper plan.
     pub fn cheaper(&self) -> Plan {
-        if self.index_cost < self.scan_cost {
+        if self.indexed && self.index_cost < self.scan_cost {
             Plan::Index
         } else {
             Plan::Scan
@@ -194,12 +199,14 @@ mod tests {
     }
 
     #[test]
-    fn unindexed_spaces_pay_for_their_mbrs_and_still_win_when_large() {
+    fn unindexed_spaces_run_the_scan_whatever_the_estimate() {
         let scope = vec![(10_000u64, false); 100];
         let e = estimate(&req(120, 10), &scope, 16);
         assert!(!e.indexed);
-        assert_eq!(e.cheaper(), Plan::Index);
-        let tiny = [(200u64, false)];
-        assert_eq!(estimate(&req(60, 10), &tiny, 16).cheaper(), Plan::Scan);
+        assert!(
+            e.index_cost < e.scan_cost,
+            "a forced index would still pay off"
+        );
+        assert_eq!(e.cheaper(), Plan::Scan);
     }
 }

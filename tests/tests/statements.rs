@@ -76,8 +76,7 @@ fn match_clauses_reach_the_engine() {
         };
         assert_eq!(got.plan, expected);
     }
-    // Angles have no stored MBRs: on this small scope building them costs more than the
-    // index saves, and the planner scans.
+    // Angles have no stored MBRs: an unindexed space runs the scan.
     assert_eq!(
         matches(&db, "MATCH take0[40:100] ON angles").plan,
         Plan::Scan
@@ -289,6 +288,11 @@ fn explain_shows_the_plan_the_estimate_and_with_analyze_the_counts() {
         index
             .iter()
             .any(|l| l.starts_with("curve data read: at most"))
+    );
+    let auto = lines("EXPLAIN MATCH take0[40:100] ON angles");
+    assert!(
+        auto[1].starts_with("plan: sequential scan (angles is not indexed in this scope"),
+        "{auto:?}"
     );
     let excluded = lines("EXPLAIN MATCH take0[40:100] EXCLUDE arms WITHIN 0.1");
     assert!(

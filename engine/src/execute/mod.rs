@@ -412,6 +412,11 @@ impl MotionDb {
         let mut lines = vec![
             format!("{m}"),
             match req.plan {
+                Plan::Auto if !e.indexed => format!(
+                    "plan: {} ({} is not indexed in this scope; the estimate: {costs})",
+                    plan_name(plan),
+                    req.space.name()
+                ),
                 Plan::Auto => format!(
                     "plan: {}, the cheaper by the cost estimate ({costs})",
                     plan_name(plan)
