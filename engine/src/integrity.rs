@@ -64,6 +64,20 @@ pub fn check_file(path: &Path, quick: bool) -> CheckReport {
     report
 }
 
+/// The full check of an open database (any backend, in memory too): the storage checker,
+/// then the motions and the history's saved records against their MBRs.
+pub fn check_db(db: &MotionDb) -> CheckReport {
+    let mut report = CheckReport {
+        storage: db.storage().check(),
+        motions: 0,
+        segments: 0,
+    };
+    if report.storage.is_clean() {
+        check_motions(db, &mut report);
+    }
+    report
+}
+
 fn problem(report: &mut CheckReport, motion: &str, message: String) {
     report.storage.problems.push(Problem {
         page: None,

@@ -548,3 +548,34 @@ fn the_checker_verifies_the_saved_records_of_the_history() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The index is updated in the edit's transaction: a MATCH right after, on the index plan,
+/// answers exactly what a fresh database of the edited motions answers on the scan plan.
+#[test]
+fn a_match_right_after_an_edit_sees_the_new_curves() {
+    let (take, _, copies) = oracle_motions();
+    let db = db_with(&[&take, &copies[0].0, &copies[1].0, &copies[2].0]);
+    let mut s = Session::new();
+    matches(&db, &mut s, "MATCH query[30:90] STRETCH 25% LIMIT 3");
+    run(
+        &db,
+        &mut s,
+        "EDIT query[30:90] SET displace(legs, keys = (60: 20)), timewarp(scale = 1.1) REPLICATE TO $last",
+    );
+    let got = matches(
+        &db,
+        &mut s,
+        "MATCH query[20:80] STRETCH 25% LIMIT 4 USING INDEX",
+    );
+    let fresh = MotionDb::in_memory().unwrap();
+    for n in db.names().unwrap() {
+        fresh.insert(&db.load(&n).unwrap().unwrap()).unwrap();
+    }
+    let want = matches(
+        &fresh,
+        &mut Session::new(),
+        "MATCH query[20:80] STRETCH 25% LIMIT 4 USING SCAN",
+    );
+    assert_eq!(got, want);
+    assert!(mocapdb::integrity::check_db(&db).is_clean());
+}

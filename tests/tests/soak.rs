@@ -5,7 +5,8 @@
 //!   database equals the model either before or after the interrupted step, exactly);
 //! - every MATCH equals the model's answer (the scan plan over a fresh database of the model's
 //!   motions, itself property-tested against brute force);
-//! - the checker finds the file clean.
+//! - the full checker finds the file clean (storage, and every motion and saved record
+//!   against its MBRs).
 //!
 //! Bounded for CI by `MOCAPDB_SOAK_STEPS` (default 150) and `MOCAPDB_SOAK_SEED` (default 1);
 //! e.g. `MOCAPDB_SOAK_STEPS=5000 cargo test --release -p mocapdb-tests --test soak -- --nocapture`.
@@ -354,7 +355,7 @@ fn soak() {
             matches_model(&db, &model),
             "step {step} {kind}: the database differs from the model"
         );
-        let report = db.storage().check();
+        let report = mocapdb::integrity::check_db(&db);
         assert!(report.is_clean(), "step {step} {kind}: {report:#?}");
     }
     eprintln!(
