@@ -202,7 +202,7 @@ fn verify(
             .problems
             .first()
             .map_or_else(String::new, |p| p.to_string());
-        return Err(Error::InvalidMotion(format!(
+        return Err(Error::Request(format!(
             "the compacted copy of {} failed the check ({} problem(s), first: {first}); the \
              original is unchanged",
             path.display(),
@@ -245,7 +245,7 @@ fn verify(
         let (a, before_ms) = run(&old)?;
         let (b, after_ms) = run(&new)?;
         if a != b {
-            return Err(Error::InvalidMotion(format!(
+            return Err(Error::Request(format!(
                 "MATCH {name}[0:{n}] answers differently on the compacted copy; the original \
                  is unchanged"
             )));

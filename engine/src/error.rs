@@ -57,6 +57,10 @@ pub enum Error {
     InvalidMotion(String),
     /// An edit that cannot be carried out as given.
     Edit(String),
+    /// A request that cannot be carried out as given: a statement's reference to a result set
+    /// or match that does not exist, weights that select nothing, a picture that cannot be
+    /// drawn, a compaction whose copy failed its check.
+    Request(String),
     /// A half-open frame range that does not fit the motion.
     FrameRange {
         /// First frame of the range.
@@ -116,6 +120,7 @@ impl fmt::Display for Error {
             Error::InvalidSkeleton(m) => write!(f, "invalid skeleton: {m}"),
             Error::InvalidMotion(m) => write!(f, "invalid motion: {m}"),
             Error::Edit(m) => write!(f, "cannot edit: {m}"),
+            Error::Request(m) => f.write_str(m),
             Error::FrameRange { start, end, frames } => write!(
                 f,
                 "frame range [{start}:{end}) does not fit a motion of {frames} frames \

@@ -63,7 +63,7 @@ impl Session {
         n.checked_sub(1)
             .and_then(|i| self.requests.get(i))
             .ok_or_else(|| {
-                Error::InvalidMotion(format!(
+                Error::Request(format!(
                     "no result set {set}: this session has {} (each MATCH adds one)",
                     self.requests.len()
                 ))
@@ -79,7 +79,7 @@ impl Session {
         n.checked_sub(1)
             .and_then(|i| self.results.get(i))
             .ok_or_else(|| {
-                Error::InvalidMotion(format!(
+                Error::Request(format!(
                     "no result set {set}: this session has {} (each MATCH adds one)",
                     self.results.len()
                 ))
@@ -261,7 +261,7 @@ impl MotionDb {
                 .ok_or_else(|| {
                     at(
                         &clip.span,
-                        Error::InvalidMotion(format!(
+                        Error::Request(format!(
                             "result set {set} has {} match(es), not {k}",
                             r.matches.len()
                         )),
@@ -282,9 +282,7 @@ impl MotionDb {
             }
             // Answered above; kept exhaustive rather than panicking.
             q::Source::Result(..) => {
-                return Err(Error::InvalidMotion(
-                    "a result reference was not resolved".into(),
-                ));
+                return Err(Error::Request("a result reference was not resolved".into()));
             }
         };
         let range = match clip.range {
@@ -359,7 +357,7 @@ impl MotionDb {
                     let (ClipSource::Stored(name), range) = self.clip(session, clip)? else {
                         return Err(at(
                             &clip.span,
-                            Error::InvalidMotion(
+                            Error::Request(
                                 "EXCLUDE takes a stored motion's clip, not a file".into(),
                             ),
                         ));
@@ -567,10 +565,10 @@ impl MotionDb {
     fn import_files(&self, pattern: &str, name: Option<&q::Name>) -> Result<Output> {
         let paths = expand(pattern)?;
         if paths.is_empty() {
-            return Err(Error::InvalidMotion(format!("no file matches '{pattern}'")));
+            return Err(Error::Request(format!("no file matches '{pattern}'")));
         }
         if name.is_some() && paths.len() > 1 {
-            return Err(Error::InvalidMotion(format!(
+            return Err(Error::Request(format!(
                 "AS names one motion, but '{pattern}' matches {} files",
                 paths.len()
             )));
@@ -609,7 +607,7 @@ impl MotionDb {
         let motion = match source {
             ClipSource::Stored(n) => self
                 .load(&n)?
-                .ok_or_else(|| Error::InvalidMotion(format!("{n} vanished")))?,
+                .ok_or_else(|| Error::Request(format!("{n} vanished")))?,
             ClipSource::External(m) => *m,
         };
         let part = motion.slice(range, motion.name())?;
@@ -622,12 +620,10 @@ impl MotionDb {
             (Some("csv"), _) => write_table(&part, features, path, Table::Csv)?,
             (Some("json"), _) => write_table(&part, features, path, Table::Json)?,
             (Some("bvh"), Some(_)) => {
-                return Err(Error::InvalidMotion(
-                    "FEATURES export writes .csv files".into(),
-                ));
+                return Err(Error::Request("FEATURES export writes .csv files".into()));
             }
             _ => {
-                return Err(Error::InvalidMotion(format!(
+                return Err(Error::Request(format!(
                     "cannot export to '{to}': use a .bvh, .csv or .json file"
                 )));
             }

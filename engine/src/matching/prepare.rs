@@ -44,7 +44,7 @@ pub fn resolve_weights(
     let parts = BodyParts::resolve(skeleton);
     for (pattern, value) in &spec.entries {
         if !(value.is_finite() && *value >= 0.0) {
-            return Err(Error::InvalidMotion(format!(
+            return Err(Error::Request(format!(
                 "weight of '{pattern}' must be a finite number >= 0, got {value}"
             )));
         }
@@ -120,7 +120,7 @@ pub fn select(matrix: &FeatureMatrix, weights: &[f32]) -> Result<Selection> {
         }
     }
     if names.is_empty() {
-        return Err(Error::InvalidMotion(
+        return Err(Error::Request(
             "every weight is 0: nothing to compare".into(),
         ));
     }
@@ -156,7 +156,7 @@ pub fn series(matrix: &FeatureMatrix, sel: &Selection) -> Option<Series> {
 pub fn query(matrix: &FeatureMatrix, range: FrameRange, sel: &Selection) -> Result<Query> {
     let range = FrameRange::new(range.start, range.end, matrix.frame_count())?;
     if range.len() < 4 {
-        return Err(Error::InvalidMotion(format!(
+        return Err(Error::Request(format!(
             "a query needs at least 4 frames, [{}:{}) has {}",
             range.start,
             range.end,
@@ -164,7 +164,7 @@ pub fn query(matrix: &FeatureMatrix, range: FrameRange, sel: &Selection) -> Resu
         )));
     }
     let full = series(matrix, sel)
-        .ok_or_else(|| Error::InvalidMotion("the query lacks its own columns".into()))?;
+        .ok_or_else(|| Error::Request("the query lacks its own columns".into()))?;
     Ok(Query {
         series: Series::new(
             full.width,

@@ -31,7 +31,7 @@ pub fn write(canvas: &Canvas, path: &Path) -> Result<()> {
         "png" => png::encode(canvas)?,
         "svg" => svg::encode(canvas).into_bytes(),
         _ => {
-            return Err(Error::InvalidMotion(format!(
+            return Err(Error::Request(format!(
                 "{}: a picture is written as .png or .svg",
                 path.display()
             )));

@@ -14,7 +14,7 @@ fn paint(c: Rgb) -> Paint<'static> {
 /// The canvas as PNG bytes.
 pub fn encode(canvas: &Canvas) -> Result<Vec<u8>> {
     let mut pm = Pixmap::new(canvas.width.max(1), canvas.height.max(1))
-        .ok_or_else(|| Error::InvalidMotion("a picture of zero or enormous size".into()))?;
+        .ok_or_else(|| Error::Request("a picture of zero or enormous size".into()))?;
     pm.fill(Color::WHITE);
     let id = Transform::identity();
     for s in &canvas.shapes {
@@ -49,7 +49,7 @@ pub fn encode(canvas: &Canvas) -> Result<Vec<u8>> {
         }
     }
     pm.encode_png()
-        .map_err(|e| Error::InvalidMotion(format!("cannot encode the PNG: {e}")))
+        .map_err(|e| Error::Request(format!("cannot encode the PNG: {e}")))
 }
 
 fn polyline(pm: &mut Pixmap, points: &[(f32, f32)], color: Rgb, width: f32) {

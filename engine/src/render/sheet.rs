@@ -132,10 +132,10 @@ fn forward(p: &[Vec3], body: &crate::features::BodyFrame) -> [f64; 3] {
 pub fn sheet(rows: &[Row], options: &SheetOptions) -> Result<Sheet> {
     let reference = rows
         .first()
-        .ok_or_else(|| Error::InvalidMotion("nothing to render".into()))?;
+        .ok_or_else(|| Error::Request("nothing to render".into()))?;
     let n = reference.times.len();
     if n == 0 || rows.iter().any(|r| r.times.len() != n) {
-        return Err(Error::InvalidMotion(
+        return Err(Error::Request(
             "every row needs one time per reference frame".into(),
         ));
     }
