@@ -18,6 +18,8 @@
 //! assert_eq!(mbrs.bounds(2, 0), (7.0, 7.0));
 //! ```
 
+pub mod greedy;
+
 use crate::distance::Series;
 
 /// The default segment length in frames (chosen by measurement; see `docs/design.md` 9.8).
