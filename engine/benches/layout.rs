@@ -29,7 +29,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if motions.is_empty() {
         println!("SKIPPED the CMU takes: ../shared/mocap is missing; generated takes instead");
         for seed in 0..20 {
-            let cfg = mocapdb::synthetic::Config { seconds: 60.0, seed, ..Default::default() };
+            let cfg = mocapdb::synthetic::Config {
+                seconds: 60.0,
+                seed,
+                ..Default::default()
+            };
             motions.push(mocapdb::synthetic::generate(&cfg).motion);
         }
     }
@@ -40,7 +44,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let f = MotionFeatures::compute(mo);
             let x = f.get(FeatureSpace::Rotations);
             let cols: Vec<&[f32]> = (0..x.columns().len()).map(|c| x.column(c)).collect();
-            (Segments::of_columns(&cols, m), x.frame_count() * x.columns().len() * 4)
+            (
+                Segments::of_columns(&cols, m),
+                x.frame_count() * x.columns().len() * 4,
+            )
         })
         .collect();
     let raw: usize = segs.iter().map(|s| s.1).sum();
@@ -123,8 +130,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| layout | file | / raw features | build | read every MBR (median of 5) |");
     println!("|---|---:|---:|---:|---:|");
     for (name, path, build, read) in [
-        ("paper: 2-D R-tree, channels along time", &paper, paper_build, median(paper_read)),
-        ("mocapdb: one MBR blob per motion", &ours, ours_build, median(ours_read)),
+        (
+            "paper: 2-D R-tree, channels along time",
+            &paper,
+            paper_build,
+            median(paper_read),
+        ),
+        (
+            "mocapdb: one MBR blob per motion",
+            &ours,
+            ours_build,
+            median(ours_read),
+        ),
     ] {
         println!(
             "| {name} | {:.1} MiB | {:.1}% | {:.0} ms | {read:.1} ms |",

@@ -29,7 +29,9 @@ fn main() {
         .motion,
     );
     println!("{} takes, rotations, default weights", motions.len());
-    println!("| m | segments | greedy area / equal area (median) | best | worst | greedy split time per 1000 frames (median) |");
+    println!(
+        "| m | segments | greedy area / equal area (median) | best | worst | greedy split time per 1000 frames (median) |"
+    );
     println!("|---:|---:|---:|---:|---:|---:|");
     for m in [8usize, 16, 32] {
         let (mut ratios, mut times, mut segs) = (Vec::new(), Vec::new(), 0);
