@@ -107,7 +107,7 @@ pub fn compact_file(
         });
     }
     let src = Database::open(path)?;
-    let before = figures(path, &src)?;
+    let before = figures(path, &src, None)?;
     let scratch = scratch_path(&target);
     remove_if_present(&scratch)?;
     let copied = {
@@ -116,7 +116,7 @@ pub fn compact_file(
         copy_live(&src, &dst, keep, progress)?
     };
     let result = verify(path, &src, &scratch, options);
-    let samples = match result {
+    let (samples, free_after) = match result {
         Ok(s) => s,
         Err(e) => {
             let _ = std::fs::remove_file(&scratch);
@@ -125,7 +125,8 @@ pub fn compact_file(
     };
     let after = {
         let dst = Database::open_read_only(&scratch)?;
-        figures(&scratch, &dst)?
+        // The verification's check already counted the copy's free pages.
+        figures(&scratch, &dst, Some(free_after))?
     };
     std::fs::rename(&scratch, &target).map_err(|source| Error::Io {
         path: target.clone(),
@@ -170,31 +171,36 @@ fn sync_dir(target: &Path) -> Result<()> {
         .map_err(|source| Error::Io { path: dir, source })
 }
 
-fn figures(path: &Path, db: &Database) -> Result<FileFigures> {
+/// A file's figures; `free` if already counted, else the storage check counts it.
+fn figures(path: &Path, db: &Database, free: Option<u64>) -> Result<FileFigures> {
     let bytes = std::fs::metadata(path)
         .map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?
         .len();
-    let report = db.check();
+    let free_pages = match free {
+        Some(f) => f,
+        None => db.check().free,
+    };
     let meta = db.meta();
     Ok(FileFigures {
         bytes,
         pages: meta.page_count,
-        free_pages: report.free,
+        free_pages,
         catalog_height: meta.catalog.height,
         rtree: db.begin_read().rtree_shape()?,
     })
 }
 
-/// The full check of the new file, then the sample queries on both.
+/// The full check of the new file, then the sample queries on both; returns the samples and
+/// the copy's free-page count from its check.
 fn verify(
     path: &Path,
     src: &Database,
     scratch: &Path,
     options: CompactOptions,
-) -> Result<Vec<Sample>> {
+) -> Result<(Vec<Sample>, u64)> {
     let report = check_file(scratch, false);
     if !report.is_clean() {
         let first = report
@@ -257,5 +263,5 @@ fn verify(
             matches: a.len(),
         });
     }
-    Ok(samples)
+    Ok((samples, report.storage.free))
 }

@@ -579,3 +579,29 @@ fn a_match_right_after_an_edit_sees_the_new_curves() {
     assert_eq!(got, want);
     assert!(mocapdb::integrity::check_db(&db).is_clean());
 }
+
+/// A tree built by hand may pick match 0, which the parser never produces: an error, not an
+/// underflow.
+#[test]
+fn a_hand_built_pick_of_match_zero_is_an_error() {
+    use mocapdb_query as q;
+    let (take, _, copies) = oracle_motions();
+    let db = db_with(&[&take, &copies[0].0]);
+    let mut s = Session::new();
+    matches(&db, &mut s, "MATCH query[30:90] STRETCH 25% LIMIT 1");
+    let q::Statement::Edit(mut e) =
+        q::parse_statement("EDIT query[30:90] SET smooth(sigma = 2) REPLICATE TO $last[1]")
+            .unwrap()
+    else {
+        panic!()
+    };
+    if let Some(r) = e.replicate.as_mut() {
+        r.picks = Some(vec![0]);
+    }
+    let err = db
+        .execute_in(&mut s, &q::Statement::Edit(e))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not 0"), "{err}");
+    assert!(db.history().unwrap().is_empty());
+}

@@ -61,27 +61,30 @@ impl MotionDb {
     ) -> Result<(Vec<Target>, Alignment)> {
         let result = session.get(r.set).map_err(|e| at(&r.span, e))?;
         let req = session.request(r.set).map_err(|e| at(&r.span, e))?;
-        let picks: Vec<usize> = match &r.picks {
-            None => (0..result.matches.len()).collect(),
-            Some(p) => p.iter().map(|&k| k as usize - 1).collect(),
+        // 1-based match numbers; a tree built by hand may hold 0, which matches nothing.
+        let picks: Vec<u64> = match &r.picks {
+            None => (1..=result.matches.len() as u64).collect(),
+            Some(p) => p.clone(),
         };
         let mut chosen = Vec::new();
-        for (n, &i) in picks.iter().enumerate() {
-            let m = result.matches.get(i).ok_or_else(|| {
-                at(
-                    &r.span,
-                    Error::Edit(format!(
-                        "result set {} has {} match(es), not {}",
-                        r.set,
-                        result.matches.len(),
-                        i + 1
-                    )),
-                )
-            })?;
-            if picks[..n].contains(&i) {
+        for (n, &k) in picks.iter().enumerate() {
+            let m = (k as usize)
+                .checked_sub(1)
+                .and_then(|i| result.matches.get(i))
+                .ok_or_else(|| {
+                    at(
+                        &r.span,
+                        Error::Edit(format!(
+                            "result set {} has {} match(es), not {k}",
+                            r.set,
+                            result.matches.len()
+                        )),
+                    )
+                })?;
+            if picks[..n].contains(&k) {
                 return Err(at(
                     &r.span,
-                    Error::Edit(format!("match {} is picked twice", i + 1)),
+                    Error::Edit(format!("match {k} is picked twice")),
                 ));
             }
             chosen.push(m);
