@@ -204,7 +204,7 @@ impl MotionDb {
                 } else {
                     "has changed (deleted and re-imported?)"
                 };
-                return Err(Error::Edit(format!(
+                return Err(Error::Request(format!(
                     "cannot undo edit {}: motion '{name}' {what} since; restore it first",
                     last.id
                 )));
