@@ -290,6 +290,32 @@ fn statements_over_missing_motions_and_frames_are_refused() {
             "EDIT walk[0:30] SET smooth(sigma = nan)",
             "expected a number",
         ),
+        // Parameters that would take unbounded memory or time are refused, not attempted.
+        ("EDIT walk[0:30] SET smooth(sigma = 1e9)", "above the limit"),
+        (
+            "EDIT walk[0:30] SET filter(median = 999999)",
+            "the limit is 1001",
+        ),
+        (
+            "EDIT walk[0:30] SET timewarp(scale = 1e300)",
+            "beyond the limits",
+        ),
+        (
+            "EDIT walk[0:30] SET timewarp(keys = (10: 1e12))",
+            "beyond the limits",
+        ),
+        (
+            "EDIT walk[0:30] SET timewarp(keys = (10: 1e30))",
+            "run forward",
+        ),
+        (
+            "EDIT walk[0:30] SET effort(bands = (1), timing = 1e12)",
+            "beyond the limits",
+        ),
+        (
+            "EDIT walk[0:30] SET waveshape(gain = 1e300)",
+            "not a finite number",
+        ),
     ] {
         let stmt = stmt.replace("'x.", &format!("'{}/x.", d.display()));
         refused(&db, &stmt, want, &mut tried);

@@ -605,3 +605,23 @@ fn a_hand_built_pick_of_match_zero_is_an_error() {
     assert!(err.contains("not 0"), "{err}");
     assert!(db.history().unwrap().is_empty());
 }
+
+/// An alignment that would need an enormous DTW matrix is refused before it is allocated.
+#[test]
+fn a_blend_too_long_to_align_is_refused() {
+    let long = synthetic::generate(&synthetic::Config {
+        seconds: 300.0,
+        fps: 30.0,
+        seed: 4,
+        name: "long".into(),
+        ..Default::default()
+    })
+    .motion;
+    let db = db_with(&[&long]);
+    let err = db
+        .execute_text("EDIT long[0:8000] SET blend(head, clip = long[0:8000])")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("DTW cells"), "{err}");
+    assert!(db.history().unwrap().is_empty());
+}

@@ -214,3 +214,15 @@ fn render_statements_write_files_and_report_them() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_sheet_refuses_more_rows_than_it_holds() {
+    let (db, req) = setup();
+    let result = db.run(&req).unwrap();
+    let one = db.match_rows(&req, &result).unwrap().remove(0);
+    let rows = vec![one; mocapdb::render::sheet::MAX_ROWS + 1];
+    let err = sheet(&rows, &SheetOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("more than a sheet holds"), "{err}");
+}

@@ -5,6 +5,9 @@ use crate::distance::{Series, dtw_path};
 use crate::error::{Error, Result};
 use crate::motion::{FrameRange, Motion};
 
+/// The largest DTW matrix an alignment may fill (cells of 8 bytes: 400 MB).
+pub const MAX_ALIGNMENT_CELLS: usize = 50_000_000;
+
 /// For each blended channel (by index into `motion`), the clip's values aligned to the frames
 /// of `range`: frame `j` of the range gets the mean of the clip frames the DTW path pairs
 /// with it.
@@ -41,6 +44,15 @@ pub fn aligned_clip(
         end: clip.frame_count(),
     };
     let source = rows(clip, &clip_cols, whole);
+    let cells = range.len().saturating_mul(clip.frame_count());
+    if cells > MAX_ALIGNMENT_CELLS {
+        return Err(Error::Edit(format!(
+            "aligning a clip of {} frames to a range of {} would take {cells} DTW cells (the \
+             limit is {MAX_ALIGNMENT_CELLS}): blend a shorter clip or range",
+            clip.frame_count(),
+            range.len()
+        )));
+    }
     let radius = range.len().max(clip.frame_count());
     let (_, path) = dtw_path(target.view(), source.view(), radius)
         .ok_or_else(|| Error::Edit("the blended clip cannot be aligned".into()))?;

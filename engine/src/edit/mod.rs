@@ -145,6 +145,12 @@ pub struct Step {
     pub targets: Vec<String>,
 }
 
+/// The largest Gaussian sigma, in frames (its kernel spans 6 sigma).
+pub const MAX_SIGMA: f64 = 1000.0;
+
+/// The widest median or moving-average window, in frames.
+pub const MAX_FILTER_WIDTH: usize = 1001;
+
 /// Frames over which an edit fades in (and out) at each end of a range of `len` frames.
 pub fn fade_frames(len: usize) -> usize {
     (len / 8).clamp(1, 8)
@@ -320,13 +326,28 @@ fn new_values(
             Err(Error::Edit(format!("{what} must be a number > 0, got {x}")))
         }
     };
+    // Bounds that keep a hostile parameter from taking unbounded memory or time.
+    let width = |what: &str, w: usize| {
+        if (1..=MAX_FILTER_WIDTH).contains(&w) {
+            Ok(w)
+        } else {
+            Err(Error::Edit(format!(
+                "a {what} window of {w} frames: the limit is {MAX_FILTER_WIDTH}"
+            )))
+        }
+    };
     Ok(match op {
         Op::Smooth(sigma) => {
             positive("smooth's sigma", *sigma)?;
+            if *sigma > MAX_SIGMA {
+                return Err(Error::Edit(format!(
+                    "smooth's sigma of {sigma} frames is above the limit of {MAX_SIGMA}"
+                )));
+            }
             filter::gaussian(curve, range, *sigma)
         }
-        Op::Median(w) => filter::median(curve, range, *w),
-        Op::Average(w) => filter::moving_average(curve, range, *w),
+        Op::Median(w) => filter::median(curve, range, width("median", *w)?),
+        Op::Average(w) => filter::moving_average(curve, range, width("moving-average", *w)?),
         Op::LowPass(hz) => {
             positive("the low-pass cutoff", *hz)?;
             let nyquist = motion.fps() / 2.0;

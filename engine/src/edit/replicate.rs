@@ -222,6 +222,15 @@ fn path_to(
     align: &Alignment,
 ) -> Result<Vec<(usize, usize)>> {
     let (n, l) = (qs.frames(), target.1.len());
+    if n.saturating_mul(l) > super::blend::MAX_ALIGNMENT_CELLS {
+        return Err(Error::Edit(format!(
+            "aligning the {n}-frame clip with the {l}-frame match in '{}' would take {} DTW \
+             cells (the limit is {}): edit a shorter clip",
+            target.0,
+            n.saturating_mul(l),
+            super::blend::MAX_ALIGNMENT_CELLS
+        )));
+    }
     let radius = match align.measure {
         Measure::Euclid if n == l => return Ok((0..n).map(|i| (i, i)).collect()),
         Measure::Euclid => 0,

@@ -8,6 +8,12 @@ use crate::motion::{FrameRange, Motion};
 use crate::rotation::{from_euler, from_quat, slerp, to_euler, to_quat};
 use crate::skeleton::{Axis, ChannelKind};
 
+/// How many times longer a re-timed range may become.
+pub const MAX_STRETCH: usize = 100;
+
+/// The most frames a re-timed motion may have.
+pub const MAX_FRAMES: usize = 10_000_000;
+
 /// A strictly increasing, piecewise-linear map from old to new time within a range, both
 /// measured in frames from the range's start: it maps old frame 0 to new frame 0 and the
 /// range's last frame `len - 1` to the new last frame `new_len - 1`, a whole number, so both
@@ -91,7 +97,10 @@ impl TimeMap {
 
     /// Frames of the range after the warp.
     pub fn new_len(&self) -> usize {
-        self.points.last().map_or(0, |p| p.1.round() as usize + 1)
+        // Saturating: a hostile key may ask for more frames than exist; resample refuses it.
+        self.points
+            .last()
+            .map_or(0, |p| (p.1.round() as usize).saturating_add(1))
     }
 
     /// New time of old time `t` (extended linearly beyond the ends).
@@ -142,7 +151,14 @@ pub fn resample(motion: &Motion, range: FrameRange, map: &TimeMap) -> Result<(Mo
         )));
     }
     let new_len = map.new_len();
-    let frames = motion.frame_count() - range.len() + new_len;
+    let frames = (motion.frame_count() - range.len()).saturating_add(new_len);
+    if new_len > MAX_STRETCH * range.len().max(1) || frames > MAX_FRAMES {
+        return Err(Error::Edit(format!(
+            "re-timing [{}:{}) to {new_len} frames is beyond the limits ({MAX_STRETCH}x the \
+             range, {MAX_FRAMES} frames in a motion)",
+            range.start, range.end
+        )));
+    }
     let s = motion.skeleton();
     let mut curves = vec![0.0f32; s.channel_count() * frames];
     let times: Vec<f64> = (0..new_len)

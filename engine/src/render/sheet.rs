@@ -19,6 +19,9 @@ use crate::kinematics::pose;
 use crate::motion::{FrameRange, Motion};
 use crate::rotation::Vec3;
 
+/// The most rows a sheet holds (a picture of about 15,000 pixels in height).
+pub const MAX_ROWS: usize = 100;
+
 /// Outer margin.
 pub const MARGIN: f32 = 10.0;
 /// Width of the label column.
@@ -133,6 +136,13 @@ pub fn sheet(rows: &[Row], options: &SheetOptions) -> Result<Sheet> {
     let reference = rows
         .first()
         .ok_or_else(|| Error::Request("nothing to render".into()))?;
+    if rows.len() > MAX_ROWS {
+        return Err(Error::Request(format!(
+            "{} rows is more than a sheet holds ({MAX_ROWS}): render fewer matches (LIMIT) or \
+             pick some with MATCH $n[k]",
+            rows.len()
+        )));
+    }
     let n = reference.times.len();
     if n == 0 || rows.iter().any(|r| r.times.len() != n) {
         return Err(Error::Request(
