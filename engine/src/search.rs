@@ -116,7 +116,8 @@ pub struct Found {
     /// `CLUSTER`: the match's cluster (0 holds the best match) and whether it is a medoid.
     pub cluster: Option<(usize, bool)>,
     /// Why it matched: the score on each body part's columns alone, along the same alignment
-    /// (the DTW path; Euclid's diagonal), best agreeing part first. Empty for LCSS.
+    /// (the DTW path; Euclid's diagonal), best agreeing part first. Empty for LCSS, and for
+    /// clips so long that the path's matrix would pass `edit::blend::MAX_ALIGNMENT_CELLS`.
     pub parts: Vec<(String, f64)>,
     /// The same split by joint (the joints the query weights), best agreeing first: the last
     /// ones are the joints that differ most. Empty for LCSS.
@@ -536,6 +537,11 @@ fn split_by_part(
     use crate::matching::Measure;
     let x = target.series.window(m.start, m.len);
     let n = q.series.frames();
+    // The path needs the full n x L matrix: past the alignment limit the split is left out
+    // rather than allocating it (the match itself is exact either way).
+    if n.saturating_mul(m.len) > crate::edit::blend::MAX_ALIGNMENT_CELLS {
+        return Vec::new();
+    }
     let path: Vec<(usize, usize)> = match spec.measure {
         Measure::Lcss(..) => return Vec::new(),
         Measure::Euclid => (0..n).map(|i| (i, i)).collect(),
