@@ -47,7 +47,8 @@ fn help_lists_the_subcommands() {
     assert!(o.status.success());
     let (out, _) = text(&o);
     for cmd in [
-        "inspect", "convert", "generate", "demo", "import", "query", "shell",
+        "inspect", "convert", "generate", "demo", "import", "query", "shell", "check", "render",
+        "compact",
     ] {
         assert!(out.contains(cmd), "{out}");
     }
