@@ -5,7 +5,9 @@
 //! and feature spaces are reported next to the ground-truth labels. It is then imported into a
 //! database file, and two MATCH statements of the query language (every kick; every walk by
 //! the legs only) run on it with the index plan and again `USING SCAN`, each match shown
-//! beside its ground-truth label.
+//! beside its ground-truth label. Then an edit: a kick is exaggerated and the edit replicated
+//! onto the other kicks through their alignments, scored before and after, drawn as a contact
+//! sheet and a before/after picture, and undone.
 
 use super::CliError;
 use mocapdb::database::MotionDb;
@@ -178,8 +180,9 @@ fn demo_in(dir: &Path, seconds: f64, seed: u64) -> Result<(), CliError> {
             }
         }
     }
+    demo_edit(&db, &take.labels, m, dir)?;
     println!(
-        "\nEach statement ran on the index plan and again USING SCAN, and the two answers were checked equal"
+        "\nEach MATCH ran USING INDEX and again USING SCAN, and the two answers were checked equal"
     );
     println!(
         "(the index plan is exact: docs/design.md 9.8). Try `mocapdb import` and `mocapdb query` on your own takes."
@@ -222,7 +225,7 @@ fn demo_match(
         "MATCH demo[{}:{}]{clauses} LIMIT 10",
         range.start, range.end
     );
-    let (result, ms) = run_match(db, &statement)?;
+    let (result, ms) = run_match(db, &format!("{statement} USING INDEX"))?;
     let (scan, scan_ms) = run_match(db, &format!("{statement} USING SCAN"))?;
     let same = result.matches == scan.matches;
     let (found, stats) = (&result.matches, result.stats);
@@ -284,5 +287,61 @@ fn demo_match(
             "the index and scan plans disagree".into(),
         ));
     }
+    Ok(())
+}
+
+/// The editing half: exaggerate the query kick's legs, replicate onto its matches, compare the
+/// scores, draw the sheets, undo.
+fn demo_edit(
+    db: &MotionDb,
+    labels: &[Label],
+    m: &mocapdb::Motion,
+    dir: &Path,
+) -> Result<(), CliError> {
+    let Some(kick) = labels.iter().find(|l| l.action == Action::Kick) else {
+        return Ok(());
+    };
+    let end = kick.end.min(kick.start + m.fps() as usize);
+    let clip = format!("demo[{}:{end}]", kick.start);
+    let mut session = mocapdb::execute::Session::new();
+    let mut lines = Vec::new();
+    let mut scores = Vec::new();
+    let sheet = dir.join("kicks.png");
+    let edit = dir.join("edit.png");
+    let script = format!(
+        "MATCH {clip} LIMIT 3; \
+         EDIT {clip} SET exaggerate(legs, amount = 1.5) REPLICATE TO $1; \
+         MATCH {clip} LIMIT 3; \
+         RENDER $1 TO '{}' FRAMES 5 CHANNELS legs; \
+         RENDER EDIT TO '{}' FRAMES 4; \
+         UNDO",
+        sheet.display(),
+        edit.display()
+    );
+    println!("\nEDIT {clip} SET exaggerate(legs, amount = 1.5) REPLICATE TO its 3 best matches");
+    db.execute_each_in(&mut session, &script, |out| match out {
+        Output::Matches { result, .. } => scores.push(
+            result
+                .matches
+                .iter()
+                .map(|f| (f.range, f.score))
+                .collect::<Vec<_>>(),
+        ),
+        Output::Text(t) => lines.extend(t),
+        _ => {}
+    })?;
+    for l in &lines {
+        println!("  {l}");
+    }
+    if let [before, after] = scores.as_slice() {
+        println!("  the same MATCH before and after the replicated edit (scores):");
+        for ((r, a), (_, b)) in before.iter().zip(after) {
+            println!("    [{:>5}:{:>5})  {a:.4} -> {b:.4}", r.start, r.end);
+        }
+    }
+    println!(
+        "  (the pictures are in {}; `mocapdb demo --keep DIR` keeps them)",
+        dir.display()
+    );
     Ok(())
 }
