@@ -156,8 +156,14 @@ fn demo_runs() {
         out.contains("EXCLUDE arms WITHIN") && out.contains("[actual: "),
         "{out}"
     );
-    assert!(out.contains("REPLICATE TO $1") && out.contains("undid edit 1"), "{out}");
-    assert!(out.contains("kicks.png") && out.contains("edit.png"), "{out}");
+    assert!(
+        out.contains("REPLICATE TO $1") && out.contains("undid edit 1"),
+        "{out}"
+    );
+    assert!(
+        out.contains("kicks.png") && out.contains("edit.png"),
+        "{out}"
+    );
 }
 
 fn shared_files() -> Option<Vec<PathBuf>> {
