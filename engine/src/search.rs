@@ -269,6 +269,16 @@ impl MotionDb {
             .cluster
             .filter(|_| !found.is_empty())
             .map(|c| cluster_matches(&q, &targets, &found, req.spec.measure, c));
+        let split = |m: &Match, groups: &[(String, Vec<usize>)]| {
+            split_by_part(
+                &q,
+                &targets[m.target],
+                m,
+                &req.spec,
+                groups,
+                &sels[0].scales,
+            )
+        };
         let matches = found
             .iter()
             .enumerate()
@@ -281,22 +291,8 @@ impl MotionDb {
                 distance: m.distance,
                 score: m.score,
                 cluster: clusters.as_ref().map(|c| (c.cluster[i], c.medoid[i])),
-                parts: split_by_part(
-                    &q,
-                    &targets[m.target],
-                    m,
-                    &req.spec,
-                    &parts_of,
-                    &sels[0].scales,
-                ),
-                joints: split_by_part(
-                    &q,
-                    &targets[m.target],
-                    m,
-                    &req.spec,
-                    &joints_of,
-                    &sels[0].scales,
-                ),
+                parts: split(m, &parts_of),
+                joints: split(m, &joints_of),
             })
             .collect();
         Ok(SearchResult {
