@@ -20,7 +20,6 @@ use mocapdb::edit::{Op, Step};
 use mocapdb::history::EditRequest;
 use mocapdb::matching::Spec;
 use mocapdb::{FeatureSpace, FrameRange, synthetic};
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 fn env_usize(name: &str, default: usize) -> usize {
@@ -138,10 +137,7 @@ fn main() {
         let (mut edit, mut undo, mut compute) = (Vec::new(), Vec::new(), Vec::new());
         let mut changed = 0;
         for _ in 0..runs {
-            let mut motions = BTreeMap::new();
-            for name in std::iter::once(&req.motion).chain(req.targets.iter().map(|t| &t.motion)) {
-                motions.insert(name.clone(), db.load(name).expect("load").expect("stored"));
-            }
+            let mut motions = db.edit_motions(&req).expect("load");
             let t = Instant::now();
             replicate(
                 &mut motions,

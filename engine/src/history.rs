@@ -121,17 +121,7 @@ impl MotionDb {
     /// ```
     pub fn edit(&self, req: &EditRequest) -> Result<HistoryEntry> {
         reserved(&req.motion)?;
-        let mut motions = BTreeMap::new();
-        for name in std::iter::once(&req.motion).chain(req.targets.iter().map(|t| &t.motion)) {
-            if !motions.contains_key(name) {
-                let m = self.load(name)?.ok_or_else(|| Error::UnknownName {
-                    kind: "motion",
-                    name: name.clone(),
-                    suggestion: None,
-                })?;
-                motions.insert(name.clone(), m);
-            }
-        }
+        let mut motions = self.edit_motions(req)?;
         if req.steps.is_empty() {
             return Err(Error::Edit("an edit needs at least one operation".into()));
         }
@@ -147,6 +137,23 @@ impl MotionDb {
         let entry = entry(id, req, &outcome, &motions);
         self.commit_edit(&entry, motions.into_values().collect())?;
         Ok(entry)
+    }
+
+    /// Every motion an edit touches (the clip's and each target's), loaded once each: what
+    /// [`MotionDb::edit`] changes and [`crate::edit::replicate::replicate`] works on.
+    pub fn edit_motions(&self, req: &EditRequest) -> Result<BTreeMap<String, Motion>> {
+        let mut motions = BTreeMap::new();
+        for name in std::iter::once(&req.motion).chain(req.targets.iter().map(|t| &t.motion)) {
+            if !motions.contains_key(name) {
+                let m = self.load(name)?.ok_or_else(|| Error::UnknownName {
+                    kind: "motion",
+                    name: name.clone(),
+                    suggestion: None,
+                })?;
+                motions.insert(name.clone(), m);
+            }
+        }
+        Ok(motions)
     }
 
     fn commit_edit(&self, entry: &HistoryEntry, motions: Vec<Motion>) -> Result<()> {
