@@ -15,7 +15,7 @@
 //! `MOCAPDB_BENCH_QUERIES` (default 50), `MOCAPDB_BENCH_SCAN_QUERIES` (scan-plan queries on the
 //! big workloads, default 5), `MOCAPDB_BENCH_M` (segment lengths to compare, default `8,16,32`),
 //! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M` or `ingest`),
-//! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000).
+//! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5).
 
 use mocapdb::distance::Series;
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
@@ -423,10 +423,12 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
     }
 }
 
-/// Import rate: every shared take inserted (features, curves, MBRs, commit) into a file
-/// database, repeated under new names until `frames` frames.
-fn ingest(paths: &[std::path::PathBuf], frames: usize) {
-    use mocapdb::database::MotionDb;
+/// Import rate: every shared take inserted (features, curves, MBRs, commit) into a fresh file
+/// database, repeated under new names until `frames` frames, `runs` times (median and range:
+/// one run on a shared machine says little). Then the same from the files, parsing included,
+/// as `mocapdb import` runs it.
+fn ingest(paths: &[std::path::PathBuf], frames: usize, runs: usize) {
+    use mocapdb::database::{IMPORT_BATCH_FRAMES, MotionDb};
     let motions: Vec<mocapdb::Motion> = paths
         .iter()
         .filter_map(|p| read_bvh(p, BvhOptions::default()).ok())
@@ -435,35 +437,109 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize) {
     let dir = std::env::temp_dir().join(format!("mocapdb-ingest-{}", std::process::id()));
     let _ = std::fs::create_dir_all(&dir);
     let path = dir.join("ingest.mocapdb");
-    let _ = std::fs::remove_file(&path);
-    let Ok(db) = MotionDb::create(&path) else {
-        return;
+    let fresh = || {
+        let _ = std::fs::remove_file(&path);
+        MotionDb::create(&path).ok()
     };
-    // The real takes over and over under new names, as `IMPORT 'dir/*.bvh'` would read them.
-    let stream = (0..).flat_map(|round| {
-        motions.iter().map(move |m| {
-            let mut m = m.clone();
-            m.set_name(format!("{}-{round}", m.name()));
-            m
-        })
-    });
-    let mut total = 0;
-    let stream = stream.take_while(|m| {
-        total += m.frame_count();
-        total <= frames + m.frame_count()
-    });
-    let clock = Instant::now();
-    let done = db.import(stream, 50_000, |_| {}).unwrap_or(0);
-    let secs = clock.elapsed().as_secs_f64();
-    let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+    let mut rates = Vec::new();
+    let mut size = 0;
+    let mut imported = 0;
+    let mut last = None;
+    for _ in 0..runs.max(1) {
+        drop(last.take());
+        let Some(db) = fresh() else { return };
+        // The real takes over and over under new names, as `IMPORT 'dir/*.bvh'` would read them.
+        let stream = (0..).flat_map(|round| {
+            motions.iter().map(move |m| {
+                let mut m = m.clone();
+                m.set_name(format!("{}-{round}", m.name()));
+                m
+            })
+        });
+        let mut total = 0;
+        let stream = stream.take_while(|m| {
+            total += m.frame_count();
+            total <= frames + m.frame_count()
+        });
+        let clock = Instant::now();
+        imported = db.import(stream, IMPORT_BATCH_FRAMES, |_| {}).unwrap_or(0);
+        rates.push(imported as f64 / clock.elapsed().as_secs_f64());
+        size = std::fs::metadata(&path).map_or(0, |m| m.len());
+        last = Some(db);
+    }
+    rates.sort_by(f64::total_cmp);
     println!(
-        "ingest: {done} frames of {} real takes into a file database (parse excluded; features, curves, MBRs; transactions of 50,000 frames, {} threads): {:.0} frames/s; file {:.0} MB",
+        "ingest: {imported} frames of {} real takes into a file database (parse excluded; features, curves, MBRs, commits of {IMPORT_BATCH_FRAMES} frames, {} threads), {} runs: median {:.0} frames/s (min {:.0}, max {:.0}); file {:.0} MB",
         motions.len(),
         rayon::current_num_threads(),
-        done as f64 / secs,
+        rates.len(),
+        median(&mut rates.clone()),
+        rates[0],
+        rates[rates.len() - 1],
         size as f64 / 1e6
     );
-    // The whole database path: catalog, curve reads, series building, then the index plan.
+    if let Some(db) = last {
+        search_cold_warm(&db);
+    }
+    ingest_files(paths, &dir.join("files.mocapdb"), runs);
+    let _ = std::fs::remove_dir_all(&dir);
+    let clock = Instant::now();
+    let feature_frames: usize = motions
+        .iter()
+        .map(|m| {
+            MotionFeatures::compute(m)
+                .get(FeatureSpace::Rotations)
+                .frame_count()
+        })
+        .sum();
+    println!(
+        "  MotionFeatures::compute alone, one thread: {:.0} frames/s",
+        feature_frames as f64 / clock.elapsed().as_secs_f64()
+    );
+}
+
+/// `mocapdb import`'s path from the files: read and parse (in parallel), check the names,
+/// import.
+fn ingest_files(paths: &[std::path::PathBuf], path: &std::path::Path, runs: usize) {
+    use mocapdb::database::{IMPORT_BATCH_FRAMES, MotionDb};
+    let options = mocapdb::formats::LoadOptions::default();
+    let bytes: u64 = paths
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let mut rates = Vec::new();
+    let mut imported = 0;
+    for _ in 0..runs.max(1) {
+        let _ = std::fs::remove_file(path);
+        let clock = Instant::now();
+        let Ok(loaded) = mocapdb::formats::load_all(paths, &options) else {
+            return;
+        };
+        let motions: Vec<_> = loaded.into_iter().map(|l| l.motion).collect();
+        let Ok(db) = MotionDb::create(path) else {
+            return;
+        };
+        if db.check_new(&motions).is_err() {
+            return;
+        }
+        imported = db.import(motions, IMPORT_BATCH_FRAMES, |_| {}).unwrap_or(0);
+        rates.push(imported as f64 / clock.elapsed().as_secs_f64());
+    }
+    rates.sort_by(f64::total_cmp);
+    println!(
+        "  from the files, parsing included ({} files, {:.0} MB of text, {imported} frames), {} runs: median {:.0} frames/s (min {:.0}, max {:.0})",
+        paths.len(),
+        bytes as f64 / 1e6,
+        rates.len(),
+        median(&mut rates.clone()),
+        rates[0],
+        rates[rates.len() - 1],
+    );
+}
+
+/// The whole database path: catalog, curve reads, series building, then the index plan.
+fn search_cold_warm(db: &mocapdb::database::MotionDb) {
     let mut times = Vec::new();
     let names = db.names().unwrap_or_default();
     for (k, name) in names
@@ -507,21 +583,6 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize) {
             median(&mut warm),
         );
     }
-    drop(db);
-    let _ = std::fs::remove_dir_all(&dir);
-    let clock = Instant::now();
-    let feature_frames: usize = motions
-        .iter()
-        .map(|m| {
-            MotionFeatures::compute(m)
-                .get(FeatureSpace::Rotations)
-                .frame_count()
-        })
-        .sum();
-    println!(
-        "  deriving features alone, one thread: {:.0} frames/s",
-        feature_frames as f64 / clock.elapsed().as_secs_f64()
-    );
 }
 
 fn main() {
@@ -585,7 +646,11 @@ fn main() {
         }
     }
     if std::env::var("MOCAPDB_BENCH_ONLY").map_or(true, |o| o.split(',').any(|o| o == "ingest")) {
-        ingest(&paths, env_usize("MOCAPDB_BENCH_INGEST_FRAMES", 200_000));
+        ingest(
+            &paths,
+            env_usize("MOCAPDB_BENCH_INGEST_FRAMES", 200_000),
+            env_usize("MOCAPDB_BENCH_INGEST_RUNS", 5),
+        );
     }
     report(&real, queries, queries, &ms, true);
     let Some(group) = groups

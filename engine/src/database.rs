@@ -18,7 +18,9 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::features::{BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures};
+use crate::features::{
+    BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures, Spatial,
+};
 use crate::motion::Motion;
 pub use crate::search::{Found, Plan, Request, SearchResult};
 use crate::segment::Segments;
@@ -229,11 +231,25 @@ impl MotionDb {
         Ok(done)
     }
 
+    /// Checks that every motion could be stored: no reserved name, no name repeated among
+    /// them, none already in the database. An import of many files calls this first, so a
+    /// clash found at the last file writes nothing.
+    pub fn check_new(&self, motions: &[Motion]) -> Result<()> {
+        check_names(motions)?;
+        let r = self.db.begin_read();
+        for m in motions {
+            if r.get_record(m.name())?.is_some() {
+                return Err(Error::MotionExists(m.name().to_string()));
+            }
+        }
+        Ok(())
+    }
+
     /// Writes motions and what [`derive`] made of them in one transaction.
     fn write_batch(
         &self,
         motions: &[Motion],
-        derived: &[(MotionFeatures, Vec<Segments>)],
+        derived: &[(Spatial, Vec<Segments>)],
         segment_frames: usize,
     ) -> Result<()> {
         let mut w = self.db.begin_write()?;
@@ -360,6 +376,11 @@ impl MotionDb {
     }
 }
 
+/// Frames per transaction of a file import (`mocapdb import`, `IMPORT`): large enough that
+/// the two syncs of a commit are a small part of its time, small enough that a failed batch
+/// loses little work (the batches before it stay committed).
+pub const IMPORT_BATCH_FRAMES: usize = 50_000;
+
 /// Refuses reserved names and names repeated within one batch.
 fn check_names(motions: &[Motion]) -> Result<()> {
     for (i, m) in motions.iter().enumerate() {
@@ -375,20 +396,17 @@ fn check_names(motions: &[Motion]) -> Result<()> {
     Ok(())
 }
 
-/// Each motion's features and per-space MBRs, derived in parallel.
-pub(crate) fn derive(
-    motions: &[Motion],
-    segment_frames: usize,
-) -> Vec<(MotionFeatures, Vec<Segments>)> {
+/// Each motion's stored features and per-space MBRs, derived in parallel.
+pub(crate) fn derive(motions: &[Motion], segment_frames: usize) -> Vec<(Spatial, Vec<Segments>)> {
     use rayon::prelude::*;
     motions
         .par_iter()
         .map(|m| {
-            let f = MotionFeatures::compute(m);
-            let segs = STORED_SPACES
+            let f = Spatial::compute(m);
+            let segs = f
+                .stored()
                 .iter()
-                .map(|&space| {
-                    let x = f.get(space);
+                .map(|(_, x)| {
                     let cols: Vec<&[f32]> = (0..x.columns().len()).map(|c| x.column(c)).collect();
                     Segments::of_columns(&cols, segment_frames)
                 })
@@ -398,14 +416,11 @@ pub(crate) fn derive(
         .collect()
 }
 
-/// The feature spaces stored (and indexed) with every motion; `angles` are its channels.
-const STORED_SPACES: [FeatureSpace; 2] = [FeatureSpace::Rotations, FeatureSpace::Positions];
-
 /// Writes one motion's record, curves, features and MBRs into `w`.
 pub(crate) fn write_motion(
     w: &mut mocapdb_storage::WriteTxn,
     motion: &Motion,
-    features: &MotionFeatures,
+    features: &Spatial,
     segs: &[Segments],
     segment_frames: usize,
 ) -> Result<()> {
@@ -416,8 +431,7 @@ pub(crate) fn write_motion(
     let mut blobs = Vec::with_capacity(5);
     blobs.push(w.write_f32_blob(motion.curves())?);
     let mut stored_features = Vec::new();
-    for (&space, seg) in STORED_SPACES.iter().zip(segs) {
-        let m = features.get(space);
+    for (&(space, m), seg) in features.stored().iter().zip(segs) {
         let mut bounds = seg.all_lo().to_vec();
         bounds.extend_from_slice(seg.all_hi());
         let mbrs = StoredMbrs {

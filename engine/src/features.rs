@@ -24,7 +24,7 @@
 //! degrees per second for `angles`.
 
 use crate::body_parts::BodyParts;
-use crate::kinematics::pose;
+use crate::kinematics::{FrameMajor, Pose, pose_of_frame};
 use crate::motion::Motion;
 use crate::rotation::{Vec3, apply};
 use crate::skeleton::{JointId, Skeleton};
@@ -214,6 +214,32 @@ impl MotionFeatures {
     /// assert!(f.get(FeatureSpace::Rotations).find("LeftLeg.r1").is_some());
     /// ```
     pub fn compute(motion: &Motion) -> MotionFeatures {
+        let Spatial {
+            rotations,
+            positions,
+            body,
+        } = Spatial::compute(motion);
+        MotionFeatures {
+            body,
+            angles: MotionFeatures::compute_angles(motion),
+            rotations,
+            positions,
+        }
+    }
+}
+
+/// The feature spaces a database stores with each motion, and the body frame they were
+/// measured in. `angles` is left out: it is the motion's own channels, so an import that
+/// derived it would copy every curve only to drop the copy.
+pub(crate) struct Spatial {
+    pub(crate) rotations: FeatureMatrix,
+    pub(crate) positions: FeatureMatrix,
+    pub(crate) body: BodyFrame,
+}
+
+impl Spatial {
+    /// Derives `rotations`, `positions` and the body frame of a motion.
+    pub(crate) fn compute(motion: &Motion) -> Spatial {
         let skeleton = motion.skeleton();
         let parts = BodyParts::resolve(skeleton);
         let frames = motion.frame_count();
@@ -231,8 +257,10 @@ impl MotionFeatures {
         let mut world: Vec<Vec3> = Vec::with_capacity(frames * skeleton.joint_count());
         let mut extent: Vec<(f64, f64)> = Vec::with_capacity(frames);
         let mut heading: Vec<(f64, f64)> = Vec::with_capacity(frames);
+        let rows = FrameMajor::of(motion);
+        let mut p = Pose::default();
         for f in 0..frames {
-            let p = pose(motion, f);
+            pose_of_frame(skeleton, rows.frame(f), &mut p);
             for (k, &j) in rot_joints.iter().enumerate() {
                 let m = &p.local[j];
                 let vals = [m[0][0], m[1][0], m[2][0], m[0][1], m[1][1], m[2][1]];
@@ -260,7 +288,7 @@ impl MotionFeatures {
             } else {
                 (1.0, 0.0)
             });
-            world.extend(p.positions);
+            world.extend_from_slice(&p.positions);
         }
         let floor = median(extent.iter().map(|e| e.0).collect());
         let height = median(extent.iter().map(|e| e.1 - e.0).collect());
@@ -293,7 +321,6 @@ impl MotionFeatures {
             rotation,
             velocity: false,
         };
-        let angles = MotionFeatures::compute_angles(motion);
         let rotations = FeatureMatrix {
             space: FeatureSpace::Rotations,
             columns: rot_joints
@@ -314,19 +341,28 @@ impl MotionFeatures {
             frames,
             data: pos,
         };
-        MotionFeatures {
+        Spatial {
             body: BodyFrame {
                 pelvis,
                 across,
                 floor,
                 height,
             },
-            angles,
             rotations,
             positions,
         }
     }
 
+    /// Each stored space with its matrix, in storage order.
+    pub(crate) fn stored(&self) -> [(FeatureSpace, &FeatureMatrix); 2] {
+        [
+            (FeatureSpace::Rotations, &self.rotations),
+            (FeatureSpace::Positions, &self.positions),
+        ]
+    }
+}
+
+impl MotionFeatures {
     /// The `angles` space: the motion's channels as they are.
     pub fn compute_angles(motion: &Motion) -> FeatureMatrix {
         let skeleton = motion.skeleton();

@@ -7,11 +7,11 @@
 //! the root: `W_j = W_parent * T(t_j) * R_j`.
 
 use crate::motion::Motion;
-use crate::rotation::{IDENTITY, Mat3, Vec3, apply, axis_rotation, mul};
+use crate::rotation::{IDENTITY, Mat3, Vec3, apply, mul, rotate_axis};
 use crate::skeleton::{ChannelKind, JointId, Skeleton};
 
 /// Every joint's world orientation and position at one frame.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Pose {
     /// Local rotation of each joint relative to its parent.
     pub local: Vec<Mat3>,
@@ -33,16 +33,21 @@ impl Pose {
 
 /// The local rotation and translation of `joint` at `frame`.
 pub fn local_transform(motion: &Motion, joint: JointId, frame: usize) -> (Mat3, Vec3) {
-    let skeleton = motion.skeleton();
+    let first = motion.skeleton().first_channel(joint);
+    local_from(motion.skeleton(), joint, |i| motion.value(frame, first + i))
+}
+
+/// A joint's local transform from its `i`-th channel values.
+#[inline(always)]
+fn local_from(skeleton: &Skeleton, joint: JointId, value: impl Fn(usize) -> f32) -> (Mat3, Vec3) {
     let j = skeleton.joint(joint);
-    let first = skeleton.first_channel(joint);
     let mut r = IDENTITY;
     let mut t = j.offset;
     for (i, kind) in j.channels.iter().enumerate() {
-        let v = f64::from(motion.value(frame, first + i));
+        let v = f64::from(value(i));
         match kind {
             ChannelKind::Position(a) => t[a.index()] = v,
-            ChannelKind::Rotation(a) => r = mul(&r, &axis_rotation(*a, v)),
+            ChannelKind::Rotation(a) => rotate_axis(&mut r, *a, v),
         }
     }
     (r, t)
@@ -50,15 +55,31 @@ pub fn local_transform(motion: &Motion, joint: JointId, frame: usize) -> (Mat3, 
 
 /// The pose of the whole skeleton at one frame.
 pub fn pose(motion: &Motion, frame: usize) -> Pose {
-    let skeleton = motion.skeleton();
-    let n = skeleton.joint_count();
-    let mut out = Pose {
-        local: Vec::with_capacity(n),
-        world: Vec::with_capacity(n),
-        positions: Vec::with_capacity(n),
-    };
-    for id in 0..n {
-        let (r, t) = local_transform(motion, id, frame);
+    let mut out = Pose::default();
+    pose_into(motion, frame, &mut out);
+    out
+}
+
+/// [`pose`] into `out`, reusing its buffers.
+pub fn pose_into(motion: &Motion, frame: usize, out: &mut Pose) {
+    let values = motion.frame(frame);
+    pose_of_frame(motion.skeleton(), &values, out);
+}
+
+/// The pose for one frame's channel values in file order (`values[c]` is channel `c`; a
+/// value past the end of `values` reads as 0), into `out`, reusing its buffers.
+///
+/// A pass over a whole take should use [`FrameMajor`]: the motion stores its curves channel
+/// by channel, and reading one frame across them misses the cache once per channel.
+pub fn pose_of_frame(skeleton: &Skeleton, values: &[f32], out: &mut Pose) {
+    out.local.clear();
+    out.world.clear();
+    out.positions.clear();
+    for id in 0..skeleton.joint_count() {
+        let first = skeleton.first_channel(id);
+        let (r, t) = local_from(skeleton, id, |i| {
+            values.get(first + i).copied().unwrap_or(0.0)
+        });
         let (w, p) = match skeleton.joint(id).parent {
             None => (r, t),
             Some(parent) => {
@@ -74,14 +95,45 @@ pub fn pose(motion: &Motion, frame: usize) -> Pose {
         out.world.push(w);
         out.positions.push(p);
     }
-    out
+}
+
+/// A motion's channel values frame by frame: `frame(f)[c]` is channel `c` at frame `f`.
+pub struct FrameMajor {
+    values: Vec<f32>,
+    channels: usize,
+}
+
+impl FrameMajor {
+    /// Transposes a motion's curves, in blocks of frames so reads and writes stay in cache.
+    pub fn of(motion: &Motion) -> FrameMajor {
+        const BLOCK: usize = 64;
+        let (frames, channels) = (motion.frame_count(), motion.skeleton().channel_count());
+        let mut values = vec![0.0f32; frames * channels];
+        for start in (0..frames).step_by(BLOCK) {
+            let end = (start + BLOCK).min(frames);
+            for c in 0..channels {
+                for (f, &v) in (start..end).zip(&motion.curve(c)[start..end]) {
+                    values[f * channels + c] = v;
+                }
+            }
+        }
+        FrameMajor { values, channels }
+    }
+
+    /// Every channel's value at one frame.
+    pub fn frame(&self, f: usize) -> &[f32] {
+        &self.values[f * self.channels..(f + 1) * self.channels]
+    }
 }
 
 /// World positions of every joint at every frame, frame-major: `result[f * joints + j]`.
 pub fn joint_positions(motion: &Motion) -> Vec<Vec3> {
     let mut out = Vec::with_capacity(motion.frame_count() * motion.skeleton().joint_count());
+    let rows = FrameMajor::of(motion);
+    let mut p = Pose::default();
     for f in 0..motion.frame_count() {
-        out.extend(pose(motion, f).positions);
+        pose_of_frame(motion.skeleton(), rows.frame(f), &mut p);
+        out.extend_from_slice(&p.positions);
     }
     out
 }
@@ -135,6 +187,23 @@ mod tests {
 
     fn close(a: Vec3, b: Vec3) -> bool {
         a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn frame_major_rows_are_the_frames_and_give_the_same_poses() {
+        // 130 frames: two full transposition blocks and a partial one.
+        let values: Vec<f32> = (0..130 * 12)
+            .map(|i| ((i * 37) % 181) as f32 - 90.0)
+            .collect();
+        let m = motion(values);
+        let rows = FrameMajor::of(&m);
+        let mut p = Pose::default();
+        for f in 0..m.frame_count() {
+            assert_eq!(rows.frame(f), m.frame(f).as_slice(), "frame {f}");
+            pose_of_frame(m.skeleton(), rows.frame(f), &mut p);
+            assert_eq!(p, pose(&m, f), "frame {f}");
+        }
+        assert_eq!(joint_positions(&m)[129 * 3 + 2], pose(&m, 129).positions[2]);
     }
 
     #[test]

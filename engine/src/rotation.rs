@@ -25,6 +25,39 @@ pub fn axis_rotation(axis: Axis, degrees: f64) -> Mat3 {
     }
 }
 
+/// `m * axis_rotation(axis, degrees)`, touching only the two columns the rotation moves.
+///
+/// Forward kinematics composes three of these per joint and frame; the full product spends
+/// two thirds of its multiplications on the rotation's zeros and ones. The result equals
+/// `mul(m, &axis_rotation(axis, degrees))` exactly (up to the sign of a zero).
+pub fn mul_axis(m: &Mat3, axis: Axis, degrees: f64) -> Mat3 {
+    let mut r = *m;
+    rotate_axis(&mut r, axis, degrees);
+    r
+}
+
+/// [`mul_axis`] in place.
+#[inline]
+pub fn rotate_axis(m: &mut Mat3, axis: Axis, degrees: f64) {
+    let (s, c) = degrees.to_radians().sin_cos();
+    // Constant column indices per axis keep the matrix in registers once inlined.
+    match axis {
+        Axis::X => turn_columns::<1, 2>(m, s, c),
+        Axis::Y => turn_columns::<2, 0>(m, s, c),
+        Axis::Z => turn_columns::<0, 1>(m, s, c),
+    }
+}
+
+/// Columns (u, v) turn as u' = c u + s v, v' = c v - s u.
+#[inline(always)]
+fn turn_columns<const U: usize, const V: usize>(m: &mut Mat3, s: f64, c: f64) {
+    for row in m.iter_mut() {
+        let (a, b) = (row[U], row[V]);
+        row[U] = a * c + b * s;
+        row[V] = b * c - a * s;
+    }
+}
+
 /// Matrix product `a * b`.
 pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
     let mut r = [[0.0; 3]; 3];
@@ -190,6 +223,19 @@ mod tests {
     ];
 
     proptest! {
+        #[test]
+        fn mul_axis_is_the_full_product(
+            m in proptest::array::uniform3(proptest::array::uniform3(-2.0f64..2.0)),
+            deg in -720.0f64..720.0,
+            axis in 0usize..3,
+        ) {
+            let axis = [Axis::X, Axis::Y, Axis::Z][axis];
+            let fast = mul_axis(&m, axis, deg);
+            let full = mul(&m, &axis_rotation(axis, deg));
+            // Equal as numbers: the only difference allowed is the sign of a zero.
+            prop_assert!(fast.iter().flatten().zip(full.iter().flatten()).all(|(a, b)| a == b));
+        }
+
         #[test]
         fn quaternions_round_trip_and_slerp_ends(a in -180.0f64..180.0, b in -89.0f64..89.0, c in -180.0f64..180.0, t in 0.0f64..1.0) {
             let m = from_euler(&[Axis::Z, Axis::X, Axis::Y], &[a, b, c]);

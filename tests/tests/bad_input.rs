@@ -178,6 +178,57 @@ fn malformed_bvh_files_are_refused_and_change_nothing() {
 }
 
 #[test]
+fn a_many_file_import_reports_the_first_bad_file_in_order_and_writes_nothing() {
+    let d = dir("many");
+    let db = seeded();
+    let good = formats::to_bvh_string(&take(1.0, 2, "good"));
+    let paths: Vec<PathBuf> = (0..6).map(|i| d.join(format!("f{i}.bvh"))).collect();
+    for (i, p) in paths.iter().enumerate() {
+        let text = match i {
+            // Two bad files with different faults: the earlier one must be the one reported,
+            // though the files are read in parallel.
+            2 => good.replacen("MOTION", "MOTON", 1),
+            4 => good.replacen("Frames:", "Frames: x", 1),
+            _ => good.clone(),
+        };
+        std::fs::write(p, text).unwrap();
+    }
+    let err = formats::load_all(&paths, &Default::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("f2.bvh"), "{err}");
+    let mut tried = 0;
+    refused(
+        &db,
+        &format!("IMPORT '{}'", d.join("*.bvh").display()),
+        "f2.bvh",
+        &mut tried,
+    );
+    // With the bad files gone, a name already taken by the last file stops the import before
+    // its first write: the earlier files are not imported either.
+    std::fs::remove_file(&paths[2]).unwrap();
+    std::fs::remove_file(&paths[4]).unwrap();
+    std::fs::write(d.join("walk.bvh"), &good).unwrap();
+    refused(
+        &db,
+        &format!("IMPORT '{}'", d.join("*.bvh").display()),
+        "'walk' already exists",
+        &mut tried,
+    );
+    std::fs::remove_file(d.join("walk.bvh")).unwrap();
+    let loaded =
+        formats::load_all(&[paths[5].clone(), paths[0].clone()], &Default::default()).unwrap();
+    let names: Vec<&str> = loaded.iter().map(|l| l.motion.name()).collect();
+    assert_eq!(
+        names,
+        ["f5", "f0"],
+        "the answers keep the order of the paths"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn malformed_asf_and_amc_files_are_refused_and_change_nothing() {
     let d = dir("amc");
     let db = seeded();

@@ -257,6 +257,57 @@ fn import_then_query_from_the_command_line() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+#[test]
+fn a_many_file_import_checks_every_file_and_name_before_writing() {
+    let (d, take, db) = take_and_db("import-all", "4", true);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let copies: Vec<PathBuf> = (0..4).map(|i| d.join(format!("copy{i}.bvh"))).collect();
+    for c in &copies {
+        std::fs::copy(&take, c).unwrap();
+    }
+    let names = || {
+        let o = mocapdb(&["query", &s(&db), "SHOW MOTIONS"]);
+        text(&o).0
+    };
+    let before = names();
+    // The last file's name ('take') is taken: nothing of the earlier files is written.
+    let mut args = vec!["import".to_string(), s(&db)];
+    args.extend(copies.iter().map(|c| s(c)));
+    args.push(s(&take));
+    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = mocapdb(&argv);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("'take' already exists"), "{err}");
+    assert_eq!(names(), before);
+    // A file that does not parse, among good ones: named, and nothing written.
+    let bad = d.join("bad.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n").unwrap();
+    let mut args = vec!["import".to_string(), s(&db)];
+    args.extend(copies.iter().map(|c| s(c)));
+    args.insert(3, s(&bad));
+    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = mocapdb(&argv);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.bvh"), "{err}");
+    assert_eq!(names(), before);
+    // Without them, the four copies go in.
+    let mut args = vec!["import".to_string(), s(&db)];
+    args.extend(copies.iter().map(|c| s(c)));
+    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = mocapdb(&argv);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("imported 4 motion(s)"), "{out}");
+    let listed = names();
+    assert!(
+        (0..4).all(|i| listed.contains(&format!("copy{i}"))),
+        "{listed}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 fn shell(db: &Path, home: &Path, script: &str) -> Output {
     shell_in(home, db, script)
 }

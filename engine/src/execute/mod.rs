@@ -575,8 +575,10 @@ impl MotionDb {
         }
         let mut motions = Vec::with_capacity(paths.len());
         let mut lines = Vec::new();
-        for p in &paths {
-            let loaded = crate::formats::load(p, &Default::default())?;
+        for (p, loaded) in paths
+            .iter()
+            .zip(crate::formats::load_all(&paths, &Default::default())?)
+        {
             let mut m = loaded.motion;
             if let Some(n) = name {
                 m.set_name(n.text.clone());
@@ -590,8 +592,9 @@ impl MotionDb {
             motions.push(m);
         }
         let count = motions.len();
-        // One transaction per file, as `mocapdb import` does.
-        let frames = self.import(motions, 1, |_| {})?;
+        // Every file read and every name checked before the first write, as `mocapdb import`.
+        self.check_new(&motions)?;
+        let frames = self.import(motions, crate::database::IMPORT_BATCH_FRAMES, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));
         Ok(Output::Text(lines))
     }

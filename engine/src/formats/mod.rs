@@ -132,3 +132,12 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Loaded> {
     }
     Ok(loaded)
 }
+
+/// [`load`] for many files, read in parallel. The answers keep the order of `paths`; on
+/// failure the error is that of the first failing file in that order, as a serial loop would
+/// report it.
+pub fn load_all(paths: &[PathBuf], options: &LoadOptions) -> Result<Vec<Loaded>> {
+    use rayon::prelude::*;
+    let loaded: Vec<Result<Loaded>> = paths.par_iter().map(|p| load(p, options)).collect();
+    loaded.into_iter().collect()
+}

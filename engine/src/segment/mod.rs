@@ -72,11 +72,14 @@ impl Segments {
         // Column by column: each segment's values are contiguous here.
         for (c, col) in columns.iter().enumerate() {
             for (g, chunk) in col.chunks(m).enumerate().take(count) {
-                let k = g * width + c;
-                for &v in chunk {
-                    lo[k] = lo[k].min(v);
-                    hi[k] = hi[k].max(v);
-                }
+                // Folding in registers, not through `lo[k]`, lets the loop vectorise.
+                let (l, h) = chunk
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| {
+                        (l.min(v), h.max(v))
+                    });
+                lo[g * width + c] = l;
+                hi[g * width + c] = h;
             }
         }
         Segments::from_bounds(m, width, frames, lo, hi)

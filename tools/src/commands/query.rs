@@ -9,8 +9,9 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Reads every file first (nothing is written if one fails), then imports them, each file
-/// its own transaction, named after its file stem (or `name`, for a single file).
+/// Reads every file (in parallel) and checks every name first, so nothing is written if a
+/// file fails to read or a name is taken; then imports them in transactions of about
+/// [`IMPORT_BATCH_FRAMES`](mocapdb::database::IMPORT_BATCH_FRAMES) frames, named after their file stems (or `name`, for a single file).
 pub fn import(
     db: &Path,
     files: &[PathBuf],
@@ -25,8 +26,10 @@ pub fn import(
     }
     let options = load_options(read)?;
     let mut motions = Vec::with_capacity(files.len());
-    for f in files {
-        let loaded = mocapdb::formats::load(f, &options)?;
+    for (f, loaded) in files
+        .iter()
+        .zip(mocapdb::formats::load_all(files, &options)?)
+    {
         for w in &loaded.warnings {
             eprintln!("warning: {}: {w}", f.display());
         }
@@ -40,8 +43,7 @@ pub fn import(
     let count = motions.len();
     let path = db;
     let db = MotionDb::open_or_create(path)?;
-    // A batch of at least one frame closes after each motion: one transaction per file, so a
-    // name clash stops the import with the earlier files kept and says which name clashed.
+    db.check_new(&motions)?;
     // A progress bar on a terminal; nothing between the lines of a log.
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(total as u64);
@@ -52,7 +54,7 @@ pub fn import(
         }
         b
     });
-    let result = db.import(motions, 1, |done| {
+    let result = db.import(motions, mocapdb::database::IMPORT_BATCH_FRAMES, |done| {
         if let Some(b) = &bar {
             b.set_position(done as u64);
         }
