@@ -8,6 +8,8 @@
 //! takes from the generator's ground truth (a match is relevant if it overlaps an instance of
 //! the query's action by at least half its length; queries are instances' middle seconds).
 //! A fourth row per data set adds the rotations' velocity columns at weight 0.01.
+//! Knobs: `MOCAPDB_BENCH_WEIGHTS` (extra WEIGHTS entries, e.g. `hands=0.5`),
+//! `MOCAPDB_BENCH_VEL_WEIGHT`, `MOCAPDB_BENCH_CLIP=start` (clips start at 25/50/75%).
 
 mod common;
 
@@ -147,6 +149,12 @@ fn matrix(t: &Take, space: Option<FeatureSpace>) -> &FeatureMatrix {
     }
 }
 
+/// `MOCAPDB_BENCH_CLIP=start` starts each take's query clips at 25, 50 and 75% instead of
+/// centring them there: a check of how much the protocol's own choices move the figures.
+fn clips_start_at_p() -> bool {
+    std::env::var("MOCAPDB_BENCH_CLIP").is_ok_and(|v| v == "start")
+}
+
 /// Default weights, plus `VEL_WEIGHT` on velocity columns of joints that are weighted
 /// (`MOCAPDB_BENCH_VEL_WEIGHT` overrides it, to compare values).
 fn vel_weight() -> f32 {
@@ -223,7 +231,11 @@ fn evaluate(
                 .iter()
                 .filter_map(|p| {
                     let mid = (q.motion.frame_count() as f64 * p) as usize;
-                    let start = mid.saturating_sub(len / 2);
+                    let start = if clips_start_at_p() {
+                        mid
+                    } else {
+                        mid.saturating_sub(len / 2)
+                    };
                     (start + len <= q.motion.frame_count()).then(|| {
                         (
                             FrameRange {
