@@ -15,6 +15,7 @@
 //! `MOCAPDB_BENCH_QUERIES` (default 50), `MOCAPDB_BENCH_SCAN_QUERIES` (scan-plan queries on the
 //! big workloads, default 5), `MOCAPDB_BENCH_M` (segment lengths to compare, default `8,16,32`),
 //! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M` or `ingest`),
+//! `MOCAPDB_BENCH_VARIANTS` (comma-separated query kinds as printed, e.g. `DTW 10%`),
 //! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5).
 
 use mocapdb::distance::Series;
@@ -407,7 +408,14 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
             "  m = {m}: MBRs are {:.1}% of the curve bytes",
             200.0 / m as f64
         );
-        for (k, v) in variants(w, all && m == ms[0]).iter().enumerate() {
+        let chosen = std::env::var("MOCAPDB_BENCH_VARIANTS").ok();
+        let wanted = |v: &Variant| {
+            chosen
+                .as_deref()
+                .is_none_or(|c| c.split(',').any(|c| c.trim() == v.what))
+        };
+        let all_variants = variants(w, all && m == ms[0]);
+        for (k, v) in all_variants.iter().enumerate().filter(|(_, v)| wanted(v)) {
             let p = prepare(w, v, &base, m);
             // A STRETCH scan of a big workload runs for minutes per query: one is enough.
             let stretch_scan = match (v.spec.stretch, frames > 500_000) {

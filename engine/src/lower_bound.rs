@@ -15,7 +15,7 @@
 //!   widened by `epsilon` on every column; the count of such columns bounds the LCSS from
 //!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
 
-use crate::distance::{Series, View, col_range, cost};
+use crate::distance::{Series, View, col_range, cost, max_f32, min_f32};
 
 /// `cost(q[0], x[0]) + cost(q[n-1], x[L-1])`.
 pub fn lb_kim(q: View<'_>, x: View<'_>) -> f64 {
@@ -50,13 +50,13 @@ pub fn envelope_cost(v: &[f32], lo: &[f32], hi: &[f32]) -> f64 {
     let (rv, rl, rh) = (cv.remainder(), cl.remainder(), ch.remainder());
     for ((x, a), b) in cv.zip(cl).zip(ch) {
         for k in 0..8 {
-            let d = (a[k] - x[k]).max(x[k] - b[k]).max(0.0);
+            let d = max_f32(max_f32(a[k] - x[k], x[k] - b[k]), 0.0);
             lanes[k] += d * d;
         }
     }
     let mut tail = 0.0f32;
     for ((&x, &a), &b) in rv.iter().zip(rl).zip(rh) {
-        let d = (a - x).max(x - b).max(0.0);
+        let d = max_f32(max_f32(a - x, x - b), 0.0);
         tail += d * d;
     }
     f64::from(lanes.iter().sum::<f32>() + tail)
@@ -239,8 +239,8 @@ impl SeriesEnvelope {
                 let p = &prev[(f - 1) * w..];
                 let ph = &prev_h[(f - 1) * w..];
                 for c in 0..w {
-                    cur[c] = cur[c].min(p[c]);
-                    cur_h[c] = cur_h[c].max(ph[c]);
+                    cur[c] = min_f32(cur[c], p[c]);
+                    cur_h[c] = max_f32(cur_h[c], ph[c]);
                 }
             }
         }
@@ -250,8 +250,8 @@ impl SeriesEnvelope {
                 let (cur_h, next_h) = hhi.split_at_mut((f + 1) * w);
                 let (cur, cur_h) = (&mut cur[f * w..], &mut cur_h[f * w..]);
                 for c in 0..w {
-                    cur[c] = cur[c].min(next[c]);
-                    cur_h[c] = cur_h[c].max(next_h[c]);
+                    cur[c] = min_f32(cur[c], next[c]);
+                    cur_h[c] = max_f32(cur_h[c], next_h[c]);
                 }
             }
         }
@@ -263,8 +263,8 @@ impl SeriesEnvelope {
             if a / k != b / k {
                 // Adjacent blocks: [a, block end] and [block start, b] make exactly [a, b].
                 for c in 0..w {
-                    lo[c] = hlo[a * w + c].min(glo[b * w + c]);
-                    hi[c] = hhi[a * w + c].max(ghi[b * w + c]);
+                    lo[c] = min_f32(hlo[a * w + c], glo[b * w + c]);
+                    hi[c] = max_f32(hhi[a * w + c], ghi[b * w + c]);
                 }
             } else if a % k == 0 {
                 // One block from its start (the window is clipped at the left or is a block).

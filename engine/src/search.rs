@@ -368,42 +368,23 @@ impl MotionDb {
         sels: &[Selection],
         with_mbrs: bool,
     ) -> Result<(Vec<Candidate>, usize)> {
-        let mut out = Vec::new();
-        let mut skipped = 0;
-        for other in self.names()? {
-            if !req.in_scope(&other) {
-                continue;
-            }
-            let Some((r, rec, doc)) = self.record(&other)? else {
-                continue;
-            };
-            let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, req.space)? {
-                Some(x) => x,
-                None => {
-                    let motion = motion_of(&other, &r, &rec, &doc)?;
-                    (
-                        features_of(&other, &r, &rec, &doc, &motion)?.take(req.space),
-                        None,
-                    )
-                }
-            };
-            let Some(main) = series(&matrix, &sels[0]) else {
-                skipped += 1;
-                continue;
-            };
-            // A motion lacking an EXCLUDE's columns is never dropped by it.
-            let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
-            let mbrs = match (with_mbrs, mbrs, columns(&matrix, &sels[0])) {
-                (true, Some(m), Some(cols)) => Some(m.select(&cols, &sels[0].scales)),
-                _ => None,
-            };
-            out.push(Candidate {
-                name: other,
-                series: main,
-                extra,
-                mbrs,
-            });
-        }
+        use rayon::prelude::*;
+        let names: Vec<String> = self
+            .names()?
+            .into_iter()
+            .filter(|n| req.in_scope(n))
+            .collect();
+        // Motion by motion in parallel: decoding the record, copying the features and
+        // building the weighted series is most of a cold query's time on a big database.
+        let built: Vec<Option<Candidate>> = names
+            .into_par_iter()
+            .map(|other| self.candidate(other, req.space, sels, with_mbrs))
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .flatten()
+            .collect();
+        let skipped = built.iter().filter(|c| c.is_none()).count();
+        let out: Vec<Candidate> = built.into_iter().flatten().collect();
         if let Some(scope) = &req.scope
             && out.is_empty()
             && skipped == 0
@@ -417,6 +398,47 @@ impl MotionDb {
             });
         }
         Ok((out, skipped))
+    }
+}
+
+impl MotionDb {
+    /// One motion's part in a search: `Ok(None)` if it is gone, `Ok(Some(None))` if it lacks
+    /// a column the first selection weights (skipped and counted).
+    fn candidate(
+        &self,
+        other: String,
+        space: FeatureSpace,
+        sels: &[Selection],
+        with_mbrs: bool,
+    ) -> Result<Option<Option<Candidate>>> {
+        let Some((r, rec, doc)) = self.record(&other)? else {
+            return Ok(None);
+        };
+        let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, space)? {
+            Some(x) => x,
+            None => {
+                let motion = motion_of(&other, &r, &rec, &doc)?;
+                (
+                    features_of(&other, &r, &rec, &doc, &motion)?.take(space),
+                    None,
+                )
+            }
+        };
+        let Some(main) = series(&matrix, &sels[0]) else {
+            return Ok(Some(None));
+        };
+        // A motion lacking an EXCLUDE's columns is never dropped by it.
+        let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
+        let mbrs = match (with_mbrs, mbrs, columns(&matrix, &sels[0])) {
+            (true, Some(m), Some(cols)) => Some(m.select(&cols, &sels[0].scales)),
+            _ => None,
+        };
+        Ok(Some(Some(Candidate {
+            name: other,
+            series: main,
+            extra,
+            mbrs,
+        })))
     }
 }
 

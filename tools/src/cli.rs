@@ -76,8 +76,8 @@ pub enum Command {
         #[arg(long)]
         keep: Option<PathBuf>,
     },
-    /// Import BVH or AMC files into a database (created if missing), each file its own
-    /// transaction, named after its file stem
+    /// Import BVH or AMC files into a database (created if missing), named after their file
+    /// stems; nothing is written unless every file reads and every name is free
     Import {
         /// The database file.
         db: PathBuf,

@@ -108,6 +108,20 @@ pub fn cost(a: &[f32], b: &[f32]) -> f64 {
     f64::from(lanes.iter().sum::<f32>() + tail)
 }
 
+/// `max(a, b)` as one `maxps`: `f32::max` must return the other operand for a NaN, which costs
+/// a compare and a blend per lane in the bound kernels' inner loops. Feature values are finite
+/// (imports refuse NaN), and for finite inputs the two agree exactly.
+#[inline(always)]
+pub(crate) fn max_f32(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
+/// `min(a, b)` as one `minps`; see [`max_f32`].
+#[inline(always)]
+pub(crate) fn min_f32(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
 /// The allowed `j` range `[lo, hi]` of row `i` for query length `n`, window length `l` and
 /// band radius `r`, or `None` if the row has no allowed cell.
 pub fn row_range(i: usize, n: usize, l: usize, r: usize) -> Option<(usize, usize)> {

@@ -31,6 +31,7 @@
 use super::exclude::Exclusion;
 use super::scan::{Ctx, Expand, GROUP, Item, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
+use crate::distance::max_f32;
 use crate::lower_bound::{gap, lb_kim};
 use crate::motion::FrameRange;
 use crate::segment::{SUPER_SEGMENTS, Segments};
@@ -142,7 +143,7 @@ fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
         .zip(bl.chunks_exact(8).zip(bh.chunks_exact(8)));
     for ((a, b), (lo, hi)) in chunks {
         for (k, lane) in lanes.iter_mut().enumerate() {
-            let d = (lo[k] - b[k]).max(a[k] - hi[k]).max(0.0);
+            let d = max_f32(max_f32(lo[k] - b[k], a[k] - hi[k]), 0.0);
             *lane += d * d;
         }
     }

@@ -144,9 +144,15 @@ pub fn series(matrix: &FeatureMatrix, sel: &Selection) -> Option<Series> {
     let frames = matrix.frame_count();
     let w = cols.len();
     let mut data = vec![0.0f32; frames * w];
-    for (k, (&c, &s)) in cols.iter().zip(&sel.scales).enumerate() {
-        for (t, &v) in matrix.column(c).iter().enumerate() {
-            data[t * w + k] = v * s;
+    // Transposed in blocks of frames: column by column over the whole take, every write would
+    // land on a different cache line.
+    const BLOCK: usize = 64;
+    for start in (0..frames).step_by(BLOCK) {
+        let end = (start + BLOCK).min(frames);
+        for (k, (&c, &s)) in cols.iter().zip(&sel.scales).enumerate() {
+            for (t, &v) in (start..end).zip(&matrix.column(c)[start..end]) {
+                data[t * w + k] = v * s;
+            }
         }
     }
     Some(Series::new(w, data))
