@@ -270,12 +270,15 @@ fn a_many_file_import_checks_every_file_and_name_before_writing() {
         text(&o).0
     };
     let before = names();
+    let import = |files: &[&Path]| {
+        let mut args = vec!["import".to_string(), s(&db)];
+        args.extend(files.iter().map(|f| s(f)));
+        let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+        mocapdb(&argv)
+    };
+    let copy_refs: Vec<&Path> = copies.iter().map(PathBuf::as_path).collect();
     // The last file's name ('take') is taken: nothing of the earlier files is written.
-    let mut args = vec!["import".to_string(), s(&db)];
-    args.extend(copies.iter().map(|c| s(c)));
-    args.push(s(&take));
-    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
-    let o = mocapdb(&argv);
+    let o = import(&[&copy_refs[..], &[take.as_path()]].concat());
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("'take' already exists"), "{err}");
@@ -283,20 +286,15 @@ fn a_many_file_import_checks_every_file_and_name_before_writing() {
     // A file that does not parse, among good ones: named, and nothing written.
     let bad = d.join("bad.bvh");
     std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n").unwrap();
-    let mut args = vec!["import".to_string(), s(&db)];
-    args.extend(copies.iter().map(|c| s(c)));
-    args.insert(3, s(&bad));
-    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
-    let o = mocapdb(&argv);
+    let mut with_bad = copy_refs.clone();
+    with_bad.insert(1, bad.as_path());
+    let o = import(&with_bad);
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("bad.bvh"), "{err}");
     assert_eq!(names(), before);
     // Without them, the four copies go in.
-    let mut args = vec!["import".to_string(), s(&db)];
-    args.extend(copies.iter().map(|c| s(c)));
-    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
-    let o = mocapdb(&argv);
+    let o = import(&copy_refs);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(out.contains("imported 4 motion(s)"), "{out}");

@@ -115,6 +115,14 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// Our parse and the standard library's, as bits (`None`: not a number).
+    fn both(s: &str) -> (Option<u32>, Option<u32>) {
+        (
+            parse_f32(s.as_bytes()).map(f32::to_bits),
+            s.parse::<f32>().ok().map(f32::to_bits),
+        )
+    }
+
     #[test]
     fn forms() {
         for s in [
@@ -134,11 +142,8 @@ mod tests {
             "16777216",
             "0.0083333",
         ] {
-            assert_eq!(
-                parse_f32(s.as_bytes()).map(f32::to_bits),
-                s.parse::<f32>().ok().map(f32::to_bits),
-                "{s}"
-            );
+            let (ours, std) = both(s);
+            assert_eq!(ours, std, "{s}");
         }
         assert_eq!(parse_f32(b"abc"), None);
         assert_eq!(parse_f32(b"1.2.3"), None);
@@ -156,11 +161,8 @@ mod tests {
             "3.4028235e38",
             "1.1754943e-38",
         ] {
-            assert_eq!(
-                parse_f32(s.as_bytes()).map(f32::to_bits),
-                s.parse::<f32>().ok().map(f32::to_bits),
-                "{s}"
-            );
+            let (ours, std) = both(s);
+            assert_eq!(ours, std, "{s}");
         }
     }
 
@@ -173,8 +175,7 @@ mod tests {
         ) {
             let m = m % 10u64.pow(digits as u32 - 1).max(1) * 10 + m % 10;
             for s in [format!("{m}e{e}"), format!("-{m}e{e}"), format!("0.{m:0>20}")] {
-                let ours = parse_f32(s.as_bytes()).map(f32::to_bits);
-                let std = s.parse::<f32>().ok().map(f32::to_bits);
+                let (ours, std) = both(&s);
                 prop_assert_eq!(ours, std, "{}", s);
             }
         }
@@ -185,8 +186,7 @@ mod tests {
             // neighbours one unit in the 17th digit away.
             let mid = (f64::from(f32::from_bits(bits)) + f64::from(f32::from_bits(bits + 1))) / 2.0;
             for s in [format!("{mid:e}"), format!("{mid:.16e}"), format!("{:.16e}", mid * (1.0 + 1e-16))] {
-                let ours = parse_f32(s.as_bytes()).map(f32::to_bits);
-                let std = s.parse::<f32>().ok().map(f32::to_bits);
+                let (ours, std) = both(&s);
                 prop_assert_eq!(ours, std, "{}", s);
             }
         }
@@ -198,8 +198,7 @@ mod tests {
         ) {
             prop_assume!(v.is_finite());
             for s in [format!("{v}"), format!("{v:.prec$}"), format!("{v:e}")] {
-                let ours = parse_f32(s.as_bytes()).map(f32::to_bits);
-                let std = s.parse::<f32>().ok().map(f32::to_bits);
+                let (ours, std) = both(&s);
                 prop_assert_eq!(ours, std, "{}", s);
             }
         }
