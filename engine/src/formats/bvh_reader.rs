@@ -9,7 +9,7 @@
 //! [`BvhOptions::lenient_frame_count`]), unclosed braces. Memory is bounded by the input: a
 //! header claiming a billion frames reserves no more than the bytes present could hold.
 
-use super::number::parse_f32;
+use super::number::{fast_prefix, parse_f32};
 use super::scanner::{Scanner, Token};
 use crate::error::{Error, Format, Result};
 use crate::motion::Motion;
@@ -384,14 +384,23 @@ impl<'a> Parser<'a> {
                     break;
                 }
                 let start = i;
-                while i < raw.len() && !raw[i].is_ascii_whitespace() {
-                    i += 1;
-                }
-                let tok = &raw[start..i];
                 let count = values.len() - before;
                 if count == channels {
                     return Err(self.err(line, start + 1, format!("frame line holds more than the {channels} values the hierarchy declares")));
                 }
+                // One pass for the common number: parse it and find its end together.
+                if let Some((v, used)) = fast_prefix(&raw[i..])
+                    && raw.get(i + used).is_none_or(u8::is_ascii_whitespace)
+                {
+                    // The fast path only yields finite values.
+                    values.push(v);
+                    i += used;
+                    continue;
+                }
+                while i < raw.len() && !raw[i].is_ascii_whitespace() {
+                    i += 1;
+                }
+                let tok = &raw[start..i];
                 match parse_f32(tok) {
                     Some(v) if v.is_finite() => values.push(v),
                     Some(_) => {

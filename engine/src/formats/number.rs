@@ -22,10 +22,17 @@ const HALFWAY: u64 = 1 << 28;
 
 /// Parses one token as `f32`, or `None` if it is not a number.
 pub fn parse_f32(tok: &[u8]) -> Option<f32> {
-    fast_path(tok).or_else(|| std::str::from_utf8(tok).ok()?.parse::<f32>().ok())
+    fast_prefix(tok)
+        .filter(|&(_, used)| used == tok.len())
+        .map(|(v, _)| v)
+        .or_else(|| std::str::from_utf8(tok).ok()?.parse::<f32>().ok())
 }
 
-fn fast_path(tok: &[u8]) -> Option<f32> {
+/// The number at the start of `tok` by the fast path, and the bytes it took: what a reader
+/// scanning a line can use to parse and tokenise in one pass. `None` means "not decided here"
+/// (no number, or one the fast path cannot round exactly): take the token and call
+/// [`parse_f32`]. The caller must check that the number ends the token.
+pub fn fast_prefix(tok: &[u8]) -> Option<(f32, usize)> {
     let mut i = 0;
     let neg = match tok.first()? {
         b'-' => {
@@ -64,10 +71,7 @@ fn fast_path(tok: &[u8]) -> Option<f32> {
         return None;
     }
     let mut exp: i32 = 0;
-    if i < tok.len() {
-        if tok[i] != b'e' && tok[i] != b'E' {
-            return None;
-        }
+    if i < tok.len() && (tok[i] == b'e' || tok[i] == b'E') {
         i += 1;
         let eneg = match tok.get(i) {
             Some(b'-') => {
@@ -88,7 +92,7 @@ fn fast_path(tok: &[u8]) -> Option<f32> {
             }
             i += 1;
         }
-        if i == start || i != tok.len() {
+        if i == start {
             return None;
         }
         if eneg {
@@ -107,7 +111,7 @@ fn fast_path(tok: &[u8]) -> Option<f32> {
         return None;
     }
     let v = q as f32;
-    Some(if neg { -v } else { v })
+    Some((if neg { -v } else { v }, i))
 }
 
 #[cfg(test)]
