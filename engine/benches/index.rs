@@ -453,6 +453,7 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize, runs: usize) {
     let mut size = 0;
     let mut imported = 0;
     let mut last = None;
+    let mut batch_times = Vec::new();
     for _ in 0..runs.max(1) {
         drop(last.take());
         let Some(db) = fresh() else { return };
@@ -470,8 +471,23 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize, runs: usize) {
             total <= frames + m.frame_count()
         });
         let clock = Instant::now();
-        imported = db.import(stream, IMPORT_BATCH_FRAMES, |_| {}).unwrap_or(0);
+        // When each batch committed: long imports slow down once the disk's burst is spent.
+        let mut commits = Vec::new();
+        imported = db
+            .import(stream, IMPORT_BATCH_FRAMES, |_| {
+                commits.push(Instant::now())
+            })
+            .unwrap_or(0);
         rates.push(imported as f64 / clock.elapsed().as_secs_f64());
+        let mut gaps: Vec<f64> = commits
+            .windows(2)
+            .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+            .collect();
+        if gaps.len() >= 4 {
+            let half = gaps.len() / 2;
+            let (early, late) = gaps.split_at_mut(half);
+            batch_times.push((median(early), median(late)));
+        }
         size = std::fs::metadata(&path).map_or(0, |m| m.len());
         last = Some(db);
     }
@@ -486,6 +502,16 @@ fn ingest(paths: &[std::path::PathBuf], frames: usize, runs: usize) {
         rates[rates.len() - 1],
         size as f64 / 1e6
     );
+    if !batch_times.is_empty() {
+        let times: Vec<String> = batch_times
+            .iter()
+            .map(|(e, l)| format!("{e:.0} / {l:.0}"))
+            .collect();
+        println!(
+            "  time per {IMPORT_BATCH_FRAMES}-frame batch, median of the first / second half of the import, per run: {} ms",
+            times.join(", ")
+        );
+    }
     if let Some(db) = last {
         search_cold_warm(&db);
     }
