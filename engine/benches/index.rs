@@ -415,7 +415,7 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
                 .is_none_or(|c| c.split(',').any(|c| c.trim() == v.what))
         };
         let all_variants = variants(w, all && m == ms[0]);
-        for (k, v) in all_variants.iter().enumerate().filter(|(_, v)| wanted(v)) {
+        for v in all_variants.iter().filter(|v| wanted(v)) {
             let p = prepare(w, v, &base, m);
             // A STRETCH scan of a big workload runs for minutes per query: one is enough.
             let stretch_scan = match (v.spec.stretch, frames > 500_000) {
@@ -423,9 +423,8 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
                 (Some(_), false) => scan_n.min(2),
                 (Some(_), true) => scan_n.min(1),
             };
-            if k == 0 {
-                measure(&p, v, 1, 0);
-            }
+            // The issue asks for 1 and 2 threads per workload and measure.
+            measure(&p, v, 1, 0);
             measure(&p, v, 2, stretch_scan);
         }
     }
