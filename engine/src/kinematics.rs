@@ -6,7 +6,7 @@
 //! intrinsic composition of its rotation channels in file order. World transforms chain from
 //! the root: `W_j = W_parent * T(t_j) * R_j`.
 
-use crate::motion::Motion;
+use crate::motion::{Motion, interleave};
 use crate::rotation::{IDENTITY, Mat3, Vec3, apply, mul, rotate_axis};
 use crate::skeleton::{ChannelKind, JointId, Skeleton};
 
@@ -56,14 +56,8 @@ fn local_from(skeleton: &Skeleton, joint: JointId, value: impl Fn(usize) -> f32)
 /// The pose of the whole skeleton at one frame.
 pub fn pose(motion: &Motion, frame: usize) -> Pose {
     let mut out = Pose::default();
-    pose_into(motion, frame, &mut out);
+    pose_of_frame(motion.skeleton(), &motion.frame(frame), &mut out);
     out
-}
-
-/// [`pose`] into `out`, reusing its buffers.
-pub fn pose_into(motion: &Motion, frame: usize, out: &mut Pose) {
-    let values = motion.frame(frame);
-    pose_of_frame(motion.skeleton(), &values, out);
 }
 
 /// The pose for one frame's channel values in file order (`values[c]` is channel `c`; a
@@ -104,20 +98,14 @@ pub struct FrameMajor {
 }
 
 impl FrameMajor {
-    /// Transposes a motion's curves, in blocks of frames so reads and writes stay in cache.
+    /// Transposes a motion's curves (see [`interleave`]).
     pub fn of(motion: &Motion) -> FrameMajor {
-        const BLOCK: usize = 64;
-        let (frames, channels) = (motion.frame_count(), motion.skeleton().channel_count());
-        let mut values = vec![0.0f32; frames * channels];
-        for start in (0..frames).step_by(BLOCK) {
-            let end = (start + BLOCK).min(frames);
-            for c in 0..channels {
-                for (f, &v) in (start..end).zip(&motion.curve(c)[start..end]) {
-                    values[f * channels + c] = v;
-                }
-            }
+        let channels = motion.skeleton().channel_count();
+        let columns: Vec<(&[f32], f32)> = (0..channels).map(|c| (motion.curve(c), 1.0)).collect();
+        FrameMajor {
+            values: interleave(motion.frame_count(), &columns),
+            channels,
         }
-        FrameMajor { values, channels }
     }
 
     /// Every channel's value at one frame.

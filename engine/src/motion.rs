@@ -221,3 +221,24 @@ impl Motion {
         )
     }
 }
+
+/// Columns of `frames` values each, scaled and interleaved frame by frame:
+/// `out[t * w + k] = columns[k].0[t] * columns[k].1` for `w = columns.len()`.
+///
+/// Motions and feature matrices store channel-major; every per-frame pass wants frame-major.
+/// Column by column over a whole take, each write would land on its own cache line, so the
+/// copy goes in blocks of 64 frames, where the block's rows stay in cache.
+pub(crate) fn interleave(frames: usize, columns: &[(&[f32], f32)]) -> Vec<f32> {
+    const BLOCK: usize = 64;
+    let w = columns.len();
+    let mut out = vec![0.0f32; frames * w];
+    for start in (0..frames).step_by(BLOCK) {
+        let end = (start + BLOCK).min(frames);
+        for (k, &(col, scale)) in columns.iter().enumerate() {
+            for (t, &v) in (start..end).zip(&col[start..end]) {
+                out[t * w + k] = v * scale;
+            }
+        }
+    }
+    out
+}

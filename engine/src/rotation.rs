@@ -25,18 +25,12 @@ pub fn axis_rotation(axis: Axis, degrees: f64) -> Mat3 {
     }
 }
 
-/// `m * axis_rotation(axis, degrees)`, touching only the two columns the rotation moves.
+/// `m = m * axis_rotation(axis, degrees)`, in place, touching only the two columns the
+/// rotation moves.
 ///
 /// Forward kinematics composes three of these per joint and frame; the full product spends
 /// two thirds of its multiplications on the rotation's zeros and ones. The result equals
 /// `mul(m, &axis_rotation(axis, degrees))` exactly (up to the sign of a zero).
-pub fn mul_axis(m: &Mat3, axis: Axis, degrees: f64) -> Mat3 {
-    let mut r = *m;
-    rotate_axis(&mut r, axis, degrees);
-    r
-}
-
-/// [`mul_axis`] in place.
 #[inline]
 pub fn rotate_axis(m: &mut Mat3, axis: Axis, degrees: f64) {
     let (s, c) = degrees.to_radians().sin_cos();
@@ -224,13 +218,14 @@ mod tests {
 
     proptest! {
         #[test]
-        fn mul_axis_is_the_full_product(
+        fn rotate_axis_is_the_full_product(
             m in proptest::array::uniform3(proptest::array::uniform3(-2.0f64..2.0)),
             deg in -720.0f64..720.0,
             axis in 0usize..3,
         ) {
             let axis = [Axis::X, Axis::Y, Axis::Z][axis];
-            let fast = mul_axis(&m, axis, deg);
+            let mut fast = m;
+            rotate_axis(&mut fast, axis, deg);
             let full = mul(&m, &axis_rotation(axis, deg));
             // Equal as numbers: the only difference allowed is the sign of a zero.
             prop_assert!(fast.iter().flatten().zip(full.iter().flatten()).all(|(a, b)| a == b));

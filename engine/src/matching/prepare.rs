@@ -18,7 +18,7 @@ use crate::distance::Series;
 use crate::error::{Error, Result};
 use crate::features::{FeatureMatrix, FeatureSpace, default_weights};
 use crate::glob;
-use crate::motion::{FrameRange, Motion};
+use crate::motion::{FrameRange, Motion, interleave};
 
 /// A `WEIGHTS` clause.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -141,21 +141,15 @@ pub fn columns(matrix: &FeatureMatrix, sel: &Selection) -> Option<Vec<usize>> {
 /// is missing.
 pub fn series(matrix: &FeatureMatrix, sel: &Selection) -> Option<Series> {
     let cols = columns(matrix, sel)?;
-    let frames = matrix.frame_count();
-    let w = cols.len();
-    let mut data = vec![0.0f32; frames * w];
-    // Transposed in blocks of frames: column by column over the whole take, every write would
-    // land on a different cache line.
-    const BLOCK: usize = 64;
-    for start in (0..frames).step_by(BLOCK) {
-        let end = (start + BLOCK).min(frames);
-        for (k, (&c, &s)) in cols.iter().zip(&sel.scales).enumerate() {
-            for (t, &v) in (start..end).zip(&matrix.column(c)[start..end]) {
-                data[t * w + k] = v * s;
-            }
-        }
-    }
-    Some(Series::new(w, data))
+    let columns: Vec<(&[f32], f32)> = cols
+        .iter()
+        .zip(&sel.scales)
+        .map(|(&c, &s)| (matrix.column(c), s))
+        .collect();
+    Some(Series::new(
+        cols.len(),
+        interleave(matrix.frame_count(), &columns),
+    ))
 }
 
 /// The query for frames `range` of `matrix` under `sel`; at least 4 frames.
