@@ -377,20 +377,20 @@ fn main() {
             continue;
         }
         // Rows: each space with its defaults; rotations plus velocity columns; and rotations
-        // with the hands down-weighted (WEIGHTS (hands = 0.25)).
+        // with uniform weights (WEIGHTS (hands = 1)), the reference's weighting.
         let rows: Vec<Row> = FeatureSpace::ALL
             .into_iter()
             .map(|s| (Some(s), &[][..]))
             .chain([
                 (None, &[][..]),
-                (Some(FeatureSpace::Rotations), &[("hands", 0.25)][..]),
+                (Some(FeatureSpace::Rotations), &[("hands", 1.0)][..]),
             ])
             .collect();
         for (space, extra) in rows {
             let label = match (space, extra.is_empty()) {
                 (None, _) => format!("rotations + .vel (w {})", vel_weight()),
                 (Some(s), true) => s.name().to_string(),
-                (Some(s), false) => format!("{} WEIGHTS (hands = 0.25)", s.name()),
+                (Some(s), false) => format!("{} WEIGHTS (hands = 1)", s.name()),
             };
             for (mname, measure) in [
                 ("DTW 10%", Measure::Dtw(Band::Percent(10.0))),

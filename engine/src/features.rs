@@ -473,18 +473,39 @@ pub fn static_joints(motion: &Motion) -> Vec<bool> {
         .collect()
 }
 
+/// The default weight of the `hands` group's columns in `rotations`.
+///
+/// Hand and finger orientations are the noisiest columns of a take and say little about a
+/// whole-body action. On the retrieval benchmark (design 9.4) any hand weight from 0 to 0.5
+/// lifts Bandai's P@10 from 0.786 to 0.800-0.803 and keeps CMU's at 0.972-0.975, so 0.25 sits
+/// inside a plateau rather than on a tuned peak. `positions` keeps 1: there the same weight
+/// costs Bandai 0.04, because a hand's position carries its whole arm's motion.
+pub const ROTATIONS_HAND_WEIGHT: f32 = 0.25;
+
 /// Default matching weights for a feature matrix of `motion`: 0 on the root chain (the pelvis
 /// and above: global position and heading say where, not how, someone moves), 0 on static
-/// joints, 0 on velocity columns and, in `angles`, on position channels; 1 elsewhere.
+/// joints, 0 on velocity columns and, in `angles`, on position channels;
+/// [`ROTATIONS_HAND_WEIGHT`] on the hands in `rotations`; 1 elsewhere.
 pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
     let root_chain = motion.skeleton().root_chain();
     let stat = static_joints(motion);
+    let parts = BodyParts::resolve(motion.skeleton());
+    let hands = match matrix.space() {
+        FeatureSpace::Rotations => parts.group("hands").unwrap_or(&[]),
+        _ => &[],
+    };
     matrix
         .columns()
         .iter()
         .map(|c| {
             let off = root_chain.contains(&c.joint) || stat[c.joint] || c.velocity || !c.rotation;
-            if off { 0.0 } else { 1.0 }
+            if off {
+                0.0
+            } else if hands.contains(&c.joint) {
+                ROTATIONS_HAND_WEIGHT
+            } else {
+                1.0
+            }
         })
         .collect()
 }

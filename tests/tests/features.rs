@@ -158,7 +158,7 @@ fn rotation_feature_distance_grows_with_angle() {
 }
 
 #[test]
-fn default_weights_skip_root_and_static_joints() {
+fn default_weights_skip_root_and_static_joints_and_lower_the_hands_in_rotations() {
     let m = take();
     let f = MotionFeatures::compute(&m);
     for space in FeatureSpace::ALL {
@@ -172,8 +172,22 @@ fn default_weights_skip_root_and_static_joints() {
             if joint == "LeftLeg" && col.rotation {
                 assert_eq!(w[c], 1.0, "{}", col.name);
             }
+            if joint == "LeftHand" && col.rotation {
+                let hand = match space {
+                    FeatureSpace::Rotations => mocapdb::features::ROTATIONS_HAND_WEIGHT,
+                    _ => 1.0,
+                };
+                assert_eq!(w[c], hand, "{} in {space}", col.name);
+            }
         }
     }
+    let rot = &f.rotations;
+    assert!(
+        rot.columns()
+            .iter()
+            .any(|c| c.name.starts_with("LeftHand.")),
+        "the take has hand columns to weight"
+    );
     let v = f.angles.with_velocities(m.frame_time());
     let c = v.find("LeftLeg.Xrotation.vel").unwrap();
     let w = default_weights(&m, &v);
