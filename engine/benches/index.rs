@@ -8,7 +8,7 @@
 //!   +-10% and given small noise, until the frame count is reached.
 //!
 //! Query mix: clips of 60-240 frames cut from random motions of the workload (their own range
-//! excluded), DTW 10% band, k = 10. Each line gives median and p95 latency, the pruning rate
+//! excluded), DTW 10% band, k = 10. Each line gives median and p95 latency, the total over all queries, the pruning rate
 //! (candidate windows that never reached an exact distance), the fraction of window groups
 //! (segments) the index plan had to expand (the fraction of curve data it read), and the
 //! index/scan ratio of medians over the same queries in the same run. Knobs:
@@ -313,10 +313,11 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
         )
     };
     println!(
-        "  {:<24} {threads} thr: median {:7.1} ms, p95 {:7.1} ms | pruned median {:.2}% (min {:.2}%) | curve data read median {:.2}%{scan}",
+        "  {:<24} {threads} thr: median {:7.1} ms, p95 {:7.1} ms, all {:6.0} ms | pruned median {:.2}% (min {:.2}%) | curve data read median {:.2}%{scan}",
         v.what,
         median(&mut it.clone()),
-        p95(&mut it),
+        p95(&mut it.clone()),
+        it.iter().sum::<f64>(),
         median(&mut pruned.clone()) * 100.0,
         pruned.iter().cloned().fold(1.0, f64::min) * 100.0,
         median(&mut touched) * 100.0,

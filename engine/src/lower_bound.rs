@@ -279,6 +279,73 @@ impl SeriesEnvelope {
         SeriesEnvelope { width: w, lo, hi }
     }
 
+    /// [`SeriesEnvelope::of_window`]`(x, bands.half)` followed by
+    /// [`SeriesEnvelope::lb_rows_banded`]`(q, 0, bands, rows)`, with the same values bit for
+    /// bit, without building the envelope. The index plan computes this for every window
+    /// that passes LB_Keogh: a per-thread scratch holds the block suffix extremes, the prefix
+    /// extremes run along in one row, and each envelope row is formed only where a query row
+    /// needs it. That touches two arrays of the window's size instead of six, plus four
+    /// copies, which kept the envelope out of cache. Returns the sum of `rows`.
+    pub fn window_rows(x: View<'_>, q: View<'_>, bands: &RowBands, rows: &mut [f64]) -> f64 {
+        if !bands.centres.is_sorted() {
+            return SeriesEnvelope::of_window(x, bands.half).lb_rows_banded(q, 0, bands, rows);
+        }
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        SCRATCH.with(|cell| {
+            let mut scratch = cell.borrow_mut();
+            let (t, w) = (x.frames(), x.width);
+            if scratch.len() < 2 * t * w + 4 * w {
+                scratch.resize(2 * t * w + 4 * w, 0.0);
+            }
+            let (hlo, rest) = scratch.split_at_mut(t * w);
+            let (hhi, rest) = rest.split_at_mut(t * w);
+            let (glo, rest) = rest.split_at_mut(w);
+            let (ghi, rest) = rest.split_at_mut(w);
+            let (lo, rest) = rest.split_at_mut(w);
+            let hi = &mut rest[..w];
+            let k = 2 * bands.half + 1;
+            block_suffix(x, k, hlo, hhi);
+            let (r, mut g_at) = (bands.half, usize::MAX);
+            let mut sum = 0.0;
+            for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
+                let f = bands.centres[i];
+                let (a, b) = (f.saturating_sub(r), (f + r).min(t - 1));
+                // The prefix extremes of frame b's block, advanced one frame at a time.
+                while g_at != b {
+                    g_at = g_at.wrapping_add(1);
+                    let row = x.row(g_at);
+                    if g_at % k == 0 {
+                        glo.copy_from_slice(row);
+                        ghi.copy_from_slice(row);
+                    } else {
+                        for c in 0..w {
+                            glo[c] = min_f32(row[c], glo[c]);
+                            ghi[c] = max_f32(row[c], ghi[c]);
+                        }
+                    }
+                }
+                let (ha, hb) = (&hlo[a * w..][..w], &hhi[a * w..][..w]);
+                let (lo, hi): (&[f32], &[f32]) = if a / k != b / k {
+                    for c in 0..w {
+                        lo[c] = min_f32(ha[c], glo[c]);
+                        hi[c] = max_f32(hb[c], ghi[c]);
+                    }
+                    (lo, hi)
+                } else if a % k == 0 {
+                    (glo, ghi)
+                } else {
+                    (ha, hb)
+                };
+                let s = envelope_cost(q.row(i), lo, hi);
+                *out = s;
+                sum += s;
+            }
+            sum
+        })
+    }
+
     /// Per-row terms for a window of any length at `start`, with `self` built at half-width
     /// `bands.half`: `sum_c dist(q[i,c], env(start + centre_i))^2`. Returns their sum.
     pub fn lb_rows_banded(
@@ -301,6 +368,27 @@ impl SeriesEnvelope {
     }
 }
 
+/// The extremes of each frame of `x` to the end of its block of `k` frames (the last block may
+/// be shorter), as [`SeriesEnvelope::of_window`] computes them.
+fn block_suffix(x: View<'_>, k: usize, hlo: &mut [f32], hhi: &mut [f32]) {
+    let (t, w) = (x.frames(), x.width);
+    for f in (0..t).rev() {
+        let row = x.row(f);
+        let (cur, next) = hlo.split_at_mut((f + 1) * w);
+        let (cur_h, next_h) = hhi.split_at_mut((f + 1) * w);
+        let (cur, cur_h) = (&mut cur[f * w..], &mut cur_h[f * w..]);
+        if f + 1 == t || (f + 1) % k == 0 {
+            cur.copy_from_slice(row);
+            cur_h.copy_from_slice(row);
+        } else {
+            for c in 0..w {
+                cur[c] = min_f32(row[c], next[c]);
+                cur_h[c] = max_f32(row[c], next_h[c]);
+            }
+        }
+    }
+}
+
 /// Suffix sums: `suffix[i] = sum of rows[i..]`, with `suffix[n] = 0`.
 pub fn suffix_sums(rows: &[f64]) -> Vec<f64> {
     let mut s = vec![0.0; rows.len() + 1];
@@ -308,4 +396,54 @@ pub fn suffix_sums(rows: &[f64]) -> Vec<f64> {
         s[i] = s[i + 1] + rows[i];
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic values in [-1, 1) with ties, so equal extremes occur.
+    fn values(seed: u64, n: usize) -> Vec<f32> {
+        let mut x = seed | 1;
+        (0..n)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                ((x >> 40) % 64) as f32 / 32.0 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn window_rows_equal_the_built_envelope_bit_for_bit() {
+        let mut cases = 0;
+        for (seed, w) in [(1u64, 1usize), (2, 7), (3, 13), (4, 24)] {
+            for n in [1usize, 2, 5, 16, 33] {
+                for l in [n.saturating_sub(3).max(1), n, n + 4] {
+                    for r in 0..6 {
+                        let Some(bands) = RowBands::new(n, l, r) else {
+                            continue;
+                        };
+                        let q = Series::new(w, values(seed * 31 + n as u64, n * w));
+                        let x = Series::new(w, values(seed * 17 + l as u64, l * w));
+                        let mut want = vec![0.0; n];
+                        let total = SeriesEnvelope::of_window(x.view(), bands.half).lb_rows_banded(
+                            q.view(),
+                            0,
+                            &bands,
+                            &mut want,
+                        );
+                        let mut got = vec![f64::NAN; n];
+                        let fused =
+                            SeriesEnvelope::window_rows(x.view(), q.view(), &bands, &mut got);
+                        assert_eq!(fused.to_bits(), total.to_bits(), "w {w} n {n} l {l} r {r}");
+                        assert_eq!(got, want, "w {w} n {n} l {l} r {r}");
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert!(cases > 200, "{cases}");
+    }
 }

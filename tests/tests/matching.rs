@@ -136,6 +136,10 @@ proptest! {
                 let local = SeriesEnvelope::of_window(w.view(), bands.half).lb_rows_banded(q.view(), 0, &bands, &mut rows);
                 prop_assert!(local <= exact + 1e-12, "local l {} s {}", l, s);
                 prop_assert!(local >= full - 1e-9, "local {} < full {}", local, full);
+                let mut fused_rows = vec![0.0; n];
+                let fused = SeriesEnvelope::window_rows(w.view(), q.view(), &bands, &mut fused_rows);
+                prop_assert_eq!(fused.to_bits(), local.to_bits());
+                prop_assert_eq!(&fused_rows, &rows);
             }
         }
         for eps in [0.1, 0.5, 1.5] {

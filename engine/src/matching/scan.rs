@@ -163,7 +163,7 @@ impl<'a> Ctx<'a> {
             // is at least as tight (it sees only the window's frames).
             let t = &self.targets[it.target as usize];
             let x = t.series.window(it.start as usize, it.len as usize);
-            SeriesEnvelope::of_window(x, bands.half).lb_rows_banded(q, 0, bands, &mut rows);
+            SeriesEnvelope::window_rows(x, q, bands, &mut rows);
         } else {
             let se = self.series_env.get(&bands.half)?.get(it.target as usize)?;
             se.lb_rows_banded(q, it.start as usize, bands, &mut rows);
