@@ -610,7 +610,7 @@ fn search_cold_warm(db: &mocapdb::database::MotionDb) {
         let mut cold: Vec<f64> = times.iter().map(|t| t.0).collect();
         let mut warm: Vec<f64> = times.iter().map(|t| t.1).collect();
         println!(
-            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion's features read and copied), {:.0} ms warm (candidates cached since the last commit)",
+            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion read from the map, its selected columns copied), {:.0} ms warm (candidates cached since the last commit)",
             names.len(),
             times.len(),
             median(&mut cold),

@@ -335,21 +335,7 @@ impl MotionDb {
         name: &str,
     ) -> Result<Option<(mocapdb_storage::ReadTxn, Record, StoredMotion)>> {
         let r = self.db.begin_read();
-        let Some(rec) = r.get_record(name)? else {
-            return Ok(None);
-        };
-        let doc: StoredMotion = serde_json::from_slice(&rec.data)
-            .map_err(|e| bad(name, format!("record does not decode: {e}")))?;
-        if doc.version > RECORD_VERSION {
-            return Err(bad(
-                name,
-                format!(
-                    "record version {} is newer than this build ({RECORD_VERSION})",
-                    doc.version
-                ),
-            ));
-        }
-        Ok(Some((r, rec, doc)))
+        Ok(record_in(&r, name)?.map(|(rec, doc)| (r, rec, doc)))
     }
 
     /// Loads a motion, or `None` if there is none by that name.
@@ -599,6 +585,139 @@ pub(crate) fn features_of(
     })
 }
 
+/// The record of motion `name` in snapshot `r`, decoded, or `None` if there is none.
+pub(crate) fn record_in(
+    r: &mocapdb_storage::ReadTxn,
+    name: &str,
+) -> Result<Option<(Record, StoredMotion)>> {
+    let Some(rec) = r.get_record(name)? else {
+        return Ok(None);
+    };
+    let doc: StoredMotion = serde_json::from_slice(&rec.data)
+        .map_err(|e| bad(name, format!("record does not decode: {e}")))?;
+    if doc.version > RECORD_VERSION {
+        return Err(bad(
+            name,
+            format!(
+                "record version {} is newer than this build ({RECORD_VERSION})",
+                doc.version
+            ),
+        ));
+    }
+    Ok(Some((rec, doc)))
+}
+
+/// Segment MBRs borrowed from the map: `(m, lower bounds, upper bounds)`.
+pub(crate) type StoredBounds<'a> = (usize, &'a [f32], &'a [f32]);
+
+/// One stored feature space of a record, read in place from the snapshot's map: a search
+/// resolves its columns from the record alone, and reads the blobs only of motions it keeps.
+pub(crate) struct SpaceView<'a> {
+    name: &'a str,
+    r: &'a mocapdb_storage::ReadTxn,
+    rec: &'a Record,
+    frames: usize,
+    f: &'a StoredFeatures,
+}
+
+impl<'a> SpaceView<'a> {
+    /// The stored space `space` of a decoded record, or `None` if the record lacks it.
+    pub(crate) fn of(
+        name: &'a str,
+        r: &'a mocapdb_storage::ReadTxn,
+        rec: &'a Record,
+        doc: &'a StoredMotion,
+        space: FeatureSpace,
+    ) -> Option<SpaceView<'a>> {
+        let f = doc.features.iter().find(|f| f.space == space.name())?;
+        Some(SpaceView {
+            name,
+            r,
+            rec,
+            frames: doc.frames,
+            f,
+        })
+    }
+
+    /// Frames of the motion.
+    pub(crate) fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// The stored column of each of `names`, or `None` if one is missing. Columns of one
+    /// skeleton come in the same order as a selection from it, so one forward walk usually
+    /// finds them all; otherwise they are looked up by name.
+    pub(crate) fn find_all(&self, names: &[String]) -> Option<Vec<usize>> {
+        let cols = &self.f.columns;
+        let mut out = Vec::with_capacity(names.len());
+        let mut next = 0;
+        for n in names {
+            match cols[next..].iter().position(|c| &c.name == n) {
+                Some(k) => {
+                    out.push(next + k);
+                    next += k + 1;
+                }
+                None => break,
+            }
+        }
+        if out.len() == names.len() {
+            return Some(out);
+        }
+        let index: std::collections::HashMap<&str, usize> = cols
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.name.as_str(), i))
+            .collect();
+        names
+            .iter()
+            .map(|n| index.get(n.as_str()).copied())
+            .collect()
+    }
+
+    /// Every value, column-major, borrowed from the map (each page's checksum verified).
+    pub(crate) fn data(&self) -> Result<&'a [f32]> {
+        let blob = *self
+            .rec
+            .blobs
+            .get(self.f.blob)
+            .ok_or_else(|| bad(self.name, "missing feature blob".into()))?;
+        let data = self.r.blob_f32(blob)?;
+        if Some(data.len()) != self.f.columns.len().checked_mul(self.frames) {
+            return Err(bad(
+                self.name,
+                format!("{} features do not fill their columns", self.f.space),
+            ));
+        }
+        Ok(data)
+    }
+
+    /// The segment MBRs, borrowed: `(m, lower bounds, upper bounds)`, segment-major over
+    /// every stored column; `None` for a record written before the index.
+    pub(crate) fn mbrs(&self) -> Result<Option<StoredBounds<'a>>> {
+        let Some(mb) = &self.f.mbrs else {
+            return Ok(None);
+        };
+        let blob = *self
+            .rec
+            .blobs
+            .get(mb.blob)
+            .ok_or_else(|| bad(self.name, "missing MBR blob".into()))?;
+        let bounds = self.r.blob_f32(blob)?;
+        let count = self.frames.div_ceil(mb.segment_frames.max(1));
+        let want = count
+            .checked_mul(self.f.columns.len())
+            .and_then(|n| n.checked_mul(2));
+        if mb.segment_frames == 0 || Some(bounds.len()) != want {
+            return Err(bad(
+                self.name,
+                format!("{} MBRs do not fit the motion", self.f.space),
+            ));
+        }
+        let (lo, hi) = bounds.split_at(bounds.len() / 2);
+        Ok(Some((mb.segment_frames, lo, hi)))
+    }
+}
+
 /// Refuses the catalog names mocapdb keeps for itself.
 pub(crate) fn reserved(name: &str) -> Result<()> {
     if name.starts_with('\0') {
@@ -690,5 +809,49 @@ fn not_found(e: mocapdb_storage::Error, name: &str) -> Error {
             suggestion: None,
         },
         e => Error::Storage(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic;
+
+    #[test]
+    fn a_space_view_finds_columns_in_any_order_and_reads_in_place() {
+        let db = MotionDb::in_memory().unwrap();
+        let take = synthetic::generate(&synthetic::Config {
+            seconds: 2.0,
+            fps: 30.0,
+            ..Default::default()
+        });
+        db.insert(&take.motion).unwrap();
+        let r = db.storage().begin_read();
+        let (rec, doc) = record_in(&r, "synthetic").unwrap().unwrap();
+        let view = SpaceView::of("synthetic", &r, &rec, &doc, FeatureSpace::Rotations).unwrap();
+        let features = MotionFeatures::compute(&take.motion).rotations;
+        let names: Vec<String> = features.columns().iter().map(|c| c.name.clone()).collect();
+        let forward: Vec<usize> = (0..names.len()).collect();
+        assert_eq!(view.find_all(&names), Some(forward.clone()));
+        let reversed: Vec<String> = names.iter().rev().cloned().collect();
+        let back: Vec<usize> = forward.iter().rev().copied().collect();
+        assert_eq!(
+            view.find_all(&reversed),
+            Some(back),
+            "out of order: by name"
+        );
+        let mut missing = names.clone();
+        missing.insert(1, "NoSuchJoint.r1".into());
+        assert_eq!(view.find_all(&missing), None);
+        assert_eq!(
+            view.data().unwrap(),
+            features.data(),
+            "the stored values, in place"
+        );
+        let (m, lo, hi) = view.mbrs().unwrap().unwrap();
+        let stored =
+            Segments::select_bounds(m, view.frames(), lo, hi, &forward, &vec![1.0; names.len()])
+                .unwrap();
+        assert_eq!(stored.frames(), take.motion.frame_count());
     }
 }

@@ -2,17 +2,15 @@
 //! measure and every other clause of a `MATCH`; [`MotionDb::run`] resolves them against the
 //! catalog, builds each motion's series (and MBRs for the index plan), and runs the plan.
 
-use crate::database::{MotionDb, features_of, motion_of, stored_space};
+use crate::database::{MotionDb, SpaceView, bad, features_of, motion_of, record_in};
 use crate::distance::Series;
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
 use crate::matching::exclude::{Exclusion, clip_matches};
-use crate::matching::prepare::{
-    Selection, WeightSpec, columns, query, resolve_weights, select, series,
-};
+use crate::matching::prepare::{Selection, WeightSpec, query, resolve_weights, select, series};
 use crate::matching::{Match, Query, Spec, Stats, Target};
-use crate::motion::{FrameRange, Motion};
+use crate::motion::{FrameRange, Motion, interleave};
 use crate::segment::Segments;
 
 /// Which plan runs a search.
@@ -334,12 +332,15 @@ impl MotionDb {
         sels: &[Selection],
         with_mbrs: bool,
     ) -> Result<(std::sync::Arc<Vec<Candidate>>, usize)> {
+        // One snapshot for the whole search: every motion is read as of the same commit,
+        // and the cache key names that commit.
+        let r = self.storage().begin_read();
         if sels.len() > 1 {
-            let (c, s) = self.candidates(req, sels, with_mbrs)?;
+            let (c, s) = self.candidates(&r, req, sels, with_mbrs)?;
             return Ok((std::sync::Arc::new(c), s));
         }
         let key = CacheKey {
-            txn: self.storage().meta().txn_id,
+            txn: r.meta().txn_id,
             space: req.space,
             names: sels[0].names.clone(),
             scales: sels[0].scales.clone(),
@@ -350,7 +351,7 @@ impl MotionDb {
         if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
             return Ok((c.candidates.clone(), c.skipped));
         }
-        let (c, skipped) = self.candidates(req, sels, with_mbrs)?;
+        let (c, skipped) = self.candidates(&r, req, sels, with_mbrs)?;
         let candidates = std::sync::Arc::new(c);
         *cache = Some(Cached {
             key,
@@ -364,21 +365,22 @@ impl MotionDb {
     /// MBRs on the first (for the index plan), and the count of motions lacking a column.
     fn candidates(
         &self,
+        r: &mocapdb_storage::ReadTxn,
         req: &Request,
         sels: &[Selection],
         with_mbrs: bool,
     ) -> Result<(Vec<Candidate>, usize)> {
         use rayon::prelude::*;
-        let names: Vec<String> = self
-            .names()?
+        let names: Vec<String> = r
+            .record_names()?
             .into_iter()
-            .filter(|n| req.in_scope(n))
+            .filter(|n| !n.starts_with('\0') && req.in_scope(n))
             .collect();
-        // Motion by motion in parallel: decoding the record, copying the features and
-        // building the weighted series is most of a cold query's time on a big database.
+        // Motion by motion in parallel: decoding the record and building the weighted
+        // series is most of a cold query's time on a big database.
         let built: Vec<Option<Candidate>> = names
             .into_par_iter()
-            .map(|other| self.candidate(other, req.space, sels, with_mbrs))
+            .map(|other| candidate(r, other, req.space, sels, with_mbrs))
             .collect::<Result<Vec<_>>>()?
             .into_iter()
             .flatten()
@@ -401,45 +403,66 @@ impl MotionDb {
     }
 }
 
-impl MotionDb {
-    /// One motion's part in a search: `Ok(None)` if it is gone, `Ok(Some(None))` if it lacks
-    /// a column the first selection weights (skipped and counted).
-    fn candidate(
-        &self,
-        other: String,
-        space: FeatureSpace,
-        sels: &[Selection],
-        with_mbrs: bool,
-    ) -> Result<Option<Option<Candidate>>> {
-        let Some((r, rec, doc)) = self.record(&other)? else {
-            return Ok(None);
-        };
-        let (matrix, mbrs) = match stored_space(&other, &r, &rec, &doc, space)? {
-            Some(x) => x,
-            None => {
-                let motion = motion_of(&other, &r, &rec, &doc)?;
-                (
-                    features_of(&other, &r, &rec, &doc, &motion)?.take(space),
-                    None,
-                )
-            }
-        };
+/// One motion's part in a search: `Ok(None)` if it is gone, `Ok(Some(None))` if it lacks a
+/// column the first selection weights (skipped and counted). A stored space is read in
+/// place: the columns are resolved from the record before any blob is read, and the only
+/// copy made is the weighted series (and MBRs) of the selected columns.
+fn candidate(
+    r: &mocapdb_storage::ReadTxn,
+    other: String,
+    space: FeatureSpace,
+    sels: &[Selection],
+    with_mbrs: bool,
+) -> Result<Option<Option<Candidate>>> {
+    let Some((rec, doc)) = record_in(r, &other)? else {
+        return Ok(None);
+    };
+    let Some(view) = SpaceView::of(&other, r, &rec, &doc, space) else {
+        // `angles`, or a record without this space: derive it from the motion.
+        let motion = motion_of(&other, r, &rec, &doc)?;
+        let matrix = features_of(&other, r, &rec, &doc, &motion)?.take(space);
         let Some(main) = series(&matrix, &sels[0]) else {
             return Ok(Some(None));
         };
-        // A motion lacking an EXCLUDE's columns is never dropped by it.
         let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
-        let mbrs = match (with_mbrs, mbrs, columns(&matrix, &sels[0])) {
-            (true, Some(m), Some(cols)) => Some(m.select(&cols, &sels[0].scales)),
-            _ => None,
-        };
-        Ok(Some(Some(Candidate {
+        return Ok(Some(Some(Candidate {
             name: other,
             series: main,
             extra,
-            mbrs,
-        })))
-    }
+            mbrs: None,
+        })));
+    };
+    let Some(cols) = view.find_all(&sels[0].names) else {
+        return Ok(Some(None));
+    };
+    let (data, frames) = (view.data()?, view.frames());
+    let weighted = |cols: &[usize], sel: &Selection| {
+        let columns: Vec<(&[f32], f32)> = cols
+            .iter()
+            .zip(&sel.scales)
+            .map(|(&c, &s)| (&data[c * frames..(c + 1) * frames], s))
+            .collect();
+        Series::new(cols.len(), interleave(frames, &columns))
+    };
+    let main = weighted(&cols, &sels[0]);
+    // A motion lacking an EXCLUDE's columns is never dropped by it.
+    let extra = sels[1..]
+        .iter()
+        .map(|s| view.find_all(&s.names).map(|c| weighted(&c, s)))
+        .collect();
+    let mbrs = match (with_mbrs, view.mbrs()?) {
+        (true, Some((m, lo, hi))) => Some(
+            Segments::select_bounds(m, frames, lo, hi, &cols, &sels[0].scales)
+                .ok_or_else(|| bad(&other, format!("{space} MBRs do not fit the motion")))?,
+        ),
+        _ => None,
+    };
+    Ok(Some(Some(Candidate {
+        name: other,
+        series: main,
+        extra,
+        mbrs,
+    })))
 }
 
 /// The candidates of one search, kept for the next one with the same key: rebuilding them

@@ -533,3 +533,84 @@ fn the_checker_compares_the_index_with_the_data() {
         "{p}"
     );
 }
+
+/// Rewrites blob `which` ("blob" of the rotations features, or their "mbrs") of the stored
+/// take through the storage API, so every page checksum stays valid and only the record's
+/// sizes or values are wrong.
+fn damage_rotations(path: &std::path::Path, mbrs: bool, change: impl Fn(&mut Vec<f32>)) {
+    let db = mocapdb_storage::Database::open(path).unwrap();
+    let mut w = db.begin_write().unwrap();
+    let mut rec = w.get_record("synthetic").unwrap().unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+    let f = &doc["features"][0];
+    assert_eq!(f["space"], "rotations");
+    let i = if mbrs { &f["mbrs"]["blob"] } else { &f["blob"] };
+    let i = i.as_u64().unwrap() as usize;
+    let bytes = w.blob(rec.blobs[i]).unwrap().into_owned();
+    let mut values: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    change(&mut values);
+    rec.blobs[i] = w.write_f32_blob(&values).unwrap();
+    w.put_record("synthetic", &rec).unwrap();
+    w.commit().unwrap();
+}
+
+#[test]
+fn a_search_names_a_damaged_record_instead_of_panicking() {
+    /// What is damaged, whether it is the MBR blob, how, and the error expected.
+    type Case = (&'static str, bool, fn(&mut Vec<f32>), &'static str);
+    let cases: [Case; 3] = [
+        (
+            "features short",
+            false,
+            |v| {
+                v.pop();
+            },
+            "features do not fill their columns",
+        ),
+        (
+            "MBRs short",
+            true,
+            |v| {
+                v.pop();
+            },
+            "MBRs do not fit the motion",
+        ),
+        (
+            "MBR upside down",
+            true,
+            |v| {
+                let h = v.len() / 2;
+                v[0] = v[h] + 1.0;
+            },
+            "MBRs do not fit the motion",
+        ),
+    ];
+    for (what, mbrs, change, want) in cases {
+        let path = temp(&format!("damaged-{}", what.replace(' ', "-")));
+        let take = synthetic::generate(&Config {
+            seconds: 6.0,
+            fps: 30.0,
+            ..Default::default()
+        });
+        MotionDb::create(&path)
+            .unwrap()
+            .insert(&take.motion)
+            .unwrap();
+        damage_rotations(&path, mbrs, change);
+        let db = MotionDb::open(&path).unwrap();
+        // An external clip, so the damaged record is read only as a candidate.
+        let clip = mocapdb::database::Request {
+            clip: mocapdb::search::ClipSource::External(Box::new(take.motion.clone())),
+            plan: mocapdb::database::Plan::Index,
+            ..mocapdb::database::Request::new(
+                "synthetic",
+                mocapdb::FrameRange { start: 30, end: 60 },
+            )
+        };
+        let e = db.run(&clip).unwrap_err().to_string();
+        assert!(e.contains("synthetic") && e.contains(want), "{what}: {e}");
+    }
+}

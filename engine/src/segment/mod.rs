@@ -125,18 +125,47 @@ impl Segments {
     /// The columns `cols` (in that order), each multiplied by `scales[k] >= 0`: the MBRs of
     /// the series [`crate::matching::prepare::series`] builds from the same columns. Exact:
     /// rounding a product is monotone, so the scaled bound is the bound of the scaled values.
-    pub fn select(&self, cols: &[usize], scales: &[f32]) -> Segments {
-        let count = self.count();
+    /// `None` if a column is out of range or `scales` is not as long as `cols`.
+    pub fn select(&self, cols: &[usize], scales: &[f32]) -> Option<Segments> {
+        Segments::select_bounds(self.m, self.frames, &self.lo, &self.hi, cols, scales)
+    }
+
+    /// [`Segments::select`] straight from stored bounds (`lo.len() / segments` columns,
+    /// segment-major), without building the whole set first: a search reads them in place
+    /// from the map. `None` if the sizes disagree, a column is out of range, or a selected
+    /// pair is not `lo <= hi` (a damaged record).
+    pub fn select_bounds(
+        m: usize,
+        frames: usize,
+        lo: &[f32],
+        hi: &[f32],
+        cols: &[usize],
+        scales: &[f32],
+    ) -> Option<Segments> {
+        let count = frames.div_ceil(m.max(1));
+        let width = lo.len().checked_div(count).unwrap_or(0);
+        let fits = m > 0
+            && hi.len() == lo.len()
+            && count * width == lo.len()
+            && cols.len() == scales.len()
+            && cols.iter().all(|&c| c < width);
+        if !fits {
+            return None;
+        }
         let w = cols.len();
-        let mut lo = vec![0.0; count * w];
-        let mut hi = vec![0.0; count * w];
+        let mut out_lo = vec![0.0; count * w];
+        let mut out_hi = vec![0.0; count * w];
+        let mut ordered = true;
         for g in 0..count {
+            let (src_lo, src_hi) = (&lo[g * width..][..width], &hi[g * width..][..width]);
+            let (dst_lo, dst_hi) = (&mut out_lo[g * w..][..w], &mut out_hi[g * w..][..w]);
             for (k, (&c, &s)) in cols.iter().zip(scales).enumerate() {
-                lo[g * w + k] = self.lo[g * self.width + c] * s;
-                hi[g * w + k] = self.hi[g * self.width + c] * s;
+                ordered &= src_lo[c] <= src_hi[c];
+                dst_lo[k] = src_lo[c] * s;
+                dst_hi[k] = src_hi[c] * s;
             }
         }
-        Segments::from_bounds(self.m, w, self.frames, lo, hi)
+        ordered.then(|| Segments::from_bounds(m, w, frames, out_lo, out_hi))
     }
 
     /// Segment length in frames.
@@ -265,7 +294,8 @@ mod tests {
                 assert!(lo <= v && v <= hi);
             }
         }
-        let sel = seg.select(&[2, 0], &[0.5, 3.0]);
+        let sel = seg.select(&[2, 0], &[0.5, 3.0]).unwrap();
+        assert!(seg.select(&[3], &[1.0]).is_none(), "column out of range");
         let scaled = Series::new(
             2,
             (0..37)
