@@ -37,14 +37,21 @@ pub enum Exclusion<'a> {
 }
 
 /// Distance of `q` to `x` under `measure` with radius `r` (no abandoning).
-fn distance(q: &Query, x: crate::distance::View<'_>, measure: Measure, r: usize) -> f64 {
+/// The distance of `x` to `q` under `measure`, or infinity if it is certainly above
+/// `limit` (DTW and Euclid abandon there: only whether the score passes `WITHIN` matters).
+fn distance(
+    q: &Query,
+    x: crate::distance::View<'_>,
+    measure: Measure,
+    r: usize,
+    limit: f64,
+) -> f64 {
     let v = q.series.view();
     match measure {
-        Measure::Euclid if v.frames() == x.frames() => {
-            euclid(v, x, f64::INFINITY).unwrap_or(f64::INFINITY)
-        }
+        Measure::Euclid if v.frames() == x.frames() => euclid(v, x, limit).unwrap_or(f64::INFINITY),
         Measure::Euclid => f64::INFINITY,
-        Measure::Dtw(_) => dtw(v, x, r, f64::INFINITY, None).unwrap_or(f64::INFINITY),
+        Measure::Dtw(_) if lb_kim(v, x) > limit * limit => f64::INFINITY,
+        Measure::Dtw(_) => dtw(v, x, r, limit, None).unwrap_or(f64::INFINITY),
         Measure::Lcss(_, eps) => lcss(v, x, r, eps).1,
     }
 }
@@ -69,13 +76,18 @@ impl Exclusion<'_> {
                     return false;
                 };
                 let n = query.series.frames();
+                let scale = score_scale(measure, n, query.weight_sum);
+                // Above this the score is certainly above `within`, whatever the rounding of
+                // the division below: abandoning there decides the same as the full distance.
+                let limit = within * scale * (1.0 + 1e-9);
                 let d = distance(
                     query,
                     series.window(start, len),
                     measure,
                     radius(measure, n),
+                    limit,
                 );
-                d / score_scale(measure, n, query.weight_sum) <= *within
+                d / scale <= *within
             }
             Exclusion::Clip { starts, len: p } => {
                 let need = p.div_ceil(2);
@@ -126,7 +138,7 @@ pub fn clip_matches(
                             return false;
                         }
                     }
-                    distance(neg, x, measure, r) <= limit
+                    distance(neg, x, measure, r, limit * (1.0 + 1e-9)) <= limit
                 })
                 .collect()
         })

@@ -152,6 +152,28 @@ impl<'a> Ctx<'a> {
         &self.envelopes[len - first]
     }
 
+    /// True if `batch` holds enough work to hand to the thread pool: waking the other
+    /// threads costs more than a few cheap bounds, and most batches of a selective query are
+    /// a handful of them. Work is counted in half passes of `n x width` cell costs: one for
+    /// a superblock, four for a group, two for LB_Keogh, and a banded DTW's `2 (2 r + 1)` for
+    /// an exact distance. Only the timing depends on this: the merge runs in pop order.
+    fn worth_parallel(&self, batch: &[Item]) -> bool {
+        let dtw = match self.spec.measure {
+            Measure::Euclid => 1,
+            Measure::Dtw(_) | Measure::Lcss(..) => 2 * self.r + 1,
+        };
+        let passes: usize = batch
+            .iter()
+            .map(|it| match it.stage {
+                SUPER => 1,
+                GROUP => 4,
+                0 if !matches!(self.spec.measure, Measure::Euclid) => 2,
+                _ => 2 * dtw,
+            })
+            .sum();
+        passes >= PARALLEL_MIN_WORK
+    }
+
     /// The candidate-envelope per-row bound terms of a window (DTW, any length).
     fn row_bounds(&self, it: &Item) -> Option<Vec<f64>> {
         let first = self.envelopes[0].len;
@@ -311,11 +333,43 @@ pub(crate) const SUPER: u8 = 4;
 /// The stage of a window whose candidate-envelope bound (index plan) is known.
 const REVERSED: u8 = 5;
 
+/// The least work, in half passes of `n x width` cell costs, that a batch must hold to run on
+/// the thread pool (see `Ctx::worth_parallel`). W-1M DTW at 2 threads, medians of 50 queries
+/// in alternating runs: 45.9, 44.8, 54.3 and 50.4 ms at 16, against 59.6 and 65.7 when every
+/// batch went to the pool, 59.3 and 61.7 at 8, 72.3 and 64.4 at 32.
+const PARALLEL_MIN_WORK: usize = 16;
+
 /// What a worker did to one item.
 enum Step {
     Refined(f64, u8),
     Exact(Option<f64>),
+    /// An exact distance within `WITHIN`, of a candidate a negative clause drops.
+    Dropped,
     Expanded(Vec<Item>),
+}
+
+impl Step {
+    /// Applies the negative clauses to an exact distance: in the worker, so they run in
+    /// parallel with the rest of the batch (each is a pure function of the window).
+    fn or_dropped(self, it: &Item, ctx: &Ctx<'_>, exclusions: &[Exclusion<'_>]) -> Step {
+        match self {
+            Step::Exact(Some(d))
+                if d.is_finite()
+                    && d <= ctx.within_d
+                    && exclusions.iter().any(|e| {
+                        e.drops(
+                            it.target as usize,
+                            it.start as usize,
+                            it.len as usize,
+                            ctx.spec.measure,
+                        )
+                    }) =>
+            {
+                Step::Dropped
+            }
+            step => step,
+        }
+    }
 }
 
 /// The best-first search shared by both plans: pops items in bound order, tightens bounds
@@ -373,19 +427,21 @@ pub(crate) fn run(
             }
         }
         let tau = t_cur.min(within_d);
-        let work: Vec<Step> = batch
-            .par_iter()
-            .map(|it| match (it.stage, groups) {
-                (GROUP | SUPER, Some(g)) => Step::Expanded(g.expand(ctx, it)),
-                (0, _) if !matches!(spec.measure, Measure::Euclid) => {
-                    Step::Refined(ctx.refine(it, tau), 1)
-                }
-                (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
-                    ctx.reverse_or_exact(it, tau)
-                }
-                _ => Step::Exact(ctx.exact(it, tau)),
-            })
-            .collect();
+        let step = |it: &Item| match (it.stage, groups) {
+            (GROUP | SUPER, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+            (0, _) if !matches!(spec.measure, Measure::Euclid) => {
+                Step::Refined(ctx.refine(it, tau), 1)
+            }
+            (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => ctx
+                .reverse_or_exact(it, tau)
+                .or_dropped(it, ctx, exclusions),
+            _ => Step::Exact(ctx.exact(it, tau)).or_dropped(it, ctx, exclusions),
+        };
+        let work: Vec<Step> = if ctx.worth_parallel(&batch) {
+            batch.par_iter().map(step).collect()
+        } else {
+            batch.iter().map(step).collect()
+        };
         let mut dirty = false;
         for (mut it, step) in batch.into_iter().zip(work) {
             match step {
@@ -418,20 +474,13 @@ pub(crate) fn run(
                         heap.push(it);
                     }
                 }
+                Step::Dropped => {
+                    stats.exact += 1;
+                    stats.excluded += 1;
+                }
                 Step::Exact(Some(d)) => {
                     stats.exact += 1;
                     if d.is_infinite() || d > within_d {
-                        continue;
-                    }
-                    if exclusions.iter().any(|e| {
-                        e.drops(
-                            it.target as usize,
-                            it.start as usize,
-                            it.len as usize,
-                            spec.measure,
-                        )
-                    }) {
-                        stats.excluded += 1;
                         continue;
                     }
                     let m = Match {
