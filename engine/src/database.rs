@@ -3,9 +3,10 @@
 //! Each motion is one catalog record of the storage crate. Its data is a JSON document
 //! (format version, frame time, frame count, the skeleton, the body frame and the stored
 //! feature columns), and it owns one `f32` blob per channel (channel-major, as in
-//! [`Motion`]) plus one blob per stored feature space (`rotations`, `positions`;
-//! `angles` are the channels themselves). Features are derived once at import and stored with
-//! the motion. An import, delete or rename is one transaction: after a crash it happened
+//! [`Motion`]) plus one blob per stored feature space (`rotations`, and `positions` if the
+//! database's [`Config`] asks for it; `angles` are the channels themselves). Stored features
+//! are derived once at import; the others are derived from the curves when a query needs
+//! them. An import, delete or rename is one transaction: after a crash it happened
 //! entirely or not at all.
 //!
 //! ```
@@ -75,14 +76,26 @@ struct StoredMbrs {
 pub struct Config {
     /// Segment length `m` of the MBR index, in frames.
     pub segment_frames: usize,
+    /// The feature spaces stored and indexed with each motion written from now on: the
+    /// default space `rotations`, plus `positions` if asked for. A query on a space a record
+    /// does not store derives it from the motion's curves and bounds it from the series it
+    /// builds (see docs/design.md 9.7). Settings stored before this field read as
+    /// `rotations` and `positions`, what those builds stored.
+    #[serde(default = "both_spaces")]
+    pub stored_spaces: Vec<FeatureSpace>,
 }
 
 impl Default for Config {
     fn default() -> Config {
         Config {
             segment_frames: crate::segment::DEFAULT_SEGMENT_FRAMES,
+            stored_spaces: vec![FeatureSpace::Rotations],
         }
     }
+}
+
+fn both_spaces() -> Vec<FeatureSpace> {
+    vec![FeatureSpace::Rotations, FeatureSpace::Positions]
 }
 
 /// Catalog name of the settings record. Motion names never start with a NUL.
@@ -185,9 +198,9 @@ impl MotionDb {
     /// or repeated, a failed write), none. Features and MBRs are derived in parallel.
     pub fn insert_all(&self, motions: &[Motion]) -> Result<()> {
         check_names(motions)?;
-        let segment_frames = self.config()?.segment_frames;
-        let derived = derive(motions, segment_frames);
-        self.write_batch(motions, &derived, segment_frames)
+        let config = self.config()?;
+        let derived = derive(motions, &config);
+        self.write_batch(motions, &derived, config.segment_frames)
     }
 
     /// Imports a stream of motions in transactions of about `batch_frames` frames each, and
@@ -200,7 +213,8 @@ impl MotionDb {
         batch_frames: usize,
         mut progress: impl FnMut(usize),
     ) -> Result<usize> {
-        let segment_frames = self.config()?.segment_frames;
+        let config = self.config()?;
+        let segment_frames = config.segment_frames;
         let mut source = motions.into_iter();
         let mut next_batch = || {
             let mut batch = Vec::new();
@@ -214,13 +228,13 @@ impl MotionDb {
         };
         let mut batch = next_batch();
         check_names(&batch)?;
-        let mut derived = derive(&batch, segment_frames);
+        let mut derived = derive(&batch, &config);
         let mut done = 0;
         while !batch.is_empty() {
             let upcoming = next_batch();
             let (written, upcoming_derived) = rayon::join(
                 || self.write_batch(&batch, &derived, segment_frames),
-                || check_names(&upcoming).map(|()| derive(&upcoming, segment_frames)),
+                || check_names(&upcoming).map(|()| derive(&upcoming, &config)),
             );
             written?;
             done += batch.iter().map(Motion::frame_count).sum::<usize>();
@@ -249,7 +263,7 @@ impl MotionDb {
     fn write_batch(
         &self,
         motions: &[Motion],
-        derived: &[(Spatial, Vec<Segments>)],
+        derived: &[Derived],
         segment_frames: usize,
     ) -> Result<()> {
         let mut w = self.db.begin_write()?;
@@ -287,6 +301,21 @@ impl MotionDb {
             return Err(Error::InvalidMotion(format!(
                 "segment length must be 1-4096 frames, got {}",
                 config.segment_frames
+            )));
+        }
+        let spaces = &config.stored_spaces;
+        let repeated = (1..spaces.len()).any(|i| spaces[..i].contains(&spaces[i]));
+        if !spaces.contains(&FeatureSpace::Rotations)
+            || spaces.contains(&FeatureSpace::Angles)
+            || repeated
+        {
+            return Err(Error::InvalidMotion(format!(
+                "stored spaces must be rotations, optionally with positions, each once; got {}",
+                spaces
+                    .iter()
+                    .map(|s| s.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
         if config.segment_frames != self.config()?.segment_frames && !self.names()?.is_empty() {
@@ -382,19 +411,23 @@ fn check_names(motions: &[Motion]) -> Result<()> {
     Ok(())
 }
 
-/// Each motion's stored features and per-space MBRs, derived in parallel.
-pub(crate) fn derive(motions: &[Motion], segment_frames: usize) -> Vec<(Spatial, Vec<Segments>)> {
+/// A motion's derived features and the MBRs of each space `config` stores, in storage order.
+pub(crate) type Derived = (Spatial, Vec<(FeatureSpace, Segments)>);
+
+/// Each motion's features and the MBRs of the spaces `config` stores, derived in parallel.
+pub(crate) fn derive(motions: &[Motion], config: &Config) -> Vec<Derived> {
     use rayon::prelude::*;
     motions
         .par_iter()
         .map(|m| {
             let f = Spatial::compute(m);
-            let segs = f
-                .stored()
+            let segs = config
+                .stored_spaces
                 .iter()
-                .map(|(_, x)| {
+                .filter_map(|&space| {
+                    let x = f.get(space)?;
                     let cols: Vec<&[f32]> = (0..x.columns().len()).map(|c| x.column(c)).collect();
-                    Segments::of_columns(&cols, segment_frames)
+                    Some((space, Segments::of_columns(&cols, config.segment_frames)))
                 })
                 .collect();
             (f, segs)
@@ -407,7 +440,7 @@ pub(crate) fn write_motion(
     w: &mut mocapdb_storage::WriteTxn,
     motion: &Motion,
     features: &Spatial,
-    segs: &[Segments],
+    segs: &[(FeatureSpace, Segments)],
     segment_frames: usize,
 ) -> Result<()> {
     if w.get_record(motion.name())?.is_some() {
@@ -417,7 +450,10 @@ pub(crate) fn write_motion(
     let mut blobs = Vec::with_capacity(5);
     blobs.push(w.write_f32_blob(motion.curves())?);
     let mut stored_features = Vec::new();
-    for (&(space, m), seg) in features.stored().iter().zip(segs) {
+    for (space, seg) in segs {
+        let Some(m) = features.get(*space) else {
+            continue;
+        };
         let mut bounds = seg.all_lo().to_vec();
         bounds.extend_from_slice(seg.all_hi());
         let mbrs = StoredMbrs {
@@ -564,11 +600,19 @@ pub(crate) fn features_of(
     let take = |s: FeatureSpace, v: &mut Vec<FeatureMatrix>| {
         v.iter().position(|m| m.space() == s).map(|i| v.remove(i))
     };
-    let (Some(rotations), Some(positions)) = (
+    let (rotations, positions) = match (
         take(FeatureSpace::Rotations, &mut spaces),
         take(FeatureSpace::Positions, &mut spaces),
-    ) else {
-        return Err(bad(name, "stored features are incomplete".into()));
+    ) {
+        (Some(r), Some(p)) => (r, p),
+        // A space the database was not set to store: derived from the curves, as at import.
+        (r, p) => {
+            let derived = Spatial::compute(motion);
+            (
+                r.unwrap_or(derived.rotations),
+                p.unwrap_or(derived.positions),
+            )
+        }
     };
     let angles = MotionFeatures::compute_angles(motion);
     let body = BodyFrame {

@@ -31,7 +31,10 @@ use crate::skeleton::{JointId, Skeleton};
 use std::fmt;
 
 /// The feature spaces matching can compare.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum FeatureSpace {
     /// Unwrapped Euler channels.
     Angles,
@@ -353,12 +356,13 @@ impl Spatial {
         }
     }
 
-    /// Each stored space with its matrix, in storage order.
-    pub(crate) fn stored(&self) -> [(FeatureSpace, &FeatureMatrix); 2] {
-        [
-            (FeatureSpace::Rotations, &self.rotations),
-            (FeatureSpace::Positions, &self.positions),
-        ]
+    /// The matrix of a storable space (`None` for `angles`, which is never stored).
+    pub(crate) fn get(&self, space: FeatureSpace) -> Option<&FeatureMatrix> {
+        match space {
+            FeatureSpace::Angles => None,
+            FeatureSpace::Rotations => Some(&self.rotations),
+            FeatureSpace::Positions => Some(&self.positions),
+        }
     }
 }
 

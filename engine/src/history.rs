@@ -157,8 +157,9 @@ impl MotionDb {
     }
 
     fn commit_edit(&self, entry: &HistoryEntry, motions: Vec<Motion>) -> Result<()> {
-        let segment_frames = self.config()?.segment_frames;
-        let derived = derive(&motions, segment_frames);
+        let config = self.config()?;
+        let segment_frames = config.segment_frames;
+        let derived = derive(&motions, &config);
         let mut w = self.storage().begin_write()?;
         for (m, (features, segs)) in motions.iter().zip(&derived) {
             w.rename_record(m.name(), &undo_name(entry.id, m.name()))?;

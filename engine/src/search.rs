@@ -171,8 +171,9 @@ impl MotionDb {
 
     /// [`MotionDb::search`] with a forced plan (`Plan::Auto`: the planner's, see
     /// [`crate::planner`]). Both plans return the same matches; the index plan needs the
-    /// space's MBRs (`rotations`, `positions`) and builds them from the features for records
-    /// that lack them, and for `angles`, which are not stored.
+    /// space's MBRs, stored for `rotations` (and `positions` if the database's
+    /// [`crate::database::Config`] stores it), and builds them from the features for records
+    /// that lack them and for `angles`, which are never stored.
     pub fn search_with(
         &self,
         name: &str,

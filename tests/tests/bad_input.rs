@@ -466,7 +466,7 @@ fn a_full_disk_fails_the_commit_cleanly_and_keeps_the_previous_state() {
     let before = state(&MotionDb::from_storage(
         Database::open_with(Box::new(MemBackend::from_bytes(&image)), false).unwrap(),
     ));
-    let big = take(60.0, 9, "big");
+    let big = take(120.0, 9, "big");
     let mut tried = 0;
     // The disk fills at several points: before the first new page, mid-commit, near the end.
     for extra in [0u64, 4096, 64 << 10, 512 << 10, 2 << 20] {

@@ -7,10 +7,19 @@ use mocapdb::synthetic::{self, Config};
 use mocapdb::{Error, FeatureSpace, MotionFeatures};
 use mocapdb_tests::{files_with_ext, shared_dir};
 
+/// Where [`temp`] puts the database `name`, without removing it.
+fn temp_path(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir()
+        .join(format!("mocapdb-dbtest-{}-{name}", std::process::id()))
+        .join("motions.mocapdb")
+}
+
+/// A fresh path for the database `name`: its directory made, any old file removed.
 fn temp(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mocapdb-dbtest-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join("motions.mocapdb");
+    let p = temp_path(name);
+    if let Some(dir) = p.parent() {
+        std::fs::create_dir_all(dir).unwrap();
+    }
     let _ = std::fs::remove_file(&p);
     p
 }
@@ -288,7 +297,11 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
     use mocapdb::motion::FrameRange;
     let path = temp("index-plan");
     let db = MotionDb::create(&path).unwrap();
-    db.set_config(&DbConfig { segment_frames: 8 }).unwrap();
+    db.set_config(&DbConfig {
+        segment_frames: 8,
+        ..Default::default()
+    })
+    .unwrap();
     assert_eq!(db.config().unwrap().segment_frames, 8);
     let take = |i: u64| {
         synthetic::generate(&Config {
@@ -304,7 +317,11 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
         db.insert(&take(i)).unwrap();
     }
     assert!(
-        db.set_config(&DbConfig { segment_frames: 16 }).is_err(),
+        db.set_config(&DbConfig {
+            segment_frames: 16,
+            ..Default::default()
+        })
+        .is_err(),
         "m is fixed once motions are stored"
     );
     assert_eq!(
@@ -613,4 +630,113 @@ fn a_search_names_a_damaged_record_instead_of_panicking() {
         let e = db.run(&clip).unwrap_err().to_string();
         assert!(e.contains("synthetic") && e.contains(want), "{what}: {e}");
     }
+}
+
+#[test]
+fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
+    use mocapdb::database::{Config as DbConfig, Plan};
+    use mocapdb::matching::Spec;
+    use mocapdb::motion::FrameRange;
+    let takes: Vec<_> = (0..3)
+        .map(|i| {
+            synthetic::generate(&Config {
+                seconds: 10.0,
+                fps: 30.0,
+                seed: 70 + i,
+                name: format!("t{i}"),
+                ..Default::default()
+            })
+            .motion
+        })
+        .collect();
+    let lean = MotionDb::create(&temp("lean")).unwrap();
+    assert_eq!(
+        lean.config().unwrap().stored_spaces,
+        vec![FeatureSpace::Rotations],
+        "the default stores the default space only"
+    );
+    lean.insert_all(&takes).unwrap();
+    let full = MotionDb::create(&temp("full")).unwrap();
+    full.set_config(&DbConfig {
+        stored_spaces: vec![FeatureSpace::Rotations, FeatureSpace::Positions],
+        ..Default::default()
+    })
+    .unwrap();
+    full.insert_all(&takes).unwrap();
+    let spaces = |db: &MotionDb| -> Vec<String> {
+        let r = db.storage().begin_read();
+        let rec = r.get_record("t1").unwrap().unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+        let f = doc["features"].as_array().unwrap();
+        f.iter()
+            .map(|f| f["space"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(spaces(&lean), ["rotations"]);
+    assert_eq!(spaces(&full), ["rotations", "positions"]);
+    assert!(
+        std::fs::metadata(temp_path("lean")).unwrap().len()
+            < std::fs::metadata(temp_path("full")).unwrap().len()
+    );
+    // Derived on the fly or read from the file: the same features and the same answers.
+    assert_eq!(
+        lean.load_features("t1").unwrap().unwrap().positions,
+        full.load_features("t1").unwrap().unwrap().positions
+    );
+    let clip = FrameRange {
+        start: 60,
+        end: 100,
+    };
+    for plan in [Plan::Index, Plan::Scan] {
+        let run = |db: &MotionDb| {
+            db.search_with(
+                "t0",
+                clip,
+                FeatureSpace::Positions,
+                &Default::default(),
+                &Spec::default(),
+                plan,
+            )
+            .unwrap()
+            .matches
+        };
+        let got = run(&lean);
+        assert!(!got.is_empty());
+        assert_eq!(got, run(&full), "{plan:?}");
+    }
+    for bad in [
+        vec![FeatureSpace::Positions],
+        vec![FeatureSpace::Rotations, FeatureSpace::Angles],
+        vec![FeatureSpace::Rotations, FeatureSpace::Rotations],
+    ] {
+        let e = lean
+            .set_config(&DbConfig {
+                stored_spaces: bad.clone(),
+                ..Default::default()
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("stored spaces"), "{bad:?}: {e}");
+    }
+}
+
+#[test]
+fn settings_written_before_stored_spaces_read_as_both_spaces() {
+    let path = temp("old-settings");
+    MotionDb::create(&path).unwrap();
+    {
+        let db = mocapdb_storage::Database::open(&path).unwrap();
+        let mut w = db.begin_write().unwrap();
+        let record = mocapdb_storage::Record {
+            data: br#"{"segment_frames":16}"#.to_vec(),
+            blobs: Vec::new(),
+        };
+        w.put_record(mocapdb::database::CONFIG_RECORD, &record)
+            .unwrap();
+        w.commit().unwrap();
+    }
+    let config = MotionDb::open(&path).unwrap().config().unwrap();
+    assert_eq!(
+        config.stored_spaces,
+        vec![FeatureSpace::Rotations, FeatureSpace::Positions]
+    );
 }

@@ -70,9 +70,10 @@ fn match_clauses_reach_the_engine() {
     for plan in ["", " USING INDEX", " USING SCAN"] {
         let got = matches(&db, &format!("{text}{plan}"));
         assert_eq!(key(&got), key(&want), "{plan}");
+        // `positions` is not stored by default: an unindexed space, so the planner scans.
         let expected = match plan {
-            " USING SCAN" => Plan::Scan,
-            _ => Plan::Index,
+            " USING INDEX" => Plan::Index,
+            _ => Plan::Scan,
         };
         assert_eq!(got.plan, expected);
     }

@@ -613,3 +613,26 @@ fn shell_in(dir: &Path, db: &Path, script: &str) -> Output {
         .unwrap();
     child.wait_with_output().unwrap()
 }
+
+#[test]
+fn a_closed_stdout_ends_a_query_quietly() {
+    use std::process::Stdio;
+    let (d, _, db) = take_and_db("pipe", "20", true);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+        .args([
+            "query",
+            &db.to_string_lossy(),
+            "SHOW MOTIONS; MATCH take[30:90] LIMIT 5",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before the query prints, as `mocapdb query ... | head -0` does.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(141), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
