@@ -119,6 +119,15 @@ pub(crate) struct StoredMotion {
 }
 
 impl StoredMotion {
+    /// True if `column` (`Joint.component`) names one of the record's joints.
+    pub(crate) fn has_joint_of(&self, column: &str) -> bool {
+        self.joints.iter().any(|j| {
+            column
+                .strip_prefix(j.name.as_str())
+                .is_some_and(|rest| rest.starts_with('.'))
+        })
+    }
+
     /// True if the record stores MBRs of feature space `space`.
     pub(crate) fn has_mbrs(&self, space: &str) -> bool {
         self.features

@@ -419,7 +419,12 @@ fn candidate(
         return Ok(None);
     };
     let Some(view) = SpaceView::of(&other, r, &rec, &doc, space) else {
-        // `angles`, or a record without this space: derive it from the motion.
+        // `angles`, or a record without this space: derive it from the motion, unless a
+        // selected column names a joint the skeleton lacks (another skeleton: skipped
+        // without running forward kinematics over it).
+        if !sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
+            return Ok(Some(None));
+        }
         let motion = motion_of(&other, r, &rec, &doc)?;
         let matrix = features_of(&other, r, &rec, &doc, &motion)?.take(space);
         let Some(main) = series(&matrix, &sels[0]) else {

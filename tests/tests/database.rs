@@ -704,6 +704,22 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
         assert!(!got.is_empty());
         assert_eq!(got, run(&full), "{plan:?}");
     }
+    // A take of another skeleton is skipped by its joint names, before any derivation.
+    if let Some(main) = shared_dir("mocap") {
+        let file = main.join("bvh/cmu-daz-przestr/07_01.bvh");
+        lean.insert(&read_bvh(&file, BvhOptions::default()).unwrap().motion)
+            .unwrap();
+        let found = lean
+            .search(
+                "t0",
+                clip,
+                FeatureSpace::Positions,
+                &Default::default(),
+                &Spec::default(),
+            )
+            .unwrap();
+        assert_eq!((found.searched, found.skipped), (3, 1));
+    }
     for bad in [
         vec![FeatureSpace::Positions],
         vec![FeatureSpace::Rotations, FeatureSpace::Angles],
