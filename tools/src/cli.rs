@@ -87,6 +87,11 @@ pub enum Command {
         /// Name the motion this (one file only).
         #[arg(long = "as")]
         name: Option<String>,
+        /// Also store and index the `positions` space with each motion (a database setting,
+        /// kept for later imports). By default only `rotations`, the default space, is stored,
+        /// and `ON positions` derives positions at query time.
+        #[arg(long)]
+        store_positions: bool,
         #[command(flatten)]
         read: ReadArgs,
     },

@@ -636,3 +636,31 @@ fn a_closed_stdout_ends_a_query_quietly() {
     assert_eq!(o.status.code(), Some(141), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn import_can_store_positions_so_they_are_indexed() {
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let explain = "EXPLAIN MATCH take[30:90] ON positions";
+    let (d, take, db) = take_and_db("positions", "20", true);
+    let o = mocapdb(&["query", &s(&db), explain]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("positions is not indexed"),
+        "by default: {out}"
+    );
+    let lean = std::fs::metadata(&db).unwrap().len();
+    std::fs::remove_file(&db).unwrap();
+    let o = mocapdb(&["import", &s(&db), &s(&take), "--store-positions"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = mocapdb(&["query", &s(&db), explain]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    // Indexed now: the planner weighs both plans instead of falling back to the scan.
+    assert!(
+        !out.contains("not indexed") && out.contains("the cheaper by the cost estimate"),
+        "{out}"
+    );
+    assert!(std::fs::metadata(&db).unwrap().len() > lean);
+    let _ = std::fs::remove_dir_all(&d);
+}

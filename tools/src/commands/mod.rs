@@ -86,8 +86,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             db,
             files,
             name,
+            store_positions,
             read,
-        } => query::import(&db, &files, name.as_deref(), &read),
+        } => query::import(&db, &files, name.as_deref(), store_positions, &read),
         Command::Query {
             db,
             statements,

@@ -16,6 +16,7 @@ pub fn import(
     db: &Path,
     files: &[PathBuf],
     name: Option<&str>,
+    store_positions: bool,
     read: &ReadArgs,
 ) -> Result<(), CliError> {
     if name.is_some() && files.len() != 1 {
@@ -44,6 +45,15 @@ pub fn import(
     let path = db;
     let db = MotionDb::open_or_create(path)?;
     db.check_new(&motions)?;
+    let mut config = db.config()?;
+    if store_positions
+        && !config
+            .stored_spaces
+            .contains(&mocapdb::FeatureSpace::Positions)
+    {
+        config.stored_spaces.push(mocapdb::FeatureSpace::Positions);
+        db.set_config(&config)?;
+    }
     // A progress bar on a terminal; nothing between the lines of a log.
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(total as u64);
