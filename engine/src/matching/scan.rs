@@ -48,8 +48,12 @@ pub(crate) fn deflate(lb: f64) -> f64 {
     lb * (1.0 - 1e-5)
 }
 
-/// Items worked on in parallel per step of the search.
-const BATCH: usize = 32;
+/// Items popped per step of the search, worked on in parallel when they hold enough work.
+/// W-1M DTW at 2 threads, total over 50 clips in alternating runs on a busy machine: 4,030-4,764
+/// ms at 64, against 4,496-5,322 at 32, 5,521-5,836 at 16 and 4,086-4,405 at 128 (fewer runs).
+/// Every item of a step is bounded against the k-th distance from before the step, so a
+/// larger batch wastes more work on items the step's own results would have pruned.
+const BATCH: usize = 64;
 
 /// The ranking order `(D, name, s, L)`.
 fn cmp_matches(a: &Match, b: &Match, targets: &[Target<'_>]) -> Ordering {
