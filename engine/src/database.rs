@@ -604,7 +604,9 @@ pub(crate) fn features_of(
     for f in &doc.features {
         let space = FeatureSpace::parse(&f.space)
             .ok_or_else(|| bad(name, format!("unknown feature space '{}'", f.space)))?;
-        spaces.push(stored_matrix(name, r, rec, doc, f, space)?);
+        if let Some(view) = SpaceView::of(name, r, rec, doc, space) {
+            spaces.push(view.matrix()?);
+        }
     }
     let take = |s: FeatureSpace, v: &mut Vec<FeatureMatrix>| {
         v.iter().position(|m| m.space() == s).map(|i| v.remove(i))
@@ -670,6 +672,7 @@ pub(crate) struct SpaceView<'a> {
     r: &'a mocapdb_storage::ReadTxn,
     rec: &'a Record,
     frames: usize,
+    space: FeatureSpace,
     f: &'a StoredFeatures,
 }
 
@@ -688,6 +691,7 @@ impl<'a> SpaceView<'a> {
             r,
             rec,
             frames: doc.frames,
+            space,
             f,
         })
     }
@@ -769,6 +773,50 @@ impl<'a> SpaceView<'a> {
         let (lo, hi) = bounds.split_at(bounds.len() / 2);
         Ok(Some((mb.segment_frames, lo, hi)))
     }
+
+    /// The whole space, copied into a feature matrix.
+    pub(crate) fn matrix(&self) -> Result<FeatureMatrix> {
+        let columns = self
+            .f
+            .columns
+            .iter()
+            .map(|c| FeatureColumn {
+                name: c.name.clone(),
+                joint: c.joint,
+                rotation: c.rotation,
+                velocity: c.velocity,
+            })
+            .collect();
+        FeatureMatrix::from_parts(self.space, columns, self.frames, self.data()?.to_vec())
+            .ok_or_else(|| {
+                bad(
+                    self.name,
+                    format!("{} features do not fill their columns", self.f.space),
+                )
+            })
+    }
+
+    /// Every column's MBRs, copied and checked (`lo <= hi` everywhere); `None` for a record
+    /// written before the index.
+    pub(crate) fn segments(&self) -> Result<Option<Segments>> {
+        let Some((m, lo, hi)) = self.mbrs()? else {
+            return Ok(None);
+        };
+        Segments::from_parts(
+            m,
+            self.f.columns.len(),
+            self.frames,
+            lo.to_vec(),
+            hi.to_vec(),
+        )
+        .map(Some)
+        .ok_or_else(|| {
+            bad(
+                self.name,
+                format!("{} MBRs do not fit the motion", self.f.space),
+            )
+        })
+    }
 }
 
 /// Refuses the catalog names mocapdb keeps for itself.
@@ -783,7 +831,8 @@ pub(crate) fn reserved(name: &str) -> Result<()> {
     Ok(())
 }
 
-/// One stored feature space of a decoded record and its MBRs (if the record has them).
+/// One stored feature space of a decoded record and its MBRs (if the record has them), copied
+/// out of the map: the checker compares them with features derived afresh.
 pub(crate) fn stored_space(
     name: &str,
     r: &mocapdb_storage::ReadTxn,
@@ -791,60 +840,10 @@ pub(crate) fn stored_space(
     doc: &StoredMotion,
     space: FeatureSpace,
 ) -> Result<Option<(FeatureMatrix, Option<Segments>)>> {
-    let Some(f) = doc.features.iter().find(|f| f.space == space.name()) else {
+    let Some(view) = SpaceView::of(name, r, rec, doc, space) else {
         return Ok(None);
     };
-    let m = stored_matrix(name, r, rec, doc, f, space)?;
-    let Some(mb) = &f.mbrs else {
-        return Ok(Some((m, None)));
-    };
-    let blob = *rec
-        .blobs
-        .get(mb.blob)
-        .ok_or_else(|| bad(name, "missing MBR blob".into()))?;
-    let bounds = r.blob_f32(blob)?;
-    let half = bounds.len() / 2;
-    let seg = Segments::from_parts(
-        mb.segment_frames,
-        m.columns().len(),
-        doc.frames,
-        bounds[..half].to_vec(),
-        bounds[half..].to_vec(),
-    )
-    .filter(|_| bounds.len() % 2 == 0)
-    .ok_or_else(|| bad(name, format!("{} MBRs do not fit the motion", f.space)))?;
-    Ok(Some((m, Some(seg))))
-}
-
-fn stored_matrix(
-    name: &str,
-    r: &mocapdb_storage::ReadTxn,
-    rec: &Record,
-    doc: &StoredMotion,
-    f: &StoredFeatures,
-    space: FeatureSpace,
-) -> Result<FeatureMatrix> {
-    let blob = *rec
-        .blobs
-        .get(f.blob)
-        .ok_or_else(|| bad(name, "missing feature blob".into()))?;
-    let data = r.blob_f32(blob)?.to_vec();
-    let columns = f
-        .columns
-        .iter()
-        .map(|c| FeatureColumn {
-            name: c.name.clone(),
-            joint: c.joint,
-            rotation: c.rotation,
-            velocity: c.velocity,
-        })
-        .collect();
-    FeatureMatrix::from_parts(space, columns, doc.frames, data).ok_or_else(|| {
-        bad(
-            name,
-            format!("{} features do not fill their columns", f.space),
-        )
-    })
+    Ok(Some((view.matrix()?, view.segments()?)))
 }
 
 pub(crate) fn bad(name: &str, message: String) -> Error {

@@ -8,9 +8,11 @@ use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
 use crate::matching::exclude::{Exclusion, clip_matches};
-use crate::matching::prepare::{Selection, WeightSpec, query, resolve_weights, select, series};
+use crate::matching::prepare::{
+    Selection, WeightSpec, query, resolve_weights, select, series, weighted_series,
+};
 use crate::matching::{Match, Query, Spec, Stats, Target};
-use crate::motion::{FrameRange, Motion, interleave};
+use crate::motion::{FrameRange, Motion};
 use crate::segment::Segments;
 
 /// Which plan runs a search.
@@ -443,12 +445,9 @@ fn candidate(
     };
     let (data, frames) = (view.data()?, view.frames());
     let weighted = |cols: &[usize], sel: &Selection| {
-        let columns: Vec<(&[f32], f32)> = cols
-            .iter()
-            .zip(&sel.scales)
-            .map(|(&c, &s)| (&data[c * frames..(c + 1) * frames], s))
-            .collect();
-        Series::new(cols.len(), interleave(frames, &columns))
+        weighted_series(frames, cols, &sel.scales, |c| {
+            &data[c * frames..(c + 1) * frames]
+        })
     };
     let main = weighted(&cols, &sels[0]);
     // A motion lacking an EXCLUDE's columns is never dropped by it.

@@ -141,15 +141,28 @@ pub fn columns(matrix: &FeatureMatrix, sel: &Selection) -> Option<Vec<usize>> {
 /// is missing.
 pub fn series(matrix: &FeatureMatrix, sel: &Selection) -> Option<Series> {
     let cols = columns(matrix, sel)?;
+    Some(weighted_series(
+        matrix.frame_count(),
+        &cols,
+        &sel.scales,
+        |c| matrix.column(c),
+    ))
+}
+
+/// The frame-major series of columns `cols` (each `frames` long, as `column` gives them),
+/// column `k` multiplied by `scales[k]`.
+pub(crate) fn weighted_series<'a>(
+    frames: usize,
+    cols: &[usize],
+    scales: &[f32],
+    column: impl Fn(usize) -> &'a [f32],
+) -> Series {
     let columns: Vec<(&[f32], f32)> = cols
         .iter()
-        .zip(&sel.scales)
-        .map(|(&c, &s)| (matrix.column(c), s))
+        .zip(scales)
+        .map(|(&c, &s)| (column(c), s))
         .collect();
-    Some(Series::new(
-        cols.len(),
-        interleave(matrix.frame_count(), &columns),
-    ))
+    Series::new(cols.len(), interleave(frames, &columns))
 }
 
 /// The query for frames `range` of `matrix` under `sel`; at least 4 frames.
