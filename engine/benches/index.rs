@@ -16,7 +16,8 @@
 //! big workloads, default 5), `MOCAPDB_BENCH_M` (segment lengths to compare, default `8,16,32`),
 //! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M` or `ingest`),
 //! `MOCAPDB_BENCH_VARIANTS` (comma-separated query kinds as printed, e.g. `DTW 10%`),
-//! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5).
+//! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5),
+//! `MOCAPDB_BENCH_CHUNKS` (chunk lengths of the `rows per query` line, default 2048).
 
 use mocapdb::distance::Series;
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
@@ -34,6 +35,15 @@ fn env_usize(name: &str, default: usize) -> usize {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
+}
+
+/// A comma-separated list of numbers from `name`, or `default`.
+fn env_list(name: &str, default: &str) -> Vec<usize> {
+    std::env::var(name)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .filter_map(|v| v.trim().parse().ok())
+        .collect()
 }
 
 struct Rng(u64);
@@ -255,7 +265,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
                 .iter()
                 .map(|&i| Target {
                     name: &p.w.names[i],
-                    series: &p.series[i],
+                    series: (&p.series[i]).into(),
                     exclude: (i == c.motion).then_some(c.range),
                 })
                 .collect();
@@ -321,6 +331,101 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
         median(&mut pruned.clone()) * 100.0,
         pruned.iter().cloned().fold(1.0, f64::min) * 100.0,
         median(&mut touched) * 100.0,
+    );
+}
+
+/// Column-major values shared by every query's rows (the database's layout, in memory).
+#[derive(Debug)]
+struct Columns(std::sync::Arc<Vec<f32>>);
+
+impl mocapdb::matching::rows::ColumnValues for Columns {
+    fn values(&self) -> &[f32] {
+        &self.0
+    }
+}
+
+/// The index plan as a database search runs it on its first query after a commit: every
+/// target's values column-major, as stored, and its weighted rows built only for the chunks
+/// the plan reads ([`mocapdb::matching::rows`]), afresh for every query. The line gives the
+/// latency with those builds and the bytes built as a share of whole copies.
+fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) {
+    use mocapdb::matching::index::index_top_k;
+    use mocapdb::matching::rows::ChunkedRows;
+    let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+        return;
+    };
+    let columns: Vec<std::sync::Arc<Vec<f32>>> = p
+        .series
+        .iter()
+        .map(|s| {
+            let (t, w) = (s.frames(), s.width);
+            let mut c = vec![0.0f32; t * w];
+            for (k, row) in s.data.chunks_exact(w.max(1)).enumerate() {
+                for (j, &x) in row.iter().enumerate() {
+                    c[j * t + k] = x;
+                }
+            }
+            std::sync::Arc::new(c)
+        })
+        .collect();
+    let (mut times, mut built, mut differ) = (Vec::new(), Vec::new(), 0);
+    pool.install(|| {
+        for c in &p.clips {
+            let scope = scope(p.w, c);
+            let clock = Instant::now();
+            let rows: Vec<ChunkedRows> = scope
+                .iter()
+                .filter_map(|&i| {
+                    let w = p.series[i].width;
+                    ChunkedRows::with_chunks(
+                        Box::new(Columns(columns[i].clone())),
+                        p.series[i].frames(),
+                        (0..w).collect(),
+                        vec![1.0; w],
+                        chunk,
+                        mocapdb::matching::rows::CHUNK_OVERLAP,
+                    )
+                })
+                .collect();
+            let t: Vec<Target<'_>> = scope
+                .iter()
+                .zip(&rows)
+                .map(|(&i, r)| Target {
+                    name: &p.w.names[i],
+                    series: r.into(),
+                    exclude: (i == c.motion).then_some(c.range),
+                })
+                .collect();
+            let s: Vec<Option<&Segments>> = scope.iter().map(|&i| Some(&p.segs[i])).collect();
+            let (found, _) = index_top_k(&c.query, &t, &s, &v.spec);
+            times.push(clock.elapsed().as_secs_f64() * 1e3);
+            let whole: usize = scope.iter().map(|&i| p.series[i].data.len() * 4).sum();
+            let held: usize = rows.iter().map(ChunkedRows::built_bytes).sum();
+            built.push(held as f64 / whole.max(1) as f64);
+            let t: Vec<Target<'_>> = scope
+                .iter()
+                .map(|&i| Target {
+                    name: &p.w.names[i],
+                    series: (&p.series[i]).into(),
+                    exclude: (i == c.motion).then_some(c.range),
+                })
+                .collect();
+            differ += usize::from(!same(&found, &index_top_k(&c.query, &t, &s, &v.spec).0));
+        }
+    });
+    println!(
+        "  {:<24} {threads} thr: median {:7.1} ms, p95 {:7.1} ms, all {:6.0} ms | rows built median {:.1}% (max {:.1}%) of whole copies{}",
+        format!("{}, rows per query ({chunk})", v.what),
+        median(&mut times.clone()),
+        p95(&mut times.clone()),
+        times.iter().sum::<f64>(),
+        median(&mut built.clone()) * 100.0,
+        built.iter().copied().fold(0.0, f64::max) * 100.0,
+        if differ == 0 {
+            String::new()
+        } else {
+            format!(" ({differ} ANSWERS DIFFER)")
+        }
     );
 }
 
@@ -427,6 +532,11 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
             // The issue asks for 1 and 2 threads per workload and measure.
             measure(&p, v, 1, 0);
             measure(&p, v, 2, stretch_scan);
+            if v.what == "DTW 10%" {
+                for chunk in env_list("MOCAPDB_BENCH_CHUNKS", "2048") {
+                    measure_chunked(&p, v, 2, chunk);
+                }
+            }
         }
     }
 }
@@ -575,6 +685,7 @@ fn ingest_files(paths: &[std::path::PathBuf], path: &std::path::Path, runs: usiz
 /// The whole database path: catalog, curve reads, series building, then the index plan.
 fn search_cold_warm(db: &mocapdb::database::MotionDb) {
     let mut times = Vec::new();
+    let (mut held, mut whole) = (Vec::new(), 0.0);
     let names = db.names().unwrap_or_default();
     for (k, name) in names
         .iter()
@@ -604,17 +715,25 @@ fn search_cold_warm(db: &mocapdb::database::MotionDb) {
         // Cold: the cache holds another skeleton's selection. Warm: the same query again.
         if let (Some(cold), Some(warm)) = (run(), run()) {
             times.push((cold, warm));
+            let b = db.search_cache_bytes();
+            held.push(b.held as f64 / 1e6);
+            whole = b.whole as f64 / 1e6;
         }
     }
     if !times.is_empty() {
         let mut cold: Vec<f64> = times.iter().map(|t| t.0).collect();
         let mut warm: Vec<f64> = times.iter().map(|t| t.1).collect();
         println!(
-            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion read from the map, its selected columns copied), {:.0} ms warm (candidates cached since the last commit)",
+            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion's pages verified, rows built for the windows read), {:.0} ms warm (candidates cached since the last commit)",
             names.len(),
             times.len(),
             median(&mut cold),
             median(&mut warm),
+        );
+        println!(
+            "  weighted rows the search cache held after each query: median {:.1} MB, max {:.1} MB (whole copies: {whole:.0} MB)",
+            median(&mut held.clone()),
+            held.iter().copied().fold(0.0, f64::max),
         );
     }
 }
@@ -622,11 +741,7 @@ fn search_cold_warm(db: &mocapdb::database::MotionDb) {
 fn main() {
     let queries = env_usize("MOCAPDB_BENCH_QUERIES", 50);
     let scan_n = env_usize("MOCAPDB_BENCH_SCAN_QUERIES", 5);
-    let ms: Vec<usize> = std::env::var("MOCAPDB_BENCH_M")
-        .unwrap_or_else(|_| "16,8,32".into())
-        .split(',')
-        .filter_map(|v| v.trim().parse().ok())
-        .collect();
+    let ms = env_list("MOCAPDB_BENCH_M", "16,8,32");
     let paths = common::bvh_files(&common::shared_mocap());
     if paths.is_empty() {
         println!("../shared/mocap not found: nothing to measure");

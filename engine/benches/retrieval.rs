@@ -273,7 +273,7 @@ fn evaluate(
             .iter()
             .map(|(i, s)| Target {
                 name: &takes[*i].name,
-                series: s,
+                series: s.into(),
                 exclude: None,
             })
             .collect();

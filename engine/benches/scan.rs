@@ -102,7 +102,7 @@ fn run(
             .iter()
             .map(|(i, s)| Target {
                 name: &motions[*i].0,
-                series: s,
+                series: s.into(),
                 exclude: (*i == qi).then_some(range),
             })
             .collect();

@@ -23,7 +23,7 @@ use crate::features::{
     BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures, Spatial,
 };
 use crate::motion::Motion;
-pub use crate::search::{Found, Plan, Request, SearchResult};
+pub use crate::search::{CacheBytes, Found, Plan, Request, SearchResult};
 use crate::segment::Segments;
 use crate::skeleton::{ChannelKind, Joint, Skeleton};
 use mocapdb_storage::{Database, MemBackend, Record};
@@ -198,6 +198,15 @@ impl MotionDb {
         &self.db
     }
 
+    /// Begins the write transaction of every change this type makes. The search cache is
+    /// dropped first: it holds a read snapshot (its rows are read in place), and a live
+    /// snapshot keeps the pages later commits free from being reused. Writes made through
+    /// [`MotionDb::storage`] directly grow the file instead until the next search.
+    pub(crate) fn begin_write(&self) -> Result<mocapdb_storage::WriteTxn> {
+        *self.cache.lock().unwrap_or_else(|p| p.into_inner()) = None;
+        Ok(self.db.begin_write()?)
+    }
+
     /// Stores a motion under its name, with its derived features, in one transaction.
     pub fn insert(&self, motion: &Motion) -> Result<()> {
         self.insert_all(std::slice::from_ref(motion))
@@ -275,7 +284,7 @@ impl MotionDb {
         derived: &[Derived],
         segment_frames: usize,
     ) -> Result<()> {
-        let mut w = self.db.begin_write()?;
+        let mut w = self.begin_write()?;
         for (motion, (features, segs)) in motions.iter().zip(derived) {
             write_motion(&mut w, motion, features, segs, segment_frames)?;
         }
@@ -334,7 +343,7 @@ impl MotionDb {
         }
         let data = serde_json::to_vec(config)
             .map_err(|e| Error::InvalidMotion(format!("cannot encode settings: {e}")))?;
-        let mut w = self.db.begin_write()?;
+        let mut w = self.begin_write()?;
         w.put_record(
             CONFIG_RECORD,
             &Record {
@@ -349,7 +358,7 @@ impl MotionDb {
     /// Deletes a motion and everything it owns.
     pub fn delete(&self, name: &str) -> Result<()> {
         reserved(name)?;
-        let mut w = self.db.begin_write()?;
+        let mut w = self.begin_write()?;
         w.delete_record(name).map_err(|e| not_found(e, name))?;
         w.commit()?;
         Ok(())
@@ -359,7 +368,7 @@ impl MotionDb {
     pub fn rename(&self, from: &str, to: &str) -> Result<()> {
         reserved(from)?;
         reserved(to)?;
-        let mut w = self.db.begin_write()?;
+        let mut w = self.begin_write()?;
         w.rename_record(from, to).map_err(|e| match e {
             mocapdb_storage::Error::NameExists(n) => Error::MotionExists(n),
             e => not_found(e, from),
@@ -733,19 +742,39 @@ impl<'a> SpaceView<'a> {
 
     /// Every value, column-major, borrowed from the map (each page's checksum verified).
     pub(crate) fn data(&self) -> Result<&'a [f32]> {
-        let blob = *self
-            .rec
+        let data = self.r.blob_f32(self.blob()?)?;
+        self.fills(data.len())?;
+        Ok(data)
+    }
+
+    /// [`SpaceView::data`] held open past this view: `txn` must be the transaction the view
+    /// reads (the search passes the one it opened the view with).
+    pub(crate) fn mapped(
+        &self,
+        txn: &std::sync::Arc<mocapdb_storage::ReadTxn>,
+    ) -> Result<mocapdb_storage::MappedF32> {
+        let data = txn.open_f32(self.blob()?)?;
+        self.fills(data.values().len())?;
+        Ok(data)
+    }
+
+    fn blob(&self) -> Result<mocapdb_storage::BlobId> {
+        self.rec
             .blobs
             .get(self.f.blob)
-            .ok_or_else(|| bad(self.name, "missing feature blob".into()))?;
-        let data = self.r.blob_f32(blob)?;
-        if Some(data.len()) != self.f.columns.len().checked_mul(self.frames) {
+            .copied()
+            .ok_or_else(|| bad(self.name, "missing feature blob".into()))
+    }
+
+    /// An error unless `len` values fill the columns exactly.
+    fn fills(&self, len: usize) -> Result<()> {
+        if Some(len) != self.f.columns.len().checked_mul(self.frames) {
             return Err(bad(
                 self.name,
                 format!("{} features do not fill their columns", self.f.space),
             ));
         }
-        Ok(data)
+        Ok(())
     }
 
     /// The segment MBRs, borrowed: `(m, lower bounds, upper bounds)`, segment-major over

@@ -160,7 +160,7 @@ impl MotionDb {
         let config = self.config()?;
         let segment_frames = config.segment_frames;
         let derived = derive(&motions, &config);
-        let mut w = self.storage().begin_write()?;
+        let mut w = self.begin_write()?;
         for (m, (features, segs)) in motions.iter().zip(&derived) {
             w.rename_record(m.name(), &undo_name(entry.id, m.name()))?;
             write_motion(&mut w, m, features, segs, segment_frames)?;
@@ -218,7 +218,7 @@ impl MotionDb {
                 )));
             }
         }
-        let mut w = self.storage().begin_write()?;
+        let mut w = self.begin_write()?;
         for (name, _) in &last.motions {
             w.delete_record(name)?;
             w.rename_record(&undo_name(last.id, name), name)?;

@@ -11,6 +11,7 @@ use crate::matching::exclude::{Exclusion, clip_matches};
 use crate::matching::prepare::{
     Selection, WeightSpec, query, resolve_weights, select, series, weighted_series,
 };
+use crate::matching::rows::{ChunkedRows, Rows};
 use crate::matching::{Match, Query, Spec, Stats, Target};
 use crate::motion::{FrameRange, Motion};
 use crate::segment::Segments;
@@ -227,7 +228,7 @@ impl MotionDb {
             .iter()
             .map(|c| Target {
                 name: &c.name,
-                series: &c.series,
+                series: c.series.rows(),
                 exclude: exclude(c),
             })
             .collect();
@@ -254,7 +255,7 @@ impl MotionDb {
                 .zip(&series)
                 .map(|(c, s)| Target {
                     name: &c.name,
-                    series: s,
+                    series: s.into(),
                     exclude: None,
                 })
                 .collect();
@@ -327,6 +328,18 @@ impl MotionDb {
         }
     }
 
+    /// Heap bytes of weighted rows the search cache holds (whole copies for the scan plan,
+    /// and for the index plan only the chunks its searches have read so far), and what
+    /// whole copies of the same rows would take.
+    pub fn search_cache_bytes(&self) -> CacheBytes {
+        let cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        let all = cache.as_ref().map_or(&[][..], |c| &c.candidates[..]);
+        CacheBytes {
+            held: all.iter().map(|c| c.series.bytes()).sum(),
+            whole: all.iter().map(|c| c.series.whole_bytes()).sum(),
+        }
+    }
+
     /// [`MotionDb::candidates`] through the one-entry cache (searches without EXCLUDE only:
     /// their candidates carry just the query's selection).
     fn cached_candidates(
@@ -337,7 +350,7 @@ impl MotionDb {
     ) -> Result<(std::sync::Arc<Vec<Candidate>>, usize)> {
         // One snapshot for the whole search: every motion is read as of the same commit,
         // and the cache key names that commit.
-        let r = self.storage().begin_read();
+        let r = std::sync::Arc::new(self.storage().begin_read());
         if sels.len() > 1 {
             let (c, s) = self.candidates(&r, req, sels, with_mbrs)?;
             return Ok((std::sync::Arc::new(c), s));
@@ -368,7 +381,7 @@ impl MotionDb {
     /// MBRs on the first (for the index plan), and the count of motions lacking a column.
     fn candidates(
         &self,
-        r: &mocapdb_storage::ReadTxn,
+        r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
         req: &Request,
         sels: &[Selection],
         with_mbrs: bool,
@@ -408,10 +421,12 @@ impl MotionDb {
 
 /// One motion's part in a search: `Ok(None)` if it is gone, `Ok(Some(None))` if it lacks a
 /// column the first selection weights (skipped and counted). A stored space is read in
-/// place: the columns are resolved from the record before any blob is read, and the only
-/// copy made is the weighted series (and MBRs) of the selected columns.
+/// place: the columns are resolved from the record before any blob is read. With MBRs (the
+/// index plan) the values stay on the map, weighted chunk by chunk as the plan reads them;
+/// otherwise the selected columns are copied, weighted, once. The MBRs of the selected
+/// columns are always copied (scaled).
 fn candidate(
-    r: &mocapdb_storage::ReadTxn,
+    r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
     other: String,
     space: FeatureSpace,
     sels: &[Selection],
@@ -435,7 +450,7 @@ fn candidate(
         let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
         return Ok(Some(Some(Candidate {
             name: other,
-            series: main,
+            series: CandidateRows::Whole(main),
             extra,
             mbrs: None,
         })));
@@ -443,13 +458,13 @@ fn candidate(
     let Some(cols) = view.find_all(&sels[0].names) else {
         return Ok(Some(None));
     };
-    let (data, frames) = (view.data()?, view.frames());
+    let mapped = view.mapped(r)?;
+    let (data, frames) = (mapped.values(), view.frames());
     let weighted = |cols: &[usize], sel: &Selection| {
         weighted_series(frames, cols, &sel.scales, |c| {
             &data[c * frames..(c + 1) * frames]
         })
     };
-    let main = weighted(&cols, &sels[0]);
     // A motion lacking an EXCLUDE's columns is never dropped by it.
     let extra = sels[1..]
         .iter()
@@ -462,6 +477,19 @@ fn candidate(
         ),
         _ => None,
     };
+    // The index plan reads only the windows it cannot prune: build their rows when it does.
+    let main = match &mbrs {
+        Some(_) => CandidateRows::Chunked(
+            ChunkedRows::new(
+                Box::new(mapped.clone()),
+                frames,
+                cols,
+                sels[0].scales.clone(),
+            )
+            .ok_or_else(|| bad(&other, format!("{space} features do not fit the motion")))?,
+        ),
+        None => CandidateRows::Whole(weighted(&cols, &sels[0])),
+    };
     Ok(Some(Some(Candidate {
         name: other,
         series: main,
@@ -471,7 +499,9 @@ fn candidate(
 }
 
 /// The candidates of one search, kept for the next one with the same key: rebuilding them
-/// reads and copies every motion's features, most of a query's cost on a big database.
+/// decodes every record and verifies its blobs, most of a query's cost on a big database, and
+/// the rows built so far stay with them. Chunked rows hold the snapshot they read, so
+/// [`MotionDb::begin_write`] drops the entry before a write.
 #[derive(Debug)]
 pub(crate) struct Cached {
     key: CacheKey,
@@ -495,10 +525,51 @@ struct CacheKey {
 #[derive(Debug)]
 struct Candidate {
     name: String,
-    series: Series,
+    series: CandidateRows,
     /// On each EXCLUDE's selection, `None` where the motion lacks its columns.
     extra: Vec<Option<Series>>,
     mbrs: Option<Segments>,
+}
+
+/// A candidate's rows on the query's selection: a weighted copy (scan plan, derived spaces,
+/// records without MBRs), or the stored values read in place and weighted chunk by chunk as
+/// the index plan reaches them.
+#[derive(Debug)]
+enum CandidateRows {
+    Whole(Series),
+    Chunked(ChunkedRows),
+}
+
+impl CandidateRows {
+    fn rows(&self) -> Rows<'_> {
+        match self {
+            CandidateRows::Whole(s) => s.into(),
+            CandidateRows::Chunked(c) => c.into(),
+        }
+    }
+
+    /// Heap bytes of weighted rows held.
+    fn bytes(&self) -> usize {
+        match self {
+            CandidateRows::Whole(s) => s.data.len() * std::mem::size_of::<f32>(),
+            CandidateRows::Chunked(c) => c.built_bytes(),
+        }
+    }
+
+    /// Heap bytes of a whole weighted copy.
+    fn whole_bytes(&self) -> usize {
+        let r = self.rows();
+        r.frames() * r.width() * std::mem::size_of::<f32>()
+    }
+}
+
+/// What [`MotionDb::search_cache_bytes`] measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CacheBytes {
+    /// Bytes of weighted rows held.
+    pub held: usize,
+    /// Bytes whole weighted copies of every candidate would take.
+    pub whole: usize,
 }
 
 fn run_plan(

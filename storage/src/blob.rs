@@ -130,6 +130,68 @@ impl ReadTxn {
         bytemuck::try_cast_slice(b)
             .map_err(|e| Error::corrupted(id, format!("blob is not an f32 array: {e}")))
     }
+
+    /// A blob as `f32` values held open past this borrow: every data page is verified now,
+    /// once, and the handle keeps the snapshot (and so the pages) alive, so later reads
+    /// borrow the map without checking it again. A long-lived handle pins its snapshot like
+    /// any reader: pages freed after it cannot be reused until it is dropped.
+    ///
+    /// ```
+    /// use mocapdb_storage::{Database, MemBackend};
+    /// use std::sync::Arc;
+    /// let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    /// let mut w = db.begin_write().unwrap();
+    /// let id = w.write_f32_blob(&[1.0, 2.0, 3.0]).unwrap();
+    /// w.commit().unwrap();
+    /// let blob = Arc::new(db.begin_read()).open_f32(id).unwrap();
+    /// assert_eq!(blob.values(), &[1.0, 2.0, 3.0]);
+    /// ```
+    pub fn open_f32(self: &std::sync::Arc<Self>, id: BlobId) -> Result<MappedF32> {
+        let len = self.blob_f32(id)?.len();
+        let l = layout(self.as_ref(), id)?;
+        let blob = MappedF32 {
+            txn: self.clone(),
+            start: l.data_start(),
+            pages: l.data_pages,
+            len,
+        };
+        // The same map, the same pages: what was read above is what `values` returns.
+        if blob.values().len() != len {
+            return Err(Error::corrupted(id, "committed blob is not contiguous"));
+        }
+        Ok(blob)
+    }
+}
+
+/// A committed `f32` blob kept open by [`ReadTxn::open_f32`]: its pages, verified when it was
+/// opened, borrowed from the map of the snapshot it holds.
+#[derive(Clone)]
+pub struct MappedF32 {
+    txn: std::sync::Arc<ReadTxn>,
+    start: PageId,
+    pages: u64,
+    len: usize,
+}
+
+impl std::fmt::Debug for MappedF32 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MappedF32")
+            .field("start", &self.start)
+            .field("len", &self.len)
+            .finish()
+    }
+}
+
+impl MappedF32 {
+    /// The values, zero-copy from the map.
+    pub fn values(&self) -> &[f32] {
+        // Checked when the handle was opened; a snapshot's map and pages do not change.
+        self.txn
+            .map_range(self.start, self.pages)
+            .and_then(|b| b.get(..self.len * 4))
+            .and_then(|b| bytemuck::try_cast_slice(b).ok())
+            .unwrap_or(&[])
+    }
 }
 
 /// Where a blob's pages are.

@@ -38,7 +38,7 @@ pub mod rtree;
 pub mod sim;
 
 pub use backend::{Backend, FileBackend, MemBackend};
-pub use blob::BlobId;
+pub use blob::{BlobId, MappedF32};
 pub use catalog::Record;
 pub use check::{Problem, Report, check};
 pub use db::{Database, ReadTxn, WriteTxn};

@@ -303,3 +303,37 @@ fn invalid_arguments_are_errors() {
     };
     assert!(w.rtree_insert(bad, payload(0)).is_err());
 }
+
+#[test]
+fn an_open_blob_survives_later_commits_that_free_it() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let curve: Vec<f32> = (0..5000).map(|i| i as f32 * 0.5).collect();
+    let mut w = db.begin_write().unwrap();
+    let id = w.write_f32_blob(&curve).unwrap();
+    let rec = Record {
+        data: vec![],
+        blobs: vec![id],
+    };
+    w.put_record("walk", &rec).unwrap();
+    w.commit().unwrap();
+    let blob = std::sync::Arc::new(db.begin_read()).open_f32(id).unwrap();
+    // Free the blob and write others: the handle's snapshot keeps its pages from reuse.
+    for k in 0..4 {
+        let mut w = db.begin_write().unwrap();
+        if let Some(old) = w.get_record("walk").unwrap() {
+            for b in old.blobs {
+                w.free_blob(b).unwrap();
+            }
+        }
+        let fresh = w.write_f32_blob(&vec![-1.0 - k as f32; 5000]).unwrap();
+        let rec = Record {
+            data: vec![],
+            blobs: vec![fresh],
+        };
+        w.put_record("walk", &rec).unwrap();
+        w.commit().unwrap();
+    }
+    assert_eq!(blob.values(), &curve[..]);
+    drop(blob);
+    assert_clean(&db);
+}

@@ -41,7 +41,7 @@ fn probe(img: &[u8]) -> bool {
     match opened {
         Err(_) => noticed_by_use = true,
         Ok(db) => {
-            let r = db.begin_read();
+            let r = std::sync::Arc::new(db.begin_read());
             let everything = Rect::new(-1e9, 1e9, -1e9, 1e9).unwrap();
             noticed_by_use |= r.rtree_search(&everything, Query::Overlaps).is_err();
             match r.record_names() {
@@ -50,7 +50,12 @@ fn probe(img: &[u8]) -> bool {
                     for n in names {
                         match r.get_record(&n) {
                             Ok(Some(rec)) => {
-                                noticed_by_use |= rec.blobs.iter().any(|&b| r.blob(b).is_err())
+                                for &b in &rec.blobs {
+                                    let bad = r.blob(b).is_err();
+                                    // A held-open blob verifies exactly what a read does.
+                                    assert_eq!(r.open_f32(b).is_err(), bad, "blob {b}");
+                                    noticed_by_use |= bad;
+                                }
                             }
                             _ => noticed_by_use = true,
                         }

@@ -166,7 +166,7 @@ pub fn differential(data: &[u8]) {
         .enumerate()
         .map(|(i, s)| Target {
             name: &names[i],
-            series: s,
+            series: s.into(),
             exclude: (i == 0).then_some(FrameRange {
                 start: 1,
                 end: 1 + n,

@@ -303,9 +303,11 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
     })
     .unwrap();
     assert_eq!(db.config().unwrap().segment_frames, 8);
+    // t3 spans three chunks of rows (`matching::rows`): the index plan builds its rows
+    // chunk by chunk from the map, the scan plan copies them whole.
     let take = |i: u64| {
         synthetic::generate(&Config {
-            seconds: 12.0,
+            seconds: if i == 3 { 160.0 } else { 12.0 },
             fps: 30.0,
             seed: 40 + i,
             name: format!("t{i}"),
@@ -755,4 +757,89 @@ fn settings_written_before_stored_spaces_read_as_both_spaces() {
         config.stored_spaces,
         vec![FeatureSpace::Rotations, FeatureSpace::Positions]
     );
+}
+
+/// The index plan reads a long motion's rows from the map and builds only the chunks it
+/// reads; a repeated search builds nothing more, and a write drops the cache (and the
+/// snapshot it holds).
+#[test]
+fn index_searches_build_only_the_rows_they_read() {
+    use mocapdb::database::Plan;
+    use mocapdb::matching::Spec;
+    use mocapdb::motion::FrameRange;
+    let path = temp("chunked-rows");
+    let db = MotionDb::create(&path).unwrap();
+    let take = |seconds: f64, seed: u64, name: &str| {
+        synthetic::generate(&Config {
+            seconds,
+            fps: 30.0,
+            seed,
+            name: name.into(),
+            ..Default::default()
+        })
+        .motion
+    };
+    db.insert(&take(10.0, 1, "clip")).unwrap();
+    // The generator's cycles repeat almost exactly; a slow drift on every channel (0.01
+    // degrees a frame) makes far windows differ, as in a real take.
+    let base = take(600.0, 2, "long");
+    let frames = base.frame_count();
+    let mut curves = base.curves().to_vec();
+    for (i, v) in curves.iter_mut().enumerate() {
+        *v += (i % frames) as f32 * 0.01;
+    }
+    let long = mocapdb::Motion::new(
+        "long",
+        base.skeleton().clone(),
+        base.frame_time(),
+        frames,
+        curves,
+    )
+    .unwrap();
+    db.insert(&long).unwrap();
+    // A clip of the long take finds its own neighbourhood first, so the index prunes the
+    // chunks far from it.
+    let range = FrameRange {
+        start: 9000,
+        end: 9060,
+    };
+    let search = |plan| {
+        let spec = Spec {
+            k: 2,
+            ..Spec::default()
+        };
+        db.search_with(
+            "long",
+            range,
+            FeatureSpace::Rotations,
+            &Default::default(),
+            &spec,
+            plan,
+        )
+        .unwrap()
+    };
+    let first = search(Plan::Index);
+    let built = db.search_cache_bytes();
+    assert!(built.held > 0, "the matches' rows were built");
+    assert!(
+        built.held * 2 < built.whole,
+        "only the chunks read: {built:?}"
+    );
+    let again = search(Plan::Index);
+    assert_eq!(
+        db.search_cache_bytes(),
+        built,
+        "a repeated search builds nothing"
+    );
+    let key = |r: &mocapdb::database::SearchResult| {
+        r.matches
+            .iter()
+            .map(|f| (f.motion.clone(), f.range))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(key(&first), key(&again));
+    assert_eq!(key(&first), key(&search(Plan::Scan)));
+    db.insert(&take(5.0, 3, "other")).unwrap();
+    assert_eq!(db.search_cache_bytes().held, 0, "a write drops the cache");
+    assert!(db.storage().check().problems.is_empty());
 }

@@ -5,6 +5,7 @@
 use mocapdb::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
 use mocapdb::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
 use mocapdb::matching::index::{index_top_k, index_top_k_excluding};
+use mocapdb::matching::rows::ChunkedRows;
 use mocapdb::matching::scan::{scan_top_k, sort_matches};
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Target, accept, lengths, score_scale};
 use mocapdb::motion::FrameRange;
@@ -217,6 +218,8 @@ proptest! {
         qstart in 0usize..8,
         width in 1usize..4,
         m in 1usize..12,
+        chunk in 1usize..20,
+        overlap in 0usize..16,
     ) {
         let serieses: Vec<Series> = seeds.iter().enumerate().map(|(i, s)| motion_series(*s, frames + i * 7, width)).collect();
         let names: Vec<String> = (0..serieses.len()).map(|i| format!("m{}", serieses.len() - i)).collect();
@@ -224,7 +227,7 @@ proptest! {
         let query = Query { series: q, weight_sum: width as f64 };
         let targets: Vec<Target<'_>> = serieses.iter().enumerate().map(|(i, s)| Target {
             name: &names[i],
-            series: s,
+            series: s.into(),
             exclude: (i == 0).then_some(FrameRange { start: qstart, end: qstart + n }),
         }).collect();
         let want = brute(&query, &targets, &spec);
@@ -245,6 +248,17 @@ proptest! {
             prop_assert!((g.distance - w.distance).abs() <= 1e-5 * w.distance.abs().max(1e-9));
         }
         prop_assert_eq!(istats.candidates, stats.candidates);
+        // The index plan on rows built chunk by chunk from column-major values (as a database
+        // search reads them): bit for bit the same answer.
+        let chunked: Vec<ChunkedRows> = serieses.iter().map(|s| {
+            let (t, w) = (s.frames(), s.width);
+            let cols: Vec<f32> = (0..w).flat_map(|c| (0..t).map(move |f| s.data[f * w + c])).collect();
+            ChunkedRows::with_chunks(Box::new(cols), t, (0..w).collect(), vec![1.0; w], chunk, overlap).unwrap()
+        }).collect();
+        let ctargets: Vec<Target<'_>> = targets.iter().zip(&chunked).map(|(t, c)| Target { series: c.into(), ..*t }).collect();
+        let (cgot, _) = index_top_k(&query, &ctargets, &refs, &spec);
+        let key = |v: &[Match]| v.iter().map(|g| (g.target, g.start, g.len, g.distance.to_bits())).collect::<Vec<_>>();
+        prop_assert_eq!(key(&cgot), key(&got), "chunk {} overlap {}", chunk, overlap);
     }
 }
 
@@ -277,7 +291,7 @@ fn the_scan_prunes_on_a_longer_series() {
     };
     let targets = [Target {
         name: "long",
-        series: &long,
+        series: (&long).into(),
         exclude: Some(FrameRange {
             start: 5000,
             end: 5120,
@@ -323,7 +337,7 @@ fn cluster_separates_kicks_from_the_rest() {
     let s = series(m, &sel).unwrap();
     let targets = [Target {
         name: "take",
-        series: &s,
+        series: (&s).into(),
         exclude: Some(range),
     }];
     let spec = Spec {
@@ -386,8 +400,8 @@ proptest! {
         let query = Query { series: Series::new(width, main[0].window(2, n).data.to_vec()), weight_sum: width as f64 };
         let area_q = Query { series: Series::new(2, arms[0].window(2, n).data.to_vec()), weight_sum: 2.0 };
         let neg = Query { series: Series::new(width, main[1].window(5, p).data.to_vec()), weight_sum: width as f64 };
-        let targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s, exclude: (i == 0).then_some(qrange) }).collect();
-        let neg_targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s, exclude: None }).collect();
+        let targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: (i == 0).then_some(qrange) }).collect();
+        let neg_targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: None }).collect();
         let exclusions = vec![
             Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(Some).collect(), within: area_x },
             Exclusion::Clip { starts: clip_matches(&neg, &neg_targets, spec.measure, clip_x), len: p },
@@ -436,7 +450,7 @@ fn brute_all(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
                 if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
                     continue;
                 }
-                let w = Series::new(t.series.width, t.series.window(s, l).data.to_vec());
+                let w = Series::new(t.series.width(), t.series.window(s, l).data.to_vec());
                 let d = literal_distance(&query.series, &w, spec.measure, n);
                 all.push(Match {
                     target: ti,

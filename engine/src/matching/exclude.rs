@@ -126,7 +126,7 @@ pub fn clip_matches(
         .iter()
         .map(|t| {
             let frames = t.series.frames();
-            if frames < p || t.series.width != neg.series.width {
+            if frames < p || t.series.width() != neg.series.width {
                 return Vec::new();
             }
             (0..=frames - p)

@@ -359,13 +359,13 @@ pub fn index_top_k_excluding(
         .enumerate()
         .map(|(i, t)| match segments.get(i).copied().flatten() {
             Some(s)
-                if s.width() == t.series.width
+                if s.width() == t.series.width()
                     && s.frames() == t.series.frames()
                     && s.segment_frames() == m =>
             {
                 None
             }
-            _ => Some(Segments::of_series(t.series, m)),
+            _ => Some(Segments::of_series(t.series.whole(), m)),
         })
         .collect();
     let hulls: Vec<&Segments> = rebuilt
@@ -388,7 +388,7 @@ pub fn index_top_k_excluding(
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())
-        .filter(|&t| targets[t].series.width == query.series.width)
+        .filter(|&t| targets[t].series.width() == query.series.width)
         .collect();
     for &t in &live {
         let frames = targets[t].series.frames();

@@ -26,6 +26,7 @@ pub mod cluster;
 pub mod exclude;
 pub mod index;
 pub mod prepare;
+pub mod rows;
 pub mod scan;
 
 use crate::distance::Series;
@@ -113,8 +114,9 @@ pub struct Query {
 pub struct Target<'a> {
     /// Motion name (orders ties).
     pub name: &'a str,
-    /// Scaled columns in the query's column order.
-    pub series: &'a Series,
+    /// Scaled columns in the query's column order (`(&series).into()` for a series in
+    /// memory).
+    pub series: rows::Rows<'a>,
     /// Windows overlapping this range are not candidates.
     pub exclude: Option<FrameRange>,
 }

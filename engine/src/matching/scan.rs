@@ -123,7 +123,7 @@ impl<'a> Ctx<'a> {
                 series_env.entry(half).or_insert_with(|| {
                     targets
                         .iter()
-                        .map(|t| SeriesEnvelope::new(t.series, half))
+                        .map(|t| SeriesEnvelope::new(t.series.whole(), half))
                         .collect()
                 });
             }
@@ -286,7 +286,7 @@ pub fn scan_top_k_excluding(
     let mut items = Vec::new();
     for (ti, t) in targets.iter().enumerate() {
         let frames = t.series.frames();
-        if t.series.width != query.series.width {
+        if t.series.width() != query.series.width {
             continue;
         }
         for l in ctx.lens.clone() {

@@ -1,0 +1,284 @@
+//! A target's rows: the weighted frame-major series the distance kernels read, either held
+//! whole in memory or built from column-major values on the map, one chunk of frames at a
+//! time, the first time a window needs them.
+//!
+//! The kernels compare frame-major rows of `sqrt(w_c)`-scaled columns, while a database
+//! stores each motion's features column-major and unweighted (one layout serves every
+//! weighting and every column subset). A whole weighted copy of every motion costs as much
+//! memory as the selected columns and, on the first query after a commit, most of the
+//! query's time, although the index plan reads only the windows it cannot prune (under a
+//! tenth of the data on the benchmarks). [`ChunkedRows`] keeps the values on the map and
+//! builds a chunk's rows only when a window inside it is read: the cost and the memory
+//! follow what the index reads, not the database size.
+//!
+//! A chunk `k` holds frames `[k C, (k + 1) C + V)` (`C` = [`CHUNK_FRAMES`], `V` =
+//! [`CHUNK_OVERLAP`]), so every window starting in it that is at most `V + 1` frames long
+//! lies inside it and is one contiguous slice. A longer window reads the whole series,
+//! built once on first use. Chunks are computed with the same products as a whole copy
+//! ([`crate::motion::interleave`]), so every kernel sees the same bits either way.
+
+use crate::distance::{Series, View};
+use crate::motion::interleave;
+use std::sync::OnceLock;
+
+/// Frames per chunk. Rows built per query as a share of whole copies, DTW 10%, 50 queries
+/// (`MOCAPDB_BENCH_CHUNKS=256,512,1024,2048`, design 9.7): W-real 72.1%, 60.5%, 59.2% and 59.2%
+/// at 256, 512, 1024 and 2048 frames, W-1M 5.5% then 4.6% at every larger size. Short chunks
+/// lose more to the overlap than they save on unread frames.
+pub const CHUNK_FRAMES: usize = 2048;
+
+/// Frames a chunk extends past its share, so windows of up to this many frames (plus one)
+/// never straddle two chunks. The benchmark's longest window is 288 frames (240 under
+/// `STRETCH 20%`).
+pub const CHUNK_OVERLAP: usize = 512;
+
+/// What a target's rows are read from.
+#[derive(Debug, Clone, Copy)]
+pub enum Rows<'a> {
+    /// A weighted series in memory.
+    Whole(&'a Series),
+    /// Column-major values, weighted chunk by chunk on first use.
+    Chunked(&'a ChunkedRows),
+}
+
+impl<'a> From<&'a Series> for Rows<'a> {
+    fn from(s: &'a Series) -> Rows<'a> {
+        Rows::Whole(s)
+    }
+}
+
+impl<'a> From<&'a ChunkedRows> for Rows<'a> {
+    fn from(c: &'a ChunkedRows) -> Rows<'a> {
+        Rows::Chunked(c)
+    }
+}
+
+impl<'a> Rows<'a> {
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        match self {
+            Rows::Whole(s) => s.frames(),
+            Rows::Chunked(c) => c.frames,
+        }
+    }
+
+    /// Columns per frame.
+    pub fn width(&self) -> usize {
+        match self {
+            Rows::Whole(s) => s.width,
+            Rows::Chunked(c) => c.cols.len(),
+        }
+    }
+
+    /// The frames `[start, start + len)`, frame-major (panics past the end, like a slice).
+    pub fn window(&self, start: usize, len: usize) -> View<'a> {
+        match self {
+            Rows::Whole(s) => s.window(start, len),
+            Rows::Chunked(c) => c.window(start, len),
+        }
+    }
+
+    /// The whole series (built on first use for chunked rows): for the passes that read
+    /// every frame, such as the scan plan's sliding envelopes.
+    pub fn whole(&self) -> &'a Series {
+        match self {
+            Rows::Whole(s) => s,
+            Rows::Chunked(c) => c.whole(),
+        }
+    }
+}
+
+/// Column-major values that stay where they are (a map, usually).
+pub trait ColumnValues: Send + Sync + std::fmt::Debug {
+    /// Every column, each `frames` long, one after another.
+    fn values(&self) -> &[f32];
+}
+
+impl ColumnValues for Vec<f32> {
+    fn values(&self) -> &[f32] {
+        self
+    }
+}
+
+impl ColumnValues for mocapdb_storage::MappedF32 {
+    fn values(&self) -> &[f32] {
+        mocapdb_storage::MappedF32::values(self)
+    }
+}
+
+/// Columns `cols` of column-major `values`, column `k` scaled by `scales[k]`, read as
+/// frame-major rows built a chunk at a time (see the module docs).
+#[derive(Debug)]
+pub struct ChunkedRows {
+    values: Box<dyn ColumnValues>,
+    chunk: usize,
+    overlap: usize,
+    frames: usize,
+    cols: Vec<usize>,
+    scales: Vec<f32>,
+    chunks: Vec<OnceLock<Vec<f32>>>,
+    whole: OnceLock<Series>,
+}
+
+impl ChunkedRows {
+    /// Rows of `cols` (each scaled by its entry of `scales`) of `values`, which holds whole
+    /// columns of `frames` values each. `None` if a column lies past the values' end or the
+    /// scales do not match the columns.
+    pub fn new(
+        values: Box<dyn ColumnValues>,
+        frames: usize,
+        cols: Vec<usize>,
+        scales: Vec<f32>,
+    ) -> Option<ChunkedRows> {
+        Self::with_chunks(values, frames, cols, scales, CHUNK_FRAMES, CHUNK_OVERLAP)
+    }
+
+    /// [`ChunkedRows::new`] with chunks of `chunk` frames (at least 1) extended by `overlap`.
+    pub fn with_chunks(
+        values: Box<dyn ColumnValues>,
+        frames: usize,
+        cols: Vec<usize>,
+        scales: Vec<f32>,
+        chunk: usize,
+        overlap: usize,
+    ) -> Option<ChunkedRows> {
+        let chunk = chunk.max(1);
+        let have = values.values().len();
+        let fits = cols.iter().all(|&c| {
+            c.checked_add(1)
+                .and_then(|e| e.checked_mul(frames))
+                .is_some_and(|end| end <= have)
+        });
+        if !fits || cols.len() != scales.len() {
+            return None;
+        }
+        let chunks = (0..frames.div_ceil(chunk))
+            .map(|_| OnceLock::new())
+            .collect();
+        Some(ChunkedRows {
+            values,
+            chunk,
+            overlap,
+            frames,
+            cols,
+            scales,
+            chunks,
+            whole: OnceLock::new(),
+        })
+    }
+
+    /// Frames `[start, start + len)`.
+    fn window(&self, start: usize, len: usize) -> View<'_> {
+        let w = self.cols.len();
+        let k = start / self.chunk;
+        let first = k * self.chunk;
+        let end = (first + self.chunk + self.overlap).min(self.frames);
+        match self.chunks.get(k) {
+            Some(chunk) if start + len <= end => {
+                let rows = chunk.get_or_init(|| self.build(first, end));
+                View {
+                    width: w,
+                    data: &rows[(start - first) * w..(start + len - first) * w],
+                }
+            }
+            _ => self.whole().window(start, len),
+        }
+    }
+
+    /// Every frame, built once.
+    fn whole(&self) -> &Series {
+        self.whole
+            .get_or_init(|| Series::new(self.cols.len(), self.build(0, self.frames)))
+    }
+
+    /// Frame-major rows of frames `[a, b)`.
+    fn build(&self, a: usize, b: usize) -> Vec<f32> {
+        let v = self.values.values();
+        let columns: Vec<(&[f32], f32)> = self
+            .cols
+            .iter()
+            .zip(&self.scales)
+            .map(|(&c, &s)| (&v[c * self.frames + a..c * self.frames + b], s))
+            .collect();
+        interleave(b - a, &columns)
+    }
+
+    /// Bytes of rows built so far (chunks and the whole series).
+    pub fn built_bytes(&self) -> usize {
+        let chunks: usize = self
+            .chunks
+            .iter()
+            .filter_map(|c| c.get())
+            .map(Vec::len)
+            .sum();
+        let whole = self.whole.get().map_or(0, |s| s.data.len());
+        (chunks + whole) * std::mem::size_of::<f32>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn columns(frames: usize, count: usize) -> Vec<f32> {
+        (0..frames * count)
+            .map(|i| ((i * 7919) % 1013) as f32 * 0.37 - 50.0)
+            .collect()
+    }
+
+    #[test]
+    fn every_window_has_the_whole_copys_bits() {
+        let frames = 2 * CHUNK_FRAMES + 700;
+        let values = columns(frames, 5);
+        let (cols, scales) = (vec![4, 0, 2], vec![0.5, 1.0, 0.3]);
+        let whole = Series::new(
+            3,
+            interleave(
+                frames,
+                &cols
+                    .iter()
+                    .zip(&scales)
+                    .map(|(&c, &s)| (&values[c * frames..(c + 1) * frames], s))
+                    .collect::<Vec<_>>(),
+            ),
+        );
+        let rows = ChunkedRows::new(Box::new(values), frames, cols, scales).unwrap();
+        let chunked = Rows::from(&rows);
+        assert_eq!(chunked.frames(), frames);
+        assert_eq!(chunked.width(), 3);
+        for len in [1, 4, 60, 240, CHUNK_OVERLAP + 1, CHUNK_OVERLAP + 2, 3000] {
+            for start in (0..=frames - len).step_by(97).chain([frames - len]) {
+                let want = whole.window(start, len);
+                let got = chunked.window(start, len);
+                assert_eq!(got.width, 3);
+                let same = want
+                    .data
+                    .iter()
+                    .zip(got.data)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same && want.data.len() == got.data.len(), "{start} {len}");
+            }
+        }
+        assert_eq!(chunked.whole().data, whole.data);
+    }
+
+    #[test]
+    fn only_read_chunks_are_built() {
+        let frames = 4 * CHUNK_FRAMES;
+        let rows =
+            ChunkedRows::new(Box::new(columns(frames, 2)), frames, vec![1], vec![1.0]).unwrap();
+        assert_eq!(rows.built_bytes(), 0);
+        Rows::from(&rows).window(CHUNK_FRAMES + 10, 100);
+        assert_eq!(rows.built_bytes(), (CHUNK_FRAMES + CHUNK_OVERLAP) * 4);
+        Rows::from(&rows).window(CHUNK_FRAMES + 20, 200);
+        assert_eq!(rows.built_bytes(), (CHUNK_FRAMES + CHUNK_OVERLAP) * 4);
+    }
+
+    #[test]
+    fn columns_past_the_values_are_refused() {
+        let v = columns(10, 2);
+        assert!(ChunkedRows::new(Box::new(v.clone()), 10, vec![2], vec![1.0]).is_none());
+        assert!(ChunkedRows::new(Box::new(v.clone()), 10, vec![1], vec![]).is_none());
+        assert!(ChunkedRows::new(Box::new(v), 10, vec![1, 0], vec![1.0, 2.0]).is_some());
+    }
+}
