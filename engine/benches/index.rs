@@ -684,58 +684,70 @@ fn ingest_files(paths: &[std::path::PathBuf], path: &std::path::Path, runs: usiz
 
 /// The whole database path: catalog, curve reads, series building, then the index plan.
 fn search_cold_warm(db: &mocapdb::database::MotionDb) {
-    let mut times = Vec::new();
-    let (mut held, mut whole) = (Vec::new(), 0.0);
+    let (mut times, mut held) = (Vec::new(), Vec::new());
     let names = db.names().unwrap_or_default();
-    for (k, name) in names
+    let queries: Vec<(String, mocapdb::FrameRange)> = names
         .iter()
         .step_by((names.len() / 10).max(1))
         .take(10)
         .enumerate()
-    {
-        let Ok(Some(m)) = db.load(name) else { continue };
-        let len = 60.min(m.frame_count() / 2).max(4);
-        let start = (k * 37) % (m.frame_count() - len).max(1);
-        let clip = mocapdb::FrameRange {
-            start,
-            end: start + len,
-        };
-        let run = || {
-            let clock = Instant::now();
-            db.search(
-                name,
-                clip,
-                FeatureSpace::Rotations,
-                &Default::default(),
-                &Spec::default(),
-            )
-            .ok()
-            .map(|_| clock.elapsed().as_secs_f64() * 1e3)
-        };
+        .filter_map(|(k, name)| {
+            let m = db.load(name).ok()??;
+            let len = 60.min(m.frame_count() / 2).max(4);
+            let start = (k * 37) % (m.frame_count() - len).max(1);
+            Some((
+                name.clone(),
+                mocapdb::FrameRange {
+                    start,
+                    end: start + len,
+                },
+            ))
+        })
+        .collect();
+    let run = |(name, clip): &(String, mocapdb::FrameRange)| {
+        let clock = Instant::now();
+        db.search(
+            name,
+            *clip,
+            FeatureSpace::Rotations,
+            &Default::default(),
+            &Spec::default(),
+        )
+        .ok()
+        .map(|_| clock.elapsed().as_secs_f64() * 1e3)
+    };
+    let Some(first) = queries.first().and_then(run) else {
+        return;
+    };
+    for q in &queries {
         // Cold: the cache holds another skeleton's selection. Warm: the same query again.
-        if let (Some(cold), Some(warm)) = (run(), run()) {
+        if let (Some(cold), Some(warm)) = (run(q), run(q)) {
             times.push((cold, warm));
             let b = db.search_cache_bytes();
-            held.push(b.held as f64 / 1e6);
-            whole = b.whole as f64 / 1e6;
+            held.push(b.held as f64 / b.whole.max(1) as f64);
         }
     }
-    if !times.is_empty() {
-        let mut cold: Vec<f64> = times.iter().map(|t| t.0).collect();
-        let mut warm: Vec<f64> = times.iter().map(|t| t.1).collect();
-        println!(
-            "  MotionDb::search on that database ({} motions), {} queries: median {:.0} ms cold (every motion's pages verified, rows built for the windows read), {:.0} ms warm (candidates cached since the last commit)",
-            names.len(),
-            times.len(),
-            median(&mut cold),
-            median(&mut warm),
-        );
-        println!(
-            "  weighted rows the search cache held after each query: median {:.1} MB, max {:.1} MB (whole copies: {whole:.0} MB)",
-            median(&mut held.clone()),
-            held.iter().copied().fold(0.0, f64::max),
-        );
-    }
+    // A commit that rewrites one record: the next search decodes only that one.
+    let last = names.last().cloned().unwrap_or_default();
+    let committed = db
+        .rename(&last, "renamed for the bench")
+        .ok()
+        .and_then(|()| run(&queries[0]));
+    let mut cold: Vec<f64> = times.iter().map(|t| t.0).collect();
+    let mut warm: Vec<f64> = times.iter().map(|t| t.1).collect();
+    println!(
+        "  MotionDb::search on that database ({} motions), {} queries: first {first:.0} ms (every record decoded), then median {:.0} ms cold (another selection: blobs verified, MBRs scaled), {:.0} ms warm (the same query again); {} after a commit",
+        names.len(),
+        times.len(),
+        median(&mut cold),
+        median(&mut warm),
+        committed.map_or("-".into(), |t| format!("{t:.0} ms")),
+    );
+    println!(
+        "  weighted rows the search cache held after each query: median {:.1}% (max {:.1}%) of whole copies",
+        median(&mut held.clone()) * 100.0,
+        held.iter().copied().fold(0.0, f64::max) * 100.0,
+    );
 }
 
 fn main() {

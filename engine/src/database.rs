@@ -28,6 +28,7 @@ use crate::segment::Segments;
 use crate::skeleton::{ChannelKind, Joint, Skeleton};
 use mocapdb_storage::{Database, MemBackend, Record};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Version of the motion record layout written by this build.
@@ -143,6 +144,8 @@ pub struct MotionDb {
     /// The series of the last search's selection, reused while nothing commits (see
     /// [`crate::search`]).
     pub(crate) cache: std::sync::Arc<std::sync::Mutex<Option<crate::search::Cached>>>,
+    /// Every motion record a search decoded, by reference (see [`MotionDb::decoded`]).
+    pub(crate) records: DecodedCache,
     /// The planner's catalog statistics of the last scope, reused while nothing commits.
     pub(crate) stats: std::sync::Arc<std::sync::Mutex<Option<crate::planner::CachedStats>>>,
 }
@@ -153,6 +156,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::create(path)?,
             cache: Default::default(),
+            records: Default::default(),
             stats: Default::default(),
         })
     }
@@ -162,6 +166,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::open(path)?,
             cache: Default::default(),
+            records: Default::default(),
             stats: Default::default(),
         })
     }
@@ -171,6 +176,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::open_or_create(path)?,
             cache: Default::default(),
+            records: Default::default(),
             stats: Default::default(),
         })
     }
@@ -180,6 +186,7 @@ impl MotionDb {
         Ok(MotionDb {
             db: Database::create_with(Box::new(MemBackend::new()))?,
             cache: Default::default(),
+            records: Default::default(),
             stats: Default::default(),
         })
     }
@@ -189,6 +196,7 @@ impl MotionDb {
         MotionDb {
             db,
             cache: Default::default(),
+            records: Default::default(),
             stats: Default::default(),
         }
     }
@@ -657,6 +665,12 @@ pub(crate) fn record_in(
     let Some(rec) = r.get_record(name)? else {
         return Ok(None);
     };
+    let doc = decode(name, &rec)?;
+    Ok(Some((rec, doc)))
+}
+
+/// The document of motion `name`'s record.
+fn decode(name: &str, rec: &Record) -> Result<StoredMotion> {
     let doc: StoredMotion = serde_json::from_slice(&rec.data)
         .map_err(|e| bad(name, format!("record does not decode: {e}")))?;
     if doc.version > RECORD_VERSION {
@@ -668,7 +682,70 @@ pub(crate) fn record_in(
             ),
         ));
     }
-    Ok(Some((rec, doc)))
+    Ok(doc)
+}
+
+/// A motion's record and its decoded document, shared by the searches that read it.
+pub(crate) type Decoded = std::sync::Arc<(Record, StoredMotion)>;
+
+/// Decoded records by reference, kept across searches and commits (see
+/// [`MotionDb::decoded`]).
+#[derive(Clone, Default)]
+pub(crate) struct DecodedCache(
+    std::sync::Arc<std::sync::Mutex<HashMap<mocapdb_storage::RecordRef, Decoded>>>,
+);
+
+impl std::fmt::Debug for DecodedCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |m| m.len());
+        write!(f, "DecodedCache({n} records)")
+    }
+}
+
+impl MotionDb {
+    /// The decoded records `refs` of snapshot `r`, in order: from the cache where a reference
+    /// was decoded before (by any snapshot: equal references are equal records, see
+    /// [`mocapdb_storage::RecordRef`]), the rest decoded in parallel. Decoding a record's
+    /// JSON is most of a cold search's time; with the cache, a commit costs the next search
+    /// only the records it wrote. The cache keeps the references `alive` lists (the
+    /// snapshot's every record) and forgets the others.
+    pub(crate) fn decoded(
+        &self,
+        r: &mocapdb_storage::ReadTxn,
+        refs: &[(String, mocapdb_storage::RecordRef)],
+        alive: &[(String, mocapdb_storage::RecordRef)],
+    ) -> Result<Vec<Decoded>> {
+        use rayon::prelude::*;
+        let lock = || self.records.0.lock().unwrap_or_else(|p| p.into_inner());
+        // Not locked while decoding: a search run inside a rayon task could otherwise wait
+        // on this lock from a thread that already holds it.
+        let missing: Vec<&(String, mocapdb_storage::RecordRef)> = {
+            let cache = lock();
+            refs.iter()
+                .filter(|(_, k)| !cache.contains_key(k))
+                .collect()
+        };
+        let fresh: Vec<(mocapdb_storage::RecordRef, Decoded)> = missing
+            .par_iter()
+            .map(|(name, k)| {
+                let rec = r.record_at(*k)?;
+                let doc = decode(name, &rec)?;
+                Ok((*k, std::sync::Arc::new((rec, doc))))
+            })
+            .collect::<Result<_>>()?;
+        let mut cache = lock();
+        cache.extend(fresh);
+        let keep: std::collections::HashSet<_> = alive.iter().map(|(_, k)| *k).collect();
+        cache.retain(|k, _| keep.contains(k));
+        refs.iter()
+            .map(|(name, k)| {
+                cache
+                    .get(k)
+                    .cloned()
+                    .ok_or_else(|| bad(name, "record vanished from the decoded cache".into()))
+            })
+            .collect()
+    }
 }
 
 /// Segment MBRs borrowed from the map: `(m, lower bounds, upper bounds)`.

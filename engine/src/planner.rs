@@ -130,17 +130,23 @@ impl MotionDb {
     /// The catalog statistics of `req`'s scope: each motion's frame count and whether it has
     /// stored MBRs of the space (`angles` never do).
     pub fn scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
-        let mut out = Vec::new();
-        for name in self.names()? {
-            if !req.in_scope(&name) {
-                continue;
-            }
-            let Some((_, _, doc)) = self.record(&name)? else {
-                continue;
-            };
-            let stored = req.space != FeatureSpace::Angles && doc.has_mbrs(req.space.name());
-            out.push((doc.frames as u64, stored));
-        }
+        // Through the decoded records the search reads next (one snapshot, decoded once).
+        let r = self.storage().begin_read();
+        let alive = r.record_refs()?;
+        let refs: Vec<_> = alive
+            .iter()
+            .filter(|(n, _)| !n.starts_with('\0') && req.in_scope(n))
+            .cloned()
+            .collect();
+        let out = self
+            .decoded(&r, &refs, &alive)?
+            .iter()
+            .map(|d| {
+                let doc = &d.1;
+                let stored = req.space != FeatureSpace::Angles && doc.has_mbrs(req.space.name());
+                (doc.frames as u64, stored)
+            })
+            .collect();
         Ok(out)
     }
 

@@ -2,7 +2,7 @@
 //! measure and every other clause of a `MATCH`; [`MotionDb::run`] resolves them against the
 //! catalog, builds each motion's series (and MBRs for the index plan), and runs the plan.
 
-use crate::database::{MotionDb, SpaceView, bad, features_of, motion_of, record_in};
+use crate::database::{Decoded, MotionDb, SpaceView, bad, features_of, motion_of};
 use crate::distance::Series;
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
@@ -363,13 +363,14 @@ impl MotionDb {
             scope: req.scope.clone(),
             with_mbrs,
         };
-        let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
+        let lock = || self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(c) = lock().as_ref().filter(|c| c.key == key) {
             return Ok((c.candidates.clone(), c.skipped));
         }
+        // Built unlocked (the build runs on the thread pool; see `MotionDb::decoded`).
         let (c, skipped) = self.candidates(&r, req, sels, with_mbrs)?;
         let candidates = std::sync::Arc::new(c);
-        *cache = Some(Cached {
+        *lock() = Some(Cached {
             key,
             candidates: candidates.clone(),
             skipped,
@@ -387,20 +388,20 @@ impl MotionDb {
         with_mbrs: bool,
     ) -> Result<(Vec<Candidate>, usize)> {
         use rayon::prelude::*;
-        let names: Vec<String> = r
-            .record_names()?
-            .into_iter()
-            .filter(|n| !n.starts_with('\0') && req.in_scope(n))
+        let alive = r.record_refs()?;
+        let refs: Vec<_> = alive
+            .iter()
+            .filter(|(n, _)| !n.starts_with('\0') && req.in_scope(n))
+            .cloned()
             .collect();
-        // Motion by motion in parallel: decoding the record and building the weighted
-        // series is most of a cold query's time on a big database.
-        let built: Vec<Option<Candidate>> = names
+        let decoded = self.decoded(r, &refs, &alive)?;
+        // Motion by motion in parallel: verifying the blobs and scaling the MBRs is most of
+        // what a cold query does besides decoding.
+        let built: Vec<Option<Candidate>> = refs
             .into_par_iter()
-            .map(|other| candidate(r, other, req.space, sels, with_mbrs))
-            .collect::<Result<Vec<_>>>()?
-            .into_iter()
-            .flatten()
-            .collect();
+            .zip(decoded)
+            .map(|((other, _), d)| candidate(r, other, &d, req.space, sels, with_mbrs))
+            .collect::<Result<Vec<_>>>()?;
         let skipped = built.iter().filter(|c| c.is_none()).count();
         let out: Vec<Candidate> = built.into_iter().flatten().collect();
         if let Some(scope) = &req.scope
@@ -419,8 +420,8 @@ impl MotionDb {
     }
 }
 
-/// One motion's part in a search: `Ok(None)` if it is gone, `Ok(Some(None))` if it lacks a
-/// column the first selection weights (skipped and counted). A stored space is read in
+/// One motion's part in a search, `Ok(None)` if it lacks a column the first selection
+/// weights (skipped and counted). A stored space is read in
 /// place: the columns are resolved from the record before any blob is read. With MBRs (the
 /// index plan) the values stay on the map, weighted chunk by chunk as the plan reads them;
 /// otherwise the selected columns are copied, weighted, once. The MBRs of the selected
@@ -428,35 +429,34 @@ impl MotionDb {
 fn candidate(
     r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
     other: String,
+    decoded: &Decoded,
     space: FeatureSpace,
     sels: &[Selection],
     with_mbrs: bool,
-) -> Result<Option<Option<Candidate>>> {
-    let Some((rec, doc)) = record_in(r, &other)? else {
-        return Ok(None);
-    };
-    let Some(view) = SpaceView::of(&other, r, &rec, &doc, space) else {
+) -> Result<Option<Candidate>> {
+    let (rec, doc) = (&decoded.0, &decoded.1);
+    let Some(view) = SpaceView::of(&other, r, rec, doc, space) else {
         // `angles`, or a record without this space: derive it from the motion, unless a
         // selected column names a joint the skeleton lacks (another skeleton: skipped
         // without running forward kinematics over it).
         if !sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
-            return Ok(Some(None));
+            return Ok(None);
         }
-        let motion = motion_of(&other, r, &rec, &doc)?;
-        let matrix = features_of(&other, r, &rec, &doc, &motion)?.take(space);
+        let motion = motion_of(&other, r, rec, doc)?;
+        let matrix = features_of(&other, r, rec, doc, &motion)?.take(space);
         let Some(main) = series(&matrix, &sels[0]) else {
-            return Ok(Some(None));
+            return Ok(None);
         };
         let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
-        return Ok(Some(Some(Candidate {
+        return Ok(Some(Candidate {
             name: other,
             series: CandidateRows::Whole(main),
             extra,
             mbrs: None,
-        })));
+        }));
     };
     let Some(cols) = view.find_all(&sels[0].names) else {
-        return Ok(Some(None));
+        return Ok(None);
     };
     let mapped = view.mapped(r)?;
     let (data, frames) = (mapped.values(), view.frames());
@@ -490,12 +490,12 @@ fn candidate(
         ),
         None => CandidateRows::Whole(weighted(&cols, &sels[0])),
     };
-    Ok(Some(Some(Candidate {
+    Ok(Some(Candidate {
         name: other,
         series: main,
         extra,
         mbrs,
-    })))
+    }))
 }
 
 /// The candidates of one search, kept for the next one with the same key: rebuilding them

@@ -447,6 +447,18 @@ impl WriteTxn {
     }
 }
 
+/// Where a committed record is stored, and the commit that wrote it. Equal references name
+/// equal records in every snapshot of a file: a record blob is never rewritten in place,
+/// and a freed page is reused only by a later commit. A cache of decoded records keyed by it
+/// stays valid across commits without reading a record again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RecordRef {
+    /// The record's blob.
+    pub blob: BlobId,
+    /// The transaction that wrote it.
+    pub written: u64,
+}
+
 impl ReadTxn {
     /// The record `name`, if it exists.
     pub fn get_record(&self, name: &str) -> Result<Option<Record>> {
@@ -454,6 +466,55 @@ impl ReadTxn {
             Some(b) => Ok(Some(Record::decode(self.blob(b)?, b)?)),
             None => Ok(None),
         }
+    }
+
+    /// Every record's name and reference, sorted by name: one pass over the catalog and one
+    /// header page per record, none of the records' bytes.
+    ///
+    /// ```
+    /// use mocapdb_storage::{Database, MemBackend, Record};
+    /// let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    /// let mut w = db.begin_write().unwrap();
+    /// w.put_record("walk", &Record { data: b"meta".to_vec(), blobs: vec![] }).unwrap();
+    /// w.commit().unwrap();
+    /// let r = db.begin_read();
+    /// let refs = r.record_refs().unwrap();
+    /// assert_eq!(refs[0].0, "walk");
+    /// assert_eq!(r.record_at(refs[0].1).unwrap().data, b"meta");
+    /// ```
+    pub fn record_refs(&self) -> Result<Vec<(String, RecordRef)>> {
+        scan(self, self.meta().catalog)?
+            .into_iter()
+            .map(|(k, blob)| {
+                let name = String::from_utf8(k)
+                    .map_err(|_| Error::corrupted(blob, "catalog name is not UTF-8"))?;
+                let (_, h) = self.node(blob, PageKind::BlobHeader)?;
+                Ok((
+                    name,
+                    RecordRef {
+                        blob,
+                        written: h.txn_id,
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// The record a reference names (take references from this snapshot's
+    /// [`ReadTxn::record_refs`]). A reference whose page a later commit rewrote is an error,
+    /// never another record's bytes.
+    pub fn record_at(&self, r: RecordRef) -> Result<Record> {
+        let (_, h) = self.node(r.blob, PageKind::BlobHeader)?;
+        if h.txn_id != r.written {
+            return Err(Error::corrupted(
+                r.blob,
+                format!(
+                    "record reference of transaction {} names a page transaction {} rewrote",
+                    r.written, h.txn_id
+                ),
+            ));
+        }
+        Record::decode(self.blob(r.blob)?, r.blob)
     }
 
     /// Every record name, sorted.

@@ -39,7 +39,7 @@ pub mod sim;
 
 pub use backend::{Backend, FileBackend, MemBackend};
 pub use blob::{BlobId, MappedF32};
-pub use catalog::Record;
+pub use catalog::{Record, RecordRef};
 pub use check::{Problem, Report, check};
 pub use db::{Database, ReadTxn, WriteTxn};
 pub use error::{Error, PageId, Result};

@@ -337,3 +337,41 @@ fn an_open_blob_survives_later_commits_that_free_it() {
     drop(blob);
     assert_clean(&db);
 }
+
+#[test]
+fn record_refs_name_the_same_bytes_until_rewritten() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let put = |name: &str, data: &[u8]| {
+        let mut w = db.begin_write().unwrap();
+        let rec = Record {
+            data: data.to_vec(),
+            blobs: vec![],
+        };
+        w.put_record(name, &rec).unwrap();
+        w.commit().unwrap();
+    };
+    put("walk", b"first");
+    put("run", b"other");
+    let refs = db.begin_read().record_refs().unwrap();
+    let walk = refs.iter().find(|(n, _)| n == "walk").unwrap().1;
+    // A rename moves the name, not the record: the reference stays.
+    let mut w = db.begin_write().unwrap();
+    w.rename_record("walk", "stroll").unwrap();
+    w.commit().unwrap();
+    let after = db.begin_read().record_refs().unwrap();
+    assert_eq!(after.iter().find(|(n, _)| n == "stroll").unwrap().1, walk);
+    // Rewritten records get new references; the old one reads its own bytes or fails, until
+    // its page is reused, and never reads another record.
+    let mut reused = false;
+    for k in 0..40 {
+        put("stroll", format!("rewrite {k}").as_bytes());
+        let r = db.begin_read();
+        let now = r.record_refs().unwrap();
+        assert_ne!(now.iter().find(|(n, _)| n == "stroll").unwrap().1, walk);
+        match r.record_at(walk) {
+            Ok(rec) => assert_eq!(rec.data, b"first"),
+            Err(_) => reused = true,
+        }
+    }
+    assert!(reused, "the freed page was reused within 40 commits");
+}

@@ -843,3 +843,92 @@ fn index_searches_build_only_the_rows_they_read() {
     assert_eq!(db.search_cache_bytes().held, 0, "a write drops the cache");
     assert!(db.storage().check().problems.is_empty());
 }
+
+/// Searches run from rayon tasks (an application searching many clips at once) finish and
+/// agree with the same searches run one at a time; decoded records are reused across a
+/// commit, and a rewritten record is read afresh.
+#[test]
+fn searches_inside_rayon_tasks_agree_with_serial_ones() {
+    use mocapdb::matching::Spec;
+    use mocapdb::matching::prepare::WeightSpec;
+    use mocapdb::motion::FrameRange;
+    use rayon::prelude::*;
+    let db = MotionDb::in_memory().unwrap();
+    for i in 0..6u64 {
+        let m = synthetic::generate(&Config {
+            seconds: 12.0,
+            fps: 30.0,
+            seed: 70 + i,
+            name: format!("m{i}"),
+            ..Default::default()
+        })
+        .motion;
+        db.insert(&m).unwrap();
+    }
+    let legs = WeightSpec {
+        only: true,
+        entries: vec![("legs".into(), 1.0)],
+    };
+    // Alternating selections, so every search misses the one-entry candidate cache.
+    let jobs: Vec<(String, FrameRange, WeightSpec)> = (0..12)
+        .map(|k| {
+            let w = if k % 2 == 0 {
+                WeightSpec::default()
+            } else {
+                legs.clone()
+            };
+            let range = FrameRange {
+                start: 20 + 9 * k,
+                end: 70 + 9 * k,
+            };
+            (format!("m{}", k % 6), range, w)
+        })
+        .collect();
+    let run = |(name, range, w): &(String, FrameRange, WeightSpec)| {
+        let r = db
+            .search(name, *range, FeatureSpace::Rotations, w, &Spec::default())
+            .unwrap();
+        r.matches
+            .iter()
+            .map(|f| (f.motion.clone(), f.range, f.distance.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let serial: Vec<_> = jobs.iter().map(run).collect();
+    let parallel: Vec<_> = jobs.par_iter().map(run).collect();
+    assert_eq!(serial, parallel);
+    // Rewrite one motion (shifted by a constant turn): its matches change, the rest read the
+    // same decoded records.
+    let mut shifted = db.load("m3").unwrap().unwrap();
+    let frames = shifted.frame_count();
+    let curves: Vec<f32> = shifted.curves().iter().map(|v| v + 40.0).collect();
+    shifted = mocapdb::Motion::new(
+        "m3",
+        shifted.skeleton().clone(),
+        shifted.frame_time(),
+        frames,
+        curves,
+    )
+    .unwrap();
+    db.delete("m3").unwrap();
+    db.insert(&shifted).unwrap();
+    let after: Vec<_> = jobs.par_iter().map(run).collect();
+    let fresh = MotionDb::in_memory().unwrap();
+    for i in 0..6u64 {
+        let name = format!("m{i}");
+        fresh.insert(&db.load(&name).unwrap().unwrap()).unwrap();
+    }
+    let want: Vec<_> = jobs
+        .iter()
+        .map(|(name, range, w)| {
+            let r = fresh
+                .search(name, *range, FeatureSpace::Rotations, w, &Spec::default())
+                .unwrap();
+            r.matches
+                .iter()
+                .map(|f| (f.motion.clone(), f.range, f.distance.to_bits()))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(after, want, "the rewritten record is decoded afresh");
+    assert_ne!(after, serial, "the rewrite changed some answer");
+}
