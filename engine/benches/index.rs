@@ -261,14 +261,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
     pool.install(|| {
         for (k, c) in p.clips.iter().enumerate() {
             let scope = scope(p.w, c);
-            let t: Vec<Target<'_>> = scope
-                .iter()
-                .map(|&i| Target {
-                    name: &p.w.names[i],
-                    series: (&p.series[i]).into(),
-                    exclude: (i == c.motion).then_some(c.range),
-                })
-                .collect();
+            let t = whole_targets(p, c, &scope);
             let s: Vec<Option<&Segments>> = scope.iter().map(|&i| Some(&p.segs[i])).collect();
             let ex: Vec<Exclusion<'_>> = p
                 .exclude
@@ -332,6 +325,18 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
         pruned.iter().cloned().fold(1.0, f64::min) * 100.0,
         median(&mut touched) * 100.0,
     );
+}
+
+/// The series of `scope` as targets of clip `c` (its own range excluded).
+fn whole_targets<'a>(p: &'a Prepared<'_>, c: &Clip, scope: &[usize]) -> Vec<Target<'a>> {
+    scope
+        .iter()
+        .map(|&i| Target {
+            name: &p.w.names[i],
+            series: (&p.series[i]).into(),
+            exclude: (i == c.motion).then_some(c.range),
+        })
+        .collect()
 }
 
 /// Column-major values shared by every query's rows (the database's layout, in memory).
@@ -402,14 +407,7 @@ fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) 
             let whole: usize = scope.iter().map(|&i| p.series[i].data.len() * 4).sum();
             let held: usize = rows.iter().map(ChunkedRows::built_bytes).sum();
             built.push(held as f64 / whole.max(1) as f64);
-            let t: Vec<Target<'_>> = scope
-                .iter()
-                .map(|&i| Target {
-                    name: &p.w.names[i],
-                    series: (&p.series[i]).into(),
-                    exclude: (i == c.motion).then_some(c.range),
-                })
-                .collect();
+            let t = whole_targets(p, c, &scope);
             differ += usize::from(!same(&found, &index_top_k(&c.query, &t, &s, &v.spec).0));
         }
     });

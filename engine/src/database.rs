@@ -703,25 +703,30 @@ impl std::fmt::Debug for DecodedCache {
 }
 
 impl MotionDb {
-    /// The decoded records `refs` of snapshot `r`, in order: from the cache where a reference
-    /// was decoded before (by any snapshot: equal references are equal records, see
-    /// [`mocapdb_storage::RecordRef`]), the rest decoded in parallel. Decoding a record's
-    /// JSON is most of a cold search's time; with the cache, a commit costs the next search
-    /// only the records it wrote. The cache keeps the references `alive` lists (the
-    /// snapshot's every record) and forgets the others.
+    /// The decoded motion records of snapshot `r` whose names pass `in_scope`, by name: from
+    /// the cache where a reference was decoded before (by any snapshot: equal references are
+    /// equal records, see [`mocapdb_storage::RecordRef`]), the rest decoded in parallel.
+    /// Decoding a record's JSON is most of a cold search's time; with the cache, a commit
+    /// costs the next search only the records it wrote. The cache then forgets the
+    /// references the snapshot no longer has.
     pub(crate) fn decoded(
         &self,
         r: &mocapdb_storage::ReadTxn,
-        refs: &[(String, mocapdb_storage::RecordRef)],
-        alive: &[(String, mocapdb_storage::RecordRef)],
-    ) -> Result<Vec<Decoded>> {
+        in_scope: impl Fn(&str) -> bool,
+    ) -> Result<Vec<(String, Decoded)>> {
         use rayon::prelude::*;
+        let alive = r.record_refs()?;
+        let refs: Vec<&(String, mocapdb_storage::RecordRef)> = alive
+            .iter()
+            .filter(|(n, _)| !n.starts_with('\0') && in_scope(n))
+            .collect();
         let lock = || self.records.0.lock().unwrap_or_else(|p| p.into_inner());
         // Not locked while decoding: a search run inside a rayon task could otherwise wait
         // on this lock from a thread that already holds it.
         let missing: Vec<&(String, mocapdb_storage::RecordRef)> = {
             let cache = lock();
             refs.iter()
+                .copied()
                 .filter(|(_, k)| !cache.contains_key(k))
                 .collect()
         };
@@ -738,11 +743,9 @@ impl MotionDb {
         let keep: std::collections::HashSet<_> = alive.iter().map(|(_, k)| *k).collect();
         cache.retain(|k, _| keep.contains(k));
         refs.iter()
-            .map(|(name, k)| {
-                cache
-                    .get(k)
-                    .cloned()
-                    .ok_or_else(|| bad(name, "record vanished from the decoded cache".into()))
+            .map(|(name, k)| match cache.get(k) {
+                Some(d) => Ok((name.clone(), d.clone())),
+                None => Err(bad(name, "record vanished from the decoded cache".into())),
             })
             .collect()
     }

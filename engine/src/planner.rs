@@ -132,16 +132,10 @@ impl MotionDb {
     pub fn scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
         // Through the decoded records the search reads next (one snapshot, decoded once).
         let r = self.storage().begin_read();
-        let alive = r.record_refs()?;
-        let refs: Vec<_> = alive
-            .iter()
-            .filter(|(n, _)| !n.starts_with('\0') && req.in_scope(n))
-            .cloned()
-            .collect();
         let out = self
-            .decoded(&r, &refs, &alive)?
+            .decoded(&r, |n| req.in_scope(n))?
             .iter()
-            .map(|d| {
+            .map(|(_, d)| {
                 let doc = &d.1;
                 let stored = req.space != FeatureSpace::Angles && doc.has_mbrs(req.space.name());
                 (doc.frames as u64, stored)

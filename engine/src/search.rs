@@ -388,19 +388,12 @@ impl MotionDb {
         with_mbrs: bool,
     ) -> Result<(Vec<Candidate>, usize)> {
         use rayon::prelude::*;
-        let alive = r.record_refs()?;
-        let refs: Vec<_> = alive
-            .iter()
-            .filter(|(n, _)| !n.starts_with('\0') && req.in_scope(n))
-            .cloned()
-            .collect();
-        let decoded = self.decoded(r, &refs, &alive)?;
+        let decoded = self.decoded(r, |n| req.in_scope(n))?;
         // Motion by motion in parallel: verifying the blobs and scaling the MBRs is most of
         // what a cold query does besides decoding.
-        let built: Vec<Option<Candidate>> = refs
+        let built: Vec<Option<Candidate>> = decoded
             .into_par_iter()
-            .zip(decoded)
-            .map(|((other, _), d)| candidate(r, other, &d, req.space, sels, with_mbrs))
+            .map(|(other, d)| candidate(r, other, &d, req.space, sels, with_mbrs))
             .collect::<Result<Vec<_>>>()?;
         let skipped = built.iter().filter(|c| c.is_none()).count();
         let out: Vec<Candidate> = built.into_iter().flatten().collect();

@@ -849,7 +849,6 @@ fn index_searches_build_only_the_rows_they_read() {
 /// commit, and a rewritten record is read afresh.
 #[test]
 fn searches_inside_rayon_tasks_agree_with_serial_ones() {
-    use mocapdb::matching::Spec;
     use mocapdb::matching::prepare::WeightSpec;
     use mocapdb::motion::FrameRange;
     use rayon::prelude::*;
@@ -884,15 +883,7 @@ fn searches_inside_rayon_tasks_agree_with_serial_ones() {
             (format!("m{}", k % 6), range, w)
         })
         .collect();
-    let run = |(name, range, w): &(String, FrameRange, WeightSpec)| {
-        let r = db
-            .search(name, *range, FeatureSpace::Rotations, w, &Spec::default())
-            .unwrap();
-        r.matches
-            .iter()
-            .map(|f| (f.motion.clone(), f.range, f.distance.to_bits()))
-            .collect::<Vec<_>>()
-    };
+    let run = |job: &(String, FrameRange, WeightSpec)| answers(&db, job);
     let serial: Vec<_> = jobs.iter().map(run).collect();
     let parallel: Vec<_> = jobs.par_iter().map(run).collect();
     assert_eq!(serial, parallel);
@@ -917,18 +908,26 @@ fn searches_inside_rayon_tasks_agree_with_serial_ones() {
         let name = format!("m{i}");
         fresh.insert(&db.load(&name).unwrap().unwrap()).unwrap();
     }
-    let want: Vec<_> = jobs
-        .iter()
-        .map(|(name, range, w)| {
-            let r = fresh
-                .search(name, *range, FeatureSpace::Rotations, w, &Spec::default())
-                .unwrap();
-            r.matches
-                .iter()
-                .map(|f| (f.motion.clone(), f.range, f.distance.to_bits()))
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let want: Vec<_> = jobs.iter().map(|job| answers(&fresh, job)).collect();
     assert_eq!(after, want, "the rewritten record is decoded afresh");
     assert_ne!(after, serial, "the rewrite changed some answer");
+}
+
+/// The matches of one search by default spec: motion, range and the distance's bits.
+fn answers(
+    db: &MotionDb,
+    (name, range, w): &(
+        String,
+        mocapdb::motion::FrameRange,
+        mocapdb::matching::prepare::WeightSpec,
+    ),
+) -> Vec<(String, mocapdb::motion::FrameRange, u64)> {
+    let spec = mocapdb::matching::Spec::default();
+    let r = db
+        .search(name, *range, FeatureSpace::Rotations, w, &spec)
+        .unwrap();
+    r.matches
+        .iter()
+        .map(|f| (f.motion.clone(), f.range, f.distance.to_bits()))
+        .collect()
 }
