@@ -492,8 +492,8 @@ fn candidate(
 }
 
 /// The candidates of one search, kept for the next one with the same key: rebuilding them
-/// decodes every record and verifies its blobs, most of a query's cost on a big database, and
-/// the rows built so far stay with them. Chunked rows hold the snapshot they read, so
+/// verifies every motion's feature blob and scales its MBRs (records come decoded from
+/// [`MotionDb::decoded`]), and the rows built so far stay with them. Chunked rows hold the snapshot they read, so
 /// [`MotionDb::begin_write`] drops the entry before a write.
 #[derive(Debug)]
 pub(crate) struct Cached {
