@@ -15,7 +15,7 @@
 //! [`CHUNK_OVERLAP`]), so every window starting in it that is at most `V + 1` frames long
 //! lies inside it and is one contiguous slice. A longer window reads the whole series,
 //! built once on first use. Chunks are computed with the same products as a whole copy
-//! ([`crate::motion::interleave`]), so every kernel sees the same bits either way.
+//! (`motion::interleave`), so every kernel sees the same bits either way.
 
 use crate::distance::{Series, View};
 use crate::motion::interleave;
