@@ -98,7 +98,7 @@ pub struct FrameMajor {
 }
 
 impl FrameMajor {
-    /// Transposes a motion's curves (see [`interleave`]).
+    /// Transposes a motion's curves (see `motion::interleave`).
     pub fn of(motion: &Motion) -> FrameMajor {
         let channels = motion.skeleton().channel_count();
         let columns: Vec<(&[f32], f32)> = (0..channels).map(|c| (motion.curve(c), 1.0)).collect();

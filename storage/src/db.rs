@@ -210,7 +210,7 @@ impl Database {
         })
     }
 
-    /// Runs the integrity checker on this database's file (see [`crate::check`]). Start it
+    /// Runs the integrity checker on this database's file (see [`crate::check()`]). Start it
     /// when no write transaction of this handle is committing.
     pub fn check(&self) -> crate::check::Report {
         crate::check::check(self.inner.backend.as_ref())

@@ -22,7 +22,7 @@
 //! (its frames past `L_min` are not bounded), and the group's bound is the least resulting
 //! `1 - LCSS / max(n, L)` over the lengths.
 //!
-//! Groups enter the same best-first search as windows ([`super::scan::run`]): a popped
+//! Groups enter the same best-first search as windows (`scan::run`): a popped
 //! group turns into its windows (bound: the larger of the group's and LB_Kim), which then go
 //! through the scan plan's cascade. A group is never expanded if its bound exceeds the k-th
 //! accepted distance, so its windows are never touched: that is all the pruning the index

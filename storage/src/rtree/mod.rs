@@ -12,7 +12,7 @@
 //! Rectangles are closed: `[x_lo, x_hi] x [y_lo, y_hi]`. Every branch entry's rectangle is
 //! exactly the union of its child's entries, every leaf is at depth `height`, and every node
 //! but the root holds between [`MIN_ENTRIES`] and [`MAX_ENTRIES`] entries (checked by
-//! [`crate::check`]).
+//! [`crate::check()`]).
 
 mod bulk;
 mod delete;
