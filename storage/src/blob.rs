@@ -147,8 +147,14 @@ impl ReadTxn {
     /// assert_eq!(blob.values(), &[1.0, 2.0, 3.0]);
     /// ```
     pub fn open_f32(self: &std::sync::Arc<Self>, id: BlobId) -> Result<MappedF32> {
-        let len = self.blob_f32(id)?.len();
         let l = layout(self.as_ref(), id)?;
+        let bytes = match read_laid_out(self.as_ref(), &l)? {
+            Cow::Borrowed(b) => b,
+            Cow::Owned(_) => return Err(Error::corrupted(id, "committed blob is not contiguous")),
+        };
+        let len = bytemuck::try_cast_slice::<u8, f32>(bytes)
+            .map_err(|e| Error::corrupted(id, format!("blob is not an f32 array: {e}")))?
+            .len();
         let blob = MappedF32 {
             txn: self.clone(),
             start: l.data_start(),
@@ -255,7 +261,11 @@ pub(crate) fn layout(src: &impl PageRead, id: BlobId) -> Result<Layout> {
 /// Verifies and returns a blob's bytes: borrowed from the map when every page is committed,
 /// assembled into a copy when the current write transaction wrote them.
 pub(crate) fn read_blob(src: &impl PageRead, id: BlobId) -> Result<Cow<'_, [u8]>> {
-    let l = layout(src, id)?;
+    read_laid_out(src, &layout(src, id)?)
+}
+
+/// The bytes of the blob laid out as `l`, every committed data page's CRC verified.
+fn read_laid_out<'a>(src: &'a impl PageRead, l: &Layout) -> Result<Cow<'a, [u8]>> {
     let len = l.len as usize;
     for i in 0..l.data_pages {
         let pid = l.data_start() + i;
