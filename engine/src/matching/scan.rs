@@ -199,13 +199,16 @@ impl<'a> Ctx<'a> {
 
     /// Index plan, DTW: the candidate-envelope bound of a window that passed LB_Keogh, and
     /// straight on to the exact distance (abandoning with those rows) if it stays below `tau`.
-    fn reverse_or_exact(&self, it: &Item, tau: f64) -> Step {
+    fn reverse_or_exact(&self, it: &Item, tau: f64, exclusions: &[Exclusion<'_>]) -> Step {
         let Some(rows) = self.row_bounds(it) else {
-            return Step::Exact(self.exact(it, tau));
+            return self.exact_unless_dropped(it, tau, exclusions);
         };
         let lb = deflate(rows.iter().sum::<f64>().sqrt()).max(it.lb);
         if lb > tau {
             return Step::Refined(lb, REVERSED);
+        }
+        if self.dropped(it, exclusions) {
+            return Step::Dropped;
         }
         let t = &self.targets[it.target as usize];
         let x = t.series.window(it.start as usize, it.len as usize);
@@ -247,6 +250,31 @@ impl<'a> Ctx<'a> {
     }
 
     /// The exact distance, or `None` if abandoned above `tau`.
+    /// True if a negative clause drops the window.
+    fn dropped(&self, it: &Item, exclusions: &[Exclusion<'_>]) -> bool {
+        exclusions.iter().any(|e| {
+            e.drops(
+                it.target as usize,
+                it.start as usize,
+                it.len as usize,
+                self.spec.measure,
+            )
+        })
+    }
+
+    /// The exact distance of a window no negative clause drops. The clauses are asked first:
+    /// a dropped window leaves the ranking whatever its distance, and the near copies of the
+    /// query that a clause drops are the very windows that pass every bound, so their exact
+    /// distances were most of an `EXCLUDE` search (see `Step::Dropped`).
+    fn exact_unless_dropped(&self, it: &Item, tau: f64, exclusions: &[Exclusion<'_>]) -> Step {
+        // An abandoned window comes back at stage `ABANDONED`, already asked.
+        if it.stage != ABANDONED && self.dropped(it, exclusions) {
+            Step::Dropped
+        } else {
+            Step::Exact(self.exact(it, tau))
+        }
+    }
+
     fn exact(&self, it: &Item, tau: f64) -> Option<f64> {
         let t = &self.targets[it.target as usize];
         let (s, l) = (it.start as usize, it.len as usize);
@@ -329,6 +357,9 @@ pub(crate) trait Expand: Sync {
     fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
 }
 
+/// The stage of a window whose exact distance was abandoned above an earlier `tau`.
+const ABANDONED: u8 = 2;
+
 /// The stage of an item standing for a group of windows (index plan).
 pub(crate) const GROUP: u8 = 3;
 /// The stage of an item standing for a superblock of groups (index plan).
@@ -347,33 +378,9 @@ const PARALLEL_MIN_WORK: usize = 16;
 enum Step {
     Refined(f64, u8),
     Exact(Option<f64>),
-    /// An exact distance within `WITHIN`, of a candidate a negative clause drops.
+    /// A candidate a negative clause drops, asked before its exact distance.
     Dropped,
     Expanded(Vec<Item>),
-}
-
-impl Step {
-    /// Applies the negative clauses to an exact distance: in the worker, so they run in
-    /// parallel with the rest of the batch (each is a pure function of the window).
-    fn or_dropped(self, it: &Item, ctx: &Ctx<'_>, exclusions: &[Exclusion<'_>]) -> Step {
-        match self {
-            Step::Exact(Some(d))
-                if d.is_finite()
-                    && d <= ctx.within_d
-                    && exclusions.iter().any(|e| {
-                        e.drops(
-                            it.target as usize,
-                            it.start as usize,
-                            it.len as usize,
-                            ctx.spec.measure,
-                        )
-                    }) =>
-            {
-                Step::Dropped
-            }
-            step => step,
-        }
-    }
 }
 
 /// The best-first search shared by both plans: pops items in bound order, tightens bounds
@@ -436,10 +443,10 @@ pub(crate) fn run(
             (0, _) if !matches!(spec.measure, Measure::Euclid) => {
                 Step::Refined(ctx.refine(it, tau), 1)
             }
-            (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => ctx
-                .reverse_or_exact(it, tau)
-                .or_dropped(it, ctx, exclusions),
-            _ => Step::Exact(ctx.exact(it, tau)).or_dropped(it, ctx, exclusions),
+            (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
+                ctx.reverse_or_exact(it, tau, exclusions)
+            }
+            _ => ctx.exact_unless_dropped(it, tau, exclusions),
         };
         let work: Vec<Step> = if ctx.worth_parallel(&batch) {
             batch.par_iter().map(step).collect()
@@ -473,15 +480,12 @@ pub(crate) fn run(
                     // just above tau, so the stopping rule (bound > T) can pass it when T
                     // stays put.
                     it.lb = it.lb.max(tau.next_up());
-                    it.stage = 2;
+                    it.stage = ABANDONED;
                     if it.lb <= within_d {
                         heap.push(it);
                     }
                 }
-                Step::Dropped => {
-                    stats.exact += 1;
-                    stats.excluded += 1;
-                }
+                Step::Dropped => stats.excluded += 1,
                 Step::Exact(Some(d)) => {
                     stats.exact += 1;
                     if d.is_infinite() || d > within_d {
