@@ -1,8 +1,8 @@
 //! Motions stored in a mocapdb database file.
 //!
-//! Each motion is one catalog record of the storage crate. Its data is a JSON document
-//! (format version, frame time, frame count, the skeleton, the body frame and the stored
-//! feature columns), and it owns one `f32` blob per channel (channel-major, as in
+//! Each motion is one catalog record of the storage crate. Its data is a binary document
+//! (`record.rs`: format version, frame time, frame count, the skeleton, the body frame and
+//! the stored feature columns; JSON before version 3), and it owns one `f32` blob per channel (channel-major, as in
 //! [`Motion`]) plus one blob per stored feature space (`rotations`, and `positions` if the
 //! database's [`Config`] asks for it; `angles` are the channels themselves). Stored features
 //! are derived once at import; the others are derived from the curves when a query needs
@@ -31,46 +31,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// Version of the motion record layout written by this build.
-/// Version 2 keeps every channel curve in one blob (`curves`); version 1 had one blob per
-/// channel, which cost a header page per channel. Both are read.
-pub const RECORD_VERSION: u32 = 2;
-
-#[derive(Serialize, Deserialize)]
-struct StoredJoint {
-    name: String,
-    parent: Option<usize>,
-    offset: [f64; 3],
-    channels: Vec<String>,
-    end_site: Option<[f64; 3]>,
-}
-
-#[derive(Serialize, Deserialize)]
-struct StoredColumn {
-    name: String,
-    joint: usize,
-    rotation: bool,
-    velocity: bool,
-}
-
-#[derive(Serialize, Deserialize)]
-struct StoredFeatures {
-    space: String,
-    columns: Vec<StoredColumn>,
-    /// Index into the record's blobs.
-    blob: usize,
-    /// The segment MBRs of these columns (absent in records written before the index).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    mbrs: Option<StoredMbrs>,
-}
-
-/// Where a feature space's segment MBRs are: one `f32` blob, every segment's lower bounds
-/// (segment-major) then every upper bound.
-#[derive(Serialize, Deserialize)]
-struct StoredMbrs {
-    segment_frames: usize,
-    blob: usize,
-}
+pub use crate::record::RECORD_VERSION;
+use crate::record::{StoredColumn, StoredFeatures, StoredJoint, StoredMbrs, StoredMotion};
 
 /// Database-wide settings, kept in the catalog under [`CONFIG_RECORD`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,23 +63,6 @@ fn both_spaces() -> Vec<FeatureSpace> {
 
 /// Catalog name of the settings record. Motion names never start with a NUL.
 pub const CONFIG_RECORD: &str = "\0config";
-
-#[derive(Serialize, Deserialize)]
-pub(crate) struct StoredMotion {
-    version: u32,
-    frame_time: f64,
-    pub(crate) frames: usize,
-    joints: Vec<StoredJoint>,
-    pelvis: usize,
-    across: Option<(usize, usize)>,
-    floor: f64,
-    height: f64,
-    features: Vec<StoredFeatures>,
-    /// Version 2: the blob holding every channel curve, channel-major. Version 1: absent,
-    /// and blobs `0..channels` hold one curve each.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    curves: Option<usize>,
-}
 
 impl StoredMotion {
     /// True if `column` (`Joint.component`) names one of the record's joints.
@@ -531,8 +476,12 @@ pub(crate) fn write_motion(
         features: stored_features,
         curves: Some(0),
     };
-    let data = serde_json::to_vec(&doc)
-        .map_err(|e| Error::InvalidMotion(format!("cannot encode '{}': {e}", motion.name())))?;
+    let data = crate::record::encode(&doc).ok_or_else(|| {
+        Error::InvalidMotion(format!(
+            "cannot encode '{}': a count or index is past the record format's u32 fields",
+            motion.name()
+        ))
+    })?;
     w.insert_record(motion.name(), &Record { data, blobs })?;
     Ok(())
 }
@@ -671,8 +620,8 @@ pub(crate) fn record_in(
 
 /// The document of motion `name`'s record.
 fn decode(name: &str, rec: &Record) -> Result<StoredMotion> {
-    let doc: StoredMotion = serde_json::from_slice(&rec.data)
-        .map_err(|e| bad(name, format!("record does not decode: {e}")))?;
+    let doc = crate::record::decode(&rec.data)
+        .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
     if doc.version > RECORD_VERSION {
         return Err(bad(
             name,
@@ -683,6 +632,25 @@ fn decode(name: &str, rec: &Record) -> Result<StoredMotion> {
         ));
     }
     Ok(doc)
+}
+
+/// A motion record's document as JSON, whichever encoding the record is stored in (binary
+/// since record version 3, JSON before): for tools and tests that look inside a file. The
+/// blob fields index the record's blob list.
+///
+/// ```
+/// use mocapdb::{database::{MotionDb, record_json}, synthetic};
+/// let db = MotionDb::in_memory().unwrap();
+/// let take = synthetic::generate(&synthetic::Config { seconds: 1.0, ..Default::default() });
+/// db.insert(&take.motion).unwrap();
+/// let rec = db.storage().begin_read().get_record("synthetic").unwrap().unwrap();
+/// let doc = record_json("synthetic", &rec.data).unwrap();
+/// assert_eq!(doc["features"][0]["space"], "rotations");
+/// ```
+pub fn record_json(name: &str, data: &[u8]) -> Result<serde_json::Value> {
+    let doc = crate::record::decode(data)
+        .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
+    serde_json::to_value(&doc).map_err(|e| bad(name, format!("record does not print: {e}")))
 }
 
 /// A motion's record and its decoded document, shared by the searches that read it.
@@ -1014,5 +982,41 @@ mod tests {
             Segments::select_bounds(m, view.frames(), lo, hi, &forward, &vec![1.0; names.len()])
                 .unwrap();
         assert_eq!(stored.frames(), take.motion.frame_count());
+    }
+
+    #[test]
+    fn json_records_of_version_2_read_back_the_same() {
+        let db = MotionDb::in_memory().unwrap();
+        let take = synthetic::generate(&synthetic::Config {
+            seconds: 3.0,
+            fps: 30.0,
+            ..Default::default()
+        });
+        db.insert(&take.motion).unwrap();
+        let range = crate::FrameRange { start: 10, end: 40 };
+        let search = || {
+            db.search(
+                "synthetic",
+                range,
+                FeatureSpace::Rotations,
+                &Default::default(),
+                &Default::default(),
+            )
+            .unwrap()
+            .matches
+        };
+        let before = search();
+        let mut w = db.storage().begin_write().unwrap();
+        let mut rec = w.get_record("synthetic").unwrap().unwrap();
+        assert_eq!(rec.data[..4], crate::record::MAGIC, "written binary");
+        let mut doc = crate::record::decode(&rec.data).unwrap();
+        doc.version = 2;
+        rec.data = serde_json::to_vec(&doc).unwrap();
+        w.put_record("synthetic", &rec).unwrap();
+        w.commit().unwrap();
+        assert_eq!(db.load("synthetic").unwrap().unwrap(), take.motion);
+        assert_eq!(before, search());
+        let v = record_json("synthetic", &rec.data).unwrap();
+        assert_eq!(v["version"], 2);
     }
 }

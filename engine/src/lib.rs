@@ -43,6 +43,7 @@ pub mod lower_bound;
 pub mod matching;
 pub mod motion;
 pub mod planner;
+pub(crate) mod record;
 pub mod render;
 pub mod rotation;
 pub mod search;

@@ -87,6 +87,19 @@ pub fn db_open(data: &[u8]) {
     }
 }
 
+/// A motion record's bytes decode (binary or JSON) to an error or to a document, never a
+/// panic; a document printed as JSON reads back as the same document.
+pub fn record(data: &[u8]) {
+    let Ok(doc) = mocapdb::database::record_json("fuzz", data) else {
+        return;
+    };
+    let again = mocapdb::database::record_json("fuzz", doc.to_string().as_bytes()).unwrap();
+    assert_eq!(
+        doc, again,
+        "a decoded record prints as JSON that reads back the same"
+    );
+}
+
 /// The query parser never panics, its errors point inside the text, and whatever it accepts
 /// prints as text that parses back to the same statements.
 pub fn query(data: &[u8]) {

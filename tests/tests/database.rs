@@ -525,7 +525,7 @@ fn the_checker_compares_the_index_with_the_data() {
         let db = mocapdb_storage::Database::open(&path).unwrap();
         let mut w = db.begin_write().unwrap();
         let mut rec = w.get_record("synthetic").unwrap().unwrap();
-        let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+        let doc = mocapdb::database::record_json("synthetic", &rec.data).unwrap();
         let i = doc["features"][0]["mbrs"]["blob"].as_u64().unwrap() as usize;
         let bytes = w.blob(rec.blobs[i]).unwrap().into_owned();
         let mut bounds: Vec<f32> = bytes
@@ -560,7 +560,7 @@ fn damage_rotations(path: &std::path::Path, mbrs: bool, change: impl Fn(&mut Vec
     let db = mocapdb_storage::Database::open(path).unwrap();
     let mut w = db.begin_write().unwrap();
     let mut rec = w.get_record("synthetic").unwrap().unwrap();
-    let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+    let doc = mocapdb::database::record_json("synthetic", &rec.data).unwrap();
     let f = &doc["features"][0];
     assert_eq!(f["space"], "rotations");
     let i = if mbrs { &f["mbrs"]["blob"] } else { &f["blob"] };
@@ -668,7 +668,7 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
     let spaces = |db: &MotionDb| -> Vec<String> {
         let r = db.storage().begin_read();
         let rec = r.get_record("t1").unwrap().unwrap();
-        let doc: serde_json::Value = serde_json::from_slice(&rec.data).unwrap();
+        let doc = mocapdb::database::record_json("t1", &rec.data).unwrap();
         let f = doc["features"].as_array().unwrap();
         f.iter()
             .map(|f| f["space"].as_str().unwrap().to_string())

@@ -105,6 +105,11 @@ fn db_open() {
 }
 
 #[test]
+fn record() {
+    replay("record", mocapdb_tests::fuzz::record);
+}
+
+#[test]
 fn query() {
     replay("query", mocapdb_tests::fuzz::query);
 }
