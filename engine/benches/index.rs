@@ -513,10 +513,18 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
             200.0 / m as f64
         );
         let chosen = std::env::var("MOCAPDB_BENCH_VARIANTS").ok();
+        // Split on commas, so a kind whose name holds one (`LCSS 10%, eps 0.25`) is wanted
+        // when all its pieces appear in a row.
+        let pieces = |s: &str| {
+            s.split(',')
+                .map(|p| p.trim().to_string())
+                .collect::<Vec<_>>()
+        };
         let wanted = |v: &Variant| {
-            chosen
-                .as_deref()
-                .is_none_or(|c| c.split(',').any(|c| c.trim() == v.what))
+            chosen.as_deref().is_none_or(|c| {
+                let want = pieces(v.what);
+                pieces(c).windows(want.len()).any(|w| w == want.as_slice())
+            })
         };
         let all_variants = variants(w, all && m == ms[0]);
         for v in all_variants.iter().filter(|v| wanted(v)) {
