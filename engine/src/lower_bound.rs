@@ -15,6 +15,7 @@
 //!   widened by `epsilon` on every column; the count of such columns bounds the LCSS from
 //!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
 
+use crate::distance::lcss::Accept;
 use crate::distance::{Series, View, col_range, cost, max_f32, min_f32};
 
 /// `cost(q[0], x[0]) + cost(q[n-1], x[L-1])`.
@@ -34,11 +35,6 @@ pub(crate) fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
     } else {
         0.0
     }
-}
-
-#[inline]
-fn outside(v: f32, lo: f32, hi: f32) -> f64 {
-    gap(v, v, lo, hi)
 }
 
 /// `sum_c outside(v_c, [lo_c, hi_c])^2`, the cost of one frame against an envelope, in `f32`
@@ -130,15 +126,15 @@ impl QueryEnvelope {
     /// Columns whose frame lies strictly inside the envelope widened by `epsilon` everywhere
     /// (an upper bound of the LCSS length).
     pub fn lcss_upper(&self, x: View<'_>, epsilon: f64) -> usize {
-        // A column with no allowed row has an empty envelope (lo = inf, hi = -inf) and never
-        // counts; unlike DTW, the other columns can still match.
-        let w = self.width;
-        (0..self.len)
-            .filter(|&j| {
-                let row = x.row(j);
-                (0..w).all(|c| outside(row[c], self.lo[j * w + c], self.hi[j * w + c]) < epsilon)
-            })
-            .count()
+        self.lcss_accept(epsilon).count_admitted(x)
+    }
+
+    /// The envelope widened by `epsilon`, as the matching intervals [`Accept::count_admitted`]
+    /// counts against: built once per query, [`QueryEnvelope::lcss_upper`] for every window.
+    /// A column with no allowed row has an empty envelope (lo = inf, hi = -inf) and never
+    /// counts; unlike DTW, the other columns can still match.
+    pub fn lcss_accept(&self, epsilon: f64) -> Accept {
+        Accept::of_bounds(self.width, &self.lo, &self.hi, epsilon)
     }
 }
 

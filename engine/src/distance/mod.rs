@@ -13,7 +13,9 @@
 //! - **LCSS** with the same band and spatial `epsilon`: `(i, j)` may match iff allowed and
 //!   `|q'[i,c] - x'[j,c]| < epsilon` for every column; `D = 1 - LCSS / max(n, L)`.
 //!
-//! `cost(i, j) = sum_c (q'[i,c] - x'[j,c])^2`. Sums run in `f64`.
+//! `cost(i, j) = sum_c (q'[i,c] - x'[j,c])^2`. Sums run in `f64`. The LCSS test runs as two
+//! `f32` comparisons per column against intervals computed once per query, which give the
+//! `f64` test's answers exactly (`lcss::Accept`, `lcss::widen`).
 
 pub mod dtw;
 pub mod euclid;

@@ -12,6 +12,7 @@
 //! scan's stopping rule stays exact.
 
 use super::{Measure, Query, Target, score_scale};
+use crate::distance::lcss::{Accept, lcss_admitted};
 use crate::distance::{Series, dtw, euclid, lcss};
 use crate::lower_bound::{QueryEnvelope, lb_kim};
 
@@ -36,18 +37,20 @@ pub enum Exclusion<'a> {
     },
 }
 
-/// Distance of `q` to `x` under `measure` with radius `r` (no abandoning).
 /// The distance of `x` to `q` under `measure`, or infinity if it is certainly above
 /// `limit` (DTW and Euclid abandon there: only whether the score passes `WITHIN` matters).
+/// `accept`: `q`'s LCSS matching values, if built already (see [`clip_matches`]).
 fn distance(
     q: &Query,
     x: crate::distance::View<'_>,
     measure: Measure,
     r: usize,
     limit: f64,
+    accept: Option<&Accept>,
 ) -> f64 {
     let v = q.series.view();
     match measure {
+        Measure::Lcss(..) if let Some(a) = accept => lcss_admitted(a, x, r).1,
         Measure::Euclid if v.frames() == x.frames() => euclid(v, x, limit).unwrap_or(f64::INFINITY),
         Measure::Euclid => f64::INFINITY,
         Measure::Dtw(_) if lb_kim(v, x) > limit * limit => f64::INFINITY,
@@ -86,6 +89,7 @@ impl Exclusion<'_> {
                     measure,
                     radius(measure, n),
                     limit,
+                    None,
                 );
                 d / scale <= *within
             }
@@ -122,6 +126,11 @@ pub fn clip_matches(
     let scale = score_scale(measure, p, neg.weight_sum);
     let limit = within * scale;
     let env = QueryEnvelope::new(neg.series.view(), p, r);
+    // Built once: every window of every target is compared with the clip.
+    let accept = match measure {
+        Measure::Lcss(_, eps) => Some(Accept::of_values(neg.series.view(), eps)),
+        _ => None,
+    };
     targets
         .iter()
         .map(|t| {
@@ -138,7 +147,7 @@ pub fn clip_matches(
                             return false;
                         }
                     }
-                    distance(neg, x, measure, r, limit * (1.0 + 1e-9)) <= limit
+                    distance(neg, x, measure, r, limit * (1.0 + 1e-9), accept.as_ref()) <= limit
                 })
                 .collect()
         })

@@ -3,7 +3,8 @@
 
 use super::exclude::Exclusion;
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
-use crate::distance::{dtw, euclid, lcss};
+use crate::distance::lcss::{Accept, lcss_admitted};
+use crate::distance::{dtw, euclid};
 use crate::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
 use rayon::prelude::*;
 use std::cmp::Ordering;
@@ -90,6 +91,9 @@ pub(crate) struct Ctx<'a> {
     series_env: BTreeMap<usize, Vec<SeriesEnvelope>>,
     /// Build candidate envelopes per window instead (index plan).
     local_rows: bool,
+    /// LCSS: the values matching the query's, and per window length the envelope widened
+    /// by epsilon (see `distance::lcss::Accept`).
+    lcss: Option<(Accept, Vec<Accept>)>,
 }
 
 impl<'a> Ctx<'a> {
@@ -115,7 +119,8 @@ impl<'a> Ctx<'a> {
         let scale = score_scale(spec.measure, n, query.weight_sum);
         let within_d = spec.within.map_or(f64::INFINITY, |w| w * scale);
         let q = query.series.view();
-        let envelopes = lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
+        let envelopes: Vec<QueryEnvelope> =
+            lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
         let bands: Vec<Option<RowBands>> = lens.clone().map(|l| RowBands::new(n, l, r)).collect();
         let mut series_env: BTreeMap<usize, Vec<SeriesEnvelope>> = BTreeMap::new();
         if series_envelopes && matches!(spec.measure, Measure::Dtw(_)) {
@@ -128,6 +133,16 @@ impl<'a> Ctx<'a> {
                 });
             }
         }
+        let lcss = match spec.measure {
+            Measure::Lcss(_, eps) => Some((
+                Accept::of_values(q, eps),
+                envelopes
+                    .iter()
+                    .map(|e: &QueryEnvelope| e.lcss_accept(eps))
+                    .collect(),
+            )),
+            _ => None,
+        };
         let mut order: Vec<usize> = (0..targets.len()).collect();
         order.sort_by(|&a, &b| targets[a].name.cmp(targets[b].name));
         let mut rank = vec![0u32; targets.len()];
@@ -148,6 +163,7 @@ impl<'a> Ctx<'a> {
             bands,
             series_env,
             local_rows: !series_envelopes,
+            lcss,
         })
     }
 
@@ -238,10 +254,13 @@ impl<'a> Ctx<'a> {
                 }
                 deflate(lb.sqrt()).max(it.lb)
             }
-            Measure::Lcss(_, eps) => {
-                let ub = self
-                    .env(it.len as usize)
-                    .lcss_upper(x, eps)
+            Measure::Lcss(..) => {
+                let Some((_, envelopes)) = &self.lcss else {
+                    return it.lb;
+                };
+                let first = self.envelopes[0].len;
+                let ub = envelopes[it.len as usize - first]
+                    .count_admitted(x)
                     .min(self.n)
                     .min(it.len as usize);
                 deflate(1.0 - ub as f64 / self.n.max(it.len as usize) as f64).max(it.lb)
@@ -249,7 +268,6 @@ impl<'a> Ctx<'a> {
         }
     }
 
-    /// The exact distance, or `None` if abandoned above `tau`.
     /// True if a negative clause drops the window.
     fn dropped(&self, it: &Item, exclusions: &[Exclusion<'_>]) -> bool {
         exclusions.iter().any(|e| {
@@ -275,6 +293,7 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// The exact distance, or `None` if abandoned above `tau`.
     fn exact(&self, it: &Item, tau: f64) -> Option<f64> {
         let t = &self.targets[it.target as usize];
         let (s, l) = (it.start as usize, it.len as usize);
@@ -286,7 +305,10 @@ impl<'a> Ctx<'a> {
                 let suffix = self.row_bounds(it).map(|rows| suffix_sums(&rows));
                 dtw(q, x, self.r, tau, suffix.as_deref())
             }
-            Measure::Lcss(_, eps) => Some(lcss(q, x, self.r, eps).1),
+            Measure::Lcss(..) => self
+                .lcss
+                .as_ref()
+                .map(|(query, _)| lcss_admitted(query, x, self.r).1),
         }
     }
 }
