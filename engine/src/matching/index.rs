@@ -29,7 +29,7 @@
 //! adds, and it cannot dismiss a true match.
 
 use super::exclude::Exclusion;
-use super::scan::{Ctx, Expand, GROUP, Item, SUPER, deflate, run};
+use super::scan::{Ctx, Expand, GROUP, Item, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::distance::max_f32;
 use crate::lower_bound::{gap, lb_kim};
@@ -268,6 +268,9 @@ impl Expand for Groups<'_> {
                 })
                 .collect();
         }
+        if it.stage == STARTS {
+            return self.lengths_at(ctx, it);
+        }
         let target = &self.targets[t];
         let q = ctx.query.series.view();
         let g = it.start as usize / self.m;
@@ -280,6 +283,9 @@ impl Expand for Groups<'_> {
                 .map(|s| self.window_bound(t, s))
                 .collect(),
         };
+        if ctx.lens.start() != ctx.lens.end() && !matches!(ctx.spec.measure, Measure::Lcss(..)) {
+            return self.starts_of(ctx, it, &window_bound);
+        }
         let mut out = Vec::new();
         for l in ctx.lens.clone() {
             for s in self.starts(t, g, l) {
@@ -304,6 +310,66 @@ impl Expand for Groups<'_> {
             }
         }
         out
+    }
+}
+
+impl Groups<'_> {
+    /// Under `STRETCH`, group `it` as one item per start standing for all its lengths, bound
+    /// by the least of their bounds: a group holds `m` starts times every length (1,552
+    /// windows at n = 240, `STRETCH 20%`, m = 16), and queueing each window made the heap's
+    /// pops a sixth of a `STRETCH` search. A start's bound is no higher than any of its
+    /// windows', so it is expanded before any of them could have been needed.
+    fn starts_of(&self, ctx: &Ctx<'_>, it: &Item, window_bound: &[f64]) -> Vec<Item> {
+        let t = it.target as usize;
+        let first_start = it.start as usize;
+        self.starts(t, first_start / self.m, *ctx.lens.start())
+            .filter_map(|s| {
+                let kim = self
+                    .lengths_of(ctx, t, s)
+                    .map(|l| lb_kim(ctx.query.series.view(), self.targets[t].series.window(s, l)))
+                    .reduce(f64::min)?;
+                Some(Item {
+                    lb: deflate(kim.max(window_bound[s - first_start]).sqrt()).max(it.lb),
+                    start: s as u32,
+                    len: 0,
+                    stage: STARTS,
+                    ..*it
+                })
+            })
+            .collect()
+    }
+
+    /// The windows of a [`STARTS`] item, each bound by LB_Kim and its start's segment bound.
+    fn lengths_at(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
+        let (t, s) = (it.target as usize, it.start as usize);
+        let wb = self.window_bound(t, s);
+        let q = ctx.query.series.view();
+        self.lengths_of(ctx, t, s)
+            .map(|l| {
+                let kim = lb_kim(q, self.targets[t].series.window(s, l));
+                Item {
+                    lb: deflate(kim.max(wb).sqrt()).max(it.lb),
+                    len: l as u32,
+                    stage: 0,
+                    ..*it
+                }
+            })
+            .collect()
+    }
+
+    /// The lengths searched whose window at start `s` of target `t` fits and does not
+    /// overlap the excluded range.
+    fn lengths_of<'b>(
+        &'b self,
+        ctx: &'b Ctx<'_>,
+        t: usize,
+        s: usize,
+    ) -> impl Iterator<Item = usize> + 'b {
+        let target = &self.targets[t];
+        let frames = target.series.frames();
+        ctx.lens.clone().filter(move |&l| {
+            s + l <= frames && !target.exclude.is_some_and(|e| s < e.end && e.start < s + l)
+        })
     }
 }
 

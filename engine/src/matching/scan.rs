@@ -185,7 +185,7 @@ impl<'a> Ctx<'a> {
         let passes: usize = batch
             .iter()
             .map(|it| match it.stage {
-                SUPER => 1,
+                SUPER | STARTS => 1,
                 GROUP => 4,
                 0 if !matches!(self.spec.measure, Measure::Euclid) => 2,
                 _ => 2 * dtw,
@@ -372,8 +372,9 @@ pub fn scan_top_k_excluding(
     (found, stats)
 }
 
-/// Expands a group item (stage [`GROUP`]) into its window items, or a superblock (stage
-/// [`SUPER`]) into its groups: the index plan's hook.
+/// Expands a group item (stage [`GROUP`]) into its window items (or its [`STARTS`] items),
+/// a [`STARTS`] item into its windows, or a superblock (stage [`SUPER`]) into its groups: the
+/// index plan's hook.
 pub(crate) trait Expand: Sync {
     /// The windows of group `it`, each with a bound no lower than the group's.
     fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
@@ -389,6 +390,9 @@ pub(crate) const SUPER: u8 = 4;
 
 /// The stage of a window whose candidate-envelope bound (index plan) is known.
 const REVERSED: u8 = 5;
+/// The stage of an item standing for every window length at one start (index plan, more
+/// than one length: `STRETCH`).
+pub(crate) const STARTS: u8 = 6;
 
 /// The least work, in half passes of `n x width` cell costs, that a batch must hold to run on
 /// the thread pool (see `Ctx::worth_parallel`). W-1M DTW at 2 threads, medians of 50 queries
@@ -461,7 +465,7 @@ pub(crate) fn run(
         }
         let tau = t_cur.min(within_d);
         let step = |it: &Item| match (it.stage, groups) {
-            (GROUP | SUPER, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+            (GROUP | SUPER | STARTS, Some(g)) => Step::Expanded(g.expand(ctx, it)),
             (0, _) if !matches!(spec.measure, Measure::Euclid) => {
                 Step::Refined(ctx.refine(it, tau), 1)
             }
