@@ -136,10 +136,7 @@ impl<'a> Ctx<'a> {
         let lcss = match spec.measure {
             Measure::Lcss(_, eps) => Some((
                 Accept::of_values(q, eps),
-                envelopes
-                    .iter()
-                    .map(|e: &QueryEnvelope| e.lcss_accept(eps))
-                    .collect(),
+                envelopes.iter().map(|e| e.lcss_accept(eps)).collect(),
             )),
             _ => None,
         };
