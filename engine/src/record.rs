@@ -379,7 +379,8 @@ mod tests {
         let joint = |name: &str, parent: Option<usize>, end: bool| StoredJoint {
             name: name.into(),
             parent,
-            offset: [0.1, -2.5, 1e-300],
+            // The last read back one ulp off through JSON before `float_roundtrip`.
+            offset: [0.1, 1e-300, -5.980_082_166_329_764e197],
             channels: vec!["Xrotation".into(), "Zrotation".into()],
             end_site: end.then_some([0.0, -0.0, f64::MIN_POSITIVE]),
         };
