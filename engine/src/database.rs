@@ -2,8 +2,8 @@
 //!
 //! Each motion is one catalog record of the storage crate. Its data is a binary document
 //! (`record.rs`: format version, frame time, frame count, the skeleton, the body frame and
-//! the stored feature columns; JSON before version 3), and it owns one `f32` blob per channel (channel-major, as in
-//! [`Motion`]) plus one blob per stored feature space (`rotations`, and `positions` if the
+//! the stored feature columns; JSON before version 3), and it owns the `f32` blob of its
+//! channel curves (channel-major, as in [`Motion`]) plus one blob per stored feature space (`rotations`, and `positions` if the
 //! database's [`Config`] asks for it; `angles` are the channels themselves). Stored features
 //! are derived once at import; the others are derived from the curves when a query needs
 //! them. An import, delete or rename is one transaction: after a crash it happened
@@ -614,13 +614,13 @@ pub(crate) fn record_in(
     let Some(rec) = r.get_record(name)? else {
         return Ok(None);
     };
-    let doc = decode(name, &rec)?;
+    let doc = document(name, &rec.data)?;
     Ok(Some((rec, doc)))
 }
 
-/// The document of motion `name`'s record.
-fn decode(name: &str, rec: &Record) -> Result<StoredMotion> {
-    let doc = crate::record::decode(&rec.data)
+/// The document in motion `name`'s record bytes, of a version this build reads.
+fn document(name: &str, data: &[u8]) -> Result<StoredMotion> {
+    let doc = crate::record::decode(data)
         .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
     if doc.version > RECORD_VERSION {
         return Err(bad(
@@ -648,9 +648,8 @@ fn decode(name: &str, rec: &Record) -> Result<StoredMotion> {
 /// assert_eq!(doc["features"][0]["space"], "rotations");
 /// ```
 pub fn record_json(name: &str, data: &[u8]) -> Result<serde_json::Value> {
-    let doc = crate::record::decode(data)
-        .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
-    serde_json::to_value(&doc).map_err(|e| bad(name, format!("record does not print: {e}")))
+    serde_json::to_value(document(name, data)?)
+        .map_err(|e| bad(name, format!("record does not print: {e}")))
 }
 
 /// A motion's record and its decoded document, shared by the searches that read it.
@@ -702,7 +701,7 @@ impl MotionDb {
             .par_iter()
             .map(|(name, k)| {
                 let rec = r.record_at(*k)?;
-                let doc = decode(name, &rec)?;
+                let doc = document(name, &rec.data)?;
                 Ok((*k, std::sync::Arc::new((rec, doc))))
             })
             .collect::<Result<_>>()?;
