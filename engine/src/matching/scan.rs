@@ -279,8 +279,9 @@ impl<'a> Ctx<'a> {
 
     /// The exact distance of a window no negative clause drops. The clauses are asked first:
     /// a dropped window leaves the ranking whatever its distance, and the near copies of the
-    /// query that a clause drops are the very windows that pass every bound, so their exact
-    /// distances were most of an `EXCLUDE` search (see `Step::Dropped`).
+    /// query that a clause drops are the very windows that pass every bound, so asking first
+    /// saves their exact distances (a small share of an `EXCLUDE` search as measured,
+    /// docs/design.md 9.6).
     fn exact_unless_dropped(&self, it: &Item, tau: f64, exclusions: &[Exclusion<'_>]) -> Step {
         // An abandoned window comes back at stage `ABANDONED`, already asked.
         if it.stage != ABANDONED && self.dropped(it, exclusions) {
