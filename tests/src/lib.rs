@@ -9,6 +9,7 @@
 #![forbid(unsafe_code)]
 
 pub mod fuzz;
+pub mod retrieval;
 
 use std::path::{Path, PathBuf};
 
