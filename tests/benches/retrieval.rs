@@ -71,16 +71,19 @@ fn main() {
     let wanted = |k: &str| {
         std::env::var("MOCAPDB_BENCH_SETS").map_or(true, |v| v.split(',').any(|v| v == k))
     };
-    let mocap = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap");
+    // `MOCAPDB_SHARED` moves it, as for the tests.
+    let mocap = mocapdb_tests::shared_dir("mocap");
+    let real =
+        |load: fn(&std::path::Path) -> Vec<Take>| mocap.as_deref().map(load).unwrap_or_default();
     let mut sets: Vec<(&str, Vec<Take>)> = Vec::new();
     if wanted("synthetic") {
         sets.push(("synthetic (4 x 60 s)", synthetic_takes()));
     }
     if wanted("cmu") {
-        sets.push(("CMU daz (56 takes)", cmu_takes(&mocap)));
+        sets.push(("CMU daz (56 takes)", real(cmu_takes)));
     }
     if wanted("bandai") {
-        sets.push(("Bandai (27 takes)", bandai_takes(&mocap)));
+        sets.push(("Bandai (27 takes)", real(bandai_takes)));
     }
     println!(
         "P@10 (all queries); P@10 on the queries whose class has another take, with the best possible there for CMU/Bandai"
@@ -91,10 +94,7 @@ fn main() {
     println!("|---|---|---|---:|---:|---|---:|");
     for (name, takes) in &sets {
         if takes.is_empty() {
-            println!(
-                "| {name} | - | - | - | missing: {} not found | - |",
-                mocap.display()
-            );
+            println!("| {name} | - | - | - | missing: ../shared/mocap not found | - |");
             continue;
         }
         for (row, setup) in rows() {
