@@ -91,7 +91,14 @@ fn defaults_reach_the_reference_on_bandai() {
 #[test]
 fn the_default_space_finds_the_synthetic_actions() {
     let takes = retrieval::synthetic_takes();
-    let space = FeatureSpace::Rotations;
+    // The space a search runs in when it names none.
+    let space =
+        mocapdb::search::Request::new("any", mocapdb::FrameRange { start: 0, end: 4 }).space;
+    assert_eq!(
+        space,
+        FeatureSpace::Rotations,
+        "the default the retrieval table chose"
+    );
     let q = evaluate(&takes, &Setup::defaults(space));
     report("synthetic", space, &q);
     assert!(q.queries >= 40, "{} queries", q.queries);
