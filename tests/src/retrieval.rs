@@ -330,18 +330,15 @@ pub fn evaluate(takes: &[Take], setup: &Setup) -> Quality {
     }
 }
 
-/// Non-trivial windows of `n` frames (starts more than `ceil(n/2)` apart) that the labelled
-/// takes among `others` with `label` hold.
+/// Non-trivial windows of `n` frames (starts more than the trivial-match radius apart, as
+/// the engine accepts them) that the labelled takes among `others` with `label` hold.
 fn supply<'t>(others: impl Iterator<Item = &'t Take>, label: &str, n: usize) -> usize {
+    let spacing = mocapdb::matching::trivial_radius(n) + 1;
     others
         .filter(|t| t.instances.is_empty() && t.label == label)
         .map(|t| {
             let f = t.motion.frame_count();
-            if f < n {
-                0
-            } else {
-                (f - n) / (n.div_ceil(2) + 1) + 1
-            }
+            if f < n { 0 } else { (f - n) / spacing + 1 }
         })
         .sum()
 }
