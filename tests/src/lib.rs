@@ -10,6 +10,7 @@
 
 pub mod fuzz;
 pub mod retrieval;
+pub mod workload;
 
 use std::path::{Path, PathBuf};
 
