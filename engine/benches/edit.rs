@@ -15,9 +15,9 @@
 #![allow(clippy::expect_used)]
 
 use mocapdb::database::MotionDb;
+use mocapdb::database::history::EditRequest;
 use mocapdb::edit::replicate::{Alignment, Target, replicate};
 use mocapdb::edit::{Op, Step};
-use mocapdb::history::EditRequest;
 use mocapdb::matching::Spec;
 use mocapdb::{FeatureSpace, FrameRange, synthetic};
 use std::time::{Duration, Instant};

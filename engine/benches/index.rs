@@ -19,13 +19,13 @@
 //! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5),
 //! `MOCAPDB_BENCH_CHUNKS` (chunk lengths of the `rows per query` line, default 2048).
 
-use mocapdb::distance::Series;
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
+use mocapdb::matching::distance::Series;
 use mocapdb::matching::prepare::{select, series};
+use mocapdb::matching::segment::Segments;
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Stats, Target};
-use mocapdb::motion::FrameRange;
-use mocapdb::segment::Segments;
+use mocapdb::model::motion::FrameRange;
 use std::collections::BTreeMap;
 use std::time::Instant;
 mod common;

@@ -9,7 +9,7 @@
 //! shifted query MBRs against every position). One run, medians of 5 reads.
 
 use mocapdb::features::{FeatureSpace, MotionFeatures};
-use mocapdb::segment::Segments;
+use mocapdb::matching::segment::Segments;
 use mocapdb_storage::{Database, Query, Rect};
 use std::time::Instant;
 mod common;

@@ -6,13 +6,13 @@
 //! median and p95 latency and the pruning rate (windows that never reached an exact distance).
 //! This is the baseline the index plan has to beat. `RAYON_NUM_THREADS=1` for one thread.
 
-use mocapdb::distance::Series;
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
+use mocapdb::matching::distance::Series;
 use mocapdb::matching::prepare::{query, select, series};
 use mocapdb::matching::scan::scan_top_k;
 use mocapdb::matching::{Band, Measure, Spec, Target};
-use mocapdb::motion::{FrameRange, Motion};
+use mocapdb::model::motion::{FrameRange, Motion};
 use std::collections::BTreeMap;
 mod common;
 use std::time::Instant;

@@ -7,7 +7,7 @@
 //! greedy split takes. One run, medians over the takes.
 
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
-use mocapdb::segment::greedy::{greedy_split, split_area};
+use mocapdb::matching::segment::greedy::{greedy_split, split_area};
 use std::time::Instant;
 mod common;
 

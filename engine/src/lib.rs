@@ -26,33 +26,22 @@
 
 #![forbid(unsafe_code)]
 
-pub mod body_parts;
-pub mod compact;
+// The layers a query flows through, bottom first: each module uses only the ones listed
+// before it (docs/design.md, section 1).
 pub mod database;
-pub mod distance;
 pub mod edit;
 pub mod error;
 pub mod execute;
 pub mod features;
 pub mod formats;
-pub mod glob;
-pub mod history;
-pub mod integrity;
-pub mod kinematics;
-pub mod lower_bound;
+pub mod maintenance;
 pub mod matching;
-pub mod motion;
-pub mod planner;
-pub(crate) mod record;
+pub mod model;
 pub mod render;
-pub mod rotation;
 pub mod search;
-pub mod segment;
-pub mod skeleton;
 pub mod synthetic;
-pub mod unwrap;
 
-pub use body_parts::BodyParts;
+pub use features::body_parts::BodyParts;
 
 /// The query language's keywords (for shells that complete them).
 pub fn query_keywords() -> &'static [&'static str] {
@@ -62,5 +51,5 @@ pub use error::{Error, Format, Result};
 pub use features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
 /// The storage crate, for its error and statistics types.
 pub use mocapdb_storage as storage;
-pub use motion::{FrameRange, Motion};
-pub use skeleton::{Axis, Channel, ChannelKind, Joint, JointId, Skeleton};
+pub use model::motion::{FrameRange, Motion};
+pub use model::skeleton::{Axis, Channel, ChannelKind, Joint, JointId, Skeleton};

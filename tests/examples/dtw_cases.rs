@@ -3,7 +3,7 @@
 //! `cargo run -p mocapdb-tests --example dtw_cases -- OUT.json [CASES]`.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::distance::{Series, dtw};
+use mocapdb::matching::distance::{Series, dtw};
 
 fn main() {
     let out = std::env::args()

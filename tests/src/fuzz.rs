@@ -4,13 +4,13 @@
 //! the property it checks fails; any other outcome (an `Err` on bad input) is fine.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use mocapdb::distance::Series;
 use mocapdb::formats::{BvhOptions, parse_amc, parse_asf, parse_bvh, to_bvh_string};
+use mocapdb::matching::distance::Series;
 use mocapdb::matching::index::index_top_k;
 use mocapdb::matching::scan::scan_top_k;
+use mocapdb::matching::segment::Segments;
 use mocapdb::matching::{Band, Measure, Query, Spec, Target};
-use mocapdb::motion::FrameRange;
-use mocapdb::segment::Segments;
+use mocapdb::model::motion::FrameRange;
 use mocapdb_storage::{Database, MemBackend, Query as RQuery, Rect, check};
 
 /// The BVH reader never panics; what it accepts survives a write and a re-read.

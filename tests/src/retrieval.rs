@@ -10,13 +10,13 @@
 //! takes from the generator's ground truth (a match is relevant if it overlaps an instance of
 //! the query's action by at least half its length; queries are instances' middle seconds).
 
-use mocapdb::distance::Series;
 use mocapdb::features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
+use mocapdb::matching::distance::Series;
 use mocapdb::matching::prepare::{WeightSpec, query, resolve_weights, select, series};
 use mocapdb::matching::scan::scan_top_k;
 use mocapdb::matching::{Band, Measure, Spec, Target};
-use mocapdb::motion::{FrameRange, Motion};
+use mocapdb::model::motion::{FrameRange, Motion};
 use mocapdb::synthetic::{self, Label};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -13,7 +13,7 @@
 //! deterministic in the seed, so two runs of the benchmark measure the same files.
 
 use mocapdb::formats::{BvhOptions, read_bvh};
-use mocapdb::motion::FrameRange;
+use mocapdb::model::motion::FrameRange;
 use mocapdb::{Motion, Result};
 use std::path::{Path, PathBuf};
 

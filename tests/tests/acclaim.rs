@@ -3,7 +3,7 @@
 
 use mocapdb::Error;
 use mocapdb::formats::{parse_amc, parse_asf};
-use mocapdb::kinematics::pose;
+use mocapdb::model::kinematics::pose;
 
 use mocapdb_tests::TINY_ASF as ASF;
 

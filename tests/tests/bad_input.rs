@@ -6,7 +6,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use mocapdb::database::MotionDb;
-use mocapdb::history::curves_crc;
+use mocapdb::database::history::curves_crc;
 use mocapdb::{formats, synthetic};
 use mocapdb_storage::{Backend, Database, MemBackend, backend::Mapping};
 use std::io;
@@ -392,7 +392,7 @@ fn a_file_from_a_future_format_version_is_refused_and_left_alone() {
     let err = MotionDb::open_or_create(&path).unwrap_err().to_string();
     assert!(err.contains("newer than this build supports"), "{err}");
     assert_eq!(std::fs::read(&path).unwrap(), bytes, "the file was touched");
-    let report = mocapdb::integrity::check_file(&path, false);
+    let report = mocapdb::maintenance::integrity::check_file(&path, false);
     assert!(
         !report.is_clean() && report.storage.unreadable,
         "{report:?}"

@@ -3,9 +3,9 @@
 //! from a crashed compaction is harmless.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::compact::{CompactOptions, compact_file};
 use mocapdb::database::MotionDb;
 use mocapdb::execute::Output;
+use mocapdb::maintenance::compact::{CompactOptions, compact_file};
 use mocapdb::{Motion, synthetic};
 use std::path::{Path, PathBuf};
 
@@ -86,7 +86,7 @@ fn compaction_keeps_every_answer_motion_and_edit() {
     );
     assert_eq!(r.after.free_pages, 0);
     assert_eq!(r.samples.len(), 3);
-    assert!(mocapdb::integrity::check_file(&path, false).is_clean());
+    assert!(mocapdb::maintenance::integrity::check_file(&path, false).is_clean());
     let db = MotionDb::open(&path).unwrap();
     assert_eq!(answers(&db), before_answers);
     assert_eq!(motions(&db), before_motions);

@@ -206,7 +206,7 @@ fn an_import_is_atomic_under_power_cuts() {
 fn search_over_the_database_finds_the_other_kicks() {
     use mocapdb::matching::prepare::WeightSpec;
     use mocapdb::matching::{Band, Measure, Spec};
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     use mocapdb::synthetic::Action;
     let db = MotionDb::in_memory().unwrap();
     let takes: Vec<_> = (0..3u64)
@@ -294,7 +294,7 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
     use mocapdb::database::{Config as DbConfig, Plan};
     use mocapdb::matching::prepare::WeightSpec;
     use mocapdb::matching::{Band, Measure, Spec};
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     let path = temp("index-plan");
     let db = MotionDb::create(&path).unwrap();
     db.set_config(&DbConfig {
@@ -457,7 +457,7 @@ fn import_commits_in_batches_and_stops_at_a_bad_one() {
 fn searches_see_every_commit_despite_the_cache() {
     use mocapdb::matching::Spec;
     use mocapdb::matching::prepare::WeightSpec;
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     let db = MotionDb::in_memory().unwrap();
     let mut take = synthetic::generate(&Config {
         seconds: 10.0,
@@ -504,7 +504,7 @@ fn searches_see_every_commit_despite_the_cache() {
 /// features it indexes even when every checksum is right.
 #[test]
 fn the_checker_compares_the_index_with_the_data() {
-    use mocapdb::integrity::check_file;
+    use mocapdb::maintenance::integrity::check_file;
     let path = temp("check");
     {
         let db = MotionDb::create(&path).unwrap();
@@ -638,7 +638,7 @@ fn a_search_names_a_damaged_record_instead_of_panicking() {
 fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
     use mocapdb::database::{Config as DbConfig, Plan};
     use mocapdb::matching::Spec;
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     let takes: Vec<_> = (0..3)
         .map(|i| {
             synthetic::generate(&Config {
@@ -766,7 +766,7 @@ fn settings_written_before_stored_spaces_read_as_both_spaces() {
 fn index_searches_build_only_the_rows_they_read() {
     use mocapdb::database::Plan;
     use mocapdb::matching::Spec;
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     let path = temp("chunked-rows");
     let db = MotionDb::create(&path).unwrap();
     let take = |seconds: f64, seed: u64, name: &str| {
@@ -850,7 +850,7 @@ fn index_searches_build_only_the_rows_they_read() {
 #[test]
 fn searches_inside_rayon_tasks_agree_with_serial_ones() {
     use mocapdb::matching::prepare::WeightSpec;
-    use mocapdb::motion::FrameRange;
+    use mocapdb::model::motion::FrameRange;
     use rayon::prelude::*;
     let db = MotionDb::in_memory().unwrap();
     for i in 0..6u64 {
@@ -918,10 +918,10 @@ fn answers(
     db: &MotionDb,
     (name, range, w): &(
         String,
-        mocapdb::motion::FrameRange,
+        mocapdb::model::motion::FrameRange,
         mocapdb::matching::prepare::WeightSpec,
     ),
-) -> Vec<(String, mocapdb::motion::FrameRange, u64)> {
+) -> Vec<(String, mocapdb::model::motion::FrameRange, u64)> {
     let spec = mocapdb::matching::Spec::default();
     let r = db
         .search(name, *range, FeatureSpace::Rotations, w, &spec)

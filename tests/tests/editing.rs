@@ -377,7 +377,7 @@ fn chained_edit_and_undo_are_bit_exact_and_survive_reopening() {
         other => panic!("{other:?}"),
     }
     drop(db);
-    let report = mocapdb::integrity::check_file(&path, false);
+    let report = mocapdb::maintenance::integrity::check_file(&path, false);
     assert!(report.is_clean(), "{report:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -521,7 +521,7 @@ fn the_checker_verifies_the_saved_records_of_the_history() {
         db.execute_text("EDIT query[10:50] SET smooth(sigma = 2)")
             .unwrap();
     }
-    assert!(mocapdb::integrity::check_file(&path, false).is_clean());
+    assert!(mocapdb::maintenance::integrity::check_file(&path, false).is_clean());
     {
         let db = Database::open(&path).unwrap();
         let mut w = db.begin_write().unwrap();
@@ -529,7 +529,7 @@ fn the_checker_verifies_the_saved_records_of_the_history() {
             .unwrap();
         w.commit().unwrap();
     }
-    let report = mocapdb::integrity::check_file(&path, false);
+    let report = mocapdb::maintenance::integrity::check_file(&path, false);
     let text: Vec<String> = report
         .storage
         .problems
@@ -577,7 +577,7 @@ fn a_match_right_after_an_edit_sees_the_new_curves() {
         "MATCH query[20:80] STRETCH 25% LIMIT 4 USING SCAN",
     );
     assert_eq!(got, want);
-    assert!(mocapdb::integrity::check_db(&db).is_clean());
+    assert!(mocapdb::maintenance::integrity::check_db(&db).is_clean());
 }
 
 /// A tree built by hand may pick match 0, which the parser never produces: an error, not an

@@ -2,7 +2,7 @@
 //! ambiguity, wrap-around, global placement, heading and units; `angles` does not.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::rotation::{from_euler, to_euler};
+use mocapdb::model::rotation::{from_euler, to_euler};
 use mocapdb::synthetic::{self, Config};
 use mocapdb::{Axis, ChannelKind, FeatureSpace, Motion, MotionFeatures, default_weights};
 
@@ -113,7 +113,7 @@ fn positions_ignore_placement_heading_and_units() {
             .iter()
             .map(|&c| f64::from(curves[c * frames + f]))
             .collect();
-        let q = mocapdb::rotation::apply(&turn, &[p[0], p[1], p[2]]);
+        let q = mocapdb::model::rotation::apply(&turn, &[p[0], p[1], p[2]]);
         let moved = [q[0] * scale + 500.0, q[1] * scale, q[2] * scale - 300.0];
         for (k, &c) in pos.iter().enumerate() {
             curves[c * frames + f] = moved[k] as f32;
@@ -122,7 +122,7 @@ fn positions_ignore_placement_heading_and_units() {
             .iter()
             .map(|&c| f64::from(curves[c * frames + f]))
             .collect();
-        let r = mocapdb::rotation::mul(&turn, &from_euler(&order, &a));
+        let r = mocapdb::model::rotation::mul(&turn, &from_euler(&order, &a));
         let e = to_euler(&r, [order[0], order[1], order[2]]);
         for (k, &c) in rot.iter().enumerate() {
             curves[c * frames + f] = e[k] as f32;

@@ -2,14 +2,14 @@
 //! definitions (brute force).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
-use mocapdb::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
+use mocapdb::matching::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
 use mocapdb::matching::index::{index_top_k, index_top_k_excluding};
+use mocapdb::matching::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
 use mocapdb::matching::rows::ChunkedRows;
 use mocapdb::matching::scan::{scan_top_k, sort_matches};
+use mocapdb::matching::segment::Segments;
 use mocapdb::matching::{Band, Match, Measure, Query, Spec, Target, accept, lengths, score_scale};
-use mocapdb::motion::FrameRange;
-use mocapdb::segment::Segments;
+use mocapdb::model::motion::FrameRange;
 use proptest::prelude::*;
 
 fn series(width: usize) -> impl Strategy<Value = Series> {

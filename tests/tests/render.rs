@@ -6,7 +6,7 @@
 use mocapdb::database::MotionDb;
 use mocapdb::execute::{Output, Session};
 use mocapdb::features::MotionFeatures;
-use mocapdb::kinematics::pose;
+use mocapdb::model::kinematics::pose;
 use mocapdb::render::sheet::{CELL_H, CELL_W, FOOT, LABEL_W, MARGIN, PLOT_GAP, PLOT_H};
 use mocapdb::render::{SheetOptions, png, sheet, svg};
 use mocapdb::search::Request;

@@ -4,7 +4,7 @@
 
 use mocapdb::Motion;
 use mocapdb::formats::{self, BvhOptions, LoadOptions};
-use mocapdb::kinematics::{local_transform, pose};
+use mocapdb::model::kinematics::{local_transform, pose};
 use mocapdb_tests::{files_with_ext, shared_dir};
 use std::path::PathBuf;
 
@@ -35,7 +35,7 @@ fn check_bone_lengths(m: &Motion) {
         let p = pose(m, f);
         for &j in &rigid {
             let parent = s.joint(j).parent.unwrap();
-            let len = |q: &mocapdb::kinematics::Pose| {
+            let len = |q: &mocapdb::model::kinematics::Pose| {
                 let (a, b) = (q.positions[j], q.positions[parent]);
                 ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
             };
@@ -120,7 +120,7 @@ fn stored_rotations_equal_the_file_modulo_360() {
     for (c, ch) in m.skeleton().channels().iter().enumerate() {
         let stored = m.value(0, c);
         if ch.kind.is_rotation() {
-            let d = mocapdb::unwrap::wrap_degrees(f64::from(stored - first_frame[c]));
+            let d = mocapdb::model::unwrap::wrap_degrees(f64::from(stored - first_frame[c]));
             assert!(
                 d.abs() < 1e-3,
                 "channel {c}: {stored} vs {}",
@@ -206,12 +206,13 @@ fn amc_and_bvh_of_one_trial_agree() {
             assert!(d < 0.05, "frame {f}: {a} {x:?} vs {b} {y:?}");
         }
         for ((a0, a1), (b0, b1)) in same_direction {
-            let dir = |p: &mocapdb::kinematics::Pose, s: &mocapdb::Skeleton, u: &str, v: &str| {
-                let (q, r) = (p.positions[j(s, u)], p.positions[j(s, v)]);
-                let w = [r[0] - q[0], r[1] - q[1], r[2] - q[2]];
-                let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-                w.map(|c| c / n)
-            };
+            let dir =
+                |p: &mocapdb::model::kinematics::Pose, s: &mocapdb::Skeleton, u: &str, v: &str| {
+                    let (q, r) = (p.positions[j(s, u)], p.positions[j(s, v)]);
+                    let w = [r[0] - q[0], r[1] - q[1], r[2] - q[2]];
+                    let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                    w.map(|c| c / n)
+                };
             let (u, w) = (dir(&pa, sa, a0, a1), dir(&pb, sb, b0, b1));
             let cos = (u[0] * w[0] + u[1] * w[1] + u[2] * w[2]).clamp(-1.0, 1.0);
             assert!(

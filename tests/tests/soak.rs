@@ -12,10 +12,10 @@
 //! e.g. `MOCAPDB_SOAK_STEPS=5000 cargo test --release -p mocapdb-tests --test soak -- --nocapture`.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+use mocapdb::database::history::EditRequest;
 use mocapdb::database::{MotionDb, Plan};
 use mocapdb::edit::replicate::{Alignment, Target, replicate};
 use mocapdb::edit::{Op, Step};
-use mocapdb::history::EditRequest;
 use mocapdb::matching::{Band, Measure, Spec};
 use mocapdb::search::Request;
 use mocapdb::{FeatureSpace, FrameRange, Motion, synthetic};
@@ -355,7 +355,7 @@ fn soak() {
             matches_model(&db, &model),
             "step {step} {kind}: the database differs from the model"
         );
-        let report = mocapdb::integrity::check_db(&db);
+        let report = mocapdb::maintenance::integrity::check_db(&db);
         assert!(report.is_clean(), "step {step} {kind}: {report:#?}");
     }
     eprintln!(

@@ -1,9 +1,9 @@
 //! Blending another clip into a range: the clip is aligned to the range by DTW on the blended
 //! channels (any lengths, no band), then mixed in with a weight curve.
 
-use crate::distance::{Series, dtw_path};
 use crate::error::{Error, Result};
-use crate::motion::{FrameRange, Motion};
+use crate::matching::distance::{Series, dtw_path};
+use crate::model::motion::{FrameRange, Motion};
 
 /// The largest DTW matrix an alignment may fill (cells of 8 bytes: 400 MB).
 pub const MAX_ALIGNMENT_CELLS: usize = 50_000_000;

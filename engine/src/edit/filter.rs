@@ -5,7 +5,7 @@
 //! around the range too (clamped at the motion's ends), so the filter does not see an edge at
 //! the range boundary that the motion does not have.
 
-use crate::motion::FrameRange;
+use crate::model::motion::FrameRange;
 
 /// The value at frame `t` of `curve`, the end frames repeated outside it.
 fn at(curve: &[f32], t: isize) -> f64 {

@@ -30,10 +30,10 @@ pub mod spline;
 pub mod timewarp;
 pub mod waveshape;
 
-use crate::body_parts::{BodyParts, GROUP_NAMES, nearest};
 use crate::error::{Error, Result};
-use crate::glob;
-use crate::motion::{FrameRange, Motion};
+use crate::features::body_parts::{BodyParts, GROUP_NAMES, nearest};
+use crate::model::glob;
+use crate::model::motion::{FrameRange, Motion};
 use spline::Spline;
 use timewarp::{TimeMap, resample};
 use waveshape::Shape;

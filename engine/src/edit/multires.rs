@@ -10,7 +10,7 @@
 //! `x' = g_0 B_0 + ... + g_{K-1} B_{K-1} + G_K`: band 0 holds the finest detail (jitter),
 //! higher bands ever slower movement, `G_K` the overall trend, never scaled.
 
-use crate::motion::FrameRange;
+use crate::model::motion::FrameRange;
 
 const B3: [f64; 3] = [6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
 

@@ -21,12 +21,12 @@
 
 use super::timewarp::{TimeMap, resample};
 use super::{Kind, Op, Step, apply, channels};
-use crate::distance::{Series, dtw_path};
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::Measure;
+use crate::matching::distance::{Series, dtw_path};
 use crate::matching::prepare::{Selection, WeightSpec, resolve_weights, select, series};
-use crate::motion::{FrameRange, Motion};
+use crate::model::motion::{FrameRange, Motion};
 use std::collections::BTreeMap;
 
 /// How matches are aligned to the query: the result set's space, weights and measure.

@@ -4,9 +4,9 @@
 //! change in length.
 
 use crate::error::{Error, Result};
-use crate::motion::{FrameRange, Motion};
-use crate::rotation::{from_euler, from_quat, slerp, to_euler, to_quat};
-use crate::skeleton::{Axis, ChannelKind};
+use crate::model::motion::{FrameRange, Motion};
+use crate::model::rotation::{from_euler, from_quat, slerp, to_euler, to_quat};
+use crate::model::skeleton::{Axis, ChannelKind};
 
 /// How many times longer a re-timed range may become.
 pub const MAX_STRETCH: usize = 100;

@@ -2,11 +2,11 @@
 
 use super::{Output, Session, at};
 use crate::database::MotionDb;
+use crate::database::history::{EditRequest, HistoryEntry};
 use crate::edit::replicate::{Alignment, Target, strengths};
 use crate::edit::{Op, Step, Weight};
 use crate::error::{Error, Result};
-use crate::history::{EditRequest, HistoryEntry};
-use crate::motion::Motion;
+use crate::model::motion::Motion;
 use crate::search::ClipSource;
 use mocapdb_query as q;
 

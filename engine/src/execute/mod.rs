@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::matching::prepare::WeightSpec;
 use crate::matching::{Band, Measure, Spec};
-use crate::motion::{FrameRange, Motion};
+use crate::model::motion::{FrameRange, Motion};
 use crate::search::{ClipSource, NegativeClip, Plan, Request, SearchResult};
 use mocapdb_query as q;
 use std::path::{Path, PathBuf};
@@ -242,7 +242,7 @@ impl MotionDb {
             Error::UnknownName {
                 kind: "motion",
                 name: name.text.clone(),
-                suggestion: crate::body_parts::nearest(
+                suggestion: crate::features::body_parts::nearest(
                     &name.text,
                     self.names().unwrap_or_default(),
                 ),
@@ -380,7 +380,7 @@ impl MotionDb {
         // The estimate is printed for forced plans too: what the planner would have weighed.
         let e = match chosen_by {
             Some(e) => e,
-            None => crate::planner::estimate(
+            None => crate::search::planner::estimate(
                 &req,
                 &self.scope_stats(&req)?,
                 self.config()?.segment_frames,
@@ -503,8 +503,9 @@ impl MotionDb {
             lines.push(format!("{pad}index scan: {scope}{built}{}", act(searched)));
             lines.push(format!(
                 "{pad}  superblocks: {} of {} segments, bounded against the query envelope",
-                e.groups.div_ceil(crate::segment::SUPER_SEGMENTS as u64),
-                crate::segment::SUPER_SEGMENTS
+                e.groups
+                    .div_ceil(crate::matching::segment::SUPER_SEGMENTS as u64),
+                crate::matching::segment::SUPER_SEGMENTS
             ));
             lines.push(format!(
                 "{pad}  groups: {} segments of {} frames, ~{:.1}% expected to open{}",
@@ -540,7 +541,7 @@ impl MotionDb {
     fn show_groups(&self, name: Option<&q::Name>) -> Result<Output> {
         let Some(name) = name else {
             return Ok(Output::Text(
-                crate::body_parts::GROUP_NAMES
+                crate::features::body_parts::GROUP_NAMES
                     .iter()
                     .map(|g| g.to_string())
                     .collect(),
@@ -692,7 +693,7 @@ fn expand(pattern: &str) -> Result<Vec<PathBuf>> {
         .filter(|p| p.is_file())
         .filter(|p| {
             p.file_name()
-                .is_some_and(|f| crate::glob::matches(&file, &f.to_string_lossy()))
+                .is_some_and(|f| crate::model::glob::matches(&file, &f.to_string_lossy()))
         })
         .collect();
     out.sort();

@@ -8,9 +8,9 @@
 use super::asf::{AsfSkeleton, Dof};
 use super::scanner::{Scanner, Token};
 use crate::error::{Error, Format, Result};
-use crate::motion::Motion;
-use crate::rotation::{IDENTITY, Mat3, axis_rotation, mul, to_euler, transpose};
-use crate::skeleton::Axis;
+use crate::model::motion::Motion;
+use crate::model::rotation::{IDENTITY, Mat3, axis_rotation, mul, to_euler, transpose};
+use crate::model::skeleton::Axis;
 use std::path::Path;
 
 /// Reads an AMC file against its skeleton; the motion is named after the file stem.

@@ -14,8 +14,8 @@
 
 use super::scanner::{Scanner, Token};
 use crate::error::{Error, Format, Result};
-use crate::rotation::{Mat3, axis_rotation, mul};
-use crate::skeleton::{Axis, ChannelKind, Joint, Skeleton};
+use crate::model::rotation::{Mat3, axis_rotation, mul};
+use crate::model::skeleton::{Axis, ChannelKind, Joint, Skeleton};
 use std::path::Path;
 
 /// A degree of freedom of an ASF bone, in AMC value order.
@@ -109,9 +109,11 @@ fn axis_of(c: u8) -> Option<Axis> {
 
 /// Rotation of angles (degrees, indexed by axis) applied in `order` about fixed axes.
 fn fixed_axes_rotation(order: &[Axis], angles: [f64; 3]) -> Mat3 {
-    order.iter().fold(crate::rotation::IDENTITY, |acc, &a| {
-        mul(&axis_rotation(a, angles[a.index()]), &acc)
-    })
+    order
+        .iter()
+        .fold(crate::model::rotation::IDENTITY, |acc, &a| {
+            mul(&axis_rotation(a, angles[a.index()]), &acc)
+        })
 }
 
 impl<'a> AsfParser<'a> {
@@ -361,7 +363,7 @@ impl<'a> AsfParser<'a> {
                     name: String::new(),
                     direction: [0.0; 3],
                     length: 0.0,
-                    axis: crate::rotation::IDENTITY,
+                    axis: crate::model::rotation::IDENTITY,
                     dofs: Vec::new(),
                 },
                 line: first.line,

@@ -12,8 +12,8 @@
 use super::number::{fast_prefix, parse_f32};
 use super::scanner::{Scanner, Token};
 use crate::error::{Error, Format, Result};
-use crate::motion::Motion;
-use crate::skeleton::{ChannelKind, Joint, Skeleton};
+use crate::model::motion::Motion;
+use crate::model::skeleton::{ChannelKind, Joint, Skeleton};
 use std::path::Path;
 
 /// Most joints a BVH hierarchy may declare.

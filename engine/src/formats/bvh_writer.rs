@@ -3,8 +3,8 @@
 //! `import -> export -> import` gives the same hierarchy, channel order, frame time and curves.
 
 use crate::error::{Error, Result};
-use crate::motion::Motion;
-use crate::skeleton::{JointId, Skeleton};
+use crate::model::motion::Motion;
+use crate::model::skeleton::{JointId, Skeleton};
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;

@@ -14,7 +14,7 @@ pub use bvh_writer::{to_bvh_string, write_bvh};
 pub use number::parse_f32;
 
 use crate::error::{Error, Result};
-use crate::motion::Motion;
+use crate::model::motion::Motion;
 use std::path::{Path, PathBuf};
 
 /// Frame rate assumed for AMC files, which store none (CMU captured at 120 Hz).

@@ -9,7 +9,7 @@
 //! toward lower indices, so the result is deterministic.
 
 use super::{Match, Measure, Query, Target};
-use crate::distance::{dtw, euclid, lcss};
+use crate::matching::distance::{dtw, euclid, lcss};
 
 /// Cluster ids and medoid flags, aligned with the input matches.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -12,9 +12,9 @@
 //! scan's stopping rule stays exact.
 
 use super::{Measure, Query, Target, score_scale};
-use crate::distance::lcss::{Accept, lcss_admitted};
-use crate::distance::{Series, dtw, euclid, lcss};
-use crate::lower_bound::{QueryEnvelope, lb_kim};
+use crate::matching::distance::lcss::{Accept, lcss_admitted};
+use crate::matching::distance::{Series, dtw, euclid, lcss};
+use crate::matching::lower_bound::{QueryEnvelope, lb_kim};
 
 /// One negative clause, prepared for the targets of a search (same order as the targets).
 #[derive(Debug, Clone)]
@@ -42,7 +42,7 @@ pub enum Exclusion<'a> {
 /// `accept`: `q`'s LCSS matching values, if built already (see [`clip_matches`]).
 fn distance(
     q: &Query,
-    x: crate::distance::View<'_>,
+    x: crate::matching::distance::View<'_>,
     measure: Measure,
     r: usize,
     limit: f64,

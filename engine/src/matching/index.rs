@@ -31,10 +31,10 @@
 use super::exclude::Exclusion;
 use super::scan::{Ctx, Expand, GROUP, Item, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
-use crate::distance::max_f32;
-use crate::lower_bound::{gap, lb_kim};
-use crate::motion::FrameRange;
-use crate::segment::{SUPER_SEGMENTS, Segments};
+use crate::matching::distance::max_f32;
+use crate::matching::lower_bound::{gap, lb_kim};
+use crate::matching::segment::{SUPER_SEGMENTS, Segments};
+use crate::model::motion::FrameRange;
 use rayon::prelude::*;
 
 /// The query envelope cut into blocks of `m` window frames.
@@ -417,7 +417,7 @@ pub fn index_top_k_excluding(
         .iter()
         .flatten()
         .next()
-        .map_or(crate::segment::DEFAULT_SEGMENT_FRAMES, |s| {
+        .map_or(crate::matching::segment::DEFAULT_SEGMENT_FRAMES, |s| {
             s.segment_frames()
         });
     let rebuilt: Vec<Option<Segments>> = targets

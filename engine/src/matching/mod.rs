@@ -23,14 +23,17 @@
 //! threshold, and is computed again if the search ever reaches that bound.
 
 pub mod cluster;
+pub mod distance;
 pub mod exclude;
 pub mod index;
+pub mod lower_bound;
 pub mod prepare;
 pub mod rows;
 pub mod scan;
+pub mod segment;
 
-use crate::distance::Series;
-use crate::motion::FrameRange;
+use crate::matching::distance::Series;
+use crate::model::motion::FrameRange;
 use std::ops::RangeInclusive;
 
 /// DTW/LCSS time band: a radius in frames, or a percentage of the query length

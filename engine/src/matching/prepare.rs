@@ -13,12 +13,12 @@
 //! every one of those columns (matched by name), or it is skipped.
 
 use super::Query;
-use crate::body_parts::{BodyParts, GROUP_NAMES, nearest};
-use crate::distance::Series;
 use crate::error::{Error, Result};
+use crate::features::body_parts::{BodyParts, GROUP_NAMES, nearest};
 use crate::features::{FeatureMatrix, FeatureSpace, default_weights};
-use crate::glob;
-use crate::motion::{FrameRange, Motion, interleave};
+use crate::matching::distance::Series;
+use crate::model::glob;
+use crate::model::motion::{FrameRange, Motion, interleave};
 
 /// A `WEIGHTS` clause.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -17,8 +17,8 @@
 //! built once on first use. Chunks are computed with the same products as a whole copy
 //! (`motion::interleave`), so every kernel sees the same bits either way.
 
-use crate::distance::{Series, View};
-use crate::motion::interleave;
+use crate::matching::distance::{Series, View};
+use crate::model::motion::interleave;
 use std::sync::OnceLock;
 
 /// Frames per chunk. Rows built per query as a share of whole copies, DTW 10%, 50 queries

@@ -3,9 +3,9 @@
 
 use super::exclude::Exclusion;
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
-use crate::distance::lcss::{Accept, lcss_admitted};
-use crate::distance::{dtw, euclid};
-use crate::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
+use crate::matching::distance::lcss::{Accept, lcss_admitted};
+use crate::matching::distance::{dtw, euclid};
+use crate::matching::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::{BTreeMap, BinaryHeap};

@@ -4,7 +4,7 @@ use super::sheet::Row;
 use crate::database::MotionDb;
 use crate::edit::replicate::{Alignment, alignment_path};
 use crate::error::{Error, Result};
-use crate::motion::{FrameRange, Motion};
+use crate::model::motion::{FrameRange, Motion};
 use crate::search::{ClipSource, Request, SearchResult};
 use std::collections::BTreeMap;
 
@@ -147,7 +147,8 @@ impl MotionDb {
         let n = entry.clips.first().map_or(0, |c| c.before.1 - c.before.0);
         let mut rows = Vec::new();
         for c in &entry.clips {
-            let before = self.stored_motion(&crate::history::undo_name(entry.id, &c.motion))?;
+            let before =
+                self.stored_motion(&crate::database::history::undo_name(entry.id, &c.motion))?;
             let after = self.stored_motion(&c.motion)?;
             let b = FrameRange::new(c.before.0, c.before.1, before.frame_count())?;
             let a = FrameRange::new(c.after.0, c.after.1, after.frame_count())?;

@@ -15,9 +15,9 @@
 use super::canvas::{Canvas, Rgb, Shape};
 use crate::error::{Error, Result};
 use crate::features::MotionFeatures;
-use crate::kinematics::pose;
-use crate::motion::{FrameRange, Motion};
-use crate::rotation::Vec3;
+use crate::model::kinematics::pose;
+use crate::model::motion::{FrameRange, Motion};
+use crate::model::rotation::Vec3;
 
 /// The most rows a sheet holds (a picture of about 15,000 pixels in height).
 pub const MAX_ROWS: usize = 100;

@@ -16,8 +16,8 @@ pub use actions::Action;
 pub use rng::Rng;
 pub use skeleton::skeleton;
 
-use crate::motion::{FrameRange, Motion};
-use crate::skeleton::{Axis, ChannelKind, Skeleton};
+use crate::model::motion::{FrameRange, Motion};
+use crate::model::skeleton::{Axis, ChannelKind, Skeleton};
 use serde::Serialize;
 use std::f64::consts::TAU;
 

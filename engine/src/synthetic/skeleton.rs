@@ -2,7 +2,7 @@
 //! dropping fingers), `Zrotation Yrotation Xrotation` everywhere, Y up, facing +Z, units of
 //! about a centimetre (body height about 160).
 
-use crate::skeleton::{Axis, ChannelKind, Joint, Skeleton};
+use crate::model::skeleton::{Axis, ChannelKind, Joint, Skeleton};
 
 const ZYX: [ChannelKind; 3] = [
     ChannelKind::Rotation(Axis::Z),

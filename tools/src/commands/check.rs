@@ -5,7 +5,7 @@ use std::path::Path;
 
 /// Prints the findings; exit code 0 clean, 1 damaged, 2 unreadable.
 pub fn run(db: &Path, quick: bool) -> Result<(), CliError> {
-    let r = mocapdb::integrity::check_file(db, quick);
+    let r = mocapdb::maintenance::integrity::check_file(db, quick);
     let s = &r.storage;
     println!("{}", db.display());
     for (k, slot) in s.slots.iter().enumerate() {

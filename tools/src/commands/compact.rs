@@ -1,7 +1,7 @@
 //! `mocapdb compact DB [OUT] [--drop-history]`.
 
 use super::CliError;
-use mocapdb::compact::{CompactOptions, FileFigures, compact_file};
+use mocapdb::maintenance::compact::{CompactOptions, FileFigures, compact_file};
 use std::io::IsTerminal;
 use std::path::Path;
 

@@ -106,7 +106,7 @@ fn count_wraps(m: &mocapdb::Motion) -> usize {
             let w: Vec<f64> = m
                 .curve(c)
                 .iter()
-                .map(|&v| mocapdb::unwrap::wrap_degrees(f64::from(v)))
+                .map(|&v| mocapdb::model::unwrap::wrap_degrees(f64::from(v)))
                 .collect();
             w.windows(2).filter(|p| (p[1] - p[0]).abs() > 180.0).count()
         })

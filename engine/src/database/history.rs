@@ -18,7 +18,7 @@ use crate::database::{MotionDb, derive, reserved, write_motion};
 use crate::edit::Step;
 use crate::edit::replicate::{Alignment, Outcome, Target, replicate};
 use crate::error::{Error, Result};
-use crate::motion::{FrameRange, Motion};
+use crate::model::motion::{FrameRange, Motion};
 use mocapdb_storage::Record;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -99,7 +99,7 @@ impl MotionDb {
     /// ```
     /// use mocapdb::database::MotionDb;
     /// use mocapdb::edit::{Op, Step, replicate::Alignment};
-    /// use mocapdb::history::EditRequest;
+    /// use mocapdb::database::history::EditRequest;
     /// use mocapdb::{FeatureSpace, FrameRange, synthetic};
     ///
     /// let db = MotionDb::in_memory().unwrap();

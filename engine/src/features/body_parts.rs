@@ -10,8 +10,8 @@
 //! everything above it form `root`.
 
 use crate::error::{Error, Result};
-use crate::glob;
-use crate::skeleton::{JointId, Skeleton};
+use crate::model::glob;
+use crate::model::skeleton::{JointId, Skeleton};
 use std::collections::BTreeMap;
 
 /// The named groups every skeleton is resolved into.

@@ -9,7 +9,7 @@
 
 use crate::database::MotionDb;
 use crate::features::FeatureSpace;
-use crate::segment::Segments;
+use crate::matching::segment::Segments;
 use mocapdb_storage::{FileBackend, Problem, Report};
 use std::path::Path;
 
@@ -111,7 +111,7 @@ fn check_history(db: &MotionDb, report: &mut CheckReport) {
     let mut expected = Vec::new();
     for e in &history {
         for (motion, _) in &e.motions {
-            let saved = crate::history::undo_name(e.id, motion);
+            let saved = crate::database::history::undo_name(e.id, motion);
             let label = format!(
                 "{motion}' before edit {}, '{}",
                 e.id,
@@ -135,7 +135,7 @@ fn check_history(db: &MotionDb, report: &mut CheckReport) {
     };
     for n in names
         .iter()
-        .filter(|n| n.starts_with(crate::history::UNDO_PREFIX))
+        .filter(|n| n.starts_with(crate::database::history::UNDO_PREFIX))
     {
         if !expected.contains(n) {
             problem(

@@ -23,11 +23,13 @@
 //! the frame time (one-sided differences at the first and last frame), in units per second:
 //! degrees per second for `angles`.
 
-use crate::body_parts::BodyParts;
-use crate::kinematics::{FrameMajor, Pose, pose_of_frame};
-use crate::motion::Motion;
-use crate::rotation::{Vec3, apply};
-use crate::skeleton::{JointId, Skeleton};
+pub mod body_parts;
+
+use crate::features::body_parts::BodyParts;
+use crate::model::kinematics::{FrameMajor, Pose, pose_of_frame};
+use crate::model::motion::Motion;
+use crate::model::rotation::{Vec3, apply};
+use crate::model::skeleton::{JointId, Skeleton};
 use std::fmt;
 
 /// The feature spaces matching can compare.

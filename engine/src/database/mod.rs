@@ -18,21 +18,26 @@
 //! assert_eq!(back, take.motion);
 //! ```
 
+pub mod history;
+pub(crate) mod record;
+
 use crate::error::{Error, Result};
 use crate::features::{
     BodyFrame, FeatureColumn, FeatureMatrix, FeatureSpace, MotionFeatures, Spatial,
 };
-use crate::motion::Motion;
+use crate::matching::segment::Segments;
+use crate::model::motion::Motion;
+use crate::model::skeleton::{ChannelKind, Joint, Skeleton};
 pub use crate::search::{CacheBytes, Found, Plan, Request, SearchResult};
-use crate::segment::Segments;
-use crate::skeleton::{ChannelKind, Joint, Skeleton};
 use mocapdb_storage::{Database, MemBackend, Record};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;
 
-pub use crate::record::RECORD_VERSION;
-use crate::record::{StoredColumn, StoredFeatures, StoredJoint, StoredMbrs, StoredMotion};
+pub use crate::database::record::RECORD_VERSION;
+use crate::database::record::{
+    StoredColumn, StoredFeatures, StoredJoint, StoredMbrs, StoredMotion,
+};
 
 /// Database-wide settings, kept in the catalog under [`CONFIG_RECORD`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -51,7 +56,7 @@ pub struct Config {
 impl Default for Config {
     fn default() -> Config {
         Config {
-            segment_frames: crate::segment::DEFAULT_SEGMENT_FRAMES,
+            segment_frames: crate::matching::segment::DEFAULT_SEGMENT_FRAMES,
             stored_spaces: vec![FeatureSpace::Rotations],
         }
     }
@@ -92,7 +97,7 @@ pub struct MotionDb {
     /// Every motion record a search decoded, by reference (see [`MotionDb::decoded`]).
     pub(crate) records: DecodedCache,
     /// The planner's catalog statistics of the last scope, reused while nothing commits.
-    pub(crate) stats: std::sync::Arc<std::sync::Mutex<Option<crate::planner::CachedStats>>>,
+    pub(crate) stats: std::sync::Arc<std::sync::Mutex<Option<crate::search::planner::CachedStats>>>,
 }
 
 impl MotionDb {
@@ -476,7 +481,7 @@ pub(crate) fn write_motion(
         features: stored_features,
         curves: Some(0),
     };
-    let data = crate::record::encode(&doc).ok_or_else(|| {
+    let data = crate::database::record::encode(&doc).ok_or_else(|| {
         Error::InvalidMotion(format!(
             "cannot encode '{}': a count or index is past the record format's u32 fields",
             motion.name()
@@ -620,7 +625,7 @@ pub(crate) fn record_in(
 
 /// The document in motion `name`'s record bytes, of a version this build reads.
 fn document(name: &str, data: &[u8]) -> Result<StoredMotion> {
-    let doc = crate::record::decode(data)
+    let doc = crate::database::record::decode(data)
         .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
     if doc.version > RECORD_VERSION {
         return Err(bad(
@@ -1007,8 +1012,12 @@ mod tests {
         let before = search();
         let mut w = db.storage().begin_write().unwrap();
         let mut rec = w.get_record("synthetic").unwrap().unwrap();
-        assert_eq!(rec.data[..4], crate::record::MAGIC, "written binary");
-        let mut doc = crate::record::decode(&rec.data).unwrap();
+        assert_eq!(
+            rec.data[..4],
+            crate::database::record::MAGIC,
+            "written binary"
+        );
+        let mut doc = crate::database::record::decode(&rec.data).unwrap();
         doc.version = 2;
         rec.data = serde_json::to_vec(&doc).unwrap();
         w.put_record("synthetic", &rec).unwrap();

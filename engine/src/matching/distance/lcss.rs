@@ -220,7 +220,7 @@ pub fn lcss_admitted(q: &Accept, x: View<'_>, r: usize) -> (usize, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lower_bound::gap;
+    use crate::matching::lower_bound::gap;
     use proptest::prelude::*;
 
     /// The test `widen` replaces, as `lower_bound` and the LCSS definition state it.

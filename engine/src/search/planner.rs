@@ -177,7 +177,7 @@ impl MotionDb {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motion::FrameRange;
+    use crate::model::motion::FrameRange;
 
     fn req(n: usize, k: usize) -> Request {
         let mut r = Request::new("q", FrameRange { start: 0, end: n });

@@ -1,5 +1,5 @@
 //! Lower bounds of the DTW, Euclidean and LCSS distances (squared for DTW and Euclid), each
-//! proven against the band rule of [`crate::distance`].
+//! proven against the band rule of [`crate::matching::distance`].
 //!
 //! - **LB_Kim** (first and last cells): every path visits `(0, 0)` and `(n-1, L-1)`, so
 //!   `cost(0,0) + cost(n-1,L-1) <= DTW^2` (and `<= Euclid^2`).
@@ -15,8 +15,8 @@
 //!   widened by `epsilon` on every column; the count of such columns bounds the LCSS from
 //!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
 
-use crate::distance::lcss::Accept;
-use crate::distance::{Series, View, col_range, cost, max_f32, min_f32};
+use crate::matching::distance::lcss::Accept;
+use crate::matching::distance::{Series, View, col_range, cost, max_f32, min_f32};
 
 /// `cost(q[0], x[0]) + cost(q[n-1], x[L-1])`.
 pub fn lb_kim(q: View<'_>, x: View<'_>) -> f64 {
@@ -206,7 +206,7 @@ impl RowBands {
         let mut centres = Vec::with_capacity(n);
         let mut half = 0;
         for i in 0..n {
-            let (a, b) = crate::distance::row_range(i, n, l, r)?;
+            let (a, b) = crate::matching::distance::row_range(i, n, l, r)?;
             centres.push((a + b) / 2);
             half = half.max((b - a).div_ceil(2));
         }

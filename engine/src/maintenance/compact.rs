@@ -7,7 +7,7 @@
 //!    record and blobs contiguous, in name order, the R-tree rebuilt by STR bulk load, free
 //!    pages and superseded versions left behind, and the edit history kept unless
 //!    `drop_history` (then `UNDO` has nothing to restore).
-//! 3. The scratch file is verified by the full checker ([`crate::integrity::check_file`]),
+//! 3. The scratch file is verified by the full checker ([`crate::maintenance::integrity::check_file`]),
 //!    and a few sample `MATCH` queries must give identical answers on both files.
 //! 4. Only then is the scratch file renamed over the target (the source itself unless an
 //!    output path is given) and the directory synced.
@@ -18,9 +18,9 @@
 
 use crate::database::MotionDb;
 use crate::error::{Error, Result};
-use crate::integrity::check_file;
+use crate::maintenance::integrity::check_file;
 use crate::matching::Spec;
-use crate::motion::FrameRange;
+use crate::model::motion::FrameRange;
 use crate::search::Found;
 use mocapdb_storage::compact::{CopyStats, copy_live};
 use mocapdb_storage::{Database, TreeShape};
@@ -112,7 +112,8 @@ pub fn compact_file(
     remove_if_present(&scratch)?;
     let copied = {
         let dst = Database::create(&scratch)?;
-        let keep = |name: &str| !(options.drop_history && crate::history::is_history(name));
+        let keep =
+            |name: &str| !(options.drop_history && crate::database::history::is_history(name));
         copy_live(&src, &dst, keep, progress)?
     };
     let result = verify(path, &src, &scratch, options);

@@ -4,7 +4,7 @@
 //! channels compose *intrinsically* in file order, so a joint with channels
 //! `Zrotation Xrotation Yrotation` has the local rotation `R = Rz * Rx * Ry`.
 
-use crate::skeleton::Axis;
+use crate::model::skeleton::Axis;
 
 /// A 3x3 matrix, row-major: `m[row][col]`.
 pub type Mat3 = [[f64; 3]; 3];

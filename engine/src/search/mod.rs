@@ -2,25 +2,27 @@
 //! measure and every other clause of a `MATCH`; [`MotionDb::run`] resolves them against the
 //! catalog, builds each motion's series (and MBRs for the index plan), and runs the plan.
 
+pub mod planner;
+
 use crate::database::{Decoded, MotionDb, SpaceView, bad, features_of, motion_of};
-use crate::distance::Series;
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
+use crate::matching::distance::Series;
 use crate::matching::exclude::{Exclusion, clip_matches};
 use crate::matching::prepare::{
     Selection, WeightSpec, query, resolve_weights, select, series, weighted_series,
 };
 use crate::matching::rows::{ChunkedRows, Rows};
+use crate::matching::segment::Segments;
 use crate::matching::{Match, Query, Spec, Stats, Target};
-use crate::motion::{FrameRange, Motion};
-use crate::segment::Segments;
+use crate::model::motion::{FrameRange, Motion};
 
 /// Which plan runs a search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Plan {
     /// The planner's choice, by a cost estimate from catalog statistics
-    /// ([`crate::planner`]).
+    /// ([`crate::search::planner`]).
     #[default]
     Auto,
     /// The MBR index plan (`USING INDEX`).
@@ -82,7 +84,7 @@ impl Request {
         self.scope.as_ref().is_none_or(|scope| {
             scope
                 .iter()
-                .any(|p| p == name || crate::glob::matches(p, name))
+                .any(|p| p == name || crate::model::glob::matches(p, name))
         })
     }
 
@@ -173,7 +175,7 @@ impl MotionDb {
     }
 
     /// [`MotionDb::search`] with a forced plan (`Plan::Auto`: the planner's, see
-    /// [`crate::planner`]). Both plans return the same matches; the index plan needs the
+    /// [`crate::search::planner`]). Both plans return the same matches; the index plan needs the
     /// space's MBRs, stored for `rotations` (and `positions` if the database's
     /// [`crate::database::Config`] stores it), and builds them from the features for records
     /// that lack them and for `angles`, which are never stored.
@@ -314,7 +316,7 @@ impl MotionDb {
                     return Err(Error::UnknownName {
                         kind: "motion",
                         name: name.clone(),
-                        suggestion: crate::body_parts::nearest(
+                        suggestion: crate::features::body_parts::nearest(
                             name,
                             self.names().unwrap_or_default(),
                         ),
@@ -404,9 +406,9 @@ impl MotionDb {
             return Err(Error::UnknownName {
                 kind: "motion or glob",
                 name: scope.join(", "),
-                suggestion: scope
-                    .first()
-                    .and_then(|s| crate::body_parts::nearest(s, self.names().unwrap_or_default())),
+                suggestion: scope.first().and_then(|s| {
+                    crate::features::body_parts::nearest(s, self.names().unwrap_or_default())
+                }),
             });
         }
         Ok((out, skipped))
@@ -655,10 +657,12 @@ fn split_by_part(
     let path: Vec<(usize, usize)> = match spec.measure {
         Measure::Lcss(..) => return Vec::new(),
         Measure::Euclid => (0..n).map(|i| (i, i)).collect(),
-        Measure::Dtw(b) => match crate::distance::dtw_path(q.series.view(), x, b.radius(n)) {
-            Some((_, p)) => p,
-            None => return Vec::new(),
-        },
+        Measure::Dtw(b) => {
+            match crate::matching::distance::dtw_path(q.series.view(), x, b.radius(n)) {
+                Some((_, p)) => p,
+                None => return Vec::new(),
+            }
+        }
     };
     let mut out: Vec<(String, f64)> = parts
         .iter()

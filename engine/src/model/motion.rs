@@ -5,8 +5,8 @@
 //! share no frame.
 
 use crate::error::{Error, Result};
-use crate::skeleton::Skeleton;
-use crate::unwrap::unwrap_degrees;
+use crate::model::skeleton::Skeleton;
+use crate::model::unwrap::unwrap_degrees;
 
 /// A half-open frame range `[start, end)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -45,7 +45,7 @@ impl FrameRange {
 /// A motion: name, frame time, skeleton and channel-major curves.
 ///
 /// `curve(c)` is channel `c`'s values over every frame, one contiguous slice; rotation curves
-/// are stored unwrapped (see [`crate::unwrap`]).
+/// are stored unwrapped (see [`crate::model::unwrap`]).
 ///
 /// ```
 /// use mocapdb::{Motion, synthetic};

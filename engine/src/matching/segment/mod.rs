@@ -7,8 +7,8 @@
 //! segments at once (see `docs/design.md`, section 9.8).
 //!
 //! ```
-//! use mocapdb::distance::Series;
-//! use mocapdb::segment::Segments;
+//! use mocapdb::matching::distance::Series;
+//! use mocapdb::matching::segment::Segments;
 //!
 //! // One column, 5 frames, segments of 2 frames: [0, 2), [2, 4), [4, 5).
 //! let s = Series::new(1, vec![1.0, 3.0, -2.0, 0.5, 7.0]);
@@ -20,7 +20,7 @@
 
 pub mod greedy;
 
-use crate::distance::Series;
+use crate::matching::distance::Series;
 
 /// The default segment length in frames (chosen by measurement; see `docs/design.md` 9.8).
 pub const DEFAULT_SEGMENT_FRAMES: usize = 16;

@@ -6,9 +6,9 @@
 //! intrinsic composition of its rotation channels in file order. World transforms chain from
 //! the root: `W_j = W_parent * T(t_j) * R_j`.
 
-use crate::motion::{Motion, interleave};
-use crate::rotation::{IDENTITY, Mat3, Vec3, apply, mul, rotate_axis};
-use crate::skeleton::{ChannelKind, JointId, Skeleton};
+use crate::model::motion::{Motion, interleave};
+use crate::model::rotation::{IDENTITY, Mat3, Vec3, apply, mul, rotate_axis};
+use crate::model::skeleton::{ChannelKind, JointId, Skeleton};
 
 /// Every joint's world orientation and position at one frame.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -129,7 +129,7 @@ pub fn joint_positions(motion: &Motion) -> Vec<Vec3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::{Axis, Joint};
+    use crate::model::skeleton::{Axis, Joint};
 
     fn chain() -> Skeleton {
         let rot = vec![
