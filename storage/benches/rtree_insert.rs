@@ -20,17 +20,12 @@ impl Rng {
     }
 
     /// A rectangle shaped like a segment MBR: short in time (x), some spread in value (y).
-    fn rect(&mut self) -> Rect {
+    fn rect(&mut self) -> mocapdb_storage::Result<Rect> {
         let x = (self.next() % 10_000_000) as f32;
         let y = (self.next() % 100_000) as f32 / 10.0;
         let w = 16.0 + (self.next() % 16) as f32;
         let h = (self.next() % 500) as f32 / 10.0;
-        Rect {
-            x_lo: x,
-            x_hi: x + w,
-            y_lo: y,
-            y_hi: y + h,
-        }
+        Rect::new(x, x + w, y, y + h)
     }
 }
 
@@ -58,14 +53,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut rng = Rng(0x9E37_79B9 ^ n);
         let t = Instant::now();
         let mut w = db.begin_write()?;
-        let entries: Vec<(Rect, [u8; 16])> = (0..n).map(|i| (rng.rect(), payload(i))).collect();
+        let entries: Vec<(Rect, [u8; 16])> = (0..n)
+            .map(|i| Ok((rng.rect()?, payload(i))))
+            .collect::<mocapdb_storage::Result<_>>()?;
         w.rtree_bulk_load(entries)?;
         w.commit()?;
         let build = t.elapsed().as_secs_f64();
         let mut times = Vec::new();
         let mut pages = Vec::new();
         for rep in 0..5u64 {
-            let batch: Vec<Rect> = (0..10_000).map(|_| rng.rect()).collect();
+            let batch: Vec<Rect> = (0..10_000)
+                .map(|_| rng.rect())
+                .collect::<mocapdb_storage::Result<_>>()?;
             let t = Instant::now();
             let mut w = db.begin_write()?;
             for (i, r) in batch.into_iter().enumerate() {

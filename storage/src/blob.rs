@@ -169,6 +169,130 @@ impl ReadTxn {
     }
 }
 
+impl ReadTxn {
+    /// A blob as `f32` values held open past this borrow, like [`ReadTxn::open_f32`], but
+    /// verified lazily: opening reads only the blob's header (and checksum pages), and each
+    /// read checks the data pages under the values it returns, each page once per snapshot.
+    /// A query that reads a tenth of a blob so touches a tenth of its pages.
+    ///
+    /// ```
+    /// use mocapdb_storage::{Database, MemBackend};
+    /// use std::sync::Arc;
+    /// let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    /// let mut w = db.begin_write().unwrap();
+    /// let values: Vec<f32> = (0..5000).map(|i| i as f32).collect();
+    /// let id = w.write_f32_blob(&values).unwrap();
+    /// w.commit().unwrap();
+    /// let blob = Arc::new(db.begin_read()).open_f32_lazy(id).unwrap();
+    /// assert_eq!(blob.len(), 5000);
+    /// assert_eq!(blob.read(4000, 3).unwrap(), &[4000.0, 4001.0, 4002.0]);
+    /// ```
+    pub fn open_f32_lazy(self: &std::sync::Arc<Self>, id: BlobId) -> Result<LazyF32> {
+        let l = layout(self.as_ref(), id)?;
+        if !l.len.is_multiple_of(4) {
+            return Err(Error::corrupted(
+                id,
+                format!("blob of {} bytes is not an f32 array", l.len),
+            ));
+        }
+        if self.map_range(l.data_start(), l.data_pages).is_none() {
+            return Err(Error::corrupted(id, "committed blob is not contiguous"));
+        }
+        Ok(LazyF32 {
+            txn: self.clone(),
+            id,
+            start: l.data_start(),
+            len: (l.len / 4) as usize,
+            crcs: l.crcs.into(),
+        })
+    }
+}
+
+/// A committed `f32` blob opened by [`ReadTxn::open_f32_lazy`]: values borrowed from the map
+/// of the snapshot it holds, each data page's checksum verified the first time a read covers
+/// it (in this snapshot).
+#[derive(Clone)]
+pub struct LazyF32 {
+    txn: std::sync::Arc<ReadTxn>,
+    id: BlobId,
+    start: PageId,
+    len: usize,
+    crcs: std::sync::Arc<[u32]>,
+}
+
+impl std::fmt::Debug for LazyF32 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LazyF32")
+            .field("blob", &self.id)
+            .field("len", &self.len)
+            .finish()
+    }
+}
+
+impl LazyF32 {
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True if the blob holds no value.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Values `[at, at + n)`, zero-copy, every data page under them verified. An error names
+    /// the first page whose checksum does not match, or a range past the end.
+    pub fn read(&self, at: usize, n: usize) -> Result<&[f32]> {
+        let end = at
+            .checked_add(n)
+            .filter(|&e| e <= self.len)
+            .ok_or_else(|| {
+                Error::InvalidArgument(format!(
+                    "values {at}..{} of a blob of {}",
+                    at.saturating_add(n),
+                    self.len
+                ))
+            })?;
+        if n > 0 {
+            let (first, last) = (
+                (at * 4 / PAGE_SIZE) as u64,
+                ((end * 4 - 1) / PAGE_SIZE) as u64,
+            );
+            self.verify_pages(first, last)?;
+        }
+        let bytes = self
+            .txn
+            .map_range(self.start, self.crcs.len() as u64)
+            .and_then(|b| b.get(at * 4..end * 4))
+            .ok_or_else(|| Error::corrupted(self.id, "committed blob is not contiguous"))?;
+        bytemuck::try_cast_slice(bytes)
+            .map_err(|e| Error::corrupted(self.id, format!("blob is not an f32 array: {e}")))
+    }
+
+    /// Checks data pages `first..=last` (indices within the blob) not yet verified.
+    fn verify_pages(&self, first: u64, last: u64) -> Result<()> {
+        let verified = self.txn.verified();
+        for i in first..=last {
+            let page = self.start + i;
+            if verified.is_set(page) {
+                continue;
+            }
+            let (bytes, _) = self.txn.raw_page(page)?;
+            let got = crc32fast::hash(bytes);
+            let expected = self.crcs.get(i as usize).copied().unwrap_or(!got);
+            if got != expected {
+                return Err(Error::ChecksumMismatch {
+                    page,
+                    got,
+                    expected,
+                });
+            }
+            verified.set(page);
+        }
+        Ok(())
+    }
+}
+
 /// A committed `f32` blob kept open by [`ReadTxn::open_f32`]: its pages, verified when it was
 /// opened, borrowed from the map of the snapshot it holds.
 #[derive(Clone)]
@@ -267,8 +391,12 @@ pub(crate) fn read_blob(src: &impl PageRead, id: BlobId) -> Result<Cow<'_, [u8]>
 /// The bytes of the blob laid out as `l`, every committed data page's CRC verified.
 fn read_laid_out<'a>(src: &'a impl PageRead, l: &Layout) -> Result<Cow<'a, [u8]>> {
     let len = l.len as usize;
+    let verified = src.verified_bits();
     for i in 0..l.data_pages {
         let pid = l.data_start() + i;
+        if verified.is_some_and(|v| v.is_set(pid)) {
+            continue;
+        }
         let (bytes, committed) = src.raw_page(pid)?;
         if committed {
             let got = crc32fast::hash(bytes);
@@ -279,6 +407,9 @@ fn read_laid_out<'a>(src: &'a impl PageRead, l: &Layout) -> Result<Cow<'a, [u8]>
                     got,
                     expected,
                 });
+            }
+            if let Some(v) = verified {
+                v.set(pid);
             }
         }
     }

@@ -17,7 +17,7 @@ use crate::error::{Error, PageId, Result};
 use crate::format::{self, FIRST_DATA_PAGE, Meta, Root};
 use crate::freelist::FreeSpace;
 use crate::page::PAGE_SIZE;
-use crate::rtree::{MAX_ENTRIES, MAX_HEIGHT, MIN_ENTRIES, read_node};
+use crate::rtree::{MAX_DIMS, MAX_HEIGHT, capacity, dims_of, min_fill, read_node};
 use std::fmt;
 
 /// One finding.
@@ -172,13 +172,23 @@ impl Checker {
             );
             return;
         }
+        let dims = dims_of(self.view.meta.rtree_dims);
+        if dims > MAX_DIMS {
+            self.problem(
+                Some(root.page),
+                "R-tree",
+                format!("{dims} dimensions, more than the {MAX_DIMS} allowed"),
+            );
+            return;
+        }
+        let (max, min_entries) = (capacity(dims), min_fill(dims));
         let mut stack = vec![(root.page, root.height, None)];
         let mut leaves = 0u64;
         while let Some((page, level, expected)) = stack.pop() {
             if !self.mark(page, "R-tree") {
                 continue;
             }
-            let node = match read_node(&self.view, page, level) {
+            let node = match read_node(&self.view, page, level, dims) {
                 Ok(n) => n,
                 Err(e) => {
                     self.err("R-tree", e);
@@ -190,17 +200,24 @@ impl Checker {
             let min = if is_root {
                 if level > 0 { 2 } else { 1 }
             } else {
-                MIN_ENTRIES
+                min_entries
             };
-            if n < min || n > MAX_ENTRIES {
+            if n < min || n > max {
                 self.problem(
                     Some(page),
                     "R-tree",
-                    format!("{n} entries, outside the allowed {min}..={MAX_ENTRIES}"),
+                    format!("{n} entries, outside the allowed {min}..={max}"),
                 );
             }
-            if let (Some(exp), Some(mbr)) = (expected, node.mbr())
-                && bytemuck::bytes_of::<crate::rtree::Rect>(&exp) != bytemuck::bytes_of(&mbr)
+            let same_bits = |a: &crate::rtree::Rect, b: &crate::rtree::Rect| {
+                a.bounds().len() == b.bounds().len()
+                    && a.bounds()
+                        .iter()
+                        .zip(b.bounds())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+            };
+            if let (Some(exp), Some(mbr)) = (&expected, node.mbr())
+                && !same_bits(exp, &mbr)
             {
                 self.problem(
                     Some(page),
@@ -212,7 +229,7 @@ impl Checker {
                 leaves += n as u64;
             } else {
                 for e in &node.entries {
-                    stack.push((e.child(), level - 1, Some(e.rect)));
+                    stack.push((e.child(), level - 1, Some(e.rect.clone())));
                 }
             }
         }
@@ -254,7 +271,7 @@ impl Checker {
             return;
         }
         let mut stack = vec![(root.page, root.height)];
-        let mut names: Vec<(Vec<u8>, PageId)> = Vec::new();
+        let mut names: Vec<crate::catalog::CEntry> = Vec::new();
         while let Some((page, level)) = stack.pop() {
             if level > 32 || !self.mark(page, "catalog") {
                 continue;
@@ -267,20 +284,20 @@ impl Checker {
                 }
             };
             if level > 0 {
-                stack.extend(entries.into_iter().rev().map(|(_, c)| (c, level - 1)));
+                stack.extend(entries.into_iter().rev().map(|e| (e.value, level - 1)));
                 continue;
             }
             names.extend(entries);
         }
         for w in names.windows(2) {
-            if w[0].0 >= w[1].0 {
+            if w[0].key >= w[1].key {
                 self.problem(
                     None,
                     "catalog",
                     format!(
                         "names out of order: '{}' before '{}'",
-                        String::from_utf8_lossy(&w[0].0),
-                        String::from_utf8_lossy(&w[1].0)
+                        String::from_utf8_lossy(&w[0].key),
+                        String::from_utf8_lossy(&w[1].key)
                     ),
                 );
             }
@@ -297,8 +314,23 @@ impl Checker {
                 ),
             );
         }
-        for (name, blob) in names {
+        for e in names {
+            let (name, blob) = (e.key, e.value);
             let object = format!("record '{}'", String::from_utf8_lossy(&name));
+            // The writer a leaf records must be the one that sealed the record's header.
+            if e.written != 0
+                && let Ok((_, h)) = self.view.node(blob, crate::page::PageKind::BlobHeader)
+                && h.txn_id != e.written
+            {
+                self.problem(
+                    Some(blob),
+                    &object,
+                    format!(
+                        "the catalog says transaction {} wrote the record, its header says {}",
+                        e.written, h.txn_id
+                    ),
+                );
+            }
             let Some(bytes) = self.blob(blob, &object) else {
                 continue;
             };
@@ -377,7 +409,7 @@ pub fn check(backend: &dyn Backend) -> Report {
         }
     }
     let meta = match pick_meta(backend) {
-        Ok((m, _)) => m,
+        Ok((_, m, _)) => m,
         Err(e) => {
             report.unreadable = true;
             let page = match &e {

@@ -68,7 +68,7 @@ pub fn copy_live(
         }
         progress(i as u64 + 1, total);
     }
-    let everything = Rect::new(f32::MIN, f32::MAX, f32::MIN, f32::MAX)?;
+    let everything = Rect::from_bounds(&vec![(f32::MIN, f32::MAX); r.rtree_dims()])?;
     let entries = r.rtree_search(&everything, Query::Overlaps)?;
     stats.rtree_entries = entries.len() as u64;
     w.rtree_bulk_load(entries)?;

@@ -25,7 +25,7 @@ use crate::freelist::FreeSpace;
 use crate::page::{self, PAGE_SIZE, PageBuf, PageHeader, PageKind};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 /// A committed state: its meta and a read-only map covering its pages.
@@ -34,6 +34,49 @@ pub struct Snapshot {
     map: Arc<dyn Mapping>,
     free: FreeSpace,
     freelist_chain: Vec<PageId>,
+    verified: Verified,
+}
+
+/// One bit per page of a snapshot: set once a blob data page's checksum has been verified
+/// through the map, so a lazy read ([`crate::LazyF32`]) checks each page once per snapshot
+/// instead of the whole blob up front. A commit hands the bits on to the next snapshot,
+/// cleared for every page it wrote: a page's bytes change only when a commit rewrites it
+/// (copy-on-write, deferred reuse), and this process made that commit. 64 KiB of bits cover
+/// 2 GiB of file.
+pub struct Verified(Vec<AtomicU64>);
+
+impl Verified {
+    fn new(pages: u64) -> Verified {
+        Verified((0..pages.div_ceil(64)).map(|_| AtomicU64::new(0)).collect())
+    }
+
+    /// The bits of `old`, grown to `pages`, with every page of `written` cleared.
+    fn inherit(old: &Verified, pages: u64, written: &[PageId]) -> Verified {
+        let v = Verified::new(pages);
+        for (a, b) in v.0.iter().zip(&old.0) {
+            a.store(b.load(Ordering::Relaxed), Ordering::Relaxed);
+        }
+        for &p in written {
+            if let Some(w) = v.0.get((p / 64) as usize) {
+                w.fetch_and(!(1u64 << (p % 64)), Ordering::Relaxed);
+            }
+        }
+        v
+    }
+
+    /// True if page `p`'s checksum was verified in this snapshot.
+    pub(crate) fn is_set(&self, p: PageId) -> bool {
+        self.0
+            .get((p / 64) as usize)
+            .is_some_and(|w| w.load(Ordering::Relaxed) & (1u64 << (p % 64)) != 0)
+    }
+
+    /// Records that page `p`'s checksum was verified.
+    pub(crate) fn set(&self, p: PageId) {
+        if let Some(w) = self.0.get((p / 64) as usize) {
+            w.fetch_or(1u64 << (p % 64), Ordering::Relaxed);
+        }
+    }
 }
 
 impl std::fmt::Debug for Snapshot {
@@ -46,6 +89,9 @@ impl std::fmt::Debug for Snapshot {
 
 struct Inner {
     backend: Box<dyn Backend>,
+    /// Page 0 as read at open (its version raised by the first write, see
+    /// [`format::FORMAT_VERSION`]).
+    header: Mutex<format::FileHeader>,
     current: Mutex<Arc<Snapshot>>,
     readers: Mutex<BTreeMap<u64, usize>>,
     writer: AtomicBool,
@@ -139,11 +185,12 @@ impl Database {
     }
 
     fn open_locked(backend: Box<dyn Backend>, read_only: bool) -> Result<Database> {
-        let (meta, map) = pick_meta(backend.as_ref())?;
+        let (header, meta, map) = pick_meta(backend.as_ref())?;
         let snap = load_snapshot(meta, map)?;
         Ok(Database {
             inner: Arc::new(Inner {
                 backend,
+                header: Mutex::new(header),
                 current: Mutex::new(Arc::new(snap)),
                 readers: Mutex::new(BTreeMap::new()),
                 writer: AtomicBool::new(false),
@@ -185,6 +232,10 @@ impl Database {
         if self.inner.writer.swap(true, Ordering::SeqCst) {
             return Err(Error::Locked);
         }
+        if let Err(e) = self.upgrade_header() {
+            self.inner.writer.store(false, Ordering::SeqCst);
+            return Err(e);
+        }
         let base = Arc::clone(&lock(&self.inner.current));
         let oldest = lock(&self.inner.readers)
             .keys()
@@ -208,6 +259,31 @@ impl Database {
             new_chain: Vec::new(),
             done: false,
         })
+    }
+
+    /// The format version of the file's header.
+    pub fn format_version(&self) -> u32 {
+        lock(&self.inner.header).version
+    }
+
+    /// Raises a file of an older format to [`format::FORMAT_VERSION`] before its first write
+    /// of this version's structures: page 0 rewritten in place and synced. A crash around it
+    /// leaves a file of the new version holding only structures both versions read.
+    fn upgrade_header(&self) -> Result<()> {
+        let mut h = lock(&self.inner.header);
+        if h.version >= format::FORMAT_VERSION {
+            return Ok(());
+        }
+        let raised = format::FileHeader {
+            version: format::FORMAT_VERSION,
+            ..*h
+        };
+        let b = self.inner.backend.as_ref();
+        b.write_at(0, format::header_page(&raised).bytes())
+            .map_err(Error::io("write"))?;
+        b.sync().map_err(Error::io("sync"))?;
+        *h = raised;
+        Ok(())
     }
 
     /// Runs the integrity checker on this database's file (see [`crate::check()`]). Start it
@@ -234,7 +310,9 @@ fn lock_backend(b: &dyn Backend, read_only: bool) -> Result<()> {
 }
 
 /// Reads page 0 and both meta slots through `read_at` and picks the committed state.
-pub(crate) fn pick_meta(backend: &dyn Backend) -> Result<(Meta, Arc<dyn Mapping>)> {
+pub(crate) fn pick_meta(
+    backend: &dyn Backend,
+) -> Result<(format::FileHeader, Meta, Arc<dyn Mapping>)> {
     let len = backend.len().map_err(Error::io("stat"))?;
     if len < FIRST_DATA_PAGE * PAGE_SIZE as u64 {
         return Err(Error::NotADatabase(format!(
@@ -244,7 +322,7 @@ pub(crate) fn pick_meta(backend: &dyn Backend) -> Result<(Meta, Arc<dyn Mapping>
     }
     let mut head = vec![0u8; 3 * PAGE_SIZE];
     backend.read_at(0, &mut head).map_err(Error::io("read"))?;
-    format::check_file_header(&head[..PAGE_SIZE])?;
+    let header = format::check_file_header(&head[..PAGE_SIZE])?;
     // The newest slot that decodes is the committed state. A slot that does not decode was
     // torn by a crash during its write (or rotted) and is skipped. A slot that decodes was
     // written completely after its pages were synced, so if its pages are now missing or
@@ -277,7 +355,7 @@ pub(crate) fn pick_meta(backend: &dyn Backend) -> Result<(Meta, Arc<dyn Mapping>
     }
     verify_roots(backend, &meta)?;
     let map = backend.map(meta.file_len).map_err(Error::io("map"))?;
-    Ok((meta, map))
+    Ok((header, meta, map))
 }
 
 fn verify_roots(backend: &dyn Backend, m: &Meta) -> Result<()> {
@@ -325,6 +403,7 @@ fn load_snapshot(meta: Meta, map: Arc<dyn Mapping>) -> Result<Snapshot> {
         FreeSpace::decode(meta.freelist.page, meta.page_count, read)?
     };
     Ok(Snapshot {
+        verified: Verified::new(meta.page_count),
         meta,
         map,
         free,
@@ -341,6 +420,10 @@ pub trait PageRead {
     /// `pages` consecutive committed pages from `start` as one slice of the map, if they are
     /// all committed and mapped.
     fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]>;
+    /// The snapshot's verified-page bits, where the reader has them (read transactions).
+    fn verified_bits(&self) -> Option<&Verified> {
+        None
+    }
 
     /// A structured page of `kind`, verified if committed.
     fn node(&self, id: PageId, kind: PageKind) -> Result<(&[u8], PageHeader)> {
@@ -408,6 +491,11 @@ impl ReadTxn {
     pub fn meta(&self) -> &Meta {
         &self.snap.meta
     }
+
+    /// The snapshot's verified-page bits.
+    pub(crate) fn verified(&self) -> &Verified {
+        &self.snap.verified
+    }
 }
 
 impl Drop for ReadTxn {
@@ -434,6 +522,10 @@ impl PageRead for ReadTxn {
 
     fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]> {
         map_slice(self.snap.map.as_ref(), &self.snap.meta, start, pages)
+    }
+
+    fn verified_bits(&self) -> Option<&Verified> {
+        Some(&self.snap.verified)
     }
 }
 
@@ -755,11 +847,13 @@ impl WriteTxn {
         let map = backend.map(new_len).map_err(Error::io("map"))?;
         let free = std::mem::take(&mut self.new_space);
         let freelist_chain = std::mem::take(&mut self.new_chain);
+        let verified = Verified::inherit(&self.base.verified, self.meta.page_count, ids);
         *lock(&self.inner.current) = Arc::new(Snapshot {
             meta: self.meta,
             map,
             free,
             freelist_chain,
+            verified,
         });
         Ok(())
     }

@@ -18,8 +18,12 @@ use bytemuck::{Pod, Zeroable};
 
 /// The file magic, PNG-style: a high byte, the name, and line-ending canaries.
 pub const MAGIC: [u8; 12] = *b"\x89MOCAPDB\r\n\x1a\n";
-/// Format version written by this build.
-pub const FORMAT_VERSION: u32 = 1;
+/// Format version written by this build. Version 2 added the R-tree's dimension to the meta
+/// (`rtree_dims`, with nodes of any dimension) and catalog leaves that carry each record's
+/// writer and summary. Version 1 files read unchanged; the first write transaction on one
+/// raises its header to version 2 (synced before anything of version 2 is written), so a
+/// build that knows only version 1 refuses the file instead of misreading it.
+pub const FORMAT_VERSION: u32 = 2;
 /// Pages before the first data page.
 pub const FIRST_DATA_PAGE: PageId = 3;
 
@@ -71,9 +75,13 @@ pub struct Meta {
     pub rtree_count: u64,
     /// Records in the catalog.
     pub catalog_count: u64,
+    /// Dimension of the R-tree's boxes (0 in files written before it existed: 2).
+    pub rtree_dims: u32,
+    /// Zero.
+    pub reserved: u32,
 }
 
-/// Builds page 0.
+/// Builds page 0 of a new file.
 pub fn file_header_page() -> PageBuf {
     let mut magic = [0u8; 16];
     magic[..MAGIC.len()].copy_from_slice(&MAGIC);
@@ -89,16 +97,20 @@ pub fn file_header_page() -> PageBuf {
             .wrapping_mul(0xBF58_476D_1CE4_E5B9)
             .to_le_bytes(),
     );
-    let h = FileHeader {
+    header_page(&FileHeader {
         magic,
         version: FORMAT_VERSION,
         page_size: PAGE_SIZE as u32,
         created,
         file_id,
-    };
+    })
+}
+
+/// Page 0 holding `h`.
+pub fn header_page(h: &FileHeader) -> PageBuf {
     let mut p = PageBuf::zeroed();
     p.bytes_mut()[HEADER_SIZE..HEADER_SIZE + size_of::<FileHeader>()]
-        .copy_from_slice(bytemuck::bytes_of(&h));
+        .copy_from_slice(bytemuck::bytes_of(h));
     page::seal(
         p.bytes_mut(),
         PageHeader {

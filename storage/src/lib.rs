@@ -38,9 +38,9 @@ pub mod rtree;
 pub mod sim;
 
 pub use backend::{Backend, FileBackend, MemBackend};
-pub use blob::{BlobId, MappedF32};
-pub use catalog::{Record, RecordRef};
+pub use blob::{BlobId, LazyF32, MappedF32};
+pub use catalog::{CatalogEntry, Record, RecordRef};
 pub use check::{Problem, Report, check};
 pub use db::{Database, ReadTxn, WriteTxn};
 pub use error::{Error, PageId, Result};
-pub use rtree::{BestFirst, Payload, Query, Rect, TreeShape};
+pub use rtree::{BestFirst, NodeRef, Payload, Query, Rect, RectRef, TreeShape};

@@ -295,13 +295,19 @@ fn invalid_arguments_are_errors() {
     let mut w = db.begin_write().unwrap();
     assert!(w.put_record("", &Record::default()).is_err());
     assert!(w.put_record(&"x".repeat(300), &Record::default()).is_err());
-    let bad = Rect {
-        x_lo: 0.0,
-        x_hi: f32::INFINITY,
-        y_lo: 0.0,
-        y_hi: 1.0,
-    };
-    assert!(w.rtree_insert(bad, payload(0)).is_err());
+    assert!(Rect::from_bounds(&[(0.0, f32::INFINITY), (0.0, 1.0)]).is_err());
+    assert!(Rect::from_bounds(&[]).is_err(), "no dimension");
+    assert!(
+        Rect::from_bounds(&vec![(0.0, 1.0); 65]).is_err(),
+        "too many dimensions"
+    );
+    w.rtree_insert(Rect::new(0.0, 1.0, 0.0, 1.0).unwrap(), payload(0))
+        .unwrap();
+    let three = Rect::from_bounds(&[(0.0, 1.0); 3]).unwrap();
+    assert!(
+        w.rtree_insert(three, payload(1)).is_err(),
+        "a 3-D box in a 2-D tree"
+    );
 }
 
 #[test]
@@ -374,4 +380,83 @@ fn record_refs_name_the_same_bytes_until_rewritten() {
         }
     }
     assert!(reused, "the freed page was reused within 40 commits");
+}
+
+#[test]
+fn summaries_live_beside_names_and_follow_renames() {
+    let db = Database::create_with(Box::new(MemBackend::new())).unwrap();
+    let mut w = db.begin_write().unwrap();
+    let rec = Record {
+        data: b"x".to_vec(),
+        blobs: vec![],
+    };
+    assert!(
+        w.put_record_with("a", &rec, &[0; 97]).is_err(),
+        "at most 96 bytes"
+    );
+    // Enough records to split the catalog's leaves several times.
+    for i in 0..500u32 {
+        w.put_record_with(&format!("m{i:04}"), &rec, &i.to_le_bytes())
+            .unwrap();
+    }
+    let txn = w.txn_id();
+    w.commit().unwrap();
+    let mut w = db.begin_write().unwrap();
+    w.rename_record("m0007", "zz").unwrap();
+    w.put_record("m0008", &rec).unwrap();
+    w.commit().unwrap();
+    let r = db.begin_read();
+    let entries = r.entries().unwrap();
+    assert_eq!(entries.len(), 500);
+    let zz = r.entry("zz").unwrap().unwrap();
+    assert_eq!(zz.summary, 7u32.to_le_bytes(), "a rename keeps the summary");
+    assert_eq!(zz.record.written, txn, "and the writer");
+    assert!(
+        r.entry("m0008").unwrap().unwrap().summary.is_empty(),
+        "a put replaces it"
+    );
+    for e in entries
+        .iter()
+        .filter(|e| e.name.starts_with('m') && e.name != "m0008")
+    {
+        let i: u32 = e.name[1..].parse().unwrap();
+        assert_eq!(e.summary, i.to_le_bytes());
+        assert_eq!(r.record_at(e.record).unwrap().data, b"x");
+    }
+    assert!(db.check().is_clean());
+}
+
+#[test]
+fn a_lazy_blob_verifies_only_the_pages_it_reads() {
+    let mem = MemBackend::new();
+    let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    let values: Vec<f32> = (0..10_000).map(|i| i as f32).collect();
+    let mut w = db.begin_write().unwrap();
+    let id = w.write_f32_blob(&values).unwrap();
+    w.put_record(
+        "c",
+        &Record {
+            data: vec![],
+            blobs: vec![id],
+        },
+    )
+    .unwrap();
+    w.commit().unwrap();
+    drop(db);
+    // Damage the blob's third data page (values 2048..3072).
+    let mut img = mem.to_vec();
+    let third = (id as usize + 1 + 2) * 4096 + 100;
+    img[third] ^= 0x40;
+    let db = Database::open_with(Box::new(MemBackend::from_bytes(&img)), true).unwrap();
+    let r = std::sync::Arc::new(db.begin_read());
+    let lazy = r.open_f32_lazy(id).unwrap();
+    assert_eq!(lazy.read(0, 2048).unwrap(), &values[..2048]);
+    assert_eq!(lazy.read(3072, 5000).unwrap(), &values[3072..8072]);
+    let bad = id + 1 + 2;
+    match lazy.read(2000, 100) {
+        Err(mocapdb_storage::Error::ChecksumMismatch { page, .. }) => assert_eq!(page, bad),
+        other => panic!("expected a checksum mismatch, got {other:?}"),
+    }
+    assert!(lazy.read(9_999, 2).is_err(), "past the end");
+    assert!(r.open_f32(id).is_err(), "an eager open checks every page");
 }

@@ -52,8 +52,13 @@ fn probe(img: &[u8]) -> bool {
                             Ok(Some(rec)) => {
                                 for &b in &rec.blobs {
                                     let bad = r.blob(b).is_err();
-                                    // A held-open blob verifies exactly what a read does.
+                                    // A held-open blob verifies exactly what a read does,
+                                    // and so does a lazy one read in full.
                                     assert_eq!(r.open_f32(b).is_err(), bad, "blob {b}");
+                                    let lazy = r
+                                        .open_f32_lazy(b)
+                                        .and_then(|l| l.read(0, l.len()).map(|_| ()));
+                                    assert_eq!(lazy.is_err(), bad, "lazy blob {b}");
                                     noticed_by_use |= bad;
                                 }
                             }
@@ -166,7 +171,7 @@ fn foreign_and_future_files_are_refused() {
             e,
             Error::UnsupportedVersion {
                 found: 9,
-                supported: 1
+                supported: 2
             }
         ),
         "{e}"

@@ -47,10 +47,7 @@ fn state_of(db: &Database) -> State {
 }
 
 fn bytemuck_bytes(r: &Rect) -> Vec<u8> {
-    [r.x_lo, r.x_hi, r.y_lo, r.y_hi]
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect()
+    r.bounds().iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 /// One random transaction: R-tree inserts and deletes, record puts, deletes and renames.

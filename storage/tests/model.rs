@@ -71,7 +71,7 @@ fn brute(m: &Model, q: &Rect, mode: Query) -> Vec<[u8; 16]> {
                 Query::ContainedIn => q.contains(r),
                 Query::Contains => r.contains(q),
             })
-            .copied()
+            .cloned()
             .collect(),
     )
 }
@@ -93,9 +93,9 @@ fn verify(db: &Database, committed: &Model) {
         }
     }
     // Best-first by distance from a point pops entries in non-decreasing order, and all of them.
-    let d = |r: &Rect| {
-        let dx = (r.x_lo - 500.0).max(0.0).max(500.0 - r.x_hi);
-        let dy = (r.y_lo - 500.0).max(0.0).max(500.0 - r.y_hi);
+    let d = |r: mocapdb_storage::RectRef<'_>| {
+        let dx = (r.lo(0) - 500.0).max(0.0).max(500.0 - r.hi(0));
+        let dy = (r.lo(1) - 500.0).max(0.0).max(500.0 - r.hi(1));
         Some(f64::from(dx * dx + dy * dy))
     };
     let scores: Vec<f64> = r
@@ -151,7 +151,7 @@ proptest! {
                         let mut p = [2u8; 16];
                         p[..8].copy_from_slice(&next_id.to_le_bytes());
                         next_id += 1;
-                        txn.rtree_insert(r, p).unwrap();
+                        txn.rtree_insert(r.clone(), p).unwrap();
                         working.entries.push((r, p));
                     }
                 }
@@ -171,7 +171,7 @@ proptest! {
                         (rect((i * 7) % 1000, (i * 13) % 1000, (i % 30) as u8, (i % 17) as u8), p)
                     }).collect();
                     next_id += u64::from(n);
-                    working.entries.extend(extra.iter().copied());
+                    working.entries.extend(extra.iter().cloned());
                     txn.rtree_bulk_load(working.entries.clone()).unwrap();
                 }
                 Op::PutRecord(n, len) => {
@@ -235,7 +235,7 @@ fn many_inserts_and_deletes() {
         );
         let mut p = [0u8; 16];
         p[..8].copy_from_slice(&i.to_le_bytes());
-        w.rtree_insert(r, p).unwrap();
+        w.rtree_insert(r.clone(), p).unwrap();
         model.entries.push((r, p));
     }
     w.commit().unwrap();
@@ -248,4 +248,160 @@ fn many_inserts_and_deletes() {
     }
     w.commit().unwrap();
     verify(&db, &model);
+}
+
+/// A `dims`-dimensional box from a seed: small extents around a point in a 0..1000 cube, the
+/// first dimension constant on a few values (like the motion index's family dimension).
+fn nd_rect(dims: usize, seed: u64) -> Rect {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let family = (next() % 3) as f32;
+    let mut b = vec![(family, family)];
+    for _ in 1..dims {
+        let x = (next() % 1000) as f32;
+        let w = (next() % 60) as f32;
+        b.push((x, x + w));
+    }
+    Rect::from_bounds(&b).unwrap()
+}
+
+#[derive(Debug, Clone)]
+enum NdOp {
+    Insert(u64),
+    InsertMany(u16, u64),
+    Delete(usize),
+    BulkLoad(u16, u64),
+    Commit,
+    Reopen,
+}
+
+fn nd_op() -> impl Strategy<Value = NdOp> {
+    prop_oneof![
+        20 => any::<u64>().prop_map(NdOp::Insert),
+        8 => any::<usize>().prop_map(NdOp::Delete),
+        2 => (0u16..400, any::<u64>()).prop_map(|(n, s)| NdOp::InsertMany(n, s)),
+        1 => (0u16..500, any::<u64>()).prop_map(|(n, s)| NdOp::BulkLoad(n, s)),
+        4 => Just(NdOp::Commit),
+        1 => Just(NdOp::Reopen),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(24), ..ProptestConfig::default() })]
+
+    /// Trees of 3, 7 and 31 dimensions (volume, then margin criteria; bisection bulk loads)
+    /// against a list: range searches, best-first order and the checker after every commit.
+    #[test]
+    fn rtrees_of_many_dimensions_match_the_model(
+        dims in prop::sample::select(vec![3usize, 7, 31]),
+        ops in prop::collection::vec(nd_op(), 1..120),
+    ) {
+        let mem = MemBackend::new();
+        let mut db = Database::create_with(Box::new(mem.reopen())).unwrap();
+        let mut committed: Vec<(Rect, [u8; 16])> = Vec::new();
+        let mut working = committed.clone();
+        let mut w = Some(db.begin_write().unwrap());
+        let mut next_id = 0u64;
+        let payload = |id: u64| {
+            let mut p = [0u8; 16];
+            p[..8].copy_from_slice(&id.to_le_bytes());
+            p
+        };
+        for op in ops {
+            let txn = w.as_mut().unwrap();
+            match op {
+                NdOp::Insert(seed) => {
+                    let r = nd_rect(dims, seed);
+                    txn.rtree_insert(r.clone(), payload(next_id)).unwrap();
+                    working.push((r, payload(next_id)));
+                    next_id += 1;
+                }
+                NdOp::Delete(i) => {
+                    if !working.is_empty() {
+                        let (r, p) = working.remove(i % working.len());
+                        prop_assert!(txn.rtree_delete(&r, &p).unwrap());
+                    }
+                }
+                NdOp::InsertMany(n, seed) => {
+                    let batch: Vec<(Rect, [u8; 16])> = (0..u64::from(n))
+                        .map(|k| (nd_rect(dims, seed ^ k), payload(next_id + k)))
+                        .collect();
+                    next_id += u64::from(n);
+                    working.extend(batch.iter().cloned());
+                    txn.rtree_insert_many(batch).unwrap();
+                }
+                NdOp::BulkLoad(n, seed) => {
+                    working = (0..u64::from(n))
+                        .map(|k| (nd_rect(dims, seed ^ k), payload(next_id + k)))
+                        .collect();
+                    next_id += u64::from(n);
+                    txn.rtree_bulk_load(working.clone()).unwrap();
+                }
+                NdOp::Commit => {
+                    w.take().unwrap().commit().unwrap();
+                    committed = working.clone();
+                    nd_verify(&db, &committed, dims);
+                    w = Some(db.begin_write().unwrap());
+                }
+                NdOp::Reopen => {
+                    drop(w.take());
+                    drop(db);
+                    db = Database::open_with(Box::new(mem.reopen()), false).unwrap();
+                    working = committed.clone();
+                    nd_verify(&db, &committed, dims);
+                    w = Some(db.begin_write().unwrap());
+                }
+            }
+        }
+    }
+}
+
+fn nd_verify(db: &Database, committed: &[(Rect, [u8; 16])], dims: usize) {
+    let report = db.check();
+    assert!(report.is_clean(), "{:#?}", report.problems);
+    let r = db.begin_read();
+    assert_eq!(r.rtree_len() as usize, committed.len());
+    if committed.is_empty() {
+        return;
+    }
+    assert_eq!(r.rtree_dims(), dims);
+    for seed in 0..4u64 {
+        let mut q = nd_rect(dims, seed ^ 0x5555).bounds().to_vec();
+        for v in q.iter_mut().skip(2).step_by(2) {
+            *v -= 200.0;
+        }
+        for v in q.iter_mut().skip(3).step_by(2) {
+            *v += 200.0;
+        }
+        let q = Rect::from_interleaved(q).unwrap();
+        let model = Model {
+            entries: committed.to_vec(),
+            records: BTreeMap::new(),
+        };
+        for mode in [Query::Overlaps, Query::ContainedIn, Query::Contains] {
+            let got = sorted(r.rtree_search(&q, mode).unwrap());
+            assert_eq!(got, brute(&model, &q, mode), "{mode:?}");
+        }
+    }
+    // Best-first by the box distance from a point: every entry, in non-decreasing order.
+    let d = |b: mocapdb_storage::RectRef<'_>| {
+        let mut s = 0.0f64;
+        for k in 0..b.dims() {
+            let g = f64::from((b.lo(k) - 500.0).max(0.0).max(500.0 - b.hi(k)));
+            s += g * g;
+        }
+        Some(s)
+    };
+    let scores: Vec<f64> = r
+        .rtree_best_first(d, |b, _| d(b))
+        .unwrap()
+        .map(|x| x.unwrap().0)
+        .collect();
+    assert_eq!(scores.len(), committed.len());
+    assert!(scores.windows(2).all(|w| w[0] <= w[1]));
 }

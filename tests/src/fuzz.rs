@@ -59,9 +59,10 @@ pub fn db_open(data: &[u8]) {
     let r = db.begin_read();
     if let Ok(all) = Rect::new(-1e30, 1e30, -1e30, 1e30) {
         let _ = r.rtree_search(&all, RQuery::Overlaps);
-        if let Ok(it) =
-            r.rtree_best_first(|r| Some(f64::from(r.x_lo)), |r, _| Some(f64::from(r.x_lo)))
-        {
+        if let Ok(it) = r.rtree_best_first(
+            |r| Some(f64::from(r.lo(0))),
+            |r, _| Some(f64::from(r.lo(0))),
+        ) {
             for x in it.take(10_000) {
                 if x.is_err() {
                     break;

@@ -1,10 +1,10 @@
 //! Deletion with condense-tree (Guttman): the entry is found by descending only into children
 //! whose rectangle contains it (so a delete reads O(log N) pages on typical data, unlike a
-//! full scan), removed, and every node left below [`MIN_ENTRIES`] on the path is dissolved and
+//! full scan), removed, and every node left below [`min_fill`] on the path is dissolved and
 //! its entries reinserted at their level.
 
 use super::search::all_entries;
-use super::{Entry, MIN_ENTRIES, Node, Payload, Rect, read_node};
+use super::{Entry, Node, Payload, Rect, min_fill, read_node};
 use crate::db::WriteTxn;
 use crate::error::{PageId, Result};
 use crate::format::Root;
@@ -26,12 +26,21 @@ impl WriteTxn {
         is_root: bool,
         orphans: &mut Vec<(Entry, u32)>,
     ) -> Result<Option<Deleted>> {
-        let mut node = read_node(self, page, level)?;
+        let dims = self.tree_dims();
+        let mut node = read_node(self, page, level, dims)?;
         if level == 0 {
-            let Some(i) = node.entries.iter().position(|e| {
-                e.data == target.data
-                    && bytemuck::bytes_of(&e.rect) == bytemuck::bytes_of(&target.rect)
-            }) else {
+            let same_bits = |a: &Rect, b: &Rect| {
+                a.bounds().len() == b.bounds().len()
+                    && a.bounds()
+                        .iter()
+                        .zip(b.bounds())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+            };
+            let Some(i) = node
+                .entries
+                .iter()
+                .position(|e| e.data == target.data && same_bits(&e.rect, &target.rect))
+            else {
                 return Ok(None);
             };
             node.entries.remove(i);
@@ -55,7 +64,7 @@ impl WriteTxn {
                 return Ok(None);
             }
         }
-        if node.entries.is_empty() || (!is_root && node.entries.len() < MIN_ENTRIES) {
+        if node.entries.is_empty() || (!is_root && node.entries.len() < min_fill(dims)) {
             self.free(page);
             orphans.extend(node.entries.into_iter().map(|e| (e, level)));
             return Ok(Some(Deleted::Removed));
@@ -77,8 +86,11 @@ impl WriteTxn {
         if root.page == 0 {
             return Ok(false);
         }
+        if rect.dims() != self.tree_dims() {
+            return Ok(false);
+        }
         let target = Entry {
-            rect: *rect,
+            rect: rect.clone(),
             data: *payload,
         };
         let mut orphans = Vec::new();
@@ -103,7 +115,7 @@ impl WriteTxn {
     /// Replaces branch roots that have a single child by that child.
     fn collapse_root(&mut self, mut root: Root) -> Result<Root> {
         while root.page != 0 && root.height > 0 {
-            let node = read_node(self, root.page, root.height)?;
+            let node = read_node(self, root.page, root.height, self.tree_dims())?;
             if node.entries.len() != 1 {
                 break;
             }
@@ -134,7 +146,7 @@ impl WriteTxn {
                     crc: 0,
                     height: level - 1,
                 };
-                let leaves = all_entries(self, sub)?;
+                let leaves = all_entries(self, sub, self.tree_dims())?;
                 self.free_subtree(sub)?;
                 for l in leaves {
                     self.insert_entry(l, 0)?;
@@ -152,7 +164,7 @@ impl WriteTxn {
         let mut stack = vec![(root.page, root.height)];
         while let Some((page, level)) = stack.pop() {
             if level > 0 {
-                let node = read_node(self, page, level)?;
+                let node = read_node(self, page, level, self.tree_dims())?;
                 stack.extend(node.entries.iter().map(|e| (e.child(), level - 1)));
             }
             self.free(page);

@@ -2,7 +2,7 @@
 //! insert touches O(height) = O(log N) pages.
 
 use super::split::rstar_split;
-use super::{Entry, MAX_ENTRIES, Node, Payload, Rect, read_node};
+use super::{Entry, MAX_DIMS, Node, Payload, Rect, capacity, dims_of, read_node};
 use crate::db::WriteTxn;
 use crate::error::{Error, PageId, Result};
 use crate::format::Root;
@@ -28,12 +28,18 @@ pub(crate) fn choose_subtree(node: &Node, r: &Rect) -> usize {
     if let Some((i, _)) = containing {
         return i;
     }
+    // (area enlargement, area) of each child, computed once.
+    let keys: Vec<(f64, f64)> = node
+        .entries
+        .iter()
+        .map(|e| (enlargement(&e.rect, r), e.rect.area()))
+        .collect();
     let mut order: Vec<usize> = (0..node.entries.len()).collect();
     order.sort_by(|&a, &b| {
-        let (ea, eb) = (&node.entries[a].rect, &node.entries[b].rect);
-        enlargement(ea, r)
-            .total_cmp(&enlargement(eb, r))
-            .then(ea.area().total_cmp(&eb.area()))
+        keys[a]
+            .0
+            .total_cmp(&keys[b].0)
+            .then(keys[a].1.total_cmp(&keys[b].1))
     });
     if node.level != 1 {
         return order[0];
@@ -50,8 +56,7 @@ pub(crate) fn choose_subtree(node: &Node, r: &Rect) -> usize {
     let mut best = order[0];
     let mut best_key = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     for &i in order.iter().take(OVERLAP_CANDIDATES) {
-        let e = &node.entries[i].rect;
-        let key = (overlap_growth(i), enlargement(e, r), e.area());
+        let key = (overlap_growth(i), keys[i].0, keys[i].1);
         if key < best_key {
             best_key = key;
             best = i;
@@ -67,29 +72,35 @@ pub(crate) struct Inserted {
 }
 
 impl WriteTxn {
+    /// The dimension of this transaction's tree.
+    pub(crate) fn tree_dims(&self) -> usize {
+        dims_of(self.meta.rtree_dims)
+    }
+
     /// Writes `node` to `id` (a page this transaction owns), splitting it if overfull.
     pub(crate) fn write_rnode(&mut self, id: PageId, node: Node) -> Result<Inserted> {
         let level = node.level;
-        if node.entries.len() <= MAX_ENTRIES {
+        let dims = self.tree_dims();
+        if node.entries.len() <= capacity(dims) {
             let mbr = node
                 .mbr()
                 .ok_or_else(|| Error::corrupted(id, "writing an empty R-tree node"))?;
-            self.put(id, node.encode());
+            self.put(id, node.encode(dims));
             return Ok(Inserted {
                 page: id,
                 mbr,
                 split: None,
             });
         }
-        let (a, b) = rstar_split(node.entries);
+        let (a, b) = rstar_split(node.entries, dims);
         let (na, nb) = (Node { level, entries: a }, Node { level, entries: b });
         let (ma, mb) = (na.mbr(), nb.mbr());
         let (Some(ma), Some(mb)) = (ma, mb) else {
             return Err(Error::corrupted(id, "R* split produced an empty group"));
         };
-        self.put(id, na.encode());
+        self.put(id, na.encode(dims));
         let bid = self.alloc();
-        self.put(bid, nb.encode());
+        self.put(bid, nb.encode(dims));
         Ok(Inserted {
             page: id,
             mbr: ma,
@@ -105,7 +116,7 @@ impl WriteTxn {
         entry: Entry,
         target: u32,
     ) -> Result<Inserted> {
-        let mut node = read_node(self, page, level)?;
+        let mut node = read_node(self, page, level, self.tree_dims())?;
         if level == target {
             node.entries.push(entry);
         } else {
@@ -115,7 +126,7 @@ impl WriteTxn {
             let i = choose_subtree(&node, &entry.rect);
             let child = node.entries[i].child();
             let c = self.insert_at(child, level - 1, entry, target)?;
-            node.entries[i] = Entry::branch(c.mbr, c.page);
+            node.entries[i] = Entry::branch(c.mbr.clone(), c.page);
             if let Some((r, p)) = c.split {
                 node.entries.push(Entry::branch(r, p));
             }
@@ -133,6 +144,9 @@ impl WriteTxn {
                     "branch entry inserted into an empty tree".into(),
                 ));
             }
+            // An empty tree takes the dimension of its first entry.
+            let dims = entry.rect.dims();
+            self.meta.rtree_dims = dims as u32;
             let id = self.alloc();
             self.put(
                 id,
@@ -140,7 +154,7 @@ impl WriteTxn {
                     level: 0,
                     entries: vec![entry],
                 }
-                .encode(),
+                .encode(dims),
             );
             self.meta.rtree = Root {
                 page: id,
@@ -164,7 +178,7 @@ impl WriteTxn {
                     level,
                     entries: vec![Entry::branch(r.mbr, r.page), Entry::branch(srect, sid)],
                 }
-                .encode(),
+                .encode(self.tree_dims()),
             );
             root = Root {
                 page: id,
@@ -176,13 +190,10 @@ impl WriteTxn {
         Ok(())
     }
 
-    /// Inserts one rectangle with its payload.
+    /// Inserts one box with its payload. An empty tree takes the box's dimension; a
+    /// non-empty one accepts only boxes of its own.
     pub fn rtree_insert(&mut self, rect: Rect, payload: Payload) -> Result<()> {
-        if !rect.is_valid() {
-            return Err(Error::InvalidArgument(
-                "R-tree rectangles must be finite with lo <= hi".into(),
-            ));
-        }
+        self.check_box(&rect)?;
         self.insert_entry(
             Entry {
                 rect,
@@ -191,6 +202,24 @@ impl WriteTxn {
             0,
         )?;
         self.meta.rtree_count += 1;
+        Ok(())
+    }
+
+    /// An error unless `rect` is valid and fits the tree (any dimension up to [`MAX_DIMS`]
+    /// while the tree is empty).
+    pub(crate) fn check_box(&self, rect: &Rect) -> Result<()> {
+        if !rect.is_valid() {
+            return Err(Error::InvalidArgument(format!(
+                "R-tree boxes must have 1 to {MAX_DIMS} finite dimensions with lo <= hi"
+            )));
+        }
+        if self.meta.rtree.page != 0 && rect.dims() != self.tree_dims() {
+            return Err(Error::InvalidArgument(format!(
+                "a {}-dimensional box in a {}-dimensional R-tree",
+                rect.dims(),
+                self.tree_dims()
+            )));
+        }
         Ok(())
     }
 }

@@ -1,18 +1,23 @@
-//! A paged 2-D R-tree (R*-tree insertion, STR bulk loading) on copy-on-write pages.
+//! A paged R-tree of `D`-dimensional boxes (R*-tree insertion, bulk loading, condense-tree
+//! deletion) on copy-on-write pages. A tree's dimension is fixed when its first entry goes
+//! in and is recorded in the meta (`rtree_dims`; 0 in files written before it existed,
+//! which read as 2).
 //!
-//! Node page: the page header (`level`: 0 = leaf; `count`: entries) and up to [`MAX_ENTRIES`]
-//! entries of 32 bytes:
+//! Node page: the page header (`level`: 0 = leaf; `count`: entries; `aux`: the tree's
+//! dimension) and up to [`capacity`]`(D)` entries of `8 D + 16` bytes:
 //!
 //! ```text
-//! offset size field
-//!      0   16 x_lo, x_hi, y_lo, y_hi: f32
-//!     16   16 leaf: the caller's payload; branch: child page id (u64) and 8 zero bytes
+//! offset  size  field
+//!      0   8 D  lo_0, hi_0, lo_1, hi_1, ... lo_{D-1}, hi_{D-1}: f32
+//!    8 D    16  leaf: the caller's payload; branch: child page id (u64) and 8 zero bytes
 //! ```
 //!
-//! Rectangles are closed: `[x_lo, x_hi] x [y_lo, y_hi]`. Every branch entry's rectangle is
-//! exactly the union of its child's entries, every leaf is at depth `height`, and every node
-//! but the root holds between [`MIN_ENTRIES`] and [`MAX_ENTRIES`] entries (checked by
-//! [`crate::check()`]).
+//! With `D = 2` this is the layout of the first format version byte for byte (127 entries of
+//! 32 bytes), so 2-D trees written before read unchanged.
+//!
+//! Boxes are closed: `[lo_d, hi_d]` in every dimension. Every branch entry's box is exactly
+//! the union of its child's entries, every leaf is at depth `height`, and every node but the
+//! root holds between [`min_fill`] and [`capacity`] entries (checked by [`crate::check()`]).
 
 mod bulk;
 mod delete;
@@ -20,16 +25,18 @@ mod insert;
 mod search;
 mod split;
 
-pub use search::{BestFirst, Query, TreeShape};
+pub use bulk::{BULK_FILL, bulk_fill};
+pub use search::{BestFirst, NodeRef, Query, TreeShape};
 
 use crate::db::PageRead;
 use crate::error::{Error, PageId, Result};
 use crate::page::{BODY_SIZE, HEADER_SIZE, PageBuf, PageHeader, PageKind};
-use bytemuck::{Pod, Zeroable};
 
-/// Entries per node: (4096 - 32) / 32.
+/// Largest dimension a tree may have.
+pub const MAX_DIMS: usize = 64;
+/// Entries per node of a 2-D tree: (4096 - 32) / 32.
 pub const MAX_ENTRIES: usize = BODY_SIZE / 32;
-/// Minimum entries per non-root node (40% of the maximum, as R* recommends).
+/// Minimum entries per non-root node of a 2-D tree (40% of the maximum, as R* recommends).
 pub const MIN_ENTRIES: usize = MAX_ENTRIES * 2 / 5;
 /// Deepest tree accepted when reading.
 pub const MAX_HEIGHT: u32 = 24;
@@ -37,107 +44,208 @@ pub const MAX_HEIGHT: u32 = 24;
 /// The opaque fixed-size record a leaf entry carries.
 pub type Payload = [u8; 16];
 
-/// A closed axis-aligned rectangle with finite coordinates, `lo <= hi` on both axes.
-#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
-#[repr(C)]
+/// Bytes per entry of a `dims`-dimensional tree.
+pub const fn entry_size(dims: usize) -> usize {
+    8 * dims + 16
+}
+
+/// Entries per node of a `dims`-dimensional tree.
+pub const fn capacity(dims: usize) -> usize {
+    BODY_SIZE / entry_size(dims)
+}
+
+/// Minimum entries per non-root node of a `dims`-dimensional tree: 40% of the capacity, as
+/// R* recommends, and at least 2 so a split always leaves both halves non-trivial.
+pub const fn min_fill(dims: usize) -> usize {
+    let m = capacity(dims) * 2 / 5;
+    if m < 2 { 2 } else { m }
+}
+
+/// The dimension a tree's meta field means: 0, in files written before the field, is 2.
+pub(crate) fn dims_of(meta_dims: u32) -> usize {
+    if meta_dims == 0 {
+        2
+    } else {
+        meta_dims as usize
+    }
+}
+
+/// Above this many dimensions, "area" means the margin (the sum of the extents): a volume
+/// in many dimensions is 0 as soon as one extent is, and tells boxes apart by nothing else.
+const VOLUME_DIMS: usize = 4;
+
+/// A closed axis-aligned box with finite bounds, `lo <= hi` in every dimension.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Rect {
-    /// Left edge.
-    pub x_lo: f32,
-    /// Right edge.
-    pub x_hi: f32,
-    /// Bottom edge.
-    pub y_lo: f32,
-    /// Top edge.
-    pub y_hi: f32,
+    /// `lo_0, hi_0, lo_1, hi_1, ...`: the page layout.
+    b: Vec<f32>,
+}
+
+/// A box borrowed from a page (or from a [`Rect`]): `lo_0, hi_0, lo_1, hi_1, ...`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RectRef<'a>(&'a [f32]);
+
+impl<'a> RectRef<'a> {
+    /// Dimensions.
+    pub fn dims(&self) -> usize {
+        self.0.len() / 2
+    }
+
+    /// Lower bound in dimension `d`.
+    pub fn lo(&self, d: usize) -> f32 {
+        self.0[2 * d]
+    }
+
+    /// Upper bound in dimension `d`.
+    pub fn hi(&self, d: usize) -> f32 {
+        self.0[2 * d + 1]
+    }
+
+    /// The bounds, interleaved: `lo_0, hi_0, lo_1, hi_1, ...`.
+    pub fn bounds(&self) -> &'a [f32] {
+        self.0
+    }
+
+    /// An owned copy.
+    pub fn to_rect(&self) -> Rect {
+        Rect { b: self.0.to_vec() }
+    }
 }
 
 impl Rect {
-    /// A rectangle, checked to be finite and ordered.
+    /// A 2-D rectangle `[x_lo, x_hi] x [y_lo, y_hi]`, checked to be finite and ordered.
     pub fn new(x_lo: f32, x_hi: f32, y_lo: f32, y_hi: f32) -> Result<Rect> {
+        Rect::from_bounds(&[(x_lo, x_hi), (y_lo, y_hi)])
+    }
+
+    /// A box from `(lo, hi)` per dimension, checked: 1 to [`MAX_DIMS`] dimensions, finite,
+    /// `lo <= hi`.
+    pub fn from_bounds(bounds: &[(f32, f32)]) -> Result<Rect> {
         let r = Rect {
-            x_lo,
-            x_hi,
-            y_lo,
-            y_hi,
+            b: bounds.iter().flat_map(|&(lo, hi)| [lo, hi]).collect(),
         };
         if !r.is_valid() {
             return Err(Error::InvalidArgument(format!(
-                "rectangle [{x_lo}, {x_hi}] x [{y_lo}, {y_hi}] is not finite and ordered"
+                "box {bounds:?} is not 1 to {MAX_DIMS} finite, ordered dimensions"
             )));
         }
         Ok(r)
     }
 
-    /// True if finite with `lo <= hi`.
-    pub fn is_valid(&self) -> bool {
-        [self.x_lo, self.x_hi, self.y_lo, self.y_hi]
-            .iter()
-            .all(|v| v.is_finite())
-            && self.x_lo <= self.x_hi
-            && self.y_lo <= self.y_hi
-    }
-
-    /// Smallest rectangle holding both.
-    pub fn union(&self, o: &Rect) -> Rect {
-        Rect {
-            x_lo: self.x_lo.min(o.x_lo),
-            x_hi: self.x_hi.max(o.x_hi),
-            y_lo: self.y_lo.min(o.y_lo),
-            y_hi: self.y_hi.max(o.y_hi),
+    /// A box from interleaved bounds `lo_0, hi_0, lo_1, hi_1, ...` (the page layout).
+    pub fn from_interleaved(b: Vec<f32>) -> Result<Rect> {
+        let r = Rect { b };
+        if !r.is_valid() {
+            return Err(Error::InvalidArgument(
+                "box bounds are not 1 to 64 finite, ordered dimensions".into(),
+            ));
         }
+        Ok(r)
     }
 
-    /// True if the closed rectangles share a point.
+    /// The borrowed view.
+    pub fn view(&self) -> RectRef<'_> {
+        RectRef(&self.b)
+    }
+
+    /// Dimensions.
+    pub fn dims(&self) -> usize {
+        self.b.len() / 2
+    }
+
+    /// Lower bound in dimension `d`.
+    pub fn lo(&self, d: usize) -> f32 {
+        self.b[2 * d]
+    }
+
+    /// Upper bound in dimension `d`.
+    pub fn hi(&self, d: usize) -> f32 {
+        self.b[2 * d + 1]
+    }
+
+    /// The bounds, interleaved: `lo_0, hi_0, lo_1, hi_1, ...`.
+    pub fn bounds(&self) -> &[f32] {
+        &self.b
+    }
+
+    /// True if it has 1 to [`MAX_DIMS`] dimensions, all finite with `lo <= hi`.
+    pub fn is_valid(&self) -> bool {
+        valid_bounds(&self.b)
+    }
+
+    /// Smallest box holding both (of the same dimension).
+    pub fn union(&self, o: &Rect) -> Rect {
+        let mut b = self.b.clone();
+        for d in 0..self.dims().min(o.dims()) {
+            b[2 * d] = b[2 * d].min(o.lo(d));
+            b[2 * d + 1] = b[2 * d + 1].max(o.hi(d));
+        }
+        Rect { b }
+    }
+
+    /// True if the closed boxes share a point.
     pub fn overlaps(&self, o: &Rect) -> bool {
-        self.x_lo <= o.x_hi && o.x_lo <= self.x_hi && self.y_lo <= o.y_hi && o.y_lo <= self.y_hi
+        (0..self.dims()).all(|d| self.lo(d) <= o.hi(d) && o.lo(d) <= self.hi(d))
     }
 
     /// True if `o` lies inside `self`.
     pub fn contains(&self, o: &Rect) -> bool {
-        self.x_lo <= o.x_lo && o.x_hi <= self.x_hi && self.y_lo <= o.y_lo && o.y_hi <= self.y_hi
+        (0..self.dims()).all(|d| self.lo(d) <= o.lo(d) && o.hi(d) <= self.hi(d))
     }
 
-    /// Area, in f64 to avoid overflow.
+    fn extent(&self, d: usize) -> f64 {
+        f64::from(self.hi(d)) - f64::from(self.lo(d))
+    }
+
+    /// Volume (area in 2-D), in f64 to avoid overflow; the margin above 4 dimensions (see
+    /// `VOLUME_DIMS`): what the R* criteria compare.
     pub fn area(&self) -> f64 {
-        (f64::from(self.x_hi) - f64::from(self.x_lo))
-            * (f64::from(self.y_hi) - f64::from(self.y_lo))
+        if self.dims() > VOLUME_DIMS {
+            return self.margin();
+        }
+        (0..self.dims()).map(|d| self.extent(d)).product()
     }
 
-    /// Half the perimeter (the R* "margin").
+    /// The sum of the extents (half the perimeter in 2-D: the R* "margin").
     pub fn margin(&self) -> f64 {
-        (f64::from(self.x_hi) - f64::from(self.x_lo))
-            + (f64::from(self.y_hi) - f64::from(self.y_lo))
+        (0..self.dims()).map(|d| self.extent(d)).sum()
     }
 
-    /// Area of the intersection (0 if disjoint).
+    /// The [`Rect::area`] of the intersection (0 if disjoint).
     pub fn overlap_area(&self, o: &Rect) -> f64 {
-        let w = f64::from(self.x_hi.min(o.x_hi)) - f64::from(self.x_lo.max(o.x_lo));
-        let h = f64::from(self.y_hi.min(o.y_hi)) - f64::from(self.y_lo.max(o.y_lo));
-        if w <= 0.0 || h <= 0.0 { 0.0 } else { w * h }
+        let volume = self.dims() <= VOLUME_DIMS;
+        let mut acc = if volume { 1.0 } else { 0.0 };
+        for d in 0..self.dims() {
+            let e = f64::from(self.hi(d).min(o.hi(d))) - f64::from(self.lo(d).max(o.lo(d)));
+            if e < 0.0 {
+                return 0.0;
+            }
+            if volume {
+                acc *= e;
+            } else {
+                acc += e;
+            }
+        }
+        acc
     }
 
     fn centre(&self, axis: usize) -> f64 {
-        if axis == 0 {
-            (f64::from(self.x_lo) + f64::from(self.x_hi)) / 2.0
-        } else {
-            (f64::from(self.y_lo) + f64::from(self.y_hi)) / 2.0
-        }
-    }
-
-    fn lo(&self, axis: usize) -> f32 {
-        if axis == 0 { self.x_lo } else { self.y_lo }
-    }
-
-    fn hi(&self, axis: usize) -> f32 {
-        if axis == 0 { self.x_hi } else { self.y_hi }
+        (f64::from(self.lo(axis)) + f64::from(self.hi(axis))) / 2.0
     }
 }
 
+fn valid_bounds(b: &[f32]) -> bool {
+    let dims = b.len() / 2;
+    b.len().is_multiple_of(2)
+        && (1..=MAX_DIMS).contains(&dims)
+        && b.chunks_exact(2)
+            .all(|p| p[0].is_finite() && p[1].is_finite() && p[0] <= p[1])
+}
+
 /// One node entry (see the module docs for the layout).
-#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
-#[repr(C)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Entry {
-    /// The entry's rectangle.
+    /// The entry's box.
     pub rect: Rect,
     /// Payload (leaf) or child page id in the first 8 bytes (branch).
     pub data: Payload,
@@ -153,8 +261,14 @@ impl Entry {
 
     /// The child page of a branch entry.
     pub fn child(&self) -> PageId {
-        u64::from_le_bytes(self.data[..8].try_into().unwrap_or([0; 8]))
+        child_of(&self.data)
     }
+}
+
+fn child_of(data: &[u8]) -> PageId {
+    data.get(..8)
+        .and_then(|b| b.try_into().ok())
+        .map_or(0, u64::from_le_bytes)
 }
 
 /// A decoded node.
@@ -167,14 +281,19 @@ pub(crate) struct Node {
 impl Node {
     pub(crate) fn mbr(&self) -> Option<Rect> {
         let mut it = self.entries.iter();
-        let first = it.next()?.rect;
+        let first = it.next()?.rect.clone();
         Some(it.fold(first, |a, e| a.union(&e.rect)))
     }
 
-    pub(crate) fn encode(&self) -> PageBuf {
+    pub(crate) fn encode(&self, dims: usize) -> PageBuf {
         let mut p = PageBuf::zeroed();
-        let bytes: &[u8] = bytemuck::cast_slice(&self.entries);
-        p.bytes_mut()[HEADER_SIZE..HEADER_SIZE + bytes.len()].copy_from_slice(bytes);
+        let es = entry_size(dims);
+        for (i, e) in self.entries.iter().enumerate() {
+            let at = HEADER_SIZE + i * es;
+            let raw = &mut p.bytes_mut()[at..at + es];
+            raw[..8 * dims].copy_from_slice(bytemuck::cast_slice(&e.rect.b));
+            raw[8 * dims..].copy_from_slice(&e.data);
+        }
         let h = PageHeader {
             kind: PageKind::RtreeNode as u8,
             level: self.level as u8,
@@ -183,15 +302,22 @@ impl Node {
             page_id: 0,
             txn_id: 0,
             crc: 0,
-            aux: 0,
+            // The first format wrote 0 here for its 2-D trees.
+            aux: if dims == 2 { 0 } else { dims as u32 },
         };
         p.bytes_mut()[..HEADER_SIZE].copy_from_slice(bytemuck::bytes_of(&h));
         p
     }
 }
 
-/// A validated node's entries, borrowed zero-copy from the page (the map for committed pages).
-pub(crate) fn node_entries(src: &impl PageRead, id: PageId, level: u32) -> Result<&[Entry]> {
+/// A validated node, borrowed zero-copy from the page (the map for committed pages): every
+/// box finite and ordered, the level and dimension those expected.
+pub(crate) fn node_ref(
+    src: &impl PageRead,
+    id: PageId,
+    level: u32,
+    dims: usize,
+) -> Result<NodeRef<'_>> {
     let (bytes, h) = src.node(id, PageKind::RtreeNode)?;
     if u32::from(h.level) != level {
         return Err(Error::corrupted(
@@ -202,30 +328,46 @@ pub(crate) fn node_entries(src: &impl PageRead, id: PageId, level: u32) -> Resul
             ),
         ));
     }
+    let page_dims = dims_of(h.aux);
+    if page_dims != dims {
+        return Err(Error::corrupted(
+            id,
+            format!("R-tree node of {page_dims} dimensions in a tree of {dims}"),
+        ));
+    }
     let n = h.count as usize;
-    if n > MAX_ENTRIES {
+    let cap = capacity(dims);
+    if n > cap {
         return Err(Error::corrupted(
             id,
-            format!("R-tree node claims {n} entries (at most {MAX_ENTRIES})"),
+            format!("R-tree node claims {n} entries (at most {cap})"),
         ));
     }
-    let raw = &bytes[HEADER_SIZE..HEADER_SIZE + n * size_of::<Entry>()];
-    // Pages start 4096-aligned in the map and 8-aligned in page buffers, so the cast holds.
-    let entries: &[Entry] = bytemuck::try_cast_slice(raw)
-        .map_err(|e| Error::corrupted(id, format!("misaligned R-tree page: {e}")))?;
-    if let Some(bad) = entries.iter().position(|e| !e.rect.is_valid()) {
+    let node = NodeRef::new(
+        &bytes[HEADER_SIZE..HEADER_SIZE + n * entry_size(dims)],
+        dims,
+        level,
+        id,
+    )?;
+    if let Some(bad) = (0..n).find(|&i| !valid_bounds(node.rect(i).bounds())) {
         return Err(Error::corrupted(
             id,
-            format!("R-tree entry {bad} has an invalid rectangle"),
+            format!("R-tree entry {bad} has an invalid box"),
         ));
     }
-    Ok(entries)
+    Ok(node)
 }
 
 /// Reads and validates a node into an owned, modifiable copy.
-pub(crate) fn read_node(src: &impl PageRead, id: PageId, level: u32) -> Result<Node> {
+pub(crate) fn read_node(src: &impl PageRead, id: PageId, level: u32, dims: usize) -> Result<Node> {
+    let n = node_ref(src, id, level, dims)?;
     Ok(Node {
         level,
-        entries: node_entries(src, id, level)?.to_vec(),
+        entries: (0..n.len())
+            .map(|i| Entry {
+                rect: n.rect(i).to_rect(),
+                data: *n.payload(i),
+            })
+            .collect(),
     })
 }

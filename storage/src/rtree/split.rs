@@ -3,26 +3,26 @@
 //! Choose the axis whose candidate distributions have the smallest total margin (perimeter),
 //! then, on that axis, the distribution with the least overlap between the two groups (ties:
 //! least total area). Candidates: entries sorted by lower then by upper edge, split after
-//! `k` entries for every `k` that leaves both groups at least [`MIN_ENTRIES`].
+//! `k` entries for every `k` that leaves both groups at least [`min_fill`] entries.
 
-use super::{Entry, MIN_ENTRIES, Rect};
+use super::{Entry, Rect, min_fill};
 
 fn prefix_mbrs(entries: &[Entry]) -> Vec<Rect> {
     let mut out = Vec::with_capacity(entries.len());
-    let mut acc = entries[0].rect;
+    let mut acc = entries[0].rect.clone();
     for e in entries {
         acc = acc.union(&e.rect);
-        out.push(acc);
+        out.push(acc.clone());
     }
     out
 }
 
 fn suffix_mbrs(entries: &[Entry]) -> Vec<Rect> {
-    let mut out = vec![entries[entries.len() - 1].rect; entries.len()];
-    let mut acc = entries[entries.len() - 1].rect;
+    let mut out = vec![entries[entries.len() - 1].rect.clone(); entries.len()];
+    let mut acc = entries[entries.len() - 1].rect.clone();
     for (i, e) in entries.iter().enumerate().rev() {
         acc = acc.union(&e.rect);
-        out[i] = acc;
+        out[i] = acc.clone();
     }
     out
 }
@@ -47,13 +47,13 @@ fn sorted(entries: &[Entry], axis: usize, by_upper: bool) -> Vec<Entry> {
 }
 
 /// Splits an overfull node's entries into two groups.
-pub(crate) fn rstar_split(entries: Vec<Entry>) -> (Vec<Entry>, Vec<Entry>) {
+pub(crate) fn rstar_split(entries: Vec<Entry>, dims: usize) -> (Vec<Entry>, Vec<Entry>) {
     let n = entries.len();
-    let m = MIN_ENTRIES.min(n / 2).max(1);
+    let m = min_fill(dims).min(n / 2).max(1);
     let ks = m..=n - m;
     let mut best_axis = 0;
     let mut best_margin = f64::INFINITY;
-    for axis in 0..2 {
+    for axis in 0..dims {
         let mut margin = 0.0;
         for by_upper in [false, true] {
             let s = sorted(&entries, axis, by_upper);
