@@ -268,7 +268,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
                 .iter()
                 .map(|(arms, qs, x)| Exclusion::Area {
                     query: qs[k].clone(),
-                    targets: scope.iter().map(|&i| Some(&arms[i])).collect(),
+                    targets: scope.iter().map(|&i| Some((&arms[i]).into())).collect(),
                     within: *x,
                 })
                 .collect();
@@ -344,8 +344,12 @@ fn whole_targets<'a>(p: &'a Prepared<'_>, c: &Clip, scope: &[usize]) -> Vec<Targ
 struct Columns(std::sync::Arc<Vec<f32>>);
 
 impl mocapdb::matching::rows::ColumnValues for Columns {
-    fn values(&self) -> &[f32] {
-        &self.0
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    fn read(&self, at: usize, n: usize) -> mocapdb::Result<&[f32]> {
+        self.0.read(at, n)
     }
 }
 

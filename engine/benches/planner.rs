@@ -9,7 +9,8 @@
 // A failed setup step ends the benchmark with its message: there is nothing to measure.
 #![allow(clippy::expect_used)]
 
-use mocapdb::database::{MotionDb, Plan};
+use mocapdb::database::MotionDb;
+use mocapdb::search::Plan;
 use mocapdb::search::Request;
 use mocapdb::{FrameRange, synthetic};
 use std::time::Instant;

@@ -3,8 +3,9 @@
 //!
 //! The README shows this program; building it (every `cargo test`) keeps that text true.
 
-use mocapdb::database::{MotionDb, Plan};
+use mocapdb::database::MotionDb;
 use mocapdb::matching::{Spec, prepare::WeightSpec};
+use mocapdb::search::Plan;
 use mocapdb::{FeatureSpace, FrameRange, synthetic};
 
 fn main() -> Result<(), mocapdb::Error> {

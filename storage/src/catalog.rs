@@ -463,12 +463,18 @@ impl WriteTxn {
     /// Creates or replaces the record `name`. On replace, the old record blob and every blob
     /// the old record owned that the new one does not are freed.
     pub fn put_record(&mut self, name: &str, record: &Record) -> Result<()> {
-        self.put_record_with(name, record, &[])
+        self.put_record_with(name, record, &[]).map(|_| ())
     }
 
     /// [`WriteTxn::put_record`] with a summary of up to [`MAX_SUMMARY`] bytes kept beside the
-    /// name, which [`ReadTxn::entries`] lists without reading any record.
-    pub fn put_record_with(&mut self, name: &str, record: &Record, summary: &[u8]) -> Result<()> {
+    /// name, which [`ReadTxn::entries`] lists without reading any record. Returns where the
+    /// record went.
+    pub fn put_record_with(
+        &mut self,
+        name: &str,
+        record: &Record,
+        summary: &[u8],
+    ) -> Result<RecordRef> {
         check_name(name)?;
         if summary.len() > MAX_SUMMARY {
             return Err(Error::InvalidArgument(format!(
@@ -490,6 +496,35 @@ impl WriteTxn {
                 self.free_blob(b)?;
             }
         }
+        Ok(RecordRef {
+            blob,
+            written: entry.written,
+        })
+    }
+
+    /// Replaces the summary kept beside the record `name` (the record itself untouched);
+    /// fails with [`Error::NotFound`] if there is none.
+    pub fn set_summary(&mut self, name: &str, summary: &[u8]) -> Result<()> {
+        if summary.len() > MAX_SUMMARY {
+            return Err(Error::InvalidArgument(format!(
+                "a record summary holds at most {MAX_SUMMARY} bytes, got {}",
+                summary.len()
+            )));
+        }
+        let Some(old) = lookup_entry(self, self.meta.catalog, name.as_bytes())? else {
+            return Err(Error::NotFound(name.to_string()));
+        };
+        let written = if old.written != 0 {
+            old.written
+        } else {
+            self.node(old.value, PageKind::BlobHeader)?.1.txn_id
+        };
+        let entry = CEntry {
+            written,
+            summary: summary.to_vec(),
+            ..old
+        };
+        self.catalog_apply(Op::Put(&entry))?;
         Ok(())
     }
 
@@ -541,6 +576,11 @@ impl WriteTxn {
             Some(b) => Ok(Some(Record::decode(&self.blob(b)?, b)?)),
             None => Ok(None),
         }
+    }
+
+    /// The blob holding the record `name`, if it exists (one root-to-leaf path).
+    pub fn record_blob(&self, name: &str) -> Result<Option<BlobId>> {
+        lookup(self, self.meta.catalog, name.as_bytes())
     }
 
     /// Every record name, sorted.

@@ -8,7 +8,8 @@
 //! write it to a scratch file and rename it into place afterwards (see the engine's
 //! `compact` module).
 
-use crate::db::Database;
+use crate::blob::BlobId;
+use crate::db::{Database, WriteTxn};
 use crate::error::Result;
 use crate::rtree::{Query, Rect};
 
@@ -31,27 +32,51 @@ pub struct CopyStats {
 }
 
 /// Copies the last committed state of `src` into the empty database `dst`: each record whose
-/// name `keep` accepts, and the whole R-tree. `progress(done, total)` counts records.
+/// name `keep` accepts (with its summary), and the whole R-tree. `progress(done, total)`
+/// counts records.
 pub fn copy_live(
     src: &Database,
     dst: &Database,
     keep: impl Fn(&str) -> bool,
-    mut progress: impl FnMut(u64, u64),
+    progress: impl FnMut(u64, u64),
 ) -> Result<CopyStats> {
+    let same = |_: &str, summary: &[u8], _: &dyn Fn(BlobId) -> Option<BlobId>| summary.to_vec();
+    let (mut stats, mut w) = copy_records(src, dst, keep, same, progress)?;
     let r = src.begin_read();
-    let names = r.record_names()?;
-    let total = names.len() as u64;
+    let everything = Rect::from_bounds(&vec![(f32::MIN, f32::MAX); r.rtree_dims()])?;
+    let entries = r.rtree_search(&everything, Query::Overlaps)?;
+    stats.rtree_entries = entries.len() as u64;
+    w.rtree_bulk_load(entries)?;
+    w.commit()?;
+    Ok(stats)
+}
+
+/// [`copy_live`] without the R-tree: for a caller whose tree entries name records by their
+/// blobs, which the copy moves (it rebuilds the tree itself). Each record's summary goes
+/// through `summary(name, bytes, moved)`, where `moved` maps each of the record's old blobs
+/// to its copy: a summary that names blobs is rewritten there, in the same pass. Returns the
+/// write transaction of the last batch, uncommitted, for the caller to finish the copy in
+/// (its tree) and commit: one commit fewer leaves no superseded free-list page behind.
+pub fn copy_records(
+    src: &Database,
+    dst: &Database,
+    keep: impl Fn(&str) -> bool,
+    mut summary: impl FnMut(&str, &[u8], &dyn Fn(BlobId) -> Option<BlobId>) -> Vec<u8>,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<(CopyStats, WriteTxn)> {
+    let r = src.begin_read();
+    let entries = r.entries()?;
+    let total = entries.len() as u64;
     let mut stats = CopyStats::default();
     let mut w = dst.begin_write()?;
     let mut batch = 0u64;
-    for (i, name) in names.iter().enumerate() {
-        if !keep(name) {
+    for (i, e) in entries.iter().enumerate() {
+        if !keep(&e.name) {
             stats.skipped += 1;
             continue;
         }
-        let Some(mut rec) = r.get_record(name)? else {
-            continue;
-        };
+        let mut rec = r.record_at(e.record)?;
+        let old = rec.blobs.clone();
         for id in &mut rec.blobs {
             let bytes = r.blob(*id)?;
             *id = w.write_blob(bytes)?;
@@ -59,7 +84,9 @@ pub fn copy_live(
             stats.bytes += bytes.len() as u64;
             batch += bytes.len() as u64;
         }
-        w.put_record(name, &rec)?;
+        let moved = |b: BlobId| old.iter().position(|&o| o == b).map(|i| rec.blobs[i]);
+        let fixed = summary(&e.name, &e.summary, &moved);
+        w.put_record_with(&e.name, &rec, &fixed)?;
         stats.records += 1;
         if batch >= BATCH_BYTES {
             w.commit()?;
@@ -68,13 +95,8 @@ pub fn copy_live(
         }
         progress(i as u64 + 1, total);
     }
-    let everything = Rect::from_bounds(&vec![(f32::MIN, f32::MAX); r.rtree_dims()])?;
-    let entries = r.rtree_search(&everything, Query::Overlaps)?;
-    stats.rtree_entries = entries.len() as u64;
-    w.rtree_bulk_load(entries)?;
-    w.commit()?;
     progress(total, total);
-    Ok(stats)
+    Ok((stats, w))
 }
 
 #[cfg(test)]

@@ -253,7 +253,7 @@ fn search_over_the_database_finds_the_other_kicks() {
         .map(|t| t.labels.iter().filter(|l| l.action == Action::Kick).count())
         .sum::<usize>()
         - 1;
-    let is_kick = |f: &mocapdb::database::Found| {
+    let is_kick = |f: &mocapdb::search::Found| {
         let t = takes.iter().find(|t| t.motion.name() == f.motion).unwrap();
         t.labels.iter().any(|l| {
             l.action == Action::Kick && l.start <= f.range.start + 5 && f.range.end <= l.end + 5
@@ -291,10 +291,11 @@ fn search_over_the_database_finds_the_other_kicks() {
 /// record, written and freed in the same transaction as its curves).
 #[test]
 fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
-    use mocapdb::database::{Config as DbConfig, Plan};
+    use mocapdb::database::Config as DbConfig;
     use mocapdb::matching::prepare::WeightSpec;
     use mocapdb::matching::{Band, Measure, Spec};
     use mocapdb::model::motion::FrameRange;
+    use mocapdb::search::Plan;
     let path = temp("index-plan");
     let db = MotionDb::create(&path).unwrap();
     db.set_config(&DbConfig {
@@ -377,7 +378,7 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
                         .unwrap()
                 };
                 let (a, b, auto) = (run(Plan::Index), run(Plan::Scan), run(Plan::Auto));
-                let key = |r: &mocapdb::database::SearchResult| {
+                let key = |r: &mocapdb::search::SearchResult| {
                     r.matches
                         .iter()
                         .map(|f| (f.motion.clone(), f.range))
@@ -621,13 +622,10 @@ fn a_search_names_a_damaged_record_instead_of_panicking() {
         damage_rotations(&path, mbrs, change);
         let db = MotionDb::open(&path).unwrap();
         // An external clip, so the damaged record is read only as a candidate.
-        let clip = mocapdb::database::Request {
+        let clip = mocapdb::search::Request {
             clip: mocapdb::search::ClipSource::External(Box::new(take.motion.clone())),
-            plan: mocapdb::database::Plan::Index,
-            ..mocapdb::database::Request::new(
-                "synthetic",
-                mocapdb::FrameRange { start: 30, end: 60 },
-            )
+            plan: mocapdb::search::Plan::Index,
+            ..mocapdb::search::Request::new("synthetic", mocapdb::FrameRange { start: 30, end: 60 })
         };
         let e = db.run(&clip).unwrap_err().to_string();
         assert!(e.contains("synthetic") && e.contains(want), "{what}: {e}");
@@ -636,9 +634,10 @@ fn a_search_names_a_damaged_record_instead_of_panicking() {
 
 #[test]
 fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
-    use mocapdb::database::{Config as DbConfig, Plan};
+    use mocapdb::database::Config as DbConfig;
     use mocapdb::matching::Spec;
     use mocapdb::model::motion::FrameRange;
+    use mocapdb::search::Plan;
     let takes: Vec<_> = (0..3)
         .map(|i| {
             synthetic::generate(&Config {
@@ -764,9 +763,9 @@ fn settings_written_before_stored_spaces_read_as_both_spaces() {
 /// snapshot it holds).
 #[test]
 fn index_searches_build_only_the_rows_they_read() {
-    use mocapdb::database::Plan;
     use mocapdb::matching::Spec;
     use mocapdb::model::motion::FrameRange;
+    use mocapdb::search::Plan;
     let path = temp("chunked-rows");
     let db = MotionDb::create(&path).unwrap();
     let take = |seconds: f64, seed: u64, name: &str| {
@@ -831,7 +830,7 @@ fn index_searches_build_only_the_rows_they_read() {
         built,
         "a repeated search builds nothing"
     );
-    let key = |r: &mocapdb::database::SearchResult| {
+    let key = |r: &mocapdb::search::SearchResult| {
         r.matches
             .iter()
             .map(|f| (f.motion.clone(), f.range))

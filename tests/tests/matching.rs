@@ -390,7 +390,7 @@ proptest! {
         clip_x in 0.05f64..0.6,
         m in 1usize..9,
     ) {
-        use mocapdb::matching::exclude::{Exclusion, clip_matches};
+        use mocapdb::matching::exclude::{ClipExclusion, Exclusion, clip_matches};
         use mocapdb::matching::scan::scan_top_k_excluding;
         let width = 2;
         let main: Vec<Series> = seeds.iter().map(|s| motion_series(*s, frames, width)).collect();
@@ -403,8 +403,8 @@ proptest! {
         let targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: (i == 0).then_some(qrange) }).collect();
         let neg_targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: None }).collect();
         let exclusions = vec![
-            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(Some).collect(), within: area_x },
-            Exclusion::Clip { starts: clip_matches(&neg, &neg_targets, spec.measure, clip_x), len: p },
+            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(|a| Some(a.into())).collect(), within: area_x },
+            Exclusion::Clip(ClipExclusion::new(neg.clone(), neg_targets.iter().map(|t| Some(t.series)).collect(), spec.measure, clip_x)),
         ];
         // The literal rules.
         let nscale = score_scale(spec.measure, p, neg.weight_sum);
@@ -415,7 +415,12 @@ proptest! {
                 literal_distance(&neg.series, &w, spec.measure, p) / nscale <= clip_x
             }).collect())
             .collect();
-        prop_assert_eq!(&bad, match &exclusions[1] { Exclusion::Clip { starts, .. } => starts, _ => unreachable!() });
+        let lazy: Vec<Vec<usize>> = match &exclusions[1] {
+            Exclusion::Clip(c) => (0..main.len()).map(|t| c.starts(t).to_vec()).collect(),
+            _ => unreachable!(),
+        };
+        prop_assert_eq!(&bad, &lazy, "target by target, as asked");
+        prop_assert_eq!(&bad, &clip_matches(&neg, &neg_targets, spec.measure, clip_x), "all at once");
         let ascale = score_scale(spec.measure, n, 2.0);
         let dropped = |t: usize, s: usize, l: usize| {
             let w = Series::new(2, arms[t].window(s, l).data.to_vec());

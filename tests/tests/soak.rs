@@ -12,15 +12,15 @@
 //! e.g. `MOCAPDB_SOAK_STEPS=5000 cargo test --release -p mocapdb-tests --test soak -- --nocapture`.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+use mocapdb::database::MotionDb;
 use mocapdb::database::history::EditRequest;
-use mocapdb::database::{MotionDb, Plan};
 use mocapdb::edit::replicate::{Alignment, Target, replicate};
 use mocapdb::edit::{Op, Step};
 use mocapdb::matching::{Band, Measure, Spec};
+use mocapdb::search::Plan;
 use mocapdb::search::Request;
 use mocapdb::{FeatureSpace, FrameRange, Motion, synthetic};
 use mocapdb_storage::Database;
-use mocapdb_storage::compact::copy_live;
 use mocapdb_storage::sim::{CrashBackend, SimRng};
 use mocapdb_tests::knob;
 use std::collections::BTreeMap;
@@ -308,8 +308,8 @@ fn soak() {
             "compact" => {
                 let fresh = CrashBackend::new();
                 let dst = Database::create_with(Box::new(fresh.clone())).unwrap();
-                copy_live(db.storage(), &dst, |_| true, |_, _| {}).unwrap();
-                drop(dst);
+                mocapdb::maintenance::compact::copy_into(db.storage(), dst, |_| true, |_, _| {})
+                    .unwrap();
                 drop(db);
                 (sim, db) = open(&fresh.current());
             }

@@ -2,10 +2,11 @@
 //! errors point at the offending text.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::database::{MotionDb, Plan};
+use mocapdb::database::MotionDb;
 use mocapdb::execute::Output;
 use mocapdb::matching::prepare::WeightSpec;
 use mocapdb::matching::{Band, Measure, Spec};
+use mocapdb::search::Plan;
 use mocapdb::search::SearchResult;
 use mocapdb::synthetic::{self, Config};
 use mocapdb::{Error, FeatureSpace, FrameRange};

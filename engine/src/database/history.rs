@@ -14,7 +14,7 @@
 //! back. The restored records are the old records themselves, so curves, features, MBRs and
 //! every MATCH answer are bit-for-bit those before the edit. History survives reopening.
 
-use crate::database::{MotionDb, derive, reserved, write_motion};
+use crate::database::{MotionDb, derive, motion_index, reserved, write_motions};
 use crate::edit::Step;
 use crate::edit::replicate::{Alignment, Outcome, Target, replicate};
 use crate::error::{Error, Result};
@@ -161,10 +161,12 @@ impl MotionDb {
         let segment_frames = config.segment_frames;
         let derived = derive(&motions, &config);
         let mut w = self.begin_write()?;
-        for (m, (features, segs)) in motions.iter().zip(&derived) {
-            w.rename_record(m.name(), &undo_name(entry.id, m.name()))?;
-            write_motion(&mut w, m, features, segs, segment_frames)?;
+        // The originals keep their bytes under internal names (their keys leave the R-tree
+        // with the rename); the edited motions go in under the motions' names.
+        for m in &motions {
+            motion_index::rename(&mut w, m.name(), &undo_name(entry.id, m.name()))?;
         }
+        write_motions(&mut w, &motions, &derived, segment_frames)?;
         let data = serde_json::to_vec(entry)
             .map_err(|e| Error::Edit(format!("cannot encode the history entry: {e}")))?;
         w.insert_record(
@@ -220,8 +222,8 @@ impl MotionDb {
         }
         let mut w = self.begin_write()?;
         for (name, _) in &last.motions {
-            w.delete_record(name)?;
-            w.rename_record(&undo_name(last.id, name), name)?;
+            motion_index::delete(&mut w, name)?;
+            motion_index::rename(&mut w, &undo_name(last.id, name), name)?;
         }
         w.delete_record(&log_name(last.id))?;
         w.commit()?;

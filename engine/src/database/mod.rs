@@ -18,8 +18,12 @@
 //! assert_eq!(back, take.motion);
 //! ```
 
+pub mod family;
 pub mod history;
+pub(crate) mod motion_index;
 pub(crate) mod record;
+pub mod scratch;
+pub mod summary;
 
 use crate::error::{Error, Result};
 use crate::features::{
@@ -28,16 +32,19 @@ use crate::features::{
 use crate::matching::segment::Segments;
 use crate::model::motion::Motion;
 use crate::model::skeleton::{ChannelKind, Joint, Skeleton};
-pub use crate::search::{CacheBytes, Found, Plan, Request, SearchResult};
 use mocapdb_storage::{Database, MemBackend, Record};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;
 
+use crate::database::family::{Family, FamilyCache};
 pub use crate::database::record::RECORD_VERSION;
 use crate::database::record::{
-    StoredColumn, StoredFeatures, StoredJoint, StoredMbrs, StoredMotion,
+    StoredColumn, StoredFeatures, StoredJoint, StoredKeys, StoredMbrs, StoredMotion,
 };
+use crate::database::scratch::Scratch;
+use crate::database::summary::{SpaceSummary, Summary};
+use std::sync::Arc;
 
 /// Database-wide settings, kept in the catalog under [`CONFIG_RECORD`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,76 +85,51 @@ impl StoredMotion {
                 .is_some_and(|rest| rest.starts_with('.'))
         })
     }
-
-    /// True if the record stores MBRs of feature space `space`.
-    pub(crate) fn has_mbrs(&self, space: &str) -> bool {
-        self.features
-            .iter()
-            .any(|f| f.space == space && f.mbrs.is_some())
-    }
 }
 
 /// A database of motions.
 #[derive(Debug, Clone)]
 pub struct MotionDb {
     db: Database,
-    /// The series of the last search's selection, reused while nothing commits (see
-    /// [`crate::search`]).
-    pub(crate) cache: std::sync::Arc<std::sync::Mutex<Option<crate::search::Cached>>>,
-    /// Every motion record a search decoded, by reference (see [`MotionDb::decoded`]).
+    /// Every motion record decoded so far, by reference (see [`MotionDb::decoded`]).
     pub(crate) records: DecodedCache,
-    /// The planner's catalog statistics of the last scope, reused while nothing commits.
-    pub(crate) stats: std::sync::Arc<std::sync::Mutex<Option<crate::search::planner::CachedStats>>>,
+    /// Every family read so far.
+    pub(crate) families: FamilyCache,
+    /// What the layers above keep between queries (the search's targets, the planner's
+    /// statistics), dropped before every write.
+    pub(crate) scratch: Scratch,
 }
 
 impl MotionDb {
     /// Creates a new database file.
     pub fn create(path: &Path) -> Result<MotionDb> {
-        Ok(MotionDb {
-            db: Database::create(path)?,
-            cache: Default::default(),
-            records: Default::default(),
-            stats: Default::default(),
-        })
+        Ok(MotionDb::from_storage(Database::create(path)?))
     }
 
     /// Opens an existing database file.
     pub fn open(path: &Path) -> Result<MotionDb> {
-        Ok(MotionDb {
-            db: Database::open(path)?,
-            cache: Default::default(),
-            records: Default::default(),
-            stats: Default::default(),
-        })
+        Ok(MotionDb::from_storage(Database::open(path)?))
     }
 
     /// Opens a database file, creating it if it does not exist.
     pub fn open_or_create(path: &Path) -> Result<MotionDb> {
-        Ok(MotionDb {
-            db: Database::open_or_create(path)?,
-            cache: Default::default(),
-            records: Default::default(),
-            stats: Default::default(),
-        })
+        Ok(MotionDb::from_storage(Database::open_or_create(path)?))
     }
 
     /// A database in memory (tests, demos).
     pub fn in_memory() -> Result<MotionDb> {
-        Ok(MotionDb {
-            db: Database::create_with(Box::new(MemBackend::new()))?,
-            cache: Default::default(),
-            records: Default::default(),
-            stats: Default::default(),
-        })
+        Ok(MotionDb::from_storage(Database::create_with(Box::new(
+            MemBackend::new(),
+        ))?))
     }
 
     /// Wraps an open storage database.
     pub fn from_storage(db: Database) -> MotionDb {
         MotionDb {
             db,
-            cache: Default::default(),
             records: Default::default(),
-            stats: Default::default(),
+            families: Default::default(),
+            scratch: Default::default(),
         }
     }
 
@@ -156,12 +138,12 @@ impl MotionDb {
         &self.db
     }
 
-    /// Begins the write transaction of every change this type makes. The search cache is
-    /// dropped first: it holds a read snapshot (its rows are read in place), and a live
-    /// snapshot keeps the pages later commits free from being reused. Writes made through
-    /// [`MotionDb::storage`] directly grow the file instead until the next search.
+    /// Begins the write transaction of every change this type makes. The scratch caches are
+    /// dropped first: the search's hold a read snapshot (its rows are read in place), and a
+    /// live snapshot keeps the pages later commits free from being reused. Writes made
+    /// through [`MotionDb::storage`] directly grow the file instead until the next search.
     pub(crate) fn begin_write(&self) -> Result<mocapdb_storage::WriteTxn> {
-        *self.cache.lock().unwrap_or_else(|p| p.into_inner()) = None;
+        self.scratch.clear();
         Ok(self.db.begin_write()?)
     }
 
@@ -243,9 +225,7 @@ impl MotionDb {
         segment_frames: usize,
     ) -> Result<()> {
         let mut w = self.begin_write()?;
-        for (motion, (features, segs)) in motions.iter().zip(derived) {
-            write_motion(&mut w, motion, features, segs, segment_frames)?;
-        }
+        write_motions(&mut w, motions, derived, segment_frames)?;
         w.commit()?;
         Ok(())
     }
@@ -317,7 +297,10 @@ impl MotionDb {
     pub fn delete(&self, name: &str) -> Result<()> {
         reserved(name)?;
         let mut w = self.begin_write()?;
-        w.delete_record(name).map_err(|e| not_found(e, name))?;
+        motion_index::delete(&mut w, name).map_err(|e| match e {
+            Error::Storage(e) => not_found(e, name),
+            e => e,
+        })?;
         w.commit()?;
         Ok(())
     }
@@ -327,9 +310,10 @@ impl MotionDb {
         reserved(from)?;
         reserved(to)?;
         let mut w = self.begin_write()?;
-        w.rename_record(from, to).map_err(|e| match e {
-            mocapdb_storage::Error::NameExists(n) => Error::MotionExists(n),
-            e => not_found(e, from),
+        motion_index::rename(&mut w, from, to).map_err(|e| match e {
+            Error::Storage(mocapdb_storage::Error::NameExists(n)) => Error::MotionExists(n),
+            Error::Storage(e) => not_found(e, from),
+            e => e,
         })?;
         w.commit()?;
         Ok(())
@@ -411,25 +395,87 @@ pub(crate) fn derive(motions: &[Motion], config: &Config) -> Vec<Derived> {
         .collect()
 }
 
-/// Writes one motion's record, curves, features and MBRs into `w`.
-pub(crate) fn write_motion(
+/// Writes motions and what [`derive`] made of them into `w`: each motion's record, curves,
+/// features, MBRs and index keys, its summary beside its name, and its keys into the R-tree.
+/// The families of new column lists are created first (their projections fitted on this
+/// batch), then every motion's keys are computed in parallel.
+pub(crate) fn write_motions(
+    w: &mut mocapdb_storage::WriteTxn,
+    motions: &[Motion],
+    derived: &[Derived],
+    segment_frames: usize,
+) -> Result<()> {
+    use rayon::prelude::*;
+    let matrices: Vec<Vec<&FeatureMatrix>> = derived
+        .iter()
+        .map(|(f, segs)| segs.iter().filter_map(|(s, _)| f.get(*s)).collect())
+        .collect();
+    let families = family::assign(w, motions, &matrices)?;
+    let keys: Vec<Vec<Vec<f32>>> = matrices
+        .par_iter()
+        .zip(&families)
+        .map(|(spaces, fams)| {
+            spaces
+                .iter()
+                .zip(fams)
+                .map(|(m, f)| motion_keys(m, f, segment_frames))
+                .collect()
+        })
+        .collect();
+    let mut entries = Vec::new();
+    for (i, motion) in motions.iter().enumerate() {
+        let (features, segs) = &derived[i];
+        entries.extend(write_motion(
+            w,
+            motion,
+            features,
+            segs,
+            &families[i],
+            &keys[i],
+            segment_frames,
+        )?);
+    }
+    if !entries.is_empty() {
+        w.rtree_insert_many(entries)?;
+    }
+    Ok(())
+}
+
+/// Every superblock's R-tree key of a stored space (see [`crate::matching::index_keys`]).
+pub(crate) fn motion_keys(m: &FeatureMatrix, family: &Family, segment_frames: usize) -> Vec<f32> {
+    let projected = family.projection.project(m.data(), m.frame_count());
+    crate::matching::index_keys::superblock_keys(
+        family.id,
+        &projected,
+        family.projection.dims(),
+        segment_frames,
+    )
+}
+
+/// Writes one motion's record, curves, features, MBRs and keys into `w`, with its summary;
+/// returns its R-tree entries (the caller inserts them). `families[k]` and `keys[k]` belong
+/// to the `k`-th stored space of `segs`.
+fn write_motion(
     w: &mut mocapdb_storage::WriteTxn,
     motion: &Motion,
     features: &Spatial,
     segs: &[(FeatureSpace, Segments)],
+    families: &[Arc<Family>],
+    keys: &[Vec<f32>],
     segment_frames: usize,
-) -> Result<()> {
+) -> Result<Vec<(mocapdb_storage::Rect, mocapdb_storage::Payload)>> {
     if w.get_record(motion.name())?.is_some() {
         return Err(Error::MotionExists(motion.name().to_string()));
     }
     let s = motion.skeleton();
-    let mut blobs = Vec::with_capacity(5);
+    let mut blobs = Vec::with_capacity(7);
     blobs.push(w.write_f32_blob(motion.curves())?);
     let mut stored_features = Vec::new();
-    for (space, seg) in segs {
-        let Some(m) = features.get(*space) else {
-            continue;
-        };
+    let mut spaces = Vec::new();
+    let stored = segs
+        .iter()
+        .filter_map(|(space, seg)| Some((*space, seg, features.get(*space)?)));
+    for (k, (space, seg, m)) in stored.enumerate() {
         let mut bounds = seg.all_lo().to_vec();
         bounds.extend_from_slice(seg.all_hi());
         let mbrs = StoredMbrs {
@@ -437,6 +483,26 @@ pub(crate) fn write_motion(
             blob: blobs.len(),
         };
         blobs.push(w.write_f32_blob(&bounds)?);
+        let values = blobs.len();
+        blobs.push(w.write_f32_blob(m.data())?);
+        let family = families.get(k);
+        let key = match (family, keys.get(k)) {
+            (Some(f), Some(kv)) => {
+                blobs.push(w.write_f32_blob(kv)?);
+                Some(StoredKeys {
+                    family: f.id,
+                    blob: blobs.len() - 1,
+                })
+            }
+            _ => None,
+        };
+        spaces.push(SpaceSummary {
+            space,
+            family: family.map(|f| f.id),
+            values: blobs[values],
+            mbrs: Some(blobs[mbrs.blob]),
+            keyed: key.is_some(),
+        });
         stored_features.push(StoredFeatures {
             mbrs: Some(mbrs),
             space: space.name().to_string(),
@@ -450,9 +516,9 @@ pub(crate) fn write_motion(
                     velocity: c.velocity,
                 })
                 .collect(),
-            blob: blobs.len(),
+            blob: values,
+            keys: key,
         });
-        blobs.push(w.write_f32_blob(m.data())?);
     }
     let body = &features.body;
     let doc = StoredMotion {
@@ -487,8 +553,46 @@ pub(crate) fn write_motion(
             motion.name()
         ))
     })?;
-    w.insert_record(motion.name(), &Record { data, blobs })?;
-    Ok(())
+    let summary = Summary {
+        frames: motion.frame_count(),
+        frame_time: motion.frame_time(),
+        spaces,
+    };
+    let at = w.put_record_with(motion.name(), &Record { data, blobs }, &summary.encode())?;
+    let mut entries = Vec::new();
+    for (sp, kv) in summary.spaces.iter().zip(keys) {
+        if sp.keyed {
+            entries.extend(motion_index::entries(motion.name(), at.blob, sp.space, kv)?);
+        }
+    }
+    Ok(entries)
+}
+
+/// The summary of a motion's record (what [`write_motions`] keeps beside its name).
+pub(crate) fn summary_of(name: &str, rec: &Record, doc: &StoredMotion) -> Result<Summary> {
+    let blob = |i: usize| {
+        rec.blobs
+            .get(i)
+            .copied()
+            .ok_or_else(|| bad(name, "a feature space names a missing blob".into()))
+    };
+    let mut spaces = Vec::new();
+    for f in &doc.features {
+        let space = FeatureSpace::parse(&f.space)
+            .ok_or_else(|| bad(name, format!("unknown feature space '{}'", f.space)))?;
+        spaces.push(SpaceSummary {
+            space,
+            family: f.keys.as_ref().map(|k| k.family),
+            values: blob(f.blob)?,
+            mbrs: f.mbrs.as_ref().map(|mb| blob(mb.blob)).transpose()?,
+            keyed: f.keys.is_some(),
+        });
+    }
+    Ok(Summary {
+        frames: doc.frames,
+        frame_time: doc.frame_time,
+        spaces,
+    })
 }
 
 /// The motion a decoded record describes, with its curves read from their blobs.
@@ -624,7 +728,7 @@ pub(crate) fn record_in(
 }
 
 /// The document in motion `name`'s record bytes, of a version this build reads.
-fn document(name: &str, data: &[u8]) -> Result<StoredMotion> {
+pub(crate) fn document(name: &str, data: &[u8]) -> Result<StoredMotion> {
     let doc = crate::database::record::decode(data)
         .map_err(|e| bad(name, format!("record does not decode: {}", e.0)))?;
     if doc.version > RECORD_VERSION {
@@ -667,6 +771,15 @@ pub(crate) struct DecodedCache(
     std::sync::Arc<std::sync::Mutex<HashMap<mocapdb_storage::RecordRef, Decoded>>>,
 );
 
+impl DecodedCache {
+    /// Forgets every record but those of `keep` (a snapshot's): equal references are equal
+    /// records in every snapshot, so what a newer snapshot still has stays valid.
+    pub(crate) fn retain(&self, keep: &std::collections::HashSet<mocapdb_storage::RecordRef>) {
+        let mut m = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        m.retain(|k, _| keep.contains(k));
+    }
+}
+
 impl std::fmt::Debug for DecodedCache {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let n = self.0.lock().map_or(0, |m| m.len());
@@ -675,51 +788,23 @@ impl std::fmt::Debug for DecodedCache {
 }
 
 impl MotionDb {
-    /// The decoded motion records of snapshot `r` whose names pass `in_scope`, by name: from
-    /// the cache where a reference was decoded before (by any snapshot: equal references are
-    /// equal records, see [`mocapdb_storage::RecordRef`]), the rest decoded in parallel.
-    /// Decoding a record's JSON is most of a cold search's time; with the cache, a commit
-    /// costs the next search only the records it wrote. The cache then forgets the
-    /// references the snapshot no longer has.
-    pub(crate) fn decoded(
+    /// The decoded record `k` of motion `name` in snapshot `r`, from the cache when it was
+    /// decoded before.
+    pub(crate) fn decoded_one(
         &self,
         r: &mocapdb_storage::ReadTxn,
-        in_scope: impl Fn(&str) -> bool,
-    ) -> Result<Vec<(String, Decoded)>> {
-        use rayon::prelude::*;
-        let alive = r.record_refs()?;
-        let refs: Vec<&(String, mocapdb_storage::RecordRef)> = alive
-            .iter()
-            .filter(|(n, _)| !n.starts_with('\0') && in_scope(n))
-            .collect();
+        name: &str,
+        k: mocapdb_storage::RecordRef,
+    ) -> Result<Decoded> {
         let lock = || self.records.0.lock().unwrap_or_else(|p| p.into_inner());
-        // Not locked while decoding: a search run inside a rayon task could otherwise wait
-        // on this lock from a thread that already holds it.
-        let missing: Vec<&(String, mocapdb_storage::RecordRef)> = {
-            let cache = lock();
-            refs.iter()
-                .copied()
-                .filter(|(_, k)| !cache.contains_key(k))
-                .collect()
-        };
-        let fresh: Vec<(mocapdb_storage::RecordRef, Decoded)> = missing
-            .par_iter()
-            .map(|(name, k)| {
-                let rec = r.record_at(*k)?;
-                let doc = document(name, &rec.data)?;
-                Ok((*k, std::sync::Arc::new((rec, doc))))
-            })
-            .collect::<Result<_>>()?;
-        let mut cache = lock();
-        cache.extend(fresh);
-        let keep: std::collections::HashSet<_> = alive.iter().map(|(_, k)| *k).collect();
-        cache.retain(|k, _| keep.contains(k));
-        refs.iter()
-            .map(|(name, k)| match cache.get(k) {
-                Some(d) => Ok((name.clone(), d.clone())),
-                None => Err(bad(name, "record vanished from the decoded cache".into())),
-            })
-            .collect()
+        if let Some(d) = lock().get(&k) {
+            return Ok(d.clone());
+        }
+        let rec = r.record_at(k)?;
+        let doc = document(name, &rec.data)?;
+        let d = std::sync::Arc::new((rec, doc));
+        lock().insert(k, d.clone());
+        Ok(d)
     }
 }
 
@@ -757,56 +842,10 @@ impl<'a> SpaceView<'a> {
         })
     }
 
-    /// Frames of the motion.
-    pub(crate) fn frames(&self) -> usize {
-        self.frames
-    }
-
-    /// The stored column of each of `names`, or `None` if one is missing. Columns of one
-    /// skeleton come in the same order as a selection from it, so one forward walk usually
-    /// finds them all; otherwise they are looked up by name.
-    pub(crate) fn find_all(&self, names: &[String]) -> Option<Vec<usize>> {
-        let cols = &self.f.columns;
-        let mut out = Vec::with_capacity(names.len());
-        let mut next = 0;
-        for n in names {
-            match cols[next..].iter().position(|c| &c.name == n) {
-                Some(k) => {
-                    out.push(next + k);
-                    next += k + 1;
-                }
-                None => break,
-            }
-        }
-        if out.len() == names.len() {
-            return Some(out);
-        }
-        let index: std::collections::HashMap<&str, usize> = cols
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.name.as_str(), i))
-            .collect();
-        names
-            .iter()
-            .map(|n| index.get(n.as_str()).copied())
-            .collect()
-    }
-
     /// Every value, column-major, borrowed from the map (each page's checksum verified).
     pub(crate) fn data(&self) -> Result<&'a [f32]> {
         let data = self.r.blob_f32(self.blob()?)?;
         self.fills(data.len())?;
-        Ok(data)
-    }
-
-    /// [`SpaceView::data`] held open past this view: `txn` must be the transaction the view
-    /// reads (the search passes the one it opened the view with).
-    pub(crate) fn mapped(
-        &self,
-        txn: &std::sync::Arc<mocapdb_storage::ReadTxn>,
-    ) -> Result<mocapdb_storage::MappedF32> {
-        let data = txn.open_f32(self.blob()?)?;
-        self.fills(data.values().len())?;
         Ok(data)
     }
 
@@ -951,7 +990,7 @@ mod tests {
     use crate::synthetic;
 
     #[test]
-    fn a_space_view_finds_columns_in_any_order_and_reads_in_place() {
+    fn a_space_view_reads_in_place() {
         let db = MotionDb::in_memory().unwrap();
         let take = synthetic::generate(&synthetic::Config {
             seconds: 2.0,
@@ -963,28 +1002,16 @@ mod tests {
         let (rec, doc) = record_in(&r, "synthetic").unwrap().unwrap();
         let view = SpaceView::of("synthetic", &r, &rec, &doc, FeatureSpace::Rotations).unwrap();
         let features = MotionFeatures::compute(&take.motion).rotations;
-        let names: Vec<String> = features.columns().iter().map(|c| c.name.clone()).collect();
-        let forward: Vec<usize> = (0..names.len()).collect();
-        assert_eq!(view.find_all(&names), Some(forward.clone()));
-        let reversed: Vec<String> = names.iter().rev().cloned().collect();
-        let back: Vec<usize> = forward.iter().rev().copied().collect();
-        assert_eq!(
-            view.find_all(&reversed),
-            Some(back),
-            "out of order: by name"
-        );
-        let mut missing = names.clone();
-        missing.insert(1, "NoSuchJoint.r1".into());
-        assert_eq!(view.find_all(&missing), None);
         assert_eq!(
             view.data().unwrap(),
             features.data(),
             "the stored values, in place"
         );
         let (m, lo, hi) = view.mbrs().unwrap().unwrap();
+        let all: Vec<usize> = (0..features.columns().len()).collect();
+        let ones = vec![1.0; all.len()];
         let stored =
-            Segments::select_bounds(m, view.frames(), lo, hi, &forward, &vec![1.0; names.len()])
-                .unwrap();
+            Segments::select_bounds(m, take.motion.frame_count(), lo, hi, &all, &ones).unwrap();
         assert_eq!(stored.frames(), take.motion.frame_count());
     }
 

@@ -14,10 +14,11 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the motion record layout written by this build.
-/// Version 3 is the binary encoding of this module. Version 2 (JSON) keeps every channel
-/// curve in one blob (`curves`); version 1 (JSON) had one blob per channel, which cost a
-/// header page per channel. All three are read.
-pub const RECORD_VERSION: u32 = 3;
+/// Version 4 adds each stored space's index keys (its family and the blob of its
+/// superblocks' R-tree keys, docs/design.md 9.10). Version 3 is the binary encoding of this
+/// module. Version 2 (JSON) keeps every channel curve in one blob (`curves`); version 1
+/// (JSON) had one blob per channel, which cost a header page per channel. All four are read.
+pub const RECORD_VERSION: u32 = 4;
 
 /// The first bytes of a binary record.
 pub(crate) const MAGIC: [u8; 4] = *b"\0MRB";
@@ -51,6 +52,17 @@ pub(crate) struct StoredFeatures {
     /// The segment MBRs of these columns (absent in records written before the index).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) mbrs: Option<StoredMbrs>,
+    /// The space's family and its superblocks' R-tree keys (version 4 and later).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) keys: Option<StoredKeys>,
+}
+
+/// Where a feature space's R-tree keys are: the family (column list and projection) they
+/// were computed in, and one `f32` blob of every superblock's key, in the R-tree's layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct StoredKeys {
+    pub(crate) family: u32,
+    pub(crate) blob: usize,
 }
 
 /// Where a feature space's segment MBRs are: one `f32` blob, every segment's lower bounds
@@ -125,6 +137,13 @@ pub(crate) fn encode(doc: &StoredMotion) -> Option<Vec<u8>> {
         if let Some(m) = &f.mbrs {
             w.usize(m.segment_frames)?;
             w.usize(m.blob)?;
+        }
+        if doc.version >= 4 {
+            w.0.push(u8::from(f.keys.is_some()));
+            if let Some(k) = &f.keys {
+                w.u32(k.family);
+                w.usize(k.blob)?;
+            }
         }
     }
     w.opt_usize(doc.curves)?;
@@ -286,7 +305,7 @@ impl<'a> Reader<'a> {
         let floor = self.f64("the floor")?;
         let height = self.f64("the height")?;
         let features = (0..self.count(4 + 4 + 4 + 1, "the feature space count")?)
-            .map(|_| self.features())
+            .map(|_| self.features(version))
             .collect::<Result<_, _>>()?;
         let curves = self.opt_usize("the curves blob")?;
         Ok(StoredMotion {
@@ -332,7 +351,7 @@ impl<'a> Reader<'a> {
         })
     }
 
-    fn features(&mut self) -> Result<StoredFeatures, DecodeError> {
+    fn features(&mut self, version: u32) -> Result<StoredFeatures, DecodeError> {
         let space = self.str("a feature space name")?;
         let columns = (0..self.count(4 + 4 + 1, "a column count")?)
             .map(|_| self.column())
@@ -346,11 +365,20 @@ impl<'a> Reader<'a> {
         } else {
             None
         };
+        let keys = if version >= 4 && self.flag("a keys flag")? {
+            Some(StoredKeys {
+                family: self.u32("a family")?,
+                blob: self.usize("a keys blob")?,
+            })
+        } else {
+            None
+        };
         Ok(StoredFeatures {
             space,
             columns,
             blob,
             mbrs,
+            keys,
         })
     }
 
@@ -411,12 +439,14 @@ mod tests {
                         segment_frames: 16,
                         blob: 1,
                     }),
+                    keys: Some(StoredKeys { family: 7, blob: 4 }),
                 },
                 StoredFeatures {
                     space: "positions".into(),
                     columns: vec![column("Hips.x", 0, true, true)],
                     blob: 3,
                     mbrs: None,
+                    keys: None,
                 },
             ],
             curves: Some(0),
@@ -437,6 +467,13 @@ mod tests {
             ..doc
         };
         assert_eq!(decode(&encode(&bare).unwrap()).unwrap(), bare);
+        // Version 3 has no keys flag: its spaces read back without keys.
+        let mut v3 = sample();
+        v3.version = 3;
+        let bytes = encode(&v3).unwrap();
+        assert_eq!(bytes.len(), encode(&sample()).unwrap().len() - 2 - 8);
+        let back = decode(&bytes).unwrap();
+        assert!(back.features.iter().all(|f| f.keys.is_none()));
     }
 
     #[test]

@@ -3,10 +3,12 @@
 //! 1. The source is opened for writing, which takes its exclusive lock: compaction refuses to
 //!    run while another process holds the database, and no one can change it meanwhile.
 //! 2. The live state is copied into a scratch file beside the target
-//!    (`<target>.compact-tmp`) by [`mocapdb_storage::compact::copy_live`]: each motion's
-//!    record and blobs contiguous, in name order, the R-tree rebuilt by STR bulk load, free
-//!    pages and superseded versions left behind, and the edit history kept unless
-//!    `drop_history` (then `UNDO` has nothing to restore).
+//!    (`<target>.compact-tmp`) by [`mocapdb_storage::compact::copy_records`]: each motion's
+//!    record and blobs contiguous, in name order, free pages and superseded versions left
+//!    behind, and the edit history kept unless `drop_history` (then `UNDO` has nothing to
+//!    restore). Then every motion's summary is rewritten to name its moved blobs, records
+//!    written before index keys get theirs, and the R-tree is bulk-loaded from the keys
+//!    (`database::motion_index::rebuild`).
 //! 3. The scratch file is verified by the full checker ([`crate::maintenance::integrity::check_file`]),
 //!    and a few sample `MATCH` queries must give identical answers on both files.
 //! 4. Only then is the scratch file renamed over the target (the source itself unless an
@@ -22,7 +24,7 @@ use crate::maintenance::integrity::check_file;
 use crate::matching::Spec;
 use crate::model::motion::FrameRange;
 use crate::search::Found;
-use mocapdb_storage::compact::{CopyStats, copy_live};
+use mocapdb_storage::compact::{CopyStats, copy_records};
 use mocapdb_storage::{Database, TreeShape};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -114,7 +116,7 @@ pub fn compact_file(
         let dst = Database::create(&scratch)?;
         let keep =
             |name: &str| !(options.drop_history && crate::database::history::is_history(name));
-        copy_live(&src, &dst, keep, progress)?
+        copy_into(&src, dst, keep, progress)?
     };
     let result = verify(path, &src, &scratch, options);
     let (samples, free_after) = match result {
@@ -142,6 +144,30 @@ pub fn compact_file(
         copied,
         samples,
     })
+}
+
+/// Copies the live state of the motion database `src` into the empty database `dst`: every
+/// record `keep` accepts, with its blobs contiguous, each summary rewritten to name the moved
+/// blobs, and the R-tree rebuilt from the motions' keys (records written before keys get
+/// theirs). The storage copy alone would keep tree entries that name the old records.
+pub fn copy_into(
+    src: &Database,
+    dst: Database,
+    keep: impl Fn(&str) -> bool,
+    progress: impl FnMut(u64, u64),
+) -> Result<CopyStats> {
+    // A summary names its motion's blobs, which the copy moves: it is rewritten on the way
+    // (a damaged one is dropped; the rebuild writes it afresh).
+    let summary = |_: &str, bytes: &[u8], moved: &dyn Fn(u64) -> Option<u64>| {
+        crate::database::summary::Summary::decode(bytes)
+            .ok()
+            .flatten()
+            .and_then(|s| s.moved(moved))
+            .map_or_else(Vec::new, |s| s.encode())
+    };
+    let (mut stats, w) = copy_records(src, &dst, keep, summary, progress)?;
+    stats.rtree_entries = crate::database::motion_index::rebuild(&MotionDb::from_storage(dst), w)?;
+    Ok(stats)
 }
 
 fn scratch_path(target: &Path) -> PathBuf {

@@ -11,30 +11,98 @@
 //! suppress their neighbours as trivial matches. Because dropping only removes candidates, the
 //! scan's stopping rule stays exact.
 
+use super::rows::Rows;
 use super::{Measure, Query, Target, score_scale};
 use crate::matching::distance::lcss::{Accept, lcss_admitted};
-use crate::matching::distance::{Series, dtw, euclid, lcss};
+use crate::matching::distance::{dtw, euclid, lcss};
 use crate::matching::lower_bound::{QueryEnvelope, lb_kim};
+use std::sync::OnceLock;
 
 /// One negative clause, prepared for the targets of a search (same order as the targets).
-#[derive(Debug, Clone)]
+/// Both read a target's rows only when a candidate of that target is asked about, so a
+/// clause costs what the search reaches, not the database.
+#[derive(Debug)]
 pub enum Exclusion<'a> {
     /// Drop candidates scoring `<= within` on these columns alone.
     Area {
         /// The query clip on the excluded columns (unscaled: weight 1).
         query: Query,
         /// Each target's excluded columns, or `None` if it lacks them (then nothing is dropped).
-        targets: Vec<Option<&'a Series>>,
+        targets: Vec<Option<Rows<'a>>>,
         /// The threshold.
         within: f64,
     },
     /// Drop candidates overlapping a window that matches the negative clip.
-    Clip {
-        /// Per target, the sorted starts of windows of length `len` that match the clip.
-        starts: Vec<Vec<usize>>,
-        /// The negative clip's length P.
-        len: usize,
-    },
+    Clip(ClipExclusion<'a>),
+}
+
+/// `EXCLUDE <clip> WITHIN x` prepared for a search: the windows of a target that match the
+/// clip are found the first time one of its candidates is asked about, and kept.
+#[derive(Debug)]
+pub struct ClipExclusion<'a> {
+    neg: Query,
+    targets: Vec<Option<Rows<'a>>>,
+    measure: Measure,
+    within: f64,
+    env: QueryEnvelope,
+    accept: Option<Accept>,
+    starts: Vec<OnceLock<Vec<usize>>>,
+}
+
+impl<'a> ClipExclusion<'a> {
+    /// The clause for the negative clip `neg`, over each target's rows on the clip's columns
+    /// (`None` where a target lacks them: nothing of it is dropped).
+    pub fn new(
+        neg: Query,
+        targets: Vec<Option<Rows<'a>>>,
+        measure: Measure,
+        within: f64,
+    ) -> ClipExclusion<'a> {
+        let p = neg.series.frames();
+        let env = QueryEnvelope::new(neg.series.view(), p, radius(measure, p));
+        let accept = match measure {
+            Measure::Lcss(_, eps) => Some(Accept::of_values(neg.series.view(), eps)),
+            _ => None,
+        };
+        let starts = targets.iter().map(|_| OnceLock::new()).collect();
+        ClipExclusion {
+            neg,
+            targets,
+            measure,
+            within,
+            env,
+            accept,
+            starts,
+        }
+    }
+
+    /// The negative clip's length P.
+    pub fn len(&self) -> usize {
+        self.neg.series.frames()
+    }
+
+    /// True for an empty clip (nothing can match it).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The sorted starts of target `t`'s windows of length P that match the clip.
+    pub fn starts(&self, t: usize) -> &[usize] {
+        let Some(slot) = self.starts.get(t) else {
+            return &[];
+        };
+        slot.get_or_init(|| match self.targets.get(t).copied().flatten() {
+            Some(rows) => matches_in(
+                &self.neg,
+                rows,
+                self.measure,
+                self.within,
+                &self.env,
+                self.accept.as_ref(),
+            ),
+            None => Vec::new(),
+        })
+    }
 }
 
 /// The distance of `x` to `q` under `measure`, or infinity if it is certainly above
@@ -78,6 +146,9 @@ impl Exclusion<'_> {
                 let Some(series) = targets.get(t).copied().flatten() else {
                     return false;
                 };
+                if start + len > series.frames() {
+                    return false;
+                }
                 let n = query.series.frames();
                 let scale = score_scale(measure, n, query.weight_sum);
                 // Above this the score is certainly above `within`, whatever the rounding of
@@ -93,63 +164,73 @@ impl Exclusion<'_> {
                 );
                 d / scale <= *within
             }
-            Exclusion::Clip { starts, len: p } => {
+            Exclusion::Clip(clip) => {
+                let p = clip.len();
                 let need = p.div_ceil(2);
-                starts.get(t).is_some_and(|v| {
-                    // Windows V = [v, v+P) overlapping W = [start, start+len) by >= need.
-                    let lo = start.saturating_sub(*p);
-                    let first = v.partition_point(|&x| x < lo);
-                    v[first..]
-                        .iter()
-                        .take_while(|&&x| x < start + len)
-                        .any(|&x| {
-                            let overlap = (x + p).min(start + len).saturating_sub(x.max(start));
-                            overlap >= need
-                        })
-                })
+                let v = clip.starts(t);
+                // Windows V = [v, v+P) overlapping W = [start, start+len) by >= need.
+                let lo = start.saturating_sub(p);
+                let first = v.partition_point(|&x| x < lo);
+                v[first..]
+                    .iter()
+                    .take_while(|&&x| x < start + len)
+                    .any(|&x| {
+                        let overlap = (x + p).min(start + len).saturating_sub(x.max(start));
+                        overlap >= need
+                    })
             }
         }
     }
 }
 
 /// Every window of length P (the negative clip's length) of every target that scores
-/// `<= within` against the negative clip: the data of an [`Exclusion::Clip`]. LB_Kim and the
-/// query-envelope bound skip most windows before an exact distance.
+/// `<= within` against the negative clip, computed at once: what [`ClipExclusion::starts`]
+/// finds target by target. LB_Kim and the query-envelope bound skip most windows before an
+/// exact distance.
 pub fn clip_matches(
     neg: &Query,
     targets: &[Target<'_>],
     measure: Measure,
     within: f64,
 ) -> Vec<Vec<usize>> {
+    let clip = ClipExclusion::new(
+        neg.clone(),
+        targets.iter().map(|t| Some(t.series)).collect(),
+        measure,
+        within,
+    );
+    (0..targets.len())
+        .map(|t| clip.starts(t).to_vec())
+        .collect()
+}
+
+/// The starts of `rows`' windows of length P that score `<= within` against `neg`.
+fn matches_in(
+    neg: &Query,
+    rows: Rows<'_>,
+    measure: Measure,
+    within: f64,
+    env: &QueryEnvelope,
+    accept: Option<&Accept>,
+) -> Vec<usize> {
     let p = neg.series.frames();
     let r = radius(measure, p);
     let scale = score_scale(measure, p, neg.weight_sum);
     let limit = within * scale;
-    let env = QueryEnvelope::new(neg.series.view(), p, r);
-    // Built once: every window of every target is compared with the clip.
-    let accept = match measure {
-        Measure::Lcss(_, eps) => Some(Accept::of_values(neg.series.view(), eps)),
-        _ => None,
-    };
-    targets
-        .iter()
-        .map(|t| {
-            let frames = t.series.frames();
-            if frames < p || t.series.width() != neg.series.width {
-                return Vec::new();
+    let frames = rows.frames();
+    if frames < p || rows.width() != neg.series.width {
+        return Vec::new();
+    }
+    (0..=frames - p)
+        .filter(|&s| {
+            let x = rows.window(s, p);
+            if !matches!(measure, Measure::Lcss(..)) {
+                let cut = (limit / (1.0 - 1e-5)).powi(2);
+                if lb_kim(neg.series.view(), x) > cut || env.lb(x, cut) > cut {
+                    return false;
+                }
             }
-            (0..=frames - p)
-                .filter(|&s| {
-                    let x = t.series.window(s, p);
-                    if !matches!(measure, Measure::Lcss(..)) {
-                        let cut = (limit / (1.0 - 1e-5)).powi(2);
-                        if lb_kim(neg.series.view(), x) > cut || env.lb(x, cut) > cut {
-                            return false;
-                        }
-                    }
-                    distance(neg, x, measure, r, limit * (1.0 + 1e-9), accept.as_ref()) <= limit
-                })
-                .collect()
+            distance(neg, x, measure, r, limit * (1.0 + 1e-9), accept) <= limit
         })
         .collect()
 }

@@ -29,7 +29,7 @@
 //! adds, and it cannot dismiss a true match.
 
 use super::exclude::Exclusion;
-use super::scan::{Ctx, Expand, GROUP, Item, STARTS, SUPER, deflate, run};
+use super::scan::{Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::matching::distance::max_f32;
 use crate::matching::lower_bound::{gap, lb_kim};
@@ -156,24 +156,107 @@ fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
     sum
 }
 
+/// Where the index plan finds each target's segment MBRs, asked the first time a target's
+/// superblock is bounded: a search over a database reads a motion's MBRs only when the
+/// R-tree (or the linear pass) reaches it.
+pub trait SegmentSource: Sync {
+    /// The segment length of every target's MBRs.
+    fn segment_frames(&self) -> usize;
+    /// Target `t`'s MBRs of its series' columns, or `None` to have them built from the
+    /// series (a target whose record stores none).
+    fn segments(&self, t: usize) -> Option<&Segments>;
+}
+
+/// MBRs held in a slice, one entry per target (missing entries are built).
+struct SliceSegments<'a> {
+    m: usize,
+    segments: &'a [Option<&'a Segments>],
+}
+
+impl SegmentSource for SliceSegments<'_> {
+    fn segment_frames(&self) -> usize {
+        self.m
+    }
+
+    fn segments(&self, t: usize) -> Option<&Segments> {
+        self.segments.get(t).copied().flatten()
+    }
+}
+
+/// The index plan's top level for the targets it covers: a tree (the storage R-tree) whose
+/// leaves stand for superblocks, traversed best-first inside the plan's own queue, so only
+/// the superblocks whose tree bound can still beat the k-th match are ever bounded. Targets
+/// it does not cover get the linear pass: every superblock bounded up front.
+pub(crate) trait TopLevel: Sync {
+    /// True if target `t`'s superblocks come from the tree.
+    fn covers(&self, t: usize) -> bool;
+    /// The items the search starts from ([`NODE`] items for the tree's roots).
+    fn roots(&self) -> Vec<Item>;
+    /// The children of a popped [`NODE`] item, each bounded: [`NODE`] items for branches,
+    /// [`LEAF`] items (target, superblock start) for superblocks. Every bound is a lower
+    /// bound of every window below it, and at least the parent's.
+    fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
+}
+
 /// The per-search state of the index plan.
 struct Groups<'a> {
     m: usize,
     blocks: Blocks,
-    /// Per target: its segments (their hulls are cached on them).
-    hulls: Vec<&'a Segments>,
+    /// Per target: its MBRs (their hulls are cached on them).
+    source: &'a dyn SegmentSource,
+    /// MBRs built from the series, for targets the source has none for (or of another
+    /// shape).
+    built: Vec<std::sync::OnceLock<Segments>>,
+    top: Option<&'a dyn TopLevel>,
     targets: &'a [Target<'a>],
 }
 
 impl Groups<'_> {
+    /// Target `t`'s MBRs: the source's if they fit its series, else built from the series.
+    fn segs(&self, t: usize) -> &Segments {
+        let series = self.targets[t].series;
+        match self.source.segments(t) {
+            Some(s)
+                if s.width() == series.width()
+                    && s.frames() == series.frames()
+                    && s.segment_frames() == self.m =>
+            {
+                s
+            }
+            _ => self.built[t].get_or_init(|| Segments::of_series(series.whole(), self.m)),
+        }
+    }
+
     /// The bound of group `g` of target `t`, in distance units.
     fn bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
-        self.bound_from(ctx, self.hulls[t].pair_hulls(), g)
+        self.bound_from(ctx, self.segs(t).pair_hulls(), g)
     }
 
     /// The bound of superblock `h` (groups `[h G, (h + 1) G)`) of target `t`.
     fn super_bound(&self, ctx: &Ctx<'_>, t: usize, h: usize) -> f64 {
-        self.bound_from(ctx, self.hulls[t].wide_hulls(), h * SUPER_SEGMENTS)
+        self.bound_from(ctx, self.segs(t).wide_hulls(), h * SUPER_SEGMENTS)
+    }
+
+    /// A superblock reached through the tree, bounded in full: the [`SUPER`] item of its
+    /// windows, or nothing if it holds no window start or its bound passes `WITHIN`.
+    fn leaf(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
+        let t = it.target as usize;
+        let h = it.start as usize / (self.m * SUPER_SEGMENTS);
+        let supers = self
+            .group_count(t, *ctx.lens.start())
+            .div_ceil(SUPER_SEGMENTS);
+        if h >= supers {
+            return Vec::new();
+        }
+        let lb = self.super_bound(ctx, t, h).max(it.lb);
+        if lb > ctx.within_d {
+            return Vec::new();
+        }
+        vec![Item {
+            lb,
+            stage: SUPER,
+            ..*it
+        }]
     }
 
     /// Groups of target `t`.
@@ -231,7 +314,7 @@ impl Groups<'_> {
     /// deflation): like the group bound, but each block split where the window crosses a
     /// segment boundary, so every sub-block faces one segment's MBR instead of two.
     fn window_bound(&self, t: usize, s: usize) -> f64 {
-        let seg = self.hulls[t];
+        let seg = self.segs(t);
         let (g, last) = (s / self.m, seg.count() - 1);
         let mut sum = 0.0;
         for p in &self.blocks.phases[s % self.m] {
@@ -256,6 +339,12 @@ impl Groups<'_> {
 impl Expand for Groups<'_> {
     fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
         let t = it.target as usize;
+        match (it.stage, self.top) {
+            (NODE, Some(top)) => return top.expand(ctx, it),
+            (NODE, None) => return Vec::new(),
+            (LEAF, _) => return self.leaf(ctx, it),
+            _ => {}
+        }
         if it.stage == SUPER {
             let h = it.start as usize / (self.m * SUPER_SEGMENTS);
             let count = self.group_count(t, *ctx.lens.start());
@@ -409,10 +498,6 @@ pub fn index_top_k_excluding(
     spec: &Spec,
     exclusions: &[Exclusion<'_>],
 ) -> (Vec<Match>, Stats) {
-    let mut stats = Stats::default();
-    let Some(ctx) = Ctx::new(query, targets, spec, false) else {
-        return (Vec::new(), stats);
-    };
     let m = segments
         .iter()
         .flatten()
@@ -420,36 +505,39 @@ pub fn index_top_k_excluding(
         .map_or(crate::matching::segment::DEFAULT_SEGMENT_FRAMES, |s| {
             s.segment_frames()
         });
-    let rebuilt: Vec<Option<Segments>> = targets
-        .par_iter()
-        .enumerate()
-        .map(|(i, t)| match segments.get(i).copied().flatten() {
-            Some(s)
-                if s.width() == t.series.width()
-                    && s.frames() == t.series.frames()
-                    && s.segment_frames() == m =>
-            {
-                None
-            }
-            _ => Some(Segments::of_series(t.series.whole(), m)),
-        })
-        .collect();
-    let hulls: Vec<&Segments> = rebuilt
-        .iter()
-        .enumerate()
-        .filter_map(|(i, r)| r.as_ref().or(segments.get(i).copied().flatten()))
-        .collect();
-    // Build the cached hulls in parallel, not inside the first bounds.
-    hulls.par_iter().for_each(|s| {
-        s.wide_hulls();
-    });
+    let source = SliceSegments { m, segments };
+    index_plan(query, targets, &source, None, spec, exclusions, None)
+}
+
+/// The index plan over MBRs from `source`, with the superblocks of the targets `top` covers
+/// found through it (the others by the linear pass). `failure`: the slot lazily read data
+/// reports errors to; the search stops at its next step once it is set.
+pub(crate) fn index_plan(
+    query: &Query,
+    targets: &[Target<'_>],
+    source: &dyn SegmentSource,
+    top: Option<&dyn TopLevel>,
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+    failure: Option<&super::rows::Failure>,
+) -> (Vec<Match>, Stats) {
+    let mut stats = Stats::default();
+    let Some(mut ctx) = Ctx::new(query, targets, spec, false) else {
+        return (Vec::new(), stats);
+    };
+    ctx.failure = failure;
+    let m = source.segment_frames().max(1);
     let Some(blocks) = Blocks::new(&ctx, m) else {
         return (Vec::new(), stats);
     };
     let groups = Groups {
         m,
         blocks,
-        hulls,
+        source,
+        built: (0..targets.len())
+            .map(|_| std::sync::OnceLock::new())
+            .collect(),
+        top,
         targets,
     };
     let first = *ctx.lens.start();
@@ -462,7 +550,13 @@ pub fn index_top_k_excluding(
             stats.candidates += window_count(frames, l, targets[t].exclude);
         }
     }
-    let items: Vec<Item> = live
+    // The linear pass: every superblock of every target the tree does not cover.
+    let linear: Vec<usize> = live
+        .iter()
+        .copied()
+        .filter(|&t| top.is_none_or(|tl| !tl.covers(t)))
+        .collect();
+    let mut items: Vec<Item> = linear
         .par_iter()
         .flat_map_iter(|&t| {
             let supers = groups.group_count(t, first).div_ceil(SUPER_SEGMENTS);
@@ -480,6 +574,13 @@ pub fn index_top_k_excluding(
             })
         })
         .collect();
+    stats.supers += linear
+        .iter()
+        .map(|&t| groups.group_count(t, first).div_ceil(SUPER_SEGMENTS) as u64)
+        .sum::<u64>();
+    if let Some(tl) = top {
+        items.extend(tl.roots());
+    }
     stats.groups = live
         .iter()
         .map(|&t| groups.group_count(t, first) as u64)

@@ -26,8 +26,10 @@ pub mod cluster;
 pub mod distance;
 pub mod exclude;
 pub mod index;
+pub mod index_keys;
 pub mod lower_bound;
 pub mod prepare;
+pub mod projection;
 pub mod rows;
 pub mod scan;
 pub mod segment;
@@ -156,6 +158,15 @@ pub struct Stats {
     pub groups: u64,
     /// Window groups whose windows the index plan had to visit.
     pub expanded: u64,
+    /// Superblocks the index plan bounded in full (the linear pass's, and those reached
+    /// through the R-tree).
+    pub supers: u64,
+    /// R-tree nodes read.
+    pub nodes: u64,
+    /// R-tree entries that passed their node's bound (branches and superblock keys queued).
+    pub tree_entries: u64,
+    /// Superblocks reached through the R-tree (their keys popped).
+    pub leaves: u64,
 }
 
 impl Stats {

@@ -17,9 +17,11 @@
 //! built once on first use. Chunks are computed with the same products as a whole copy
 //! (`motion::interleave`), so every kernel sees the same bits either way.
 
+use crate::error::Error;
 use crate::matching::distance::{Series, View};
 use crate::model::motion::interleave;
-use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Frames per chunk. Rows built per query as a share of whole copies, DTW 10%, 50 queries
 /// (`MOCAPDB_BENCH_CHUNKS=256,512,1024,2048`, design 9.7): W-real 72.1%, 60.5%, 59.2% and 59.2%
@@ -88,21 +90,81 @@ impl<'a> Rows<'a> {
     }
 }
 
-/// Column-major values that stay where they are (a map, usually).
+/// Column-major values that stay where they are (a map, usually): every column, each
+/// `frames` long, one after another.
 pub trait ColumnValues: Send + Sync + std::fmt::Debug {
-    /// Every column, each `frames` long, one after another.
-    fn values(&self) -> &[f32];
+    /// The number of values.
+    fn len(&self) -> usize;
+    /// True if there is no value.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Values `[at, at + n)`. Reading may fail (a page of a file whose checksum does not
+    /// match); the rows that needed them then report it through their [`Failure`].
+    fn read(&self, at: usize, n: usize) -> Result<&[f32], Error>;
 }
 
 impl ColumnValues for Vec<f32> {
-    fn values(&self) -> &[f32] {
-        self
+    fn len(&self) -> usize {
+        self.as_slice().len()
+    }
+
+    fn read(&self, at: usize, n: usize) -> Result<&[f32], Error> {
+        at.checked_add(n)
+            .and_then(|end| self.get(at..end))
+            .ok_or_else(|| Error::Request(format!("values {at}+{n} of {}", self.as_slice().len())))
     }
 }
 
 impl ColumnValues for mocapdb_storage::MappedF32 {
-    fn values(&self) -> &[f32] {
-        mocapdb_storage::MappedF32::values(self)
+    fn len(&self) -> usize {
+        self.values().len()
+    }
+
+    fn read(&self, at: usize, n: usize) -> Result<&[f32], Error> {
+        at.checked_add(n)
+            .and_then(|end| self.values().get(at..end))
+            .ok_or_else(|| Error::Request(format!("values {at}+{n} of {}", self.values().len())))
+    }
+}
+
+impl ColumnValues for mocapdb_storage::LazyF32 {
+    fn len(&self) -> usize {
+        mocapdb_storage::LazyF32::len(self)
+    }
+
+    fn read(&self, at: usize, n: usize) -> Result<&[f32], Error> {
+        Ok(mocapdb_storage::LazyF32::read(self, at, n)?)
+    }
+}
+
+/// The first error any lazily read data of a search met. Rows that fail to read hand out
+/// NaN rows instead (the kernels have no error path) and record the error here; the search
+/// stops at its next step and returns the error, never an answer built on those rows.
+#[derive(Debug, Default)]
+pub struct Failure {
+    set: AtomicBool,
+    first: Mutex<Option<Error>>,
+}
+
+impl Failure {
+    /// Records `e` (the first error is kept).
+    pub fn fail(&self, e: Error) {
+        let mut first = self.first.lock().unwrap_or_else(|p| p.into_inner());
+        if first.is_none() {
+            *first = Some(e);
+        }
+        self.set.store(true, Ordering::Release);
+    }
+
+    /// True once something failed.
+    pub fn is_set(&self) -> bool {
+        self.set.load(Ordering::Acquire)
+    }
+
+    /// The first error, taken out (`None` if nothing failed, or if it was taken already).
+    pub fn take(&self) -> Option<Error> {
+        self.first.lock().unwrap_or_else(|p| p.into_inner()).take()
     }
 }
 
@@ -111,6 +173,7 @@ impl ColumnValues for mocapdb_storage::MappedF32 {
 #[derive(Debug)]
 pub struct ChunkedRows {
     values: Box<dyn ColumnValues>,
+    failure: Arc<Failure>,
     chunk: usize,
     overlap: usize,
     frames: usize,
@@ -143,7 +206,7 @@ impl ChunkedRows {
         overlap: usize,
     ) -> Option<ChunkedRows> {
         let chunk = chunk.max(1);
-        let have = values.values().len();
+        let have = values.len();
         let fits = cols.iter().all(|&c| {
             c.checked_add(1)
                 .and_then(|e| e.checked_mul(frames))
@@ -157,6 +220,7 @@ impl ChunkedRows {
             .collect();
         Some(ChunkedRows {
             values,
+            failure: Arc::default(),
             chunk,
             overlap,
             frames,
@@ -165,6 +229,18 @@ impl ChunkedRows {
             chunks,
             whole: OnceLock::new(),
         })
+    }
+
+    /// Reports read errors to `slot` (shared by the rows of one search) instead of a slot of
+    /// their own.
+    pub fn reporting_to(mut self, slot: Arc<Failure>) -> ChunkedRows {
+        self.failure = slot;
+        self
+    }
+
+    /// The slot read errors go to.
+    pub fn failure(&self) -> &Arc<Failure> {
+        &self.failure
     }
 
     /// Frames `[start, start + len)`.
@@ -191,16 +267,21 @@ impl ChunkedRows {
             .get_or_init(|| Series::new(self.cols.len(), self.build(0, self.frames)))
     }
 
-    /// Frame-major rows of frames `[a, b)`.
+    /// Frame-major rows of frames `[a, b)`, NaN if a column fails to read (see [`Failure`]).
     fn build(&self, a: usize, b: usize) -> Vec<f32> {
-        let v = self.values.values();
-        let columns: Vec<(&[f32], f32)> = self
+        let columns: Result<Vec<(&[f32], f32)>, Error> = self
             .cols
             .iter()
             .zip(&self.scales)
-            .map(|(&c, &s)| (&v[c * self.frames + a..c * self.frames + b], s))
+            .map(|(&c, &s)| Ok((self.values.read(c * self.frames + a, b - a)?, s)))
             .collect();
-        interleave(b - a, &columns)
+        match columns {
+            Ok(columns) => interleave(b - a, &columns),
+            Err(e) => {
+                self.failure.fail(e);
+                vec![f32::NAN; (b - a) * self.cols.len()]
+            }
+        }
     }
 
     /// Bytes of rows built so far (chunks and the whole series).

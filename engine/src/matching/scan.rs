@@ -94,6 +94,8 @@ pub(crate) struct Ctx<'a> {
     /// LCSS: the values matching the query's, and per window length the envelope widened
     /// by epsilon (see `distance::lcss::Accept`).
     lcss: Option<(Accept, Vec<Accept>)>,
+    /// Where lazily read rows report a read error: the search stops once it is set.
+    pub(crate) failure: Option<&'a super::rows::Failure>,
 }
 
 impl<'a> Ctx<'a> {
@@ -161,6 +163,7 @@ impl<'a> Ctx<'a> {
             series_env,
             local_rows: !series_envelopes,
             lcss,
+            failure: None,
         })
     }
 
@@ -182,7 +185,8 @@ impl<'a> Ctx<'a> {
         let passes: usize = batch
             .iter()
             .map(|it| match it.stage {
-                SUPER | STARTS => 1,
+                NODE => 0,
+                SUPER | STARTS | LEAF => 1,
                 GROUP => 4,
                 0 if !matches!(self.spec.measure, Measure::Euclid) => 2,
                 _ => 2 * dtw,
@@ -391,6 +395,12 @@ const REVERSED: u8 = 5;
 /// The stage of an item standing for every window length at one start (index plan, more
 /// than one length: `STRETCH`).
 pub(crate) const STARTS: u8 = 6;
+/// The stage of an item standing for a node of the index plan's top level (the R-tree):
+/// `target` and `start` hold its page, `len` its level.
+pub(crate) const NODE: u8 = 7;
+/// The stage of a superblock reached through the top level, bounded by its key only: the
+/// full superblock bound is computed when it is popped.
+pub(crate) const LEAF: u8 = 8;
 
 /// The least work, in half passes of `n x width` cell costs, that a batch must hold to run on
 /// the thread pool (see `Ctx::worth_parallel`). W-1M DTW at 2 threads, medians of 50 queries
@@ -428,6 +438,9 @@ pub(crate) fn run(
         }
     };
     while let Some(&top) = heap.peek() {
+        if ctx.failure.is_some_and(|f| f.is_set()) {
+            break;
+        }
         let t_cur = kth(&accepted);
         if top.lb > t_cur || top.lb > within_d {
             break;
@@ -463,7 +476,7 @@ pub(crate) fn run(
         }
         let tau = t_cur.min(within_d);
         let step = |it: &Item| match (it.stage, groups) {
-            (GROUP | SUPER | STARTS, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+            (GROUP | SUPER | STARTS | NODE | LEAF, Some(g)) => Step::Expanded(g.expand(ctx, it)),
             (0, _) if !matches!(spec.measure, Measure::Euclid) => {
                 Step::Refined(ctx.refine(it, tau), 1)
             }
@@ -481,10 +494,21 @@ pub(crate) fn run(
         for (mut it, step) in batch.into_iter().zip(work) {
             match step {
                 Step::Expanded(windows) => {
-                    if it.stage == GROUP {
-                        stats.expanded += 1;
+                    match it.stage {
+                        GROUP => stats.expanded += 1,
+                        NODE => {
+                            stats.nodes += 1;
+                            stats.tree_entries += windows.len() as u64;
+                        }
+                        LEAF => {
+                            stats.leaves += 1;
+                            stats.supers += 1;
+                        }
+                        _ => {}
                     }
-                    if !matches!(spec.measure, Measure::Lcss(..)) || it.stage == SUPER {
+                    let bounds = !matches!(spec.measure, Measure::Lcss(..))
+                        || matches!(it.stage, SUPER | LEAF);
+                    if bounds && it.stage != NODE {
                         stats.lower_bounds += windows.len() as u64;
                     }
                     heap.extend(windows.into_iter().filter(|w| w.lb <= within_d));

@@ -2,21 +2,21 @@
 //! measure and every other clause of a `MATCH`; [`MotionDb::run`] resolves them against the
 //! catalog, builds each motion's series (and MBRs for the index plan), and runs the plan.
 
+pub(crate) mod listing;
 pub mod planner;
+pub(crate) mod rtree;
+pub(crate) mod targets;
 
-use crate::database::{Decoded, MotionDb, SpaceView, bad, features_of, motion_of};
+use crate::database::{MotionDb, features_of, motion_of};
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
-use crate::matching::distance::Series;
-use crate::matching::exclude::{Exclusion, clip_matches};
-use crate::matching::prepare::{
-    Selection, WeightSpec, query, resolve_weights, select, series, weighted_series,
-};
-use crate::matching::rows::{ChunkedRows, Rows};
-use crate::matching::segment::Segments;
+use crate::matching::exclude::{ClipExclusion, Exclusion};
+use crate::matching::prepare::{Selection, WeightSpec, query, resolve_weights, select};
 use crate::matching::{Match, Query, Spec, Stats, Target};
 use crate::model::motion::{FrameRange, Motion};
+use crate::search::listing::Listing;
+use crate::search::targets::TargetSet;
 
 /// Which plan runs a search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -147,7 +147,8 @@ impl MotionDb {
     /// with `weights`, over every motion of the database, by the planner's choice of plan.
     ///
     /// ```
-    /// use mocapdb::database::{MotionDb, Plan};
+    /// use mocapdb::database::MotionDb;
+    /// use mocapdb::search::Plan;
     /// use mocapdb::matching::{Spec, prepare::WeightSpec};
     /// use mocapdb::{FeatureSpace, FrameRange, synthetic};
     ///
@@ -198,12 +199,18 @@ impl MotionDb {
     }
 
     /// Runs a full request: scope, negative clauses and clustering included.
+    ///
+    /// One read snapshot serves the whole search. The motions in scope are listed from the
+    /// catalog's summaries; a motion's values and MBRs are opened only when the plan reaches
+    /// it (docs/design.md 9.10), so a query costs what the index cannot prune.
     pub fn run(&self, req: &Request) -> Result<SearchResult> {
-        let (motion, features, own) = self.clip_motion(&req.clip)?;
+        let r = std::sync::Arc::new(self.storage().begin_read());
+        let listing = self.listing(&r)?;
+        let (motion, features, own) = self.clip_motion(&r, &req.clip)?;
         let matrix = features.get(req.space);
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
         let q = query(matrix, req.range, &sel)?;
-        let (plan, _) = self.choose_plan(req)?;
+        let (plan, _) = self.choose_plan_in(&r, &listing, req)?;
         // Every selection the search compares: the query's, then each EXCLUDE's.
         let mut sels = vec![sel];
         let mut area_queries = Vec::new();
@@ -218,70 +225,111 @@ impl MotionDb {
         }
         let mut negatives = Vec::new();
         for neg in &req.exclude_clips {
-            let (m, f, _) = self.clip_motion(&ClipSource::Stored(neg.motion.clone()))?;
+            let (m, f, _) = self.clip_motion(&r, &ClipSource::Stored(neg.motion.clone()))?;
             let x = f.get(req.space);
             let s = select(x, &resolve_weights(&m, x, &neg.weights)?)?;
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
         }
-        let (owned, skipped) = self.cached_candidates(req, &sels, plan == Plan::Index)?;
-        let exclude = |c: &Candidate| (Some(&c.name) == own.as_ref()).then_some(req.range);
+        let set = self.cached_targets(&r, &listing, req, &sels)?;
+        let result = self.run_on(
+            &set,
+            req,
+            &q,
+            matrix,
+            &motion,
+            own,
+            &sels,
+            plan,
+            area_queries,
+            negatives,
+        );
+        if set.failure.is_set() {
+            // Nothing built on a failed read is kept for the next search.
+            self.scratch.put(TARGETS, std::sync::Arc::new(()));
+            return Err(set
+                .failure
+                .take()
+                .unwrap_or_else(|| Error::Request("a read failed during the search".into())));
+        }
+        result
+    }
+
+    /// The plan over a target set, and the answer assembled.
+    #[allow(clippy::too_many_arguments)]
+    fn run_on(
+        &self,
+        set: &TargetSet,
+        req: &Request,
+        q: &Query,
+        matrix: &crate::features::FeatureMatrix,
+        motion: &Motion,
+        own: Option<String>,
+        sels: &[Selection],
+        plan: Plan,
+        area_queries: Vec<(Query, f64)>,
+        negatives: Vec<(Query, f64)>,
+    ) -> Result<SearchResult> {
+        let owned = &set.targets;
         let targets: Vec<Target<'_>> = owned
             .iter()
             .map(|c| Target {
                 name: &c.name,
-                series: c.series.rows(),
-                exclude: exclude(c),
+                series: c.rows.rows(),
+                exclude: (Some(&c.name) == own.as_ref()).then_some(req.range),
             })
             .collect();
+        let extra = |k: usize| -> Vec<Option<crate::matching::rows::Rows<'_>>> {
+            owned
+                .iter()
+                .map(|c| c.extra[k].as_ref().map(|x| x.rows()))
+                .collect()
+        };
         let mut exclusions = Vec::new();
         for (k, (aq, within)) in area_queries.into_iter().enumerate() {
             exclusions.push(Exclusion::Area {
                 query: aq,
-                targets: owned.iter().map(|c| c.extra[k].as_ref()).collect(),
+                targets: extra(k),
                 within,
             });
         }
         let first_neg = req.exclude_areas.len();
-        for (k, (nq, within)) in negatives.iter().enumerate() {
-            let series: Vec<Series> = owned
-                .iter()
-                .map(|c| {
-                    c.extra[first_neg + k]
-                        .clone()
-                        .unwrap_or(Series::new(0, Vec::new()))
-                })
-                .collect();
-            let neg_targets: Vec<Target<'_>> = owned
-                .iter()
-                .zip(&series)
-                .map(|(c, s)| Target {
-                    name: &c.name,
-                    series: s.into(),
-                    exclude: None,
-                })
-                .collect();
-            exclusions.push(Exclusion::Clip {
-                starts: clip_matches(nq, &neg_targets, req.spec.measure, *within),
-                len: nq.series.frames(),
-            });
+        for (k, (nq, within)) in negatives.into_iter().enumerate() {
+            exclusions.push(Exclusion::Clip(ClipExclusion::new(
+                nq,
+                extra(first_neg + k),
+                req.spec.measure,
+                within,
+            )));
         }
-        let (found, stats) = run_plan(&q, &targets, &owned, &req.spec, plan, &exclusions);
-        let parts_of = part_columns(&motion, &sels[0]);
+        let (found, stats) = if plan == Plan::Index {
+            let top = rtree::TreeTop::new(set, matrix, req.range, &sels[0], &req.spec, req.space);
+            let top = top
+                .as_ref()
+                .map(|t| t as &dyn crate::matching::index::TopLevel);
+            crate::matching::index::index_plan(
+                q,
+                &targets,
+                set,
+                top,
+                &req.spec,
+                &exclusions,
+                Some(&set.failure),
+            )
+        } else {
+            crate::matching::scan::scan_top_k_excluding(q, &targets, &req.spec, &exclusions)
+        };
+        if set.failure.is_set() {
+            return Err(Error::Request("a read failed during the search".into()));
+        }
+        let parts_of = part_columns(motion, &sels[0]);
         let joints_of = joint_columns(&sels[0]);
         let clusters = req
             .cluster
             .filter(|_| !found.is_empty())
-            .map(|c| cluster_matches(&q, &targets, &found, req.spec.measure, c));
+            .map(|c| cluster_matches(q, &targets, &found, req.spec.measure, c));
         let split = |m: &Match, groups: &[(String, Vec<usize>)]| {
-            split_by_part(
-                &q,
-                &targets[m.target],
-                m,
-                &req.spec,
-                groups,
-                &sels[0].scales,
-            )
+            split_by_part(q, &targets[m.target], m, &req.spec, groups, &sels[0].scales)
         };
         let matches = found
             .iter()
@@ -302,17 +350,21 @@ impl MotionDb {
         Ok(SearchResult {
             matches,
             stats,
-            skipped,
+            skipped: set.skipped,
             searched: owned.len(),
             plan,
         })
     }
 
-    /// The clip's motion and features, and its name if it is stored.
-    fn clip_motion(&self, clip: &ClipSource) -> Result<(Motion, MotionFeatures, Option<String>)> {
+    /// The clip's motion and features (as of snapshot `r`), and its name if it is stored.
+    fn clip_motion(
+        &self,
+        r: &mocapdb_storage::ReadTxn,
+        clip: &ClipSource,
+    ) -> Result<(Motion, MotionFeatures, Option<String>)> {
         match clip {
             ClipSource::Stored(name) => {
-                let Some((r, rec, doc)) = self.record(name)? else {
+                let Some((rec, doc)) = crate::database::record_in(r, name)? else {
                     return Err(Error::UnknownName {
                         kind: "motion",
                         name: name.clone(),
@@ -322,8 +374,8 @@ impl MotionDb {
                         ),
                     });
                 };
-                let motion = motion_of(name, &r, &rec, &doc)?;
-                let features = features_of(name, &r, &rec, &doc, &motion)?;
+                let motion = motion_of(name, r, &rec, &doc)?;
+                let features = features_of(name, r, &rec, &doc, &motion)?;
                 Ok((motion, features, Some(name.clone())))
             }
             ClipSource::External(m) => Ok(((**m).clone(), MotionFeatures::compute(m), None)),
@@ -334,28 +386,28 @@ impl MotionDb {
     /// and for the index plan only the chunks its searches have read so far), and what
     /// whole copies of the same rows would take.
     pub fn search_cache_bytes(&self) -> CacheBytes {
-        let cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
-        let all = cache.as_ref().map_or(&[][..], |c| &c.candidates[..]);
+        let Some(c) = self.scratch.get::<Cached>(TARGETS) else {
+            return CacheBytes { held: 0, whole: 0 };
+        };
+        let all = &c.set.targets;
         CacheBytes {
-            held: all.iter().map(|c| c.series.bytes()).sum(),
-            whole: all.iter().map(|c| c.series.whole_bytes()).sum(),
+            held: all.iter().map(|c| c.rows.bytes()).sum(),
+            whole: all.iter().map(|c| c.rows.whole_bytes()).sum(),
         }
     }
 
-    /// [`MotionDb::candidates`] through the one-entry cache (searches without EXCLUDE only:
-    /// their candidates carry just the query's selection).
-    fn cached_candidates(
+    /// [`MotionDb::target_set`] through the scratch cache (searches without EXCLUDE only:
+    /// their targets carry just the query's selection). The cached set keeps the rows and
+    /// MBRs its searches opened, so a repeated query reads nothing again.
+    fn cached_targets(
         &self,
+        r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
+        listing: &Listing,
         req: &Request,
         sels: &[Selection],
-        with_mbrs: bool,
-    ) -> Result<(std::sync::Arc<Vec<Candidate>>, usize)> {
-        // One snapshot for the whole search: every motion is read as of the same commit,
-        // and the cache key names that commit.
-        let r = std::sync::Arc::new(self.storage().begin_read());
+    ) -> Result<std::sync::Arc<TargetSet>> {
         if sels.len() > 1 {
-            let (c, s) = self.candidates(&r, req, sels, with_mbrs)?;
-            return Ok((std::sync::Arc::new(c), s));
+            return Ok(std::sync::Arc::new(self.target_set(r, listing, req, sels)?));
         }
         let key = CacheKey {
             txn: r.meta().txn_id,
@@ -363,148 +415,34 @@ impl MotionDb {
             names: sels[0].names.clone(),
             scales: sels[0].scales.clone(),
             scope: req.scope.clone(),
-            with_mbrs,
         };
-        let lock = || self.cache.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(c) = lock().as_ref().filter(|c| c.key == key) {
-            return Ok((c.candidates.clone(), c.skipped));
+        if let Some(c) = self.scratch.get::<Cached>(TARGETS).filter(|c| c.key == key) {
+            return Ok(c.set.clone());
         }
-        // Built unlocked (the build runs on the thread pool; see `MotionDb::decoded`).
-        let (c, skipped) = self.candidates(&r, req, sels, with_mbrs)?;
-        let candidates = std::sync::Arc::new(c);
-        *lock() = Some(Cached {
-            key,
-            candidates: candidates.clone(),
-            skipped,
-        });
-        Ok((candidates, skipped))
-    }
-
-    /// Every motion in scope with its series on each selection (the first one required), its
-    /// MBRs on the first (for the index plan), and the count of motions lacking a column.
-    fn candidates(
-        &self,
-        r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
-        req: &Request,
-        sels: &[Selection],
-        with_mbrs: bool,
-    ) -> Result<(Vec<Candidate>, usize)> {
-        use rayon::prelude::*;
-        let decoded = self.decoded(r, |n| req.in_scope(n))?;
-        // Motion by motion in parallel: verifying the blobs and scaling the MBRs is most of
-        // what a cold query does besides decoding.
-        let built: Vec<Option<Candidate>> = decoded
-            .into_par_iter()
-            .map(|(other, d)| candidate(r, other, &d, req.space, sels, with_mbrs))
-            .collect::<Result<Vec<_>>>()?;
-        let skipped = built.iter().filter(|c| c.is_none()).count();
-        let out: Vec<Candidate> = built.into_iter().flatten().collect();
-        if let Some(scope) = &req.scope
-            && out.is_empty()
-            && skipped == 0
-        {
-            return Err(Error::UnknownName {
-                kind: "motion or glob",
-                name: scope.join(", "),
-                suggestion: scope.first().and_then(|s| {
-                    crate::features::body_parts::nearest(s, self.names().unwrap_or_default())
-                }),
-            });
-        }
-        Ok((out, skipped))
+        let set = std::sync::Arc::new(self.target_set(r, listing, req, sels)?);
+        self.scratch.put(
+            TARGETS,
+            std::sync::Arc::new(Cached {
+                key,
+                set: set.clone(),
+            }),
+        );
+        Ok(set)
     }
 }
 
-/// One motion's part in a search, `Ok(None)` if it lacks a column the first selection
-/// weights (skipped and counted). A stored space is read in
-/// place: the columns are resolved from the record before any blob is read. With MBRs (the
-/// index plan) the values stay on the map, weighted chunk by chunk as the plan reads them;
-/// otherwise the selected columns are copied, weighted, once. The MBRs of the selected
-/// columns are always copied (scaled).
-fn candidate(
-    r: &std::sync::Arc<mocapdb_storage::ReadTxn>,
-    other: String,
-    decoded: &Decoded,
-    space: FeatureSpace,
-    sels: &[Selection],
-    with_mbrs: bool,
-) -> Result<Option<Candidate>> {
-    let (rec, doc) = (&decoded.0, &decoded.1);
-    let Some(view) = SpaceView::of(&other, r, rec, doc, space) else {
-        // `angles`, or a record without this space: derive it from the motion, unless a
-        // selected column names a joint the skeleton lacks (another skeleton: skipped
-        // without running forward kinematics over it).
-        if !sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
-            return Ok(None);
-        }
-        let motion = motion_of(&other, r, rec, doc)?;
-        let matrix = features_of(&other, r, rec, doc, &motion)?.take(space);
-        let Some(main) = series(&matrix, &sels[0]) else {
-            return Ok(None);
-        };
-        let extra = sels[1..].iter().map(|s| series(&matrix, s)).collect();
-        return Ok(Some(Candidate {
-            name: other,
-            series: CandidateRows::Whole(main),
-            extra,
-            mbrs: None,
-        }));
-    };
-    let Some(cols) = view.find_all(&sels[0].names) else {
-        return Ok(None);
-    };
-    let mapped = view.mapped(r)?;
-    let (data, frames) = (mapped.values(), view.frames());
-    let weighted = |cols: &[usize], sel: &Selection| {
-        weighted_series(frames, cols, &sel.scales, |c| {
-            &data[c * frames..(c + 1) * frames]
-        })
-    };
-    // A motion lacking an EXCLUDE's columns is never dropped by it.
-    let extra = sels[1..]
-        .iter()
-        .map(|s| view.find_all(&s.names).map(|c| weighted(&c, s)))
-        .collect();
-    let mbrs = match (with_mbrs, view.mbrs()?) {
-        (true, Some((m, lo, hi))) => Some(
-            Segments::select_bounds(m, frames, lo, hi, &cols, &sels[0].scales)
-                .ok_or_else(|| bad(&other, format!("{space} MBRs do not fit the motion")))?,
-        ),
-        _ => None,
-    };
-    // The index plan reads only the windows it cannot prune: build their rows when it does.
-    let main = match &mbrs {
-        Some(_) => CandidateRows::Chunked(
-            ChunkedRows::new(
-                Box::new(mapped.clone()),
-                frames,
-                cols,
-                sels[0].scales.clone(),
-            )
-            .ok_or_else(|| bad(&other, format!("{space} features do not fit the motion")))?,
-        ),
-        None => CandidateRows::Whole(weighted(&cols, &sels[0])),
-    };
-    Ok(Some(Candidate {
-        name: other,
-        series: main,
-        extra,
-        mbrs,
-    }))
-}
+/// Scratch key of the last search's targets.
+const TARGETS: &str = "search.targets";
 
-/// The candidates of one search, kept for the next one with the same key: rebuilding them
-/// verifies every motion's feature blob and scales its MBRs (records come decoded from
-/// [`MotionDb::decoded`]), and the rows built so far stay with them. Chunked rows hold the snapshot they read, so
-/// [`MotionDb::begin_write`] drops the entry before a write.
+/// The targets of one search, kept for the next one with the same key. They hold the
+/// snapshot they read, so [`MotionDb`] drops them before a write.
 #[derive(Debug)]
-pub(crate) struct Cached {
+struct Cached {
     key: CacheKey,
-    candidates: std::sync::Arc<Vec<Candidate>>,
-    skipped: usize,
+    set: std::sync::Arc<TargetSet>,
 }
 
-/// What the cached candidates depend on. The transaction id changes with every commit, so
+/// What the cached targets depend on. The transaction id changes with every commit, so
 /// an insert, delete, rename or import invalidates the cache.
 #[derive(Debug, PartialEq)]
 struct CacheKey {
@@ -513,49 +451,6 @@ struct CacheKey {
     names: Vec<String>,
     scales: Vec<f32>,
     scope: Option<Vec<String>>,
-    with_mbrs: bool,
-}
-
-/// A motion's part in one search: its series on each selection, and its MBRs.
-#[derive(Debug)]
-struct Candidate {
-    name: String,
-    series: CandidateRows,
-    /// On each EXCLUDE's selection, `None` where the motion lacks its columns.
-    extra: Vec<Option<Series>>,
-    mbrs: Option<Segments>,
-}
-
-/// A candidate's rows on the query's selection: a weighted copy (scan plan, derived spaces,
-/// records without MBRs), or the stored values read in place and weighted chunk by chunk as
-/// the index plan reaches them.
-#[derive(Debug)]
-enum CandidateRows {
-    Whole(Series),
-    Chunked(ChunkedRows),
-}
-
-impl CandidateRows {
-    fn rows(&self) -> Rows<'_> {
-        match self {
-            CandidateRows::Whole(s) => s.into(),
-            CandidateRows::Chunked(c) => c.into(),
-        }
-    }
-
-    /// Heap bytes of weighted rows held.
-    fn bytes(&self) -> usize {
-        match self {
-            CandidateRows::Whole(s) => s.data.len() * std::mem::size_of::<f32>(),
-            CandidateRows::Chunked(c) => c.built_bytes(),
-        }
-    }
-
-    /// Heap bytes of a whole weighted copy.
-    fn whole_bytes(&self) -> usize {
-        let r = self.rows();
-        r.frames() * r.width() * std::mem::size_of::<f32>()
-    }
 }
 
 /// What [`MotionDb::search_cache_bytes`] measures.
@@ -565,23 +460,6 @@ pub struct CacheBytes {
     pub held: usize,
     /// Bytes whole weighted copies of every candidate would take.
     pub whole: usize,
-}
-
-fn run_plan(
-    q: &Query,
-    targets: &[Target<'_>],
-    owned: &[Candidate],
-    spec: &Spec,
-    plan: Plan,
-    exclusions: &[Exclusion<'_>],
-) -> (Vec<Match>, Stats) {
-    use crate::matching::{index::index_top_k_excluding, scan::scan_top_k_excluding};
-    if plan != Plan::Index {
-        return scan_top_k_excluding(q, targets, spec, exclusions);
-    }
-    // Records without MBRs get them built from their series by the index plan itself.
-    let segs: Vec<Option<&Segments>> = owned.iter().map(|c| c.mbrs.as_ref()).collect();
-    index_top_k_excluding(q, targets, &segs, spec, exclusions)
 }
 
 /// The finest body-part group of each selected column, as (group name, column indices):

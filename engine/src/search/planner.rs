@@ -31,14 +31,9 @@ use crate::database::MotionDb;
 use crate::error::Result;
 use crate::features::FeatureSpace;
 use crate::matching::{Measure, lengths};
+use crate::search::listing::Listing;
 use crate::search::{Plan, Request};
-
-/// The last scope's statistics, valid while its transaction is the newest.
-#[derive(Debug, Clone)]
-pub(crate) struct CachedStats {
-    key: (u64, FeatureSpace, Option<Vec<String>>),
-    stats: Vec<(u64, bool)>,
-}
+use mocapdb_storage::ReadTxn;
 
 /// Catalog statistics and the two plans' estimated costs.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,46 +123,54 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
 
 impl MotionDb {
     /// The catalog statistics of `req`'s scope: each motion's frame count and whether it has
-    /// stored MBRs of the space (`angles` never do).
+    /// stored MBRs of the space (`angles` never do). They come from the catalog's summaries,
+    /// no record read (records written before summaries are decoded).
     pub fn scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
-        // Through the decoded records the search reads next (one snapshot, decoded once).
         let r = self.storage().begin_read();
-        let out = self
-            .decoded(&r, |n| req.in_scope(n))?
-            .iter()
-            .map(|(_, d)| {
-                let doc = &d.1;
-                let stored = req.space != FeatureSpace::Angles && doc.has_mbrs(req.space.name());
-                (doc.frames as u64, stored)
-            })
-            .collect();
-        Ok(out)
+        let listing = self.listing(&r)?;
+        self.scope_stats_in(&r, &listing, req)
     }
 
-    /// [`MotionDb::scope_stats`] through a one-entry cache keyed by the committed transaction.
-    fn cached_scope_stats(&self, req: &Request) -> Result<Vec<(u64, bool)>> {
-        let key = (self.storage().meta().txn_id, req.space, req.scope.clone());
-        let mut cache = self.stats.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
-            return Ok(c.stats.clone());
-        }
-        let stats = self.scope_stats(req)?;
-        *cache = Some(CachedStats {
-            key,
-            stats: stats.clone(),
-        });
-        Ok(stats)
+    fn scope_stats_in(
+        &self,
+        r: &ReadTxn,
+        listing: &Listing,
+        req: &Request,
+    ) -> Result<Vec<(u64, bool)>> {
+        listing
+            .motions
+            .iter()
+            .filter(|l| req.in_scope(&l.name))
+            .map(|l| {
+                let (frames, s) = self.space_summary(r, l, req.space)?;
+                let stored =
+                    req.space != FeatureSpace::Angles && s.is_some_and(|s| s.mbrs.is_some());
+                Ok((frames as u64, stored))
+            })
+            .collect()
     }
 
     /// The plan `req` runs: the forced one (`USING`), or the cheaper by [`estimate`]; with the
     /// estimate when one was made.
     pub fn choose_plan(&self, req: &Request) -> Result<(Plan, Option<Estimate>)> {
+        let r = self.storage().begin_read();
+        let listing = self.listing(&r)?;
+        self.choose_plan_in(&r, &listing, req)
+    }
+
+    /// [`MotionDb::choose_plan`] on a snapshot and its listing.
+    pub(crate) fn choose_plan_in(
+        &self,
+        r: &ReadTxn,
+        listing: &Listing,
+        req: &Request,
+    ) -> Result<(Plan, Option<Estimate>)> {
         if req.plan != Plan::Auto {
             return Ok((req.plan, None));
         }
         let e = estimate(
             req,
-            &self.cached_scope_stats(req)?,
+            &self.scope_stats_in(r, listing, req)?,
             self.config()?.segment_frames,
         );
         Ok((e.cheaper(), Some(e)))

@@ -10,8 +10,8 @@
 //! alignment, best agreeing first (empty for LCSS), and `"joints": [{"joint": "LeftFoot",
 //! "score": 0.02}, ...]`, the same split by joint.
 
-use mocapdb::database::Plan;
 use mocapdb::execute::Output;
+use mocapdb::search::Plan;
 use serde_json::json;
 
 /// An output format.

@@ -1,0 +1,101 @@
+//! A snapshot's motions as a query first sees them: names, record references and summaries,
+//! from one pass over the catalog's leaves, no record read (docs/design.md 9.10).
+
+use crate::database::summary::{SpaceSummary, Summary};
+use crate::database::{MotionDb, bad};
+use crate::error::Result;
+use crate::features::FeatureSpace;
+use mocapdb_storage::{ReadTxn, RecordRef};
+use std::sync::Arc;
+
+/// One visible motion.
+#[derive(Debug, Clone)]
+pub(crate) struct Listed {
+    /// Its name.
+    pub(crate) name: String,
+    /// Its record.
+    pub(crate) record: RecordRef,
+    /// Its summary, or `None` for a record written before summaries (then the record itself
+    /// is decoded when needed).
+    pub(crate) summary: Option<Summary>,
+}
+
+/// Every visible motion of a snapshot, in name order.
+#[derive(Debug)]
+pub(crate) struct Listing {
+    /// The snapshot's transaction.
+    pub(crate) txn: u64,
+    /// The motions.
+    pub(crate) motions: Vec<Listed>,
+}
+
+/// Scratch key of the newest listing.
+const KEY: &str = "search.listing";
+
+impl MotionDb {
+    /// The listing of snapshot `r`, from the scratch cache when it was made for the same
+    /// transaction (a commit changes the id, so a stale listing is never used).
+    pub(crate) fn listing(&self, r: &ReadTxn) -> Result<Arc<Listing>> {
+        let txn = r.meta().txn_id;
+        if let Some(l) = self.scratch.get::<Listing>(KEY).filter(|l| l.txn == txn) {
+            return Ok(l);
+        }
+        let mut motions = Vec::new();
+        for e in r.entries()? {
+            if e.name.starts_with('\0') {
+                continue;
+            }
+            let summary = Summary::decode(&e.summary)
+                .map_err(|m| bad(&e.name, format!("catalog summary: {m}")))?;
+            motions.push(Listed {
+                name: e.name,
+                record: e.record,
+                summary,
+            });
+        }
+        let keep = motions.iter().map(|m| m.record).collect();
+        self.records.retain(&keep);
+        let l = Arc::new(Listing { txn, motions });
+        self.scratch.put(KEY, l.clone());
+        Ok(l)
+    }
+
+    /// The summary of a listed motion's space `space`: from its catalog summary, or, for a
+    /// record written before summaries, from the decoded record. `None` if the record does
+    /// not store the space.
+    pub(crate) fn space_summary(
+        &self,
+        r: &ReadTxn,
+        m: &Listed,
+        space: FeatureSpace,
+    ) -> Result<(usize, Option<SpaceSummary>)> {
+        if let Some(s) = &m.summary {
+            return Ok((s.frames, s.space(space).copied()));
+        }
+        let d = self.decoded_one(r, &m.name, m.record)?;
+        let (rec, doc) = (&d.0, &d.1);
+        let Some(f) = doc.features.iter().find(|f| f.space == space.name()) else {
+            return Ok((doc.frames, None));
+        };
+        let blob = |i: usize| {
+            rec.blobs
+                .get(i)
+                .copied()
+                .ok_or_else(|| bad(&m.name, format!("missing {space} blob")))
+        };
+        let mbrs = match &f.mbrs {
+            Some(mb) => Some(blob(mb.blob)?),
+            None => None,
+        };
+        Ok((
+            doc.frames,
+            Some(SpaceSummary {
+                space,
+                family: None,
+                values: blob(f.blob)?,
+                mbrs,
+                keyed: false,
+            }),
+        ))
+    }
+}

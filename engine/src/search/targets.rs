@@ -1,0 +1,454 @@
+//! The motions a search compares, built from the listing without reading their data: each
+//! target knows its name, frame count and where its values and MBRs are, and opens them the
+//! first time the plan reads a window or bounds a superblock of it (docs/design.md 9.10).
+//! Columns are resolved once per family (or, for records written before families, once per
+//! record), never per frame or per motion of a family.
+
+use crate::database::family::Family;
+use crate::database::summary::SpaceSummary;
+use crate::database::{MotionDb, bad, features_of, motion_of};
+use crate::error::{Error, Result};
+use crate::features::FeatureSpace;
+use crate::matching::distance::Series;
+use crate::matching::index::SegmentSource;
+use crate::matching::prepare::{Selection, series};
+use crate::matching::rows::{ChunkedRows, ColumnValues, Failure, Rows};
+use crate::matching::segment::Segments;
+use crate::search::Request;
+use crate::search::listing::{Listed, Listing};
+use mocapdb_storage::{BlobId, LazyF32, ReadTxn};
+use std::collections::HashMap;
+use std::sync::{Arc, OnceLock};
+
+/// A stored blob of `f32` values opened (its header read) on the first read, its pages
+/// verified as reads reach them. Shared by every selection of one target.
+#[derive(Debug)]
+pub(crate) struct BlobValues {
+    txn: Arc<ReadTxn>,
+    motion: String,
+    /// What a size mismatch means, for the error ("rotations features do not fill their
+    /// columns").
+    misfit: String,
+    blob: BlobId,
+    len: usize,
+    open: OnceLock<std::result::Result<LazyF32, String>>,
+}
+
+impl BlobValues {
+    pub(crate) fn new(
+        txn: Arc<ReadTxn>,
+        motion: &str,
+        misfit: String,
+        blob: BlobId,
+        len: usize,
+    ) -> BlobValues {
+        BlobValues {
+            txn,
+            motion: motion.to_string(),
+            misfit,
+            blob,
+            len,
+            open: OnceLock::new(),
+        }
+    }
+
+    fn opened(&self) -> Result<&LazyF32> {
+        let r = self.open.get_or_init(|| {
+            let l = self
+                .txn
+                .open_f32_lazy(self.blob)
+                .map_err(|e| e.to_string())?;
+            if l.len() != self.len {
+                return Err(format!(
+                    "{} ({} values where {} were expected)",
+                    self.misfit,
+                    l.len(),
+                    self.len
+                ));
+            }
+            Ok(l)
+        });
+        r.as_ref().map_err(|m| bad(&self.motion, m.clone()))
+    }
+}
+
+impl ColumnValues for Arc<BlobValues> {
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn read(&self, at: usize, n: usize) -> Result<&[f32]> {
+        self.opened()?
+            .read(at, n)
+            .map_err(|e| bad(&self.motion, e.to_string()))
+    }
+}
+
+/// A target's rows on one selection: read in place, chunk by chunk (stored spaces), or a
+/// weighted copy (spaces derived per query).
+#[derive(Debug)]
+pub(crate) enum CandidateRows {
+    Whole(Series),
+    Chunked(ChunkedRows),
+}
+
+impl CandidateRows {
+    pub(crate) fn rows(&self) -> Rows<'_> {
+        match self {
+            CandidateRows::Whole(s) => s.into(),
+            CandidateRows::Chunked(c) => c.into(),
+        }
+    }
+
+    /// Heap bytes of weighted rows held.
+    pub(crate) fn bytes(&self) -> usize {
+        match self {
+            CandidateRows::Whole(s) => s.data.len() * std::mem::size_of::<f32>(),
+            CandidateRows::Chunked(c) => c.built_bytes(),
+        }
+    }
+
+    /// Heap bytes of a whole weighted copy.
+    pub(crate) fn whole_bytes(&self) -> usize {
+        let r = self.rows();
+        r.frames() * r.width() * std::mem::size_of::<f32>()
+    }
+}
+
+/// A target's segment MBRs on the first selection, read (and scaled) on first use.
+#[derive(Debug)]
+pub(crate) struct LazySegments {
+    values: Arc<BlobValues>,
+    m: usize,
+    frames: usize,
+    cols: Vec<usize>,
+    scales: Vec<f32>,
+    cell: OnceLock<Option<Segments>>,
+}
+
+impl LazySegments {
+    fn get(&self, failure: &Failure) -> Option<&Segments> {
+        self.cell
+            .get_or_init(|| {
+                let all = match self.values.read(0, self.values.len) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        failure.fail(e);
+                        return None;
+                    }
+                };
+                let (lo, hi) = all.split_at(all.len() / 2);
+                let s =
+                    Segments::select_bounds(self.m, self.frames, lo, hi, &self.cols, &self.scales);
+                if s.is_none() {
+                    failure.fail(bad(&self.values.motion, self.values.misfit.clone()));
+                }
+                s
+            })
+            .as_ref()
+    }
+}
+
+/// One motion's part in a search.
+#[derive(Debug)]
+pub(crate) struct Candidate {
+    pub(crate) name: String,
+    /// Its rows on the query's selection.
+    pub(crate) rows: CandidateRows,
+    /// Its rows on each EXCLUDE's selection, `None` where it lacks the columns.
+    pub(crate) extra: Vec<Option<CandidateRows>>,
+    /// Its MBRs on the query's selection, where stored.
+    pub(crate) mbrs: Option<LazySegments>,
+    /// True if its superblocks' keys are in the R-tree (with its family).
+    pub(crate) keyed: Option<u32>,
+    /// Its record's blob (the R-tree's payloads name it).
+    pub(crate) record: u64,
+}
+
+/// Every motion a search compares, with what their data opened so far.
+#[derive(Debug)]
+pub(crate) struct TargetSet {
+    /// The snapshot every target reads.
+    pub(crate) txn: Arc<ReadTxn>,
+    /// The targets, in name order.
+    pub(crate) targets: Vec<Candidate>,
+    /// Motions in scope that lack a column of the query's selection.
+    pub(crate) skipped: usize,
+    /// Where their reads report errors.
+    pub(crate) failure: Arc<Failure>,
+    /// The families of keyed targets, and for each the selection's columns in it.
+    pub(crate) families: Vec<Arc<Family>>,
+    /// Keyed targets by record blob.
+    pub(crate) by_record: HashMap<u64, u32>,
+    /// The segment length of the stored MBRs.
+    pub(crate) m: usize,
+}
+
+impl SegmentSource for TargetSet {
+    fn segment_frames(&self) -> usize {
+        self.m
+    }
+
+    fn segments(&self, t: usize) -> Option<&Segments> {
+        self.targets.get(t)?.mbrs.as_ref()?.get(&self.failure)
+    }
+}
+
+/// The stored columns of each of `names` among `columns`, or `None` if one is missing. A
+/// selection keeps its skeleton's column order, so one forward walk usually finds them all;
+/// otherwise they are looked up by name.
+pub(crate) fn find_all(columns: &[&str], names: &[String]) -> Option<Vec<usize>> {
+    let mut out = Vec::with_capacity(names.len());
+    let mut next = 0;
+    for n in names {
+        match columns[next..].iter().position(|c| c == n) {
+            Some(k) => {
+                out.push(next + k);
+                next += k + 1;
+            }
+            None => break,
+        }
+    }
+    if out.len() == names.len() {
+        return Some(out);
+    }
+    let index: HashMap<&str, usize> = columns.iter().enumerate().map(|(i, c)| (*c, i)).collect();
+    names
+        .iter()
+        .map(|n| index.get(n.as_str()).copied())
+        .collect()
+}
+
+/// The columns each selection finds in a column list (the first selection's `None`: the
+/// motion is skipped).
+type Resolved = Vec<Option<Vec<usize>>>;
+
+impl MotionDb {
+    /// The targets of `req` over snapshot `r` for selections `sels` (the query's first, then
+    /// each EXCLUDE's): every motion in scope that has the first selection's columns. Nothing
+    /// of a stored space is read here; spaces a record does not store are derived now.
+    pub(crate) fn target_set(
+        &self,
+        r: &Arc<ReadTxn>,
+        listing: &Listing,
+        req: &Request,
+        sels: &[Selection],
+    ) -> Result<TargetSet> {
+        use rayon::prelude::*;
+        let m = self.config()?.segment_frames;
+        let failure = Arc::new(Failure::default());
+        let in_scope: Vec<&Listed> = listing
+            .motions
+            .iter()
+            .filter(|l| req.in_scope(&l.name))
+            .collect();
+        // Columns resolved once per family; records without a family resolve on their own.
+        let mut by_family: HashMap<u32, (Arc<Family>, Resolved)> = HashMap::new();
+        let mut spaces = Vec::with_capacity(in_scope.len());
+        for l in &in_scope {
+            let (frames, s) = self.space_summary(r, l, req.space)?;
+            if let Some(f) = s.and_then(|s| s.family)
+                && !by_family.contains_key(&f)
+            {
+                let family = self.families.get(r, f)?;
+                let cols: Vec<&str> = family.columns.iter().map(String::as_str).collect();
+                let resolved = sels.iter().map(|sel| find_all(&cols, &sel.names)).collect();
+                by_family.insert(f, (family, resolved));
+            }
+            spaces.push((frames, s));
+        }
+        let built: Vec<Option<Candidate>> = in_scope
+            .par_iter()
+            .zip(&spaces)
+            .map(|(l, (frames, s))| {
+                let ctx = Build {
+                    db: self,
+                    r,
+                    sels,
+                    space: req.space,
+                    m,
+                    failure: &failure,
+                };
+                match s {
+                    Some(s) => ctx.stored(l, *frames, s, &by_family),
+                    None => ctx.derived(l),
+                }
+            })
+            .collect::<Result<_>>()?;
+        let skipped = built.iter().filter(|t| t.is_none()).count();
+        let targets: Vec<Candidate> = built.into_iter().flatten().collect();
+        if let Some(scope) = &req.scope
+            && targets.is_empty()
+            && skipped == 0
+        {
+            return Err(Error::UnknownName {
+                kind: "motion or glob",
+                name: scope.join(", "),
+                suggestion: scope.first().and_then(|s| {
+                    crate::features::body_parts::nearest(s, self.names().unwrap_or_default())
+                }),
+            });
+        }
+        let by_record = targets
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.keyed.is_some())
+            .map(|(i, t)| (t.record, i as u32))
+            .collect();
+        let mut families: Vec<Arc<Family>> = by_family
+            .into_values()
+            .filter(|(_, res)| res.first().is_some_and(Option::is_some))
+            .map(|(f, _)| f)
+            .collect();
+        families.sort_by_key(|f| f.id);
+        Ok(TargetSet {
+            txn: r.clone(),
+            targets,
+            skipped,
+            failure,
+            families,
+            by_record,
+            m,
+        })
+    }
+}
+
+/// What building one target needs.
+struct Build<'a> {
+    db: &'a MotionDb,
+    r: &'a Arc<ReadTxn>,
+    sels: &'a [Selection],
+    space: FeatureSpace,
+    m: usize,
+    failure: &'a Arc<Failure>,
+}
+
+impl Build<'_> {
+    /// A motion whose record stores the space: nothing read but its columns' names (from
+    /// its family, or its own record for one written before families).
+    fn stored(
+        &self,
+        l: &Listed,
+        frames: usize,
+        s: &SpaceSummary,
+        by_family: &HashMap<u32, (Arc<Family>, Resolved)>,
+    ) -> Result<Option<Candidate>> {
+        let (width, resolved): (usize, Resolved) = match s.family.and_then(|f| by_family.get(&f)) {
+            Some((family, res)) => (family.columns.len(), res.clone()),
+            None => {
+                let d = self.db.decoded_one(self.r, &l.name, l.record)?;
+                let Some(f) = d.1.features.iter().find(|f| f.space == self.space.name()) else {
+                    return Ok(None);
+                };
+                let cols: Vec<&str> = f.columns.iter().map(|c| c.name.as_str()).collect();
+                let res = self
+                    .sels
+                    .iter()
+                    .map(|sel| find_all(&cols, &sel.names))
+                    .collect();
+                (cols.len(), res)
+            }
+        };
+        let Some(Some(main)) = resolved.first() else {
+            return Ok(None);
+        };
+        let len = width
+            .checked_mul(frames)
+            .ok_or_else(|| bad(&l.name, "features do not fit in memory".into()))?;
+        let misfit = format!("{} features do not fill their columns", self.space);
+        let values = Arc::new(BlobValues::new(
+            self.r.clone(),
+            &l.name,
+            misfit,
+            s.values,
+            len,
+        ));
+        let rows = |cols: &[usize], sel: &Selection| -> Result<CandidateRows> {
+            ChunkedRows::new(
+                Box::new(values.clone()),
+                frames,
+                cols.to_vec(),
+                sel.scales.clone(),
+            )
+            .map(|c| CandidateRows::Chunked(c.reporting_to(self.failure.clone())))
+            .ok_or_else(|| bad(&l.name, format!("{} features do not fit", self.space)))
+        };
+        let main_rows = rows(main, &self.sels[0])?;
+        let extra = resolved[1..]
+            .iter()
+            .zip(&self.sels[1..])
+            .map(|(c, sel)| c.as_ref().map(|c| rows(c, sel)).transpose())
+            .collect::<Result<_>>()?;
+        let mbrs = s.mbrs.map(|blob| {
+            let segments = frames.div_ceil(self.m.max(1));
+            LazySegments {
+                values: Arc::new(BlobValues::new(
+                    self.r.clone(),
+                    &l.name,
+                    format!("{} MBRs do not fit the motion", self.space),
+                    blob,
+                    2 * segments * width,
+                )),
+                m: self.m,
+                frames,
+                cols: main.clone(),
+                scales: self.sels[0].scales.clone(),
+                cell: OnceLock::new(),
+            }
+        });
+        Ok(Some(Candidate {
+            name: l.name.clone(),
+            rows: main_rows,
+            extra,
+            mbrs,
+            keyed: if s.keyed { s.family } else { None },
+            record: l.record.blob,
+        }))
+    }
+
+    /// A motion whose record lacks the space (`angles`, or a space the database does not
+    /// store): derived from its curves now, unless a selected column names a joint its
+    /// skeleton lacks (another skeleton: skipped without running forward kinematics).
+    fn derived(&self, l: &Listed) -> Result<Option<Candidate>> {
+        let d = self.db.decoded_one(self.r, &l.name, l.record)?;
+        let (rec, doc) = (&d.0, &d.1);
+        if !self.sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
+            return Ok(None);
+        }
+        let motion = motion_of(&l.name, self.r, rec, doc)?;
+        let matrix = features_of(&l.name, self.r, rec, doc, &motion)?.take(self.space);
+        let Some(main) = series(&matrix, &self.sels[0]) else {
+            return Ok(None);
+        };
+        let extra = self.sels[1..]
+            .iter()
+            .map(|s| series(&matrix, s).map(CandidateRows::Whole))
+            .collect();
+        Ok(Some(Candidate {
+            name: l.name.clone(),
+            rows: CandidateRows::Whole(main),
+            extra,
+            mbrs: None,
+            keyed: None,
+            record: l.record.blob,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_are_found_in_any_order() {
+        let cols = ["a.r1", "a.r2", "b.r1", "c.r1"];
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(find_all(&cols, &names(&["a.r2", "c.r1"])), Some(vec![1, 3]));
+        assert_eq!(
+            find_all(&cols, &names(&["c.r1", "a.r1"])),
+            Some(vec![3, 0]),
+            "out of order: by name"
+        );
+        assert_eq!(find_all(&cols, &names(&["a.r1", "z.r9"])), None);
+    }
+}
