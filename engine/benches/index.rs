@@ -270,6 +270,7 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
                     query: qs[k].clone(),
                     targets: scope.iter().map(|&i| Some((&arms[i]).into())).collect(),
                     within: *x,
+                    mbrs: None,
                 })
                 .collect();
             let clock = Instant::now();

@@ -496,6 +496,17 @@ impl ReadTxn {
     pub(crate) fn verified(&self) -> &Verified {
         &self.snap.verified
     }
+
+    /// Blob data pages whose checksum this snapshot has verified so far: what its readers
+    /// have read of the blobs (a lazy read verifies each page it covers once).
+    pub fn verified_pages(&self) -> u64 {
+        self.snap
+            .verified
+            .0
+            .iter()
+            .map(|w| u64::from(w.load(Ordering::Relaxed).count_ones()))
+            .sum()
+    }
 }
 
 impl Drop for ReadTxn {

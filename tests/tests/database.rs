@@ -535,7 +535,7 @@ fn the_checker_compares_the_index_with_the_data() {
             .collect();
         bounds[3] -= 0.5;
         rec.blobs[i] = w.write_f32_blob(&bounds).unwrap();
-        w.put_record("synthetic", &rec).unwrap();
+        mocapdb_tests::put_record_in_step(&mut w, "synthetic", &rec).unwrap();
         w.commit().unwrap();
     }
     let quick = check_file(&path, true);
@@ -573,7 +573,7 @@ fn damage_rotations(path: &std::path::Path, mbrs: bool, change: impl Fn(&mut Vec
         .collect();
     change(&mut values);
     rec.blobs[i] = w.write_f32_blob(&values).unwrap();
-    w.put_record("synthetic", &rec).unwrap();
+    mocapdb_tests::put_record_in_step(&mut w, "synthetic", &rec).unwrap();
     w.commit().unwrap();
 }
 
@@ -837,6 +837,13 @@ fn index_searches_build_only_the_rows_they_read() {
             .collect::<Vec<_>>()
     };
     assert_eq!(key(&first), key(&again));
+    // Past its budget the cache is dropped after the search, which answers the same.
+    db.set_scratch_budget(built.held - 1);
+    assert_eq!(key(&search(Plan::Index)), key(&first));
+    assert_eq!(db.search_cache_bytes().held, 0, "over budget: nothing kept");
+    db.set_scratch_budget(usize::MAX);
+    assert_eq!(key(&search(Plan::Index)), key(&first));
+    assert_eq!(db.search_cache_bytes(), built, "within budget: kept");
     assert_eq!(key(&first), key(&search(Plan::Scan)));
     db.insert(&take(5.0, 3, "other")).unwrap();
     assert_eq!(db.search_cache_bytes().held, 0, "a write drops the cache");

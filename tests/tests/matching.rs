@@ -402,8 +402,12 @@ proptest! {
         let neg = Query { series: Series::new(width, main[1].window(5, p).data.to_vec()), weight_sum: width as f64 };
         let targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: (i == 0).then_some(qrange) }).collect();
         let neg_targets: Vec<Target<'_>> = main.iter().enumerate().map(|(i, s)| Target { name: &names[i], series: s.into(), exclude: None }).collect();
+        // The arms' MBRs: the index plan drops whole groups certainly within the threshold.
+        let arm_mbrs: Vec<Segments> = arms.iter().map(|a| Segments::of_series(a, m)).collect();
+        let arm_refs: Vec<Option<&Segments>> = arm_mbrs.iter().map(Some).collect();
+        let arm_source = mocapdb::matching::index::SliceSegments::new(m, &arm_refs);
         let exclusions = vec![
-            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(|a| Some(a.into())).collect(), within: area_x },
+            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(|a| Some(a.into())).collect(), within: area_x, mbrs: Some(&arm_source) },
             Exclusion::Clip(ClipExclusion::new(neg.clone(), neg_targets.iter().map(|t| Some(t.series)).collect(), spec.measure, clip_x)),
         ];
         // The literal rules.

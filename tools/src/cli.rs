@@ -77,7 +77,8 @@ pub enum Command {
         keep: Option<PathBuf>,
     },
     /// Import BVH or AMC files into a database (created if missing), named after their file
-    /// stems; nothing is written unless every file reads and every name is free
+    /// stems: names checked first, then files parsed, derived and written in parallel
+    /// batches; a file that fails to read takes back what was written
     Import {
         /// The database file.
         db: PathBuf,
@@ -155,6 +156,10 @@ pub enum Command {
         /// Output format: aligned table, or stable JSON / CSV for programs.
         #[arg(long, value_enum, default_value = "table")]
         format: crate::commands::Format,
+        /// Print what the run cost to stderr when it ends: wall time and peak memory
+        /// (resident set, from /proc on Linux).
+        #[arg(long)]
+        stats: bool,
     },
 }
 

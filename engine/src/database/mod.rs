@@ -20,7 +20,7 @@
 
 pub mod family;
 pub mod history;
-pub(crate) mod motion_index;
+pub mod motion_index;
 pub(crate) mod record;
 pub mod scratch;
 pub mod summary;
@@ -98,6 +98,9 @@ pub struct MotionDb {
     /// What the layers above keep between queries (the search's targets, the planner's
     /// statistics), dropped before every write.
     pub(crate) scratch: Scratch,
+    /// Bytes the layers above may keep in `scratch` between queries (see
+    /// [`MotionDb::set_scratch_budget`]).
+    pub(crate) scratch_budget: Arc<std::sync::atomic::AtomicUsize>,
 }
 
 impl MotionDb {
@@ -130,7 +133,22 @@ impl MotionDb {
             records: Default::default(),
             families: Default::default(),
             scratch: Default::default(),
+            scratch_budget: Arc::new(std::sync::atomic::AtomicUsize::new(default_scratch_budget())),
         }
+    }
+
+    /// Sets the bytes of weighted rows a search may keep for the next one (1 GiB by default,
+    /// or `MOCAPDB_SEARCH_CACHE_MIB` mebibytes): past it, the next search reads from the file
+    /// again, as a fresh process would. 0 keeps nothing.
+    pub fn set_scratch_budget(&self, bytes: usize) {
+        self.scratch_budget
+            .store(bytes, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The budget of [`MotionDb::set_scratch_budget`].
+    pub fn scratch_budget(&self) -> usize {
+        self.scratch_budget
+            .load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// The underlying storage database (for checks and statistics).
@@ -162,19 +180,15 @@ impl MotionDb {
     }
 
     /// Imports a stream of motions in transactions of about `batch_frames` frames each, and
-    /// returns the frames imported. The next batch's features are derived while the current
-    /// batch is written and synced, so CPU and disk work overlap. Each batch is atomic; on an
-    /// error the batches before it stay committed and the error says which motion failed.
+    /// returns the frames imported (see [`MotionDb::import_batches`]).
     pub fn import(
         &self,
         motions: impl IntoIterator<Item = Motion>,
         batch_frames: usize,
-        mut progress: impl FnMut(usize),
+        progress: impl FnMut(usize) + Send,
     ) -> Result<usize> {
-        let config = self.config()?;
-        let segment_frames = config.segment_frames;
         let mut source = motions.into_iter();
-        let mut next_batch = || {
+        let batches = std::iter::from_fn(move || {
             let mut batch = Vec::new();
             let mut frames = 0;
             while frames < batch_frames.max(1) {
@@ -182,25 +196,71 @@ impl MotionDb {
                 frames += m.frame_count();
                 batch.push(m);
             }
-            batch
-        };
-        let mut batch = next_batch();
-        check_names(&batch)?;
-        let mut derived = derive(&batch, &config);
-        let mut done = 0;
-        while !batch.is_empty() {
-            let upcoming = next_batch();
-            let (written, upcoming_derived) = rayon::join(
-                || self.write_batch(&batch, &derived, segment_frames),
-                || check_names(&upcoming).map(|()| derive(&upcoming, &config)),
-            );
-            written?;
-            done += batch.iter().map(Motion::frame_count).sum::<usize>();
-            progress(done);
-            batch = upcoming;
-            derived = upcoming_derived?;
+            (!batch.is_empty()).then_some(Ok(batch))
+        });
+        self.import_batches(batches, progress)
+    }
+
+    /// Imports a stream of batches, one transaction each, and returns the frames imported;
+    /// `progress` hears the running total after each commit. Three stages overlap: this
+    /// thread pulls the next batch (which may parse files, in parallel) and derives its
+    /// features (in parallel), while a writer thread writes and syncs the batch before it.
+    /// Each batch is atomic. On an error (a batch that fails to come, a name taken or
+    /// repeated, a failed write) the batches before it stay committed and the error says
+    /// what failed; nothing after it is written.
+    pub fn import_batches(
+        &self,
+        batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
+        mut progress: impl FnMut(usize) + Send,
+    ) -> Result<usize> {
+        let config = self.config()?;
+        let segment_frames = config.segment_frames;
+        std::thread::scope(|scope| {
+            // One batch waits while the next is derived: memory holds at most three.
+            let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<Motion>, Vec<Derived>)>(1);
+            let writer = scope.spawn(move || -> Result<usize> {
+                let mut done = 0;
+                for (batch, derived) in rx {
+                    self.write_batch(&batch, &derived, segment_frames)?;
+                    done += batch.iter().map(Motion::frame_count).sum::<usize>();
+                    progress(done);
+                }
+                Ok(done)
+            });
+            let produced = (|| {
+                for batch in batches {
+                    let batch = batch?;
+                    check_names(&batch)?;
+                    let derived = derive(&batch, &config);
+                    if tx.send((batch, derived)).is_err() {
+                        // The writer stopped on an error, which it returns.
+                        break;
+                    }
+                }
+                Ok(())
+            })();
+            drop(tx);
+            // A panic in the writer is a bug: it goes on unwinding here.
+            let done = writer
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p))?;
+            produced.map(|()| done)
+        })
+    }
+
+    /// Deletes motions in one transaction: all of them or, if one is missing, none (an
+    /// import that fails part-way takes back what it wrote with this).
+    pub fn delete_all(&self, names: &[&str]) -> Result<()> {
+        let mut w = self.begin_write()?;
+        for name in names {
+            reserved(name)?;
+            motion_index::delete(&mut w, name).map_err(|e| match e {
+                Error::Storage(e) => not_found(e, name),
+                e => e,
+            })?;
         }
-        Ok(done)
+        w.commit()?;
+        Ok(())
     }
 
     /// Checks that every motion could be stored: no reserved name, no name repeated among
@@ -355,6 +415,14 @@ impl MotionDb {
 /// the two syncs of a commit are a small part of its time, small enough that a failed batch
 /// loses little work (the batches before it stay committed).
 pub const IMPORT_BATCH_FRAMES: usize = 50_000;
+
+/// 1 GiB, or `MOCAPDB_SEARCH_CACHE_MIB` mebibytes.
+fn default_scratch_budget() -> usize {
+    std::env::var("MOCAPDB_SEARCH_CACHE_MIB")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .map_or(1 << 30, |m| m.saturating_mul(1 << 20))
+}
 
 /// Refuses reserved names and names repeated within one batch.
 fn check_names(motions: &[Motion]) -> Result<()> {
@@ -712,6 +780,29 @@ pub(crate) fn features_of(
         angles,
         rotations,
         positions,
+    })
+}
+
+/// One feature space of a decoded record's motion: the stored values where the record has
+/// them, else derived from `motion` (`angles` always are).
+pub(crate) fn space_of(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+    motion: &Motion,
+    space: FeatureSpace,
+) -> Result<FeatureMatrix> {
+    if space == FeatureSpace::Angles {
+        return Ok(MotionFeatures::compute_angles(motion));
+    }
+    if let Some(view) = SpaceView::of(name, r, rec, doc, space) {
+        return view.matrix();
+    }
+    let derived = Spatial::compute(motion);
+    Ok(match space {
+        FeatureSpace::Positions => derived.positions,
+        _ => derived.rotations,
     })
 }
 

@@ -173,15 +173,7 @@ impl MotionDb {
                 Ok(Output::Matches { set: n, result })
             }
             q::Statement::Explain { analyze, query } => self.explain(session, query, *analyze),
-            q::Statement::ShowMotions => {
-                let mut out = Vec::new();
-                for name in self.names()? {
-                    if let Some(m) = self.load(&name)? {
-                        out.push((name, m.frame_count(), m.fps()));
-                    }
-                }
-                Ok(Output::Motions(out))
-            }
+            q::Statement::ShowMotions => Ok(Output::Motions(self.motion_overview()?)),
             q::Statement::ShowGroups(name) => self.show_groups(name.as_ref()),
             q::Statement::Describe(name) => {
                 let m = self.stored(name)?;
@@ -343,6 +335,7 @@ impl MotionDb {
             exclude_areas: Vec::new(),
             exclude_clips: Vec::new(),
             cluster: m.cluster.map(|c| c as usize),
+            tree: true,
         };
         for e in &m.excludes {
             match e {
@@ -482,7 +475,8 @@ impl MotionDb {
         };
         let windows = |bounds: &str| {
             format!(
-                "{pad}  windows: {bounds}, then exact {exact}; ~{:.1}% expected to compete{}",
+                "{pad}  windows: {bounds}, then exact {exact}; ~{:.0} ({:.2}%) expected to compete{}",
+                e.competitive * e.windows as f64,
                 e.competitive * 100.0,
                 act(stats.map_or_else(String::new, |s| format!(
                     "{} windows, {} lower bounds, {} exact ({} abandoned), {:.2}% pruned",
@@ -501,16 +495,46 @@ impl MotionDb {
                 " (MBRs built for this query: the space is not indexed)"
             };
             lines.push(format!("{pad}index scan: {scope}{built}{}", act(searched)));
+            let tree = self.storage().begin_read().rtree_shape()?;
+            if tree.entries > 0 {
+                lines.push(format!(
+                    "{pad}  r-tree: {} superblock keys in {} nodes, height {}, {} dimensions (family, then {} projected per block slot), traversed best-first{}",
+                    tree.entries,
+                    tree.nodes,
+                    tree.height,
+                    tree.dims,
+                    crate::database::motion_index::projected_dims(),
+                    act(stats.map_or_else(String::new, |s| if s.nodes == 0 {
+                        "not used: a linear pass".to_string()
+                    } else {
+                        format!(
+                            "{} nodes read, {} entries queued, {} superblocks reached ({:.1}% of the tree's keys)",
+                            s.nodes,
+                            s.tree_entries,
+                            s.leaves,
+                            s.leaves as f64 / tree.entries.max(1) as f64 * 100.0
+                        )
+                    }))
+                ));
+            }
             lines.push(format!(
-                "{pad}  superblocks: {} of {} segments, bounded against the query envelope",
+                "{pad}  superblocks: {} of {} segments, bounded against the query envelope{}",
                 e.groups
                     .div_ceil(crate::matching::segment::SUPER_SEGMENTS as u64),
-                crate::matching::segment::SUPER_SEGMENTS
+                crate::matching::segment::SUPER_SEGMENTS,
+                act(stats.map_or_else(String::new, |s| format!(
+                    "{} bounded ({} reached through the r-tree, {} by the linear pass) in {:.1} ms of CPU",
+                    s.supers,
+                    s.leaves,
+                    s.supers - s.leaves,
+                    s.top_micros as f64 / 1e3
+                )))
             ));
             lines.push(format!(
-                "{pad}  groups: {} segments of {} frames, ~{:.1}% expected to open{}",
+                "{pad}  groups: {} segments of {} frames, ~{:.0} ({:.1}%) expected to open{}",
                 e.groups,
                 e.segment_frames,
+                e.expanded * e.groups as f64,
                 e.expanded * 100.0,
                 act(stats.map_or_else(String::new, |s| format!(
                     "{} of {} opened",
@@ -525,7 +549,7 @@ impl MotionDb {
                 let spans = s.expanded * (m_seg + *lens.end() as u64);
                 let frames = s.groups * m_seg;
                 lines.push(format!(
-                    "curve data read: at most {:.1}% ({} of {} groups opened); every superblock's MBRs read",
+                    "curve data read: at most {:.1}% ({} of {} groups opened); MBRs read of the motions whose superblocks were bounded",
                     (spans as f64 / frames.max(1) as f64 * 100.0).min(100.0),
                     s.expanded,
                     s.groups
@@ -593,7 +617,8 @@ impl MotionDb {
             motions.push(m);
         }
         let count = motions.len();
-        // Every file read and every name checked before the first write, as `mocapdb import`.
+        // Every file read and every name checked before the first write (`mocapdb import`
+        // streams instead, for imports larger than memory, and takes back on failure).
         self.check_new(&motions)?;
         let frames = self.import(motions, crate::database::IMPORT_BATCH_FRAMES, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));

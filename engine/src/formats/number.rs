@@ -45,29 +45,27 @@ pub fn fast_prefix(tok: &[u8]) -> Option<(f32, usize)> {
         }
         _ => false,
     };
+    // Digits accumulate without overflow checks: 19 of them stay below 2^64, and a longer
+    // mantissa goes to the slow path.
     let mut mantissa: u64 = 0;
-    let mut digits = 0usize;
-    let mut frac = 0i32;
-    let mut seen_dot = false;
-    while i < tok.len() {
-        let b = tok[i];
-        if b.is_ascii_digit() {
-            mantissa = mantissa.checked_mul(10)?.checked_add(u64::from(b - b'0'))?;
-            if mantissa >= 1 << 53 {
-                return None;
-            }
-            digits += 1;
-            if seen_dot {
-                frac += 1;
-            }
-        } else if b == b'.' && !seen_dot {
-            seen_dot = true;
-        } else {
-            break;
-        }
+    let int_start = i;
+    while let Some(&b) = tok.get(i).filter(|b| b.is_ascii_digit()) {
+        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(b - b'0'));
         i += 1;
     }
-    if digits == 0 {
+    let mut digits = i - int_start;
+    let mut frac = 0i32;
+    if tok.get(i) == Some(&b'.') {
+        i += 1;
+        let frac_start = i;
+        while let Some(&b) = tok.get(i).filter(|b| b.is_ascii_digit()) {
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(b - b'0'));
+            i += 1;
+        }
+        digits += i - frac_start;
+        frac = (i - frac_start) as i32;
+    }
+    if digits == 0 || digits > 19 || mantissa >= 1 << 53 {
         return None;
     }
     let mut exp: i32 = 0;

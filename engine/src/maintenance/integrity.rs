@@ -4,13 +4,19 @@
 //! (`mocapdb_storage::check`). On a file that passes, every motion record must then decode,
 //! its curves and features must read back (each blob page's CRC is verified on read), and
 //! every stored MBR blob must equal the MBRs recomputed from the stored features: the index
-//! agrees with the data, segment by segment, nothing missing and nothing extra. The records
-//! saved for `UNDO` get the same checks, and each must belong to an edit of the history.
+//! agrees with the data, segment by segment, nothing missing and nothing extra. Each keyed
+//! space's R-tree keys must equal the keys recomputed from its features in its family's
+//! projection, the catalog summary must describe the record, and the storage R-tree must
+//! hold exactly the keys of the motions (docs/design.md 9.10): every motion's, each once,
+//! under its record and superblock, and nothing else. The records saved for `UNDO` get the
+//! same checks (their keys stay out of the tree), and each must belong to an edit of the
+//! history.
 
 use crate::database::MotionDb;
 use crate::features::FeatureSpace;
 use crate::matching::segment::Segments;
-use mocapdb_storage::{FileBackend, Problem, Report};
+use mocapdb_storage::{FileBackend, Payload, Problem, Report};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// What [`check_file`] found.
@@ -22,6 +28,8 @@ pub struct CheckReport {
     pub motions: usize,
     /// Segment MBRs compared.
     pub segments: u64,
+    /// R-tree keys compared (with the features, and with the tree).
+    pub keys: u64,
 }
 
 impl CheckReport {
@@ -49,6 +57,7 @@ pub fn check_file(path: &Path, quick: bool) -> CheckReport {
         storage,
         motions: 0,
         segments: 0,
+        keys: 0,
     };
     if quick || !report.storage.is_clean() {
         return report;
@@ -71,6 +80,7 @@ pub fn check_db(db: &MotionDb) -> CheckReport {
         storage: db.storage().check(),
         motions: 0,
         segments: 0,
+        keys: 0,
     };
     if report.storage.is_clean() {
         check_motions(db, &mut report);
@@ -94,11 +104,100 @@ fn check_motions(db: &MotionDb, report: &mut CheckReport) {
         Ok(n) => n,
         Err(e) => return problem(report, "catalog", e.to_string()),
     };
+    let mut tree = match tree_entries(db) {
+        Ok(t) => t,
+        Err(e) => return problem(report, "R-tree", e.to_string()),
+    };
     for name in names {
         report.motions += 1;
         check_motion(db, &name, &name, report);
+        check_keys(db, &name, &name, Some(&mut tree), report);
+    }
+    // What is left names no motion's key: a leftover of a delete, or damage.
+    if let Some(((record, h, space), _)) = tree.iter().next() {
+        problem(
+            report,
+            "R-tree",
+            format!(
+                "{} entries name no motion's key, e.g. superblock {h} of space {space} of the record at page {record}",
+                tree.len()
+            ),
+        );
     }
     check_history(db, report);
+}
+
+/// Every R-tree entry by (record blob, superblock, space), with its box's bits.
+type TreeEntries = HashMap<(u64, u32, u8), Vec<u32>>;
+
+fn tree_entries(db: &MotionDb) -> crate::Result<TreeEntries> {
+    let r = db.storage().begin_read();
+    let dims = r.rtree_dims();
+    let all = mocapdb_storage::Rect::from_bounds(&vec![(f32::MIN, f32::MAX); dims])?;
+    let mut out = HashMap::new();
+    for (rect, p) in r.rtree_search(&all, mocapdb_storage::Query::Overlaps)? {
+        let key = crate::database::motion_index::payload_parts(&p);
+        let bits = rect.bounds().iter().map(|v| v.to_bits()).collect();
+        if out.insert(key, bits).is_some() {
+            return Err(crate::Error::BadRecord {
+                motion: format!("record at page {}", key.0),
+                message: format!("superblock {} is in the R-tree twice", key.1),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// A record's summary and keys against what its data says, and (for a motion: `tree` is
+/// given) its keys against the R-tree, each found there once and taken out.
+fn check_keys(
+    db: &MotionDb,
+    name: &str,
+    label: &str,
+    tree: Option<&mut TreeEntries>,
+    report: &mut CheckReport,
+) {
+    let found = match db.index_state(name) {
+        Ok(f) => f,
+        Err(e) => return problem(report, label, e.to_string()),
+    };
+    let Some(state) = found else {
+        return;
+    };
+    if let Some(m) = state.summary_mismatch {
+        problem(report, label, m);
+    }
+    let mut tree = tree;
+    for (space, stored, want, entries) in state.spaces {
+        report.keys += entries.len() as u64;
+        if stored != want {
+            problem(
+                report,
+                label,
+                format!("{space} R-tree keys disagree with the keys of its stored features"),
+            );
+        }
+        let Some(tree) = tree.as_deref_mut() else {
+            continue;
+        };
+        for (rect, p) in entries {
+            let key = crate::database::motion_index::payload_parts(&p);
+            let bits: Vec<u32> = rect.bounds().iter().map(|v| v.to_bits()).collect();
+            match tree.remove(&key) {
+                Some(b) if b == bits => {}
+                Some(_) => problem(
+                    report,
+                    label,
+                    format!("{space} superblock {} has another box in the R-tree", key.1),
+                ),
+                None => problem(
+                    report,
+                    label,
+                    format!("{space} superblock {} is missing from the R-tree", key.1),
+                ),
+            }
+        }
+    }
 }
 
 /// Every edit in the history must have the saved record of each motion it changed (what
@@ -118,7 +217,10 @@ fn check_history(db: &MotionDb, report: &mut CheckReport) {
                 saved.escape_default()
             );
             match db.record(&saved) {
-                Ok(Some(_)) => check_motion(db, &saved, &label, report),
+                Ok(Some(_)) => {
+                    check_motion(db, &saved, &label, report);
+                    check_keys(db, &saved, &label, None, report);
+                }
                 Ok(None) => problem(
                     report,
                     &label,
@@ -183,7 +285,90 @@ fn check_motion(db: &MotionDb, name: &str, label: &str, report: &mut CheckReport
     }
 }
 
+/// A record's index data as stored and as recomputed.
+struct IndexState {
+    /// What is wrong with the catalog summary, if anything.
+    summary_mismatch: Option<String>,
+    /// Per keyed space: the stored keys, the keys recomputed from the stored features, and
+    /// the R-tree entries the stored keys make.
+    spaces: Vec<SpaceKeys>,
+}
+
+/// One keyed space of a record: stored keys, recomputed keys, the stored keys' tree entries.
+type SpaceKeys = (
+    FeatureSpace,
+    Vec<f32>,
+    Vec<f32>,
+    Vec<(mocapdb_storage::Rect, Payload)>,
+);
+
 impl MotionDb {
+    /// The index data of record `name`, stored and recomputed (`None` if there is none).
+    fn index_state(&self, name: &str) -> crate::Result<Option<IndexState>> {
+        let r = self.storage().begin_read();
+        let Some(entry) = r.entry(name)? else {
+            return Ok(None);
+        };
+        let rec = r.record_at(entry.record)?;
+        let doc = crate::database::document(name, &rec.data)?;
+        let want = crate::database::summary_of(name, &rec, &doc)?;
+        let summary_mismatch = match crate::database::summary::Summary::decode(&entry.summary) {
+            Ok(None) if doc.features.iter().all(|f| f.keys.is_none()) => None,
+            Ok(None) => {
+                Some("the catalog holds no summary of this record (compact writes one)".into())
+            }
+            Ok(Some(s)) if s == want => None,
+            Ok(Some(_)) => Some("the catalog summary disagrees with the record".into()),
+            Err(e) => Some(format!("the catalog summary does not decode: {e}")),
+        };
+        let m = self.config()?.segment_frames;
+        let mut spaces = Vec::new();
+        for f in &doc.features {
+            let Some(k) = &f.keys else { continue };
+            let space = FeatureSpace::parse(&f.space).ok_or_else(|| crate::Error::BadRecord {
+                motion: name.to_string(),
+                message: format!("unknown feature space '{}'", f.space),
+            })?;
+            let family = self.families.get(&r, k.family)?;
+            let view =
+                crate::database::SpaceView::of(name, &r, &rec, &doc, space).ok_or_else(|| {
+                    crate::Error::BadRecord {
+                        motion: name.to_string(),
+                        message: format!("missing {space} features"),
+                    }
+                })?;
+            let matrix = view.matrix()?;
+            let names_agree = family.columns.len() == matrix.columns().len()
+                && family
+                    .columns
+                    .iter()
+                    .zip(matrix.columns())
+                    .all(|(a, b)| *a == b.name);
+            if !names_agree {
+                return Err(crate::Error::BadRecord {
+                    motion: name.to_string(),
+                    message: format!("{space} columns differ from those of family {}", family.id),
+                });
+            }
+            let blob = *rec
+                .blobs
+                .get(k.blob)
+                .ok_or_else(|| crate::Error::BadRecord {
+                    motion: name.to_string(),
+                    message: "missing keys blob".into(),
+                })?;
+            let stored = r.blob_f32(blob)?.to_vec();
+            let recomputed = crate::database::motion_keys(&matrix, &family, m);
+            let entries =
+                crate::database::motion_index::entries(name, entry.record.blob, space, &stored)?;
+            spaces.push((space, stored, recomputed, entries));
+        }
+        Ok(Some(IndexState {
+            summary_mismatch,
+            spaces,
+        }))
+    }
+
     /// Each stored space of a motion with its MBRs as stored (reads and verifies the curves
     /// too, so a damaged curve blob is reported).
     fn stored_mbrs(

@@ -31,6 +31,10 @@ pub enum Exclusion<'a> {
         targets: Vec<Option<Rows<'a>>>,
         /// The threshold.
         within: f64,
+        /// Each target's MBRs on the excluded columns, if the plan may read them: the index
+        /// plan then drops whole groups and superblocks whose every window is certainly
+        /// excluded (an upper bound of their area score is within the threshold), unread.
+        mbrs: Option<&'a dyn super::index::SegmentSource>,
     },
     /// Drop candidates overlapping a window that matches the negative clip.
     Clip(ClipExclusion<'a>),
@@ -105,8 +109,10 @@ impl<'a> ClipExclusion<'a> {
     }
 }
 
-/// The distance of `x` to `q` under `measure`, or infinity if it is certainly above
-/// `limit` (DTW and Euclid abandon there: only whether the score passes `WITHIN` matters).
+/// Whether `x` lies within `limit` of `q` under `measure`: a value at most `limit` exactly
+/// when the distance is (the distance itself, or an upper bound of it under the limit), and
+/// infinity when it is certainly above (DTW and Euclid abandon there: only whether the score
+/// passes `WITHIN` matters).
 /// `accept`: `q`'s LCSS matching values, if built already (see [`clip_matches`]).
 fn distance(
     q: &Query,
@@ -122,7 +128,17 @@ fn distance(
         Measure::Euclid if v.frames() == x.frames() => euclid(v, x, limit).unwrap_or(f64::INFINITY),
         Measure::Euclid => f64::INFINITY,
         Measure::Dtw(_) if lb_kim(v, x) > limit * limit => f64::INFINITY,
-        Measure::Dtw(_) => dtw(v, x, r, limit, None).unwrap_or(f64::INFINITY),
+        Measure::Dtw(_) => {
+            // The diagonal is a path of the band, so the Euclidean distance bounds DTW from
+            // above (in floating point too: the same costs, summed in the same order): within
+            // the limit, it decides for a fraction of the cost.
+            if v.frames() == x.frames()
+                && let Some(e) = euclid(v, x, limit)
+            {
+                return e;
+            }
+            dtw(v, x, r, limit, None).unwrap_or(f64::INFINITY)
+        }
         Measure::Lcss(_, eps) => lcss(v, x, r, eps).1,
     }
 }
@@ -135,6 +151,40 @@ fn radius(measure: Measure, n: usize) -> usize {
 }
 
 impl Exclusion<'_> {
+    /// True if the candidate is certainly dropped by a cheap test: for an area, its distance
+    /// along the diagonal (an upper bound of DTW's, for a window of the clip's length) within
+    /// the threshold; for a clip, the full test (a look-up in the matching windows, found
+    /// once per target). `false` says nothing: [`Exclusion::drops`] decides.
+    pub fn surely_drops(&self, t: usize, start: usize, len: usize, measure: Measure) -> bool {
+        match self {
+            Exclusion::Area {
+                query,
+                targets,
+                within,
+                ..
+            } => {
+                let n = query.series.frames();
+                if len != n || matches!(measure, Measure::Lcss(..)) {
+                    return false;
+                }
+                let Some(series) = targets.get(t).copied().flatten() else {
+                    return false;
+                };
+                if start + len > series.frames() {
+                    return false;
+                }
+                let scale = score_scale(measure, n, query.weight_sum);
+                euclid(
+                    query.series.view(),
+                    series.window(start, len),
+                    within * scale,
+                )
+                .is_some_and(|d| d / scale <= *within)
+            }
+            Exclusion::Clip(_) => self.drops(t, start, len, measure),
+        }
+    }
+
     /// True if the candidate `[start, start + len)` of target `t` must be dropped.
     pub fn drops(&self, t: usize, start: usize, len: usize, measure: Measure) -> bool {
         match self {
@@ -142,6 +192,7 @@ impl Exclusion<'_> {
                 query,
                 targets,
                 within,
+                ..
             } => {
                 let Some(series) = targets.get(t).copied().flatten() else {
                     return false;

@@ -31,7 +31,7 @@
 use super::exclude::Exclusion;
 use super::scan::{Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
-use crate::matching::distance::max_f32;
+use crate::matching::distance::{dtw_lengths, dtw_starts, max_f32};
 use crate::matching::lower_bound::{gap, lb_kim};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
 use crate::model::motion::FrameRange;
@@ -159,18 +159,50 @@ fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
 /// Where the index plan finds each target's segment MBRs, asked the first time a target's
 /// superblock is bounded: a search over a database reads a motion's MBRs only when the
 /// R-tree (or the linear pass) reaches it.
-pub trait SegmentSource: Sync {
+pub trait SegmentSource: Sync + std::fmt::Debug {
     /// The segment length of every target's MBRs.
     fn segment_frames(&self) -> usize;
     /// Target `t`'s MBRs of its series' columns, or `None` to have them built from the
     /// series (a target whose record stores none).
     fn segments(&self, t: usize) -> Option<&Segments>;
+    /// Target `t`'s stored MBRs of segments `[a, b)` read in place, unweighted, with the
+    /// selection's columns and scales: what a superblock reached through the R-tree is
+    /// bounded from, so a motion's MBRs are copied (and hulled) only if one of its
+    /// superblocks is expanded. `None`: bound from [`SegmentSource::segments`].
+    fn stored_rows(&self, _t: usize, _a: usize, _b: usize) -> Option<StoredRows<'_>> {
+        None
+    }
 }
 
-/// MBRs held in a slice, one entry per target (missing entries are built).
-struct SliceSegments<'a> {
+/// Some segments of a target's stored MBRs, in place (see [`SegmentSource::stored_rows`]).
+#[derive(Debug, Clone, Copy)]
+pub struct StoredRows<'a> {
+    /// The first segment held.
+    pub first: usize,
+    /// Per segment from `first`, every stored column's lower bound.
+    pub lo: &'a [f32],
+    /// Likewise the upper bounds.
+    pub hi: &'a [f32],
+    /// Stored columns per segment.
+    pub stride: usize,
+    /// The selection's stored columns, in its order.
+    pub cols: &'a [usize],
+    /// The selection's scales (`sqrt(w)`), per selected column.
+    pub scales: &'a [f32],
+}
+
+/// MBRs held in a slice, one entry per target (a missing entry: built from the series).
+#[derive(Debug, Clone, Copy)]
+pub struct SliceSegments<'a> {
     m: usize,
     segments: &'a [Option<&'a Segments>],
+}
+
+impl<'a> SliceSegments<'a> {
+    /// The MBRs `segments[t]` of each target `t`, all of segment length `m`.
+    pub fn new(m: usize, segments: &'a [Option<&'a Segments>]) -> SliceSegments<'a> {
+        SliceSegments { m, segments }
+    }
 }
 
 impl SegmentSource for SliceSegments<'_> {
@@ -209,9 +241,123 @@ struct Groups<'a> {
     built: Vec<std::sync::OnceLock<Segments>>,
     top: Option<&'a dyn TopLevel>,
     targets: &'a [Target<'a>],
+    /// The area clauses whose MBRs the plan reads, with the query's hull per block of `m`
+    /// frames on their columns: what drops whole groups and superblocks.
+    areas: Vec<AreaBlocks<'a>>,
+    /// Windows dropped with whole groups and superblocks.
+    dropped: std::sync::atomic::AtomicU64,
+    /// CPU nanoseconds spent bounding superblocks and reading the top level.
+    top_nanos: std::sync::atomic::AtomicU64,
 }
 
 impl Groups<'_> {
+    /// `f`, its time added to the top level's.
+    fn timed<T>(&self, f: impl FnOnce() -> T) -> T {
+        let clock = std::time::Instant::now();
+        let out = f();
+        self.top_nanos.fetch_add(
+            clock.elapsed().as_nanos() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        out
+    }
+}
+
+/// An `EXCLUDE <area>` clause as the index plan sees it: the clip's values on the area's
+/// columns hulled per block of `m` frames (values, not envelopes: the upper bound follows
+/// the diagonal path), its score scale, threshold and the targets' area MBRs.
+struct AreaBlocks<'a> {
+    count: Vec<f64>,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+    width: usize,
+    limit: f64,
+    mbrs: &'a dyn SegmentSource,
+}
+
+impl<'a> AreaBlocks<'a> {
+    /// The clause's data, or `None` where whole groups cannot be dropped by it: LCSS, or
+    /// several window lengths (the diagonal path needs windows of the query's length), or
+    /// MBRs the plan does not read.
+    fn of(ctx: &Ctx<'_>, e: &Exclusion<'a>, m: usize) -> Option<AreaBlocks<'a>> {
+        let Exclusion::Area {
+            query,
+            within,
+            mbrs: Some(mbrs),
+            ..
+        } = e
+        else {
+            return None;
+        };
+        if matches!(ctx.spec.measure, Measure::Lcss(..)) || ctx.lens.start() != ctx.lens.end() {
+            return None;
+        }
+        let (n, w) = (query.series.frames(), query.series.width);
+        let nb = n.div_ceil(m);
+        let mut b = AreaBlocks {
+            count: Vec::with_capacity(nb),
+            lo: vec![f32::INFINITY; nb * w],
+            hi: vec![f32::NEG_INFINITY; nb * w],
+            width: w,
+            limit: within * super::score_scale(ctx.spec.measure, n, query.weight_sum),
+            mbrs: *mbrs,
+        };
+        for k in 0..nb {
+            let (a, e) = (k * m, ((k + 1) * m).min(n));
+            b.count.push((e - a) as f64);
+            for j in a..e {
+                for (c, &v) in query.series.row(j).iter().enumerate() {
+                    b.lo[k * w + c] = b.lo[k * w + c].min(v);
+                    b.hi[k * w + c] = b.hi[k * w + c].max(v);
+                }
+            }
+        }
+        Some(b)
+    }
+
+    /// True if every window whose `b`-th block lies in `hull`'s entry `first + b` scores
+    /// within the threshold on the area: the distance along the diagonal, which bounds the
+    /// clause's distance from above, is at most the largest gap between the block's hull
+    /// and the clip's values there.
+    fn covers(&self, hull: &Segments, first: usize) -> bool {
+        if hull.width() != self.width {
+            return false;
+        }
+        let w = self.width;
+        let last = hull.count().saturating_sub(1);
+        let mut sum = 0.0f64;
+        for (b, &count) in self.count.iter().enumerate() {
+            let g = (first + b).min(last);
+            let (hl, hh) = (hull.lo(g), hull.hi(g));
+            let (ql, qh) = (&self.lo[b * w..][..w], &self.hi[b * w..][..w]);
+            let mut s = 0.0f64;
+            for c in 0..w {
+                let d = f64::from(hh[c] - ql[c])
+                    .max(f64::from(qh[c] - hl[c]))
+                    .max(0.0);
+                s += d * d;
+            }
+            sum += count * s;
+            if sum.sqrt() * (1.0 + 1e-4) > self.limit {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+impl Groups<'_> {
+    /// True if an area clause drops every window of group `g` (or, `wide`, of superblock
+    /// `g / 8`) of target `t`: they leave the ranking unread.
+    fn all_excluded(&self, t: usize, g: usize, wide: bool) -> bool {
+        self.areas.iter().any(|a| {
+            a.mbrs.segments(t).is_some_and(|s| {
+                let hull = if wide { s.wide_hulls() } else { s.pair_hulls() };
+                a.covers(hull, g)
+            })
+        })
+    }
+
     /// Target `t`'s MBRs: the source's if they fit its series, else built from the series.
     fn segs(&self, t: usize) -> &Segments {
         let series = self.targets[t].series;
@@ -248,7 +394,10 @@ impl Groups<'_> {
         if h >= supers {
             return Vec::new();
         }
-        let lb = self.super_bound(ctx, t, h).max(it.lb);
+        let lb = self
+            .stored_super_bound(ctx, t, h)
+            .unwrap_or_else(|| self.super_bound(ctx, t, h))
+            .max(it.lb);
         if lb > ctx.within_d {
             return Vec::new();
         }
@@ -269,16 +418,77 @@ impl Groups<'_> {
         }
     }
 
+    /// The superblock bound of superblock `h` of target `t` from its stored MBRs in place
+    /// (the same value as [`Groups::super_bound`], computed without copying or hulling the
+    /// motion's MBRs), or `None` if the source reads none in place.
+    fn stored_super_bound(&self, ctx: &Ctx<'_>, t: usize, h: usize) -> Option<f64> {
+        let first = h * SUPER_SEGMENTS;
+        let nb = self.blocks.blocks();
+        let rows = self
+            .source
+            .stored_rows(t, first, first + nb + SUPER_SEGMENTS)?;
+        let w = self.blocks.width;
+        let held = rows.lo.len() / rows.stride.max(1);
+        if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
+            return None;
+        }
+        // The selected columns of every segment held, gathered once (scaled: rounding a
+        // product is monotone, so the scaled hull holds the scaled values), then the hull of
+        // segments [first + b, first + b + SUPER_SEGMENTS] (clamped to what is held, which
+        // is clamped to the motion) per block, over contiguous rows.
+        let mut sel_lo = vec![0.0f32; held * w];
+        let mut sel_hi = vec![0.0f32; held * w];
+        let mut ordered = true;
+        for g in 0..held {
+            let (sl, sh) = (&rows.lo[g * rows.stride..], &rows.hi[g * rows.stride..]);
+            let (dl, dh) = (&mut sel_lo[g * w..][..w], &mut sel_hi[g * w..][..w]);
+            for (k, (&c, &sc)) in rows.cols.iter().zip(rows.scales).enumerate() {
+                ordered &= sl[c] <= sh[c];
+                dl[k] = sl[c] * sc;
+                dh[k] = sh[c] * sc;
+            }
+        }
+        if !ordered {
+            // A damaged record (NaN or upside-down MBRs): the copying path refuses it with
+            // an error naming the motion.
+            return None;
+        }
+        let mut lo = vec![0.0f32; nb * w];
+        let mut hi = vec![0.0f32; nb * w];
+        for b in 0..nb {
+            let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
+            let (dl, dh) = (&mut lo[b * w..][..w], &mut hi[b * w..][..w]);
+            dl.copy_from_slice(&sel_lo[a * w..][..w]);
+            dh.copy_from_slice(&sel_hi[a * w..][..w]);
+            for g in a + 1..=e {
+                let (sl, sh) = (&sel_lo[g * w..][..w], &sel_hi[g * w..][..w]);
+                for k in 0..w {
+                    dl[k] = crate::matching::distance::min_f32(dl[k], sl[k]);
+                    dh[k] = max_f32(dh[k], sh[k]);
+                }
+            }
+        }
+        Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
+    }
+
     /// The bound over the windows whose `b`-th block of frames lies in `hull`'s entry `g + b`.
     fn bound_from(&self, ctx: &Ctx<'_>, hull: &Segments, g: usize) -> f64 {
-        let w = self.blocks.width;
         let last = hull.count() - 1;
+        self.bound_rows(ctx, |b| {
+            let seg = (g + b).min(last);
+            (hull.lo(seg), hull.hi(seg))
+        })
+    }
+
+    /// The bound over the windows whose `b`-th block of frames lies in the box `row(b)`
+    /// (lower and upper bound per selected column, scaled).
+    fn bound_rows<'r>(&self, ctx: &Ctx<'_>, row: impl Fn(usize) -> (&'r [f32], &'r [f32])) -> f64 {
+        let w = self.blocks.width;
         match ctx.spec.measure {
             Measure::Lcss(_, eps) => {
                 let mut ub = 0.0;
                 for b in 0..self.blocks.blocks() {
-                    let seg = (g + b).min(last);
-                    let (hl, hh) = (hull.lo(seg), hull.hi(seg));
+                    let (hl, hh) = row(b);
                     let (bl, bh) = (&self.blocks.lo[b * w..][..w], &self.blocks.hi[b * w..][..w]);
                     if (0..w).all(|c| gap(hl[c], hh[c], bl[c], bh[c]) < eps) {
                         ub += self.blocks.count[b];
@@ -299,9 +509,9 @@ impl Groups<'_> {
             _ => {
                 let mut sum = 0.0;
                 for b in 0..self.blocks.blocks() {
-                    let seg = (g + b).min(last);
+                    let (hl, hh) = row(b);
                     let (bl, bh) = (&self.blocks.lo[b * w..][..w], &self.blocks.hi[b * w..][..w]);
-                    sum += self.blocks.count[b] * block_gaps(hull.lo(seg), hull.hi(seg), bl, bh);
+                    sum += self.blocks.count[b] * block_gaps(hl, hh, bl, bh);
                 }
                 // The gaps are summed in f32 (8 lanes, a few dozen terms each): shave more
                 // than their rounding could add, on top of the usual deflation.
@@ -325,6 +535,19 @@ impl Groups<'_> {
         sum * (1.0 - 2e-4)
     }
 
+    /// The candidate windows of group `g` of target `t` (what dropping the group drops).
+    fn group_windows(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> u64 {
+        let target = &self.targets[t];
+        ctx.lens
+            .clone()
+            .map(|l| {
+                self.starts(t, g, l)
+                    .filter(|&s| !target.exclude.is_some_and(|e| s < e.end && e.start < s + l))
+                    .count() as u64
+            })
+            .sum()
+    }
+
     /// The starts of group `g` of target `t` for windows of length `l`.
     fn starts(&self, t: usize, g: usize, l: usize) -> std::ops::Range<usize> {
         let frames = self.targets[t].series.frames();
@@ -337,17 +560,25 @@ impl Groups<'_> {
 }
 
 impl Expand for Groups<'_> {
-    fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
+    fn expand(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item> {
         let t = it.target as usize;
         match (it.stage, self.top) {
-            (NODE, Some(top)) => return top.expand(ctx, it),
+            (NODE, Some(top)) => return self.timed(|| top.expand(ctx, it)),
             (NODE, None) => return Vec::new(),
-            (LEAF, _) => return self.leaf(ctx, it),
+            (LEAF, _) => return self.timed(|| self.leaf(ctx, it)),
             _ => {}
         }
         if it.stage == SUPER {
             let h = it.start as usize / (self.m * SUPER_SEGMENTS);
             let count = self.group_count(t, *ctx.lens.start());
+            if self.all_excluded(t, h * SUPER_SEGMENTS, true) {
+                let windows: u64 = (h * SUPER_SEGMENTS..((h + 1) * SUPER_SEGMENTS).min(count))
+                    .map(|g| self.group_windows(ctx, t, g))
+                    .sum();
+                self.dropped
+                    .fetch_add(windows, std::sync::atomic::Ordering::Relaxed);
+                return Vec::new();
+            }
             return (h * SUPER_SEGMENTS..((h + 1) * SUPER_SEGMENTS).min(count))
                 .map(|g| Item {
                     lb: self.bound(ctx, t, g).max(it.lb),
@@ -358,12 +589,19 @@ impl Expand for Groups<'_> {
                 .collect();
         }
         if it.stage == STARTS {
-            return self.lengths_at(ctx, it);
+            return self.lengths_at(ctx, it, tau);
         }
         let target = &self.targets[t];
         let q = ctx.query.series.view();
         let g = it.start as usize / self.m;
         let first_start = g * self.m;
+        if self.all_excluded(t, g, false) {
+            self.dropped.fetch_add(
+                self.group_windows(ctx, t, g),
+                std::sync::atomic::Ordering::Relaxed,
+            );
+            return Vec::new();
+        }
         // Each start's own segment bound (squared units), shared by every length.
         let window_bound: Vec<f64> = match ctx.spec.measure {
             Measure::Lcss(..) => Vec::new(),
@@ -372,8 +610,25 @@ impl Expand for Groups<'_> {
                 .map(|s| self.window_bound(t, s))
                 .collect(),
         };
+        let ends = match ctx.spec.measure {
+            // Without STRETCH the pass costs about four LB_Keoghs of the group's windows, and
+            // W-1M medians rose with it (54 to 73 ms; exact DTWs fell from 336 to 134 at the
+            // slowest): the window cascade is cheaper there.
+            Measure::Dtw(_) if ctx.lens.start() != ctx.lens.end() => {
+                match self.group_pass(ctx, t, g, tau) {
+                    Some(ends) => Some(ends),
+                    None => {
+                        return vec![Item {
+                            lb: it.lb.max(tau.next_up()),
+                            ..*it
+                        }];
+                    }
+                }
+            }
+            _ => None,
+        };
         if ctx.lens.start() != ctx.lens.end() && !matches!(ctx.spec.measure, Measure::Lcss(..)) {
-            return self.starts_of(ctx, it, &window_bound);
+            return self.starts_of(ctx, it, &window_bound, ends.as_deref());
         }
         let mut out = Vec::new();
         for l in ctx.lens.clone() {
@@ -385,7 +640,10 @@ impl Expand for Groups<'_> {
                     Measure::Lcss(..) => it.lb,
                     _ => {
                         let kim = lb_kim(q, target.series.window(s, l));
-                        deflate(kim.max(window_bound[s - first_start]).sqrt()).max(it.lb)
+                        let pass = ends.as_ref().map_or(0.0, |e| e[s - first_start + l - 1]);
+                        deflate(kim.max(window_bound[s - first_start]).sqrt())
+                            .max(pass)
+                            .max(it.lb)
                     }
                 };
                 out.push(Item {
@@ -403,22 +661,52 @@ impl Expand for Groups<'_> {
 }
 
 impl Groups<'_> {
+    /// Under DTW with `STRETCH`, one [`dtw_starts`] pass over every window of group `g` of
+    /// target `t`: per frame `e` of the group's span, a bound of the windows ending there
+    /// (distance units, deflated), or `None` if the pass abandons above `tau`. The cost of
+    /// about two DTWs bounds the group's `m` starts times every length, where the segment
+    /// bounds above are LB_Keogh's relatives and too loose to prune most of them.
+    fn group_pass(&self, ctx: &Ctx<'_>, t: usize, g: usize, tau: f64) -> Option<Vec<f64>> {
+        let x = &self.targets[t].series;
+        let starts = self.starts(t, g, *ctx.lens.start());
+        if starts.is_empty() {
+            return Some(Vec::new());
+        }
+        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - starts.start;
+        let q = ctx.query.series.view();
+        let (count, lens) = (starts.len(), ctx.lens.clone());
+        let ends = dtw_starts(q, x.window(starts.start, span), ctx.r, count, lens, tau)?;
+        Some(ends.into_iter().map(deflate).collect())
+    }
+
     /// Under `STRETCH`, group `it` as one item per start standing for all its lengths, bound
     /// by the least of their bounds: a group holds `m` starts times every length (1,552
     /// windows at n = 240, `STRETCH 20%`, m = 16), and queueing each window made the heap's
     /// pops a sixth of a `STRETCH` search. A start's bound is no higher than any of its
-    /// windows', so it is expanded before any of them could have been needed.
-    fn starts_of(&self, ctx: &Ctx<'_>, it: &Item, window_bound: &[f64]) -> Vec<Item> {
+    /// windows', so it is expanded before any of them could have been needed. `ends` is the
+    /// group pass's bound per window end, if there was one.
+    fn starts_of(
+        &self,
+        ctx: &Ctx<'_>,
+        it: &Item,
+        window_bound: &[f64],
+        ends: Option<&[f64]>,
+    ) -> Vec<Item> {
         let t = it.target as usize;
         let first_start = it.start as usize;
+        let q = ctx.query.series.view();
         self.starts(t, first_start / self.m, *ctx.lens.start())
             .filter_map(|s| {
-                let kim = self
-                    .lengths_of(ctx, t, s)
-                    .map(|l| lb_kim(ctx.query.series.view(), self.targets[t].series.window(s, l)))
-                    .reduce(f64::min)?;
+                let (kim, pass) = self.lengths_of(ctx, t, s).fold(None, |acc, l| {
+                    let kim = lb_kim(q, self.targets[t].series.window(s, l));
+                    let pass = ends.map_or(0.0, |e| e[s - first_start + l - 1]);
+                    let (k0, p0) = acc.unwrap_or((f64::INFINITY, f64::INFINITY));
+                    Some((kim.min(k0), pass.min(p0)))
+                })?;
                 Some(Item {
-                    lb: deflate(kim.max(window_bound[s - first_start]).sqrt()).max(it.lb),
+                    lb: deflate(kim.max(window_bound[s - first_start]).sqrt())
+                        .max(pass)
+                        .max(it.lb),
                     start: s as u32,
                     len: 0,
                     stage: STARTS,
@@ -428,16 +716,39 @@ impl Groups<'_> {
             .collect()
     }
 
-    /// The windows of a [`STARTS`] item, each bound by LB_Kim and its start's segment bound.
-    fn lengths_at(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item> {
+    /// The windows of a [`STARTS`] item, each bound by LB_Kim, its start's segment bound and,
+    /// for DTW, the one-pass bound of every length at once ([`dtw_lengths`]). If that pass
+    /// abandons above `tau`, no length can come under it: the item goes back into the queue
+    /// with its bound raised past `tau`, as an abandoned window does.
+    fn lengths_at(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item> {
         let (t, s) = (it.target as usize, it.start as usize);
-        let wb = self.window_bound(t, s);
+        let lens: Vec<usize> = self.lengths_of(ctx, t, s).collect();
+        let (Some(&first), Some(&last)) = (lens.first(), lens.last()) else {
+            return Vec::new();
+        };
+        let target = &self.targets[t];
         let q = ctx.query.series.view();
-        self.lengths_of(ctx, t, s)
-            .map(|l| {
-                let kim = lb_kim(q, self.targets[t].series.window(s, l));
+        let all = match ctx.spec.measure {
+            Measure::Dtw(_) => {
+                match dtw_lengths(q, target.series.window(s, last), ctx.r, first..=last, tau) {
+                    Some(v) => Some(v),
+                    None => {
+                        return vec![Item {
+                            lb: it.lb.max(tau.next_up()),
+                            ..*it
+                        }];
+                    }
+                }
+            }
+            _ => None,
+        };
+        let wb = self.window_bound(t, s);
+        lens.iter()
+            .map(|&l| {
+                let kim = lb_kim(q, target.series.window(s, l));
+                let pass = all.as_ref().map_or(0.0, |v| deflate(v[l - first]));
                 Item {
-                    lb: deflate(kim.max(wb).sqrt()).max(it.lb),
+                    lb: deflate(kim.max(wb).sqrt()).max(pass).max(it.lb),
                     len: l as u32,
                     stage: 0,
                     ..*it
@@ -539,6 +850,12 @@ pub(crate) fn index_plan(
             .collect(),
         top,
         targets,
+        areas: exclusions
+            .iter()
+            .filter_map(|e| AreaBlocks::of(&ctx, e, m))
+            .collect(),
+        dropped: std::sync::atomic::AtomicU64::new(0),
+        top_nanos: std::sync::atomic::AtomicU64::new(0),
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())
@@ -561,16 +878,20 @@ pub(crate) fn index_plan(
         .flat_map_iter(|&t| {
             let supers = groups.group_count(t, first).div_ceil(SUPER_SEGMENTS);
             let (groups, ctx) = (&groups, &ctx);
-            (0..supers).filter_map(move |h| {
-                let lb = groups.super_bound(ctx, t, h);
-                (lb <= ctx.within_d).then_some(Item {
-                    lb,
-                    rank: ctx.rank[t],
-                    target: t as u32,
-                    start: (h * SUPER_SEGMENTS * m) as u32,
-                    len: 0,
-                    stage: SUPER,
-                })
+            groups.timed(|| {
+                (0..supers)
+                    .filter_map(|h| {
+                        let lb = groups.super_bound(ctx, t, h);
+                        (lb <= ctx.within_d).then_some(Item {
+                            lb,
+                            rank: ctx.rank[t],
+                            target: t as u32,
+                            start: (h * SUPER_SEGMENTS * m) as u32,
+                            len: 0,
+                            stage: SUPER,
+                        })
+                    })
+                    .collect::<Vec<_>>()
             })
         })
         .collect();
@@ -587,6 +908,8 @@ pub(crate) fn index_plan(
         .sum();
     stats.lower_bounds += items.len() as u64;
     let found = run(&ctx, items, Some(&groups), exclusions, &mut stats);
+    stats.excluded += groups.dropped.load(std::sync::atomic::Ordering::Relaxed);
+    stats.top_micros = groups.top_nanos.load(std::sync::atomic::Ordering::Relaxed) / 1000;
     (found, stats)
 }
 

@@ -167,6 +167,10 @@ pub struct Stats {
     pub tree_entries: u64,
     /// Superblocks reached through the R-tree (their keys popped).
     pub leaves: u64,
+    /// CPU time spent before the candidate superblocks, in microseconds: bounding
+    /// superblocks (the linear pass's, and those reached through the R-tree) and reading
+    /// the R-tree's nodes. The one figure here that depends on the machine.
+    pub top_micros: u64,
 }
 
 impl Stats {

@@ -8,7 +8,7 @@ use crate::matching::distance::{dtw, euclid};
 use crate::matching::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
 use rayon::prelude::*;
 use std::cmp::Ordering;
-use std::collections::{BTreeMap, BinaryHeap};
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
 
 /// A queued candidate: its current lower bound (distance units), identity and cascade stage.
 #[derive(Debug, Clone, Copy)]
@@ -186,7 +186,9 @@ impl<'a> Ctx<'a> {
             .iter()
             .map(|it| match it.stage {
                 NODE => 0,
-                SUPER | STARTS | LEAF => 1,
+                SUPER | LEAF => 1,
+                // A start's lengths are bounded by one pass over their union band.
+                STARTS => 4 * dtw,
                 GROUP => 4,
                 0 if !matches!(self.spec.measure, Measure::Euclid) => 2,
                 _ => 2 * dtw,
@@ -267,6 +269,18 @@ impl<'a> Ctx<'a> {
                 deflate(1.0 - ub as f64 / self.n.max(it.len as usize) as f64).max(it.lb)
             }
         }
+    }
+
+    /// True if a negative clause's cheap test drops the window.
+    fn surely_dropped(&self, it: &Item, exclusions: &[Exclusion<'_>]) -> bool {
+        exclusions.iter().any(|e| {
+            e.surely_drops(
+                it.target as usize,
+                it.start as usize,
+                it.len as usize,
+                self.spec.measure,
+            )
+        })
     }
 
     /// True if a negative clause drops the window.
@@ -378,8 +392,10 @@ pub fn scan_top_k_excluding(
 /// a [`STARTS`] item into its windows, or a superblock (stage [`SUPER`]) into its groups: the
 /// index plan's hook.
 pub(crate) trait Expand: Sync {
-    /// The windows of group `it`, each with a bound no lower than the group's.
-    fn expand(&self, ctx: &Ctx<'_>, it: &Item) -> Vec<Item>;
+    /// The windows of group `it`, each with a bound no lower than the group's. `tau` is the
+    /// search's current threshold: an expansion may abandon above it, handing back the item
+    /// itself with its bound raised past it (requeued, not final: see the module docs).
+    fn expand(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item>;
 }
 
 /// The stage of a window whose exact distance was abandoned above an earlier `tau`.
@@ -430,6 +446,9 @@ pub(crate) fn run(
     let mut heap = BinaryHeap::from(items);
     let mut computed: Vec<Match> = Vec::new();
     let mut accepted: Vec<Match> = Vec::new();
+    // Windows set aside under an accepted match they cannot outrank (see `park_under`), by
+    // that match's (target, start, length); back into the queue if it stops being accepted.
+    let mut parked: HashMap<(usize, usize, usize), Vec<Item>> = HashMap::new();
     let kth = |acc: &Vec<Match>| {
         if acc.len() >= spec.k {
             acc[spec.k - 1].distance
@@ -454,21 +473,44 @@ pub(crate) fn run(
         let frontier = top.lb;
         let radius = super::trivial_radius(n);
         let shadowed = |it: &Item| {
-            it.stage < GROUP
+            (it.stage < GROUP || it.stage == STARTS)
                 && accepted.iter().any(|a| {
                     a.distance < frontier
                         && a.target == it.target as usize
                         && a.start.abs_diff(it.start as usize) <= radius
                 })
         };
+        // A window (or a start's windows) within the trivial-match radius of an accepted
+        // match whose distance is below the window's bound sorts after that match, so while
+        // the match stays accepted the window is suppressed, whatever its distance: it waits,
+        // uncomputed. Should the match be suppressed or pushed out of the top k, its waiting
+        // windows go back into the queue. When the search stops, every waiting window lies
+        // under a match of the answer, which it cannot change: it sorts after that match and
+        // would be suppressed by it, and a suppressed window suppresses nothing.
+        let park_under = |it: &Item| -> Option<(usize, usize, usize)> {
+            if !matches!(it.stage, 0 | 1 | ABANDONED | REVERSED | STARTS) {
+                return None;
+            }
+            accepted
+                .iter()
+                .find(|a| {
+                    a.target == it.target as usize
+                        && a.start.abs_diff(it.start as usize) <= radius
+                        && it.lb > a.distance
+                })
+                .map(|a| (a.target, a.start, a.len))
+        };
         let mut batch = Vec::with_capacity(BATCH);
         while batch.len() < BATCH {
             match heap.peek() {
                 Some(it) if it.lb <= t_cur && it.lb <= within_d => {
-                    if let Some(it) = heap.pop()
-                        && !shadowed(&it)
-                    {
-                        batch.push(it);
+                    let Some(it) = heap.pop() else { break };
+                    if shadowed(&it) {
+                        continue;
+                    }
+                    match park_under(&it) {
+                        Some(key) => parked.entry(key).or_default().push(it),
+                        None => batch.push(it),
                     }
                 }
                 _ => break,
@@ -476,7 +518,12 @@ pub(crate) fn run(
         }
         let tau = t_cur.min(within_d);
         let step = |it: &Item| match (it.stage, groups) {
-            (GROUP | SUPER | STARTS | NODE | LEAF, Some(g)) => Step::Expanded(g.expand(ctx, it)),
+            (GROUP | SUPER | STARTS | NODE | LEAF, Some(g)) => {
+                Step::Expanded(g.expand(ctx, it, tau))
+            }
+            // A window a negative clause certainly drops leaves before any bound is computed:
+            // under EXCLUDE the best candidates are mostly those it drops.
+            (0, _) if ctx.surely_dropped(it, exclusions) => Step::Dropped,
             (0, _) if !matches!(spec.measure, Measure::Euclid) => {
                 Step::Refined(ctx.refine(it, tau), 1)
             }
@@ -555,6 +602,16 @@ pub(crate) fn run(
         }
         if dirty {
             accepted = accept(&computed, n, spec.k, spec.within);
+            let still = |key: &(usize, usize, usize)| {
+                accepted.iter().any(|a| (a.target, a.start, a.len) == *key)
+            };
+            parked.retain(|key, items| {
+                if still(key) {
+                    return true;
+                }
+                heap.extend(items.drain(..));
+                false
+            });
         }
     }
     accept(&computed, n, spec.k, spec.within)

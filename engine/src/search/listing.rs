@@ -98,4 +98,30 @@ impl MotionDb {
             }),
         ))
     }
+
+    /// Every motion's name, frame count and frame rate, in name order: from the catalog's
+    /// summaries (no record read; a record written before summaries is decoded).
+    pub fn motion_overview(&self) -> Result<Vec<(String, usize, f64)>> {
+        let r = self.storage().begin_read();
+        let listing = self.listing(&r)?;
+        listing
+            .motions
+            .iter()
+            .map(|m| {
+                let (frames, frame_time) = match &m.summary {
+                    Some(s) => (s.frames, s.frame_time),
+                    None => {
+                        let d = self.decoded_one(&r, &m.name, m.record)?;
+                        (d.1.frames, d.1.frame_time)
+                    }
+                };
+                let fps = if frame_time > 0.0 {
+                    1.0 / frame_time
+                } else {
+                    0.0
+                };
+                Ok((m.name.clone(), frames, fps))
+            })
+            .collect()
+    }
 }

@@ -7,7 +7,7 @@ pub mod planner;
 pub(crate) mod rtree;
 pub(crate) mod targets;
 
-use crate::database::{MotionDb, features_of, motion_of};
+use crate::database::{MotionDb, motion_of, space_of};
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
@@ -76,6 +76,10 @@ pub struct Request {
     pub exclude_clips: Vec<NegativeClip>,
     /// `CLUSTER c`.
     pub cluster: Option<usize>,
+    /// The index plan's top level: the R-tree, traversed best-first (the default), or, if
+    /// `false`, a linear pass bounding every superblock (what the index plan did before the
+    /// R-tree; the benchmark compares the two). Both give the same answer.
+    pub tree: bool,
 }
 
 impl Request {
@@ -101,6 +105,7 @@ impl Request {
             exclude_areas: Vec::new(),
             exclude_clips: Vec::new(),
             cluster: None,
+            tree: true,
         }
     }
 }
@@ -206,8 +211,8 @@ impl MotionDb {
     pub fn run(&self, req: &Request) -> Result<SearchResult> {
         let r = std::sync::Arc::new(self.storage().begin_read());
         let listing = self.listing(&r)?;
-        let (motion, features, own) = self.clip_motion(&r, &req.clip)?;
-        let matrix = features.get(req.space);
+        let (motion, clip_matrix, own) = self.clip_motion(&r, &req.clip, req.space)?;
+        let matrix = &clip_matrix;
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
         let q = query(matrix, req.range, &sel)?;
         let (plan, _) = self.choose_plan_in(&r, &listing, req)?;
@@ -225,8 +230,9 @@ impl MotionDb {
         }
         let mut negatives = Vec::new();
         for neg in &req.exclude_clips {
-            let (m, f, _) = self.clip_motion(&r, &ClipSource::Stored(neg.motion.clone()))?;
-            let x = f.get(req.space);
+            let (m, x, _) =
+                self.clip_motion(&r, &ClipSource::Stored(neg.motion.clone()), req.space)?;
+            let x = &x;
             let s = select(x, &resolve_weights(&m, x, &neg.weights)?)?;
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
@@ -252,7 +258,19 @@ impl MotionDb {
                 .take()
                 .unwrap_or_else(|| Error::Request("a read failed during the search".into())));
         }
+        drop(set);
+        self.trim_search_cache();
         result
+    }
+
+    /// Drops the cached targets once the rows they have built pass the budget
+    /// ([`MotionDb::set_scratch_budget`]): a shell's searches over a large database would otherwise
+    /// build whole weighted copies of it, chunk by chunk. The next search starts from the map
+    /// again, at the cost of a query in a fresh process.
+    fn trim_search_cache(&self) {
+        if self.search_cache_bytes().held > self.scratch_budget() {
+            self.scratch.put(TARGETS, std::sync::Arc::new(()));
+        }
     }
 
     /// The plan over a target set, and the answer assembled.
@@ -285,12 +303,16 @@ impl MotionDb {
                 .map(|c| c.extra[k].as_ref().map(|x| x.rows()))
                 .collect()
         };
+        let extra_mbrs: Vec<targets::ExtraSegments<'_>> = (0..area_queries.len())
+            .map(|k| targets::ExtraSegments { set, k })
+            .collect();
         let mut exclusions = Vec::new();
         for (k, (aq, within)) in area_queries.into_iter().enumerate() {
             exclusions.push(Exclusion::Area {
                 query: aq,
                 targets: extra(k),
                 within,
+                mbrs: Some(&extra_mbrs[k] as &dyn crate::matching::index::SegmentSource),
             });
         }
         let first_neg = req.exclude_areas.len();
@@ -303,7 +325,8 @@ impl MotionDb {
             )));
         }
         let (found, stats) = if plan == Plan::Index {
-            let top = rtree::TreeTop::new(set, matrix, req.range, &sels[0], &req.spec, req.space);
+            let top = rtree::TreeTop::new(set, matrix, req.range, &sels[0], &req.spec, req.space)
+                .filter(|_| req.tree);
             let top = top
                 .as_ref()
                 .map(|t| t as &dyn crate::matching::index::TopLevel);
@@ -356,12 +379,14 @@ impl MotionDb {
         })
     }
 
-    /// The clip's motion and features (as of snapshot `r`), and its name if it is stored.
+    /// The clip's motion and its features in `space` (as of snapshot `r`), and its name if it
+    /// is stored.
     fn clip_motion(
         &self,
         r: &mocapdb_storage::ReadTxn,
         clip: &ClipSource,
-    ) -> Result<(Motion, MotionFeatures, Option<String>)> {
+        space: FeatureSpace,
+    ) -> Result<(Motion, crate::features::FeatureMatrix, Option<String>)> {
         match clip {
             ClipSource::Stored(name) => {
                 let Some((rec, doc)) = crate::database::record_in(r, name)? else {
@@ -375,10 +400,12 @@ impl MotionDb {
                     });
                 };
                 let motion = motion_of(name, r, &rec, &doc)?;
-                let features = features_of(name, r, &rec, &doc, &motion)?;
-                Ok((motion, features, Some(name.clone())))
+                let matrix = space_of(name, r, &rec, &doc, &motion, space)?;
+                Ok((motion, matrix, Some(name.clone())))
             }
-            ClipSource::External(m) => Ok(((**m).clone(), MotionFeatures::compute(m), None)),
+            ClipSource::External(m) => {
+                Ok(((**m).clone(), MotionFeatures::compute(m).take(space), None))
+            }
         }
     }
 

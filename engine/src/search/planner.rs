@@ -7,12 +7,15 @@
 //!
 //! - `W` windows, `F` frames, `G = F / m` groups of `m`-frame segments, `B = 2 (n / m + 1)`
 //!   blocks per group bound; a DTW window costs `n (2r + 1)`, Euclid `n`.
-//! - The **competitive fraction** `c` is the share of windows whose distance can still beat
-//!   the k-th match: the accepted matches and their trivial-match neighbourhoods, and as many
-//!   again rejected by `EXCLUDE`: `c = min(1, 2 k' n / F)`, `k' = k (1 + number of EXCLUDE
-//!   clauses)`. The scan's cascade lets about that share reach the exact distance.
-//! - The index **expands** groups holding competitive windows, a segment's worth of neighbours
-//!   each: `e = min(1, 0.002 + c (1 + m / n))`.
+//! - The **competitive fraction** `c` is the share of windows whose lower bounds cannot rule
+//!   them out before the k-th match is known, those that reach the exact distance:
+//!   `c = min(1, C k' / W)`, `k' = k (1 + number of EXCLUDE clauses)`, `C` =
+//!   [`COMPETING_PER_MATCH`]. On the realistic workload (docs/design.md 9.10) that count is
+//!   about the same for clips of 60, 120 and 240 frames: the windows near the matches
+//!   overlap them (the trivial-match neighbourhoods) and the bounds, not the clip length,
+//!   decide how many more come through.
+//! - The index **expands** groups near the matches, a segment's worth of neighbours per
+//!   window of a match's neighbourhood: `e = min(1, 0.002 + (2 k' n / F) (1 + m / n))`.
 //! - `scan  = F + W (4 + n) + c W exact`: the envelope, LB_Kim and LB_Keogh on every window,
 //!   exact distances on the competitive ones.
 //! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
@@ -34,6 +37,11 @@ use crate::matching::{Measure, lengths};
 use crate::search::listing::Listing;
 use crate::search::{Plan, Request};
 use mocapdb_storage::ReadTxn;
+
+/// Windows expected to reach the exact distance per match asked for (`C` of the module
+/// docs). Exact distances per `LIMIT 10` query on the realistic workload at 1 M frames, DTW
+/// 10%, 16 clips: medians 287, 270 and 443 at 60, 120 and 240 frames (262 to 1,226 in all).
+pub const COMPETING_PER_MATCH: f64 = 30.0;
 
 /// Catalog statistics and the two plans' estimated costs.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,8 +106,8 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
         windows as f64,
         frames.max(1) as f64,
     );
-    let competitive = (2.0 * k * nf / f).min(1.0);
-    let expanded = (0.002 + competitive * (1.0 + mf / nf)).min(1.0);
+    let competitive = (COMPETING_PER_MATCH * k / w.max(1.0)).min(1.0);
+    let expanded = (0.002 + (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf)).min(1.0);
     let indexed = scope.iter().all(|s| s.1);
     let blocks = 2.0 * (nf / mf + 1.0);
     let scan_cost = f + w * (4.0 + nf) + competitive * w * exact_per_window;
@@ -193,7 +201,7 @@ mod tests {
         let big = vec![(10_000u64, true); 100];
         assert_eq!(estimate(&req(120, 10), &big, 16).cheaper(), Plan::Index);
         // One short take where every window competes: the bounds are pure overhead.
-        let small = [(1_900u64, true)];
+        let small = [(500u64, true)];
         let mut r = req(123, 10);
         r.exclude_areas.push(("arms".into(), 0.05));
         let e = estimate(&r, &small, 16);

@@ -10,7 +10,7 @@ use crate::database::{MotionDb, bad, features_of, motion_of};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::matching::distance::Series;
-use crate::matching::index::SegmentSource;
+use crate::matching::index::{SegmentSource, StoredRows};
 use crate::matching::prepare::{Selection, series};
 use crate::matching::rows::{ChunkedRows, ColumnValues, Failure, Rows};
 use crate::matching::segment::Segments;
@@ -159,6 +159,8 @@ pub(crate) struct Candidate {
     pub(crate) extra: Vec<Option<CandidateRows>>,
     /// Its MBRs on the query's selection, where stored.
     pub(crate) mbrs: Option<LazySegments>,
+    /// Its MBRs on each EXCLUDE's selection, where stored and the columns are there.
+    pub(crate) extra_mbrs: Vec<Option<LazySegments>>,
     /// True if its superblocks' keys are in the R-tree (with its family).
     pub(crate) keyed: Option<u32>,
     /// Its record's blob (the R-tree's payloads name it).
@@ -191,6 +193,52 @@ impl SegmentSource for TargetSet {
 
     fn segments(&self, t: usize) -> Option<&Segments> {
         self.targets.get(t)?.mbrs.as_ref()?.get(&self.failure)
+    }
+
+    fn stored_rows(&self, t: usize, a: usize, b: usize) -> Option<StoredRows<'_>> {
+        let s = self.targets.get(t)?.mbrs.as_ref()?;
+        let count = s.frames.div_ceil(s.m.max(1));
+        let stride = s.values.len / 2 / count.max(1);
+        let (a, b) = (a.min(count), b.min(count));
+        let read = |offset: usize| match s.values.read(offset + a * stride, (b - a) * stride) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.failure.fail(e);
+                None
+            }
+        };
+        Some(StoredRows {
+            first: a,
+            lo: read(0)?,
+            hi: read(count * stride)?,
+            stride,
+            cols: &s.cols,
+            scales: &s.scales,
+        })
+    }
+}
+
+/// The MBRs of the targets on the `k`-th EXCLUDE selection (for the index plan's whole-group
+/// drops).
+#[derive(Debug)]
+pub(crate) struct ExtraSegments<'a> {
+    pub(crate) set: &'a TargetSet,
+    pub(crate) k: usize,
+}
+
+impl SegmentSource for ExtraSegments<'_> {
+    fn segment_frames(&self) -> usize {
+        self.set.m
+    }
+
+    fn segments(&self, t: usize) -> Option<&Segments> {
+        self.set
+            .targets
+            .get(t)?
+            .extra_mbrs
+            .get(self.k)?
+            .as_ref()?
+            .get(&self.set.failure)
     }
 }
 
@@ -379,28 +427,38 @@ impl Build<'_> {
             .zip(&self.sels[1..])
             .map(|(c, sel)| c.as_ref().map(|c| rows(c, sel)).transpose())
             .collect::<Result<_>>()?;
-        let mbrs = s.mbrs.map(|blob| {
+        let mbr_values = s.mbrs.map(|blob| {
             let segments = frames.div_ceil(self.m.max(1));
-            LazySegments {
-                values: Arc::new(BlobValues::new(
-                    self.r.clone(),
-                    &l.name,
-                    format!("{} MBRs do not fit the motion", self.space),
-                    blob,
-                    2 * segments * width,
-                )),
+            Arc::new(BlobValues::new(
+                self.r.clone(),
+                &l.name,
+                format!("{} MBRs do not fit the motion", self.space),
+                blob,
+                2 * segments * width,
+            ))
+        });
+        let lazy = |cols: &[usize], sel: &Selection| {
+            mbr_values.as_ref().map(|values| LazySegments {
+                values: values.clone(),
                 m: self.m,
                 frames,
-                cols: main.clone(),
-                scales: self.sels[0].scales.clone(),
+                cols: cols.to_vec(),
+                scales: sel.scales.clone(),
                 cell: OnceLock::new(),
-            }
-        });
+            })
+        };
+        let mbrs = lazy(main, &self.sels[0]);
+        let extra_mbrs = resolved[1..]
+            .iter()
+            .zip(&self.sels[1..])
+            .map(|(c, sel)| c.as_ref().and_then(|c| lazy(c, sel)))
+            .collect();
         Ok(Some(Candidate {
             name: l.name.clone(),
             rows: main_rows,
             extra,
             mbrs,
+            extra_mbrs,
             keyed: if s.keyed { s.family } else { None },
             record: l.record.blob,
         }))
@@ -429,6 +487,7 @@ impl Build<'_> {
             rows: CandidateRows::Whole(main),
             extra,
             mbrs: None,
+            extra_mbrs: Vec::new(),
             keyed: None,
             record: l.record.blob,
         }))

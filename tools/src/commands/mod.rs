@@ -93,7 +93,15 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             db,
             statements,
             format,
-        } => query::run(&db, &statements, format),
+            stats,
+        } => {
+            let clock = std::time::Instant::now();
+            let r = query::run(&db, &statements, format);
+            if stats {
+                query::print_stats(clock.elapsed());
+            }
+            r
+        }
         Command::Shell { db, command } => shell::run(&db, command.as_deref()),
         Command::Check { db, quick } => check::run(&db, quick),
         Command::Render {

@@ -9,9 +9,23 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Reads every file (in parallel) and checks every name first, so nothing is written if a
-/// file fails to read or a name is taken; then imports them in transactions of about
-/// [`IMPORT_BATCH_FRAMES`](mocapdb::database::IMPORT_BATCH_FRAMES) frames, named after their file stems (or `name`, for a single file).
+/// BVH or AMC text read per import transaction: about 48 k frames of a 43-joint take
+/// (`MOCAPDB_IMPORT_BATCH_BYTES` overrides it, for tests of imports failing part-way).
+const IMPORT_BATCH_BYTES: u64 = 48 << 20;
+
+fn import_batch_bytes() -> u64 {
+    std::env::var("MOCAPDB_IMPORT_BATCH_BYTES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(IMPORT_BATCH_BYTES)
+}
+
+/// Imports `files`, named after their file stems (or `name`, for a single file). The names
+/// are checked first (none repeated, none taken); then the files stream through in batches
+/// of about [`IMPORT_BATCH_BYTES`]: each batch parsed in parallel, its features derived in
+/// parallel and written in one transaction while the next batch is parsed. Should a file
+/// fail to read, or a write fail, the motions already committed are deleted again, so the
+/// database holds what it held before (a crash part-way leaves the batches committed).
 pub fn import(
     db: &Path,
     files: &[PathBuf],
@@ -26,25 +40,9 @@ pub fn import(
         )));
     }
     let options = load_options(read)?;
-    let mut motions = Vec::with_capacity(files.len());
-    for (f, loaded) in files
-        .iter()
-        .zip(mocapdb::formats::load_all(files, &options)?)
-    {
-        for w in &loaded.warnings {
-            eprintln!("warning: {}: {w}", f.display());
-        }
-        let mut m = loaded.motion;
-        if let Some(n) = name {
-            m.set_name(n);
-        }
-        motions.push(m);
-    }
-    let total: usize = motions.iter().map(|m| m.frame_count()).sum();
-    let count = motions.len();
     let path = db;
     let db = MotionDb::open_or_create(path)?;
-    db.check_new(&motions)?;
+    check_names(&db, files, name)?;
     let mut config = db.config()?;
     if store_positions
         && !config
@@ -54,30 +52,137 @@ pub fn import(
         config.stored_spaces.push(mocapdb::FeatureSpace::Positions);
         db.set_config(&config)?;
     }
-    // A progress bar on a terminal; nothing between the lines of a log.
+    let bytes: Vec<u64> = files
+        .iter()
+        .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+        .collect();
+    // A progress bar on a terminal, in bytes read (frames are known only once parsed).
     let bar = std::io::stderr().is_terminal().then(|| {
-        let b = indicatif::ProgressBar::new(total as u64);
+        let b = indicatif::ProgressBar::new(bytes.iter().sum());
         if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}",
+            "{bar:40} {bytes}/{total_bytes}, {bytes_per_sec}, eta {eta}",
         ) {
             b.set_style(style);
         }
         b
     });
-    let result = db.import(motions, mocapdb::database::IMPORT_BATCH_FRAMES, |done| {
-        if let Some(b) = &bar {
-            b.set_position(done as u64);
+    // Each batch's names, in order: the first `commits` of them are in the database.
+    let mut names: Vec<Vec<String>> = Vec::new();
+    let mut batches = batches_of(&bytes).into_iter().map(|range| {
+        let loaded = mocapdb::formats::load_all(&files[range.clone()], &options)?;
+        let mut motions = Vec::with_capacity(loaded.len());
+        let mut batch_names = Vec::with_capacity(loaded.len());
+        for (f, l) in files[range.clone()].iter().zip(loaded) {
+            for w in &l.warnings {
+                eprintln!("warning: {}: {w}", f.display());
+            }
+            let mut m = l.motion;
+            if let Some(n) = name {
+                m.set_name(n);
+            }
+            batch_names.push(m.name().to_string());
+            motions.push(m);
         }
+        names.push(batch_names);
+        if let Some(b) = &bar {
+            b.inc(bytes[range].iter().sum());
+        }
+        Ok(motions)
     });
+    let mut commits = 0usize;
+    let result = db.import_batches(&mut batches, |_| commits += 1);
+    drop(batches);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let frames = result?;
-    println!(
-        "imported {count} motion(s), {frames} frames into {}",
-        path.display()
-    );
+    match result {
+        Ok(frames) => {
+            println!(
+                "imported {} motion(s), {frames} frames into {}",
+                names.iter().map(Vec::len).sum::<usize>(),
+                path.display()
+            );
+            Ok(())
+        }
+        Err(e) if commits > 0 => {
+            take_back(&db, &names[..commits].concat());
+            Err(e.into())
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Refuses names repeated among the files or already in the database, before anything is
+/// read: a clash found at the last of a thousand files writes nothing.
+fn check_names(db: &MotionDb, files: &[PathBuf], name: Option<&str>) -> Result<(), CliError> {
+    let mut seen = std::collections::HashSet::new();
+    let existing: std::collections::HashSet<String> = db.names()?.into_iter().collect();
+    for f in files {
+        let n = match name {
+            Some(n) => n.to_string(),
+            None => f
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        };
+        if existing.contains(&n) || !seen.insert(n.clone()) {
+            return Err(mocapdb::Error::MotionExists(n).into());
+        }
+    }
     Ok(())
+}
+
+/// Deletes the motions of a failed import's committed batches.
+fn take_back(db: &MotionDb, names: &[String]) {
+    let ours: Vec<&str> = names.iter().map(String::as_str).collect();
+    match db.delete_all(&ours) {
+        Ok(()) => eprintln!(
+            "the import failed part-way: the {} motion(s) it had written were deleted again",
+            ours.len()
+        ),
+        Err(e) => eprintln!(
+            "the import failed part-way, and deleting the {} motion(s) it had written failed too ({e}): delete them by hand",
+            ours.len()
+        ),
+    }
+}
+
+/// Consecutive file ranges of about [`IMPORT_BATCH_BYTES`] each.
+fn batches_of(bytes: &[u64]) -> Vec<std::ops::Range<usize>> {
+    let limit = import_batch_bytes().max(1);
+    let mut out = Vec::new();
+    let (mut start, mut sum) = (0, 0u64);
+    for (i, &b) in bytes.iter().enumerate() {
+        sum += b;
+        if sum >= limit {
+            out.push(start..i + 1);
+            (start, sum) = (i + 1, 0);
+        }
+    }
+    if start < bytes.len() {
+        out.push(start..bytes.len());
+    }
+    out
+}
+
+/// `query --stats`: the run's wall time and the process's peak resident set, on stderr.
+pub fn print_stats(elapsed: std::time::Duration) {
+    let peak = peak_rss_kib().map_or_else(
+        || "unavailable".to_string(),
+        |k| format!("{:.1} MiB", k as f64 / 1024.0),
+    );
+    eprintln!(
+        "stats: {:.1} ms, peak memory {peak}",
+        elapsed.as_secs_f64() * 1e3
+    );
+}
+
+/// The peak resident set of this process in KiB (`VmHWM` of `/proc/self/status`), where
+/// the system reports it.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Parses and runs the statements, printing each answer in `format`.

@@ -63,6 +63,111 @@ pub fn dtw(
     Some(prev[l - 1].sqrt())
 }
 
+/// A lower bound of the DTW distance of `q` to each prefix `x[..L]` of `x`, `L` in `lens`
+/// (band radius `r` for every length, as [`dtw`] has it), from one pass of [`dtw_starts`]
+/// with one start. Lengths past `x` or without an admissible path get infinity. `None` once
+/// every cell of a row exceeds `abandon^2`: no length can come under `abandon`.
+pub fn dtw_lengths(
+    q: View<'_>,
+    x: View<'_>,
+    r: usize,
+    lens: std::ops::RangeInclusive<usize>,
+    abandon: f64,
+) -> Option<Vec<f64>> {
+    let first = *lens.start();
+    let mut out = vec![f64::INFINITY; lens.end().saturating_sub(first) + 1];
+    let ends = dtw_starts(q, x, r, 1, lens.clone(), abandon)?;
+    for l in lens.filter(|&l| l >= 1 && l <= ends.len()) {
+        out[l - first] = ends[l - 1];
+    }
+    Some(out)
+}
+
+/// A lower bound of the DTW distance of `q` to every window `x[s..s + L]`, `s < starts`,
+/// `L` in `lens` (band radius `r`, as [`dtw`] has it), from one pass: the DP over the union of
+/// those windows' bands, shifted by their starts, where a path may begin at any start of
+/// row 0. `out[e]` bounds every window ending at frame `e` (`s + L - 1 = e`): each window's
+/// paths lie in the union, and the cells' costs and their sums are the same floating-point
+/// operations as the window's own DTW, so by induction (a minimum over more predecessors
+/// is no larger, and adding the same cost keeps the order) no cell exceeds the window's.
+/// `STRETCH` searches many lengths at each of a group's starts; this bounds them all for
+/// about the work of two DTWs. Frames no window ends at get infinity. `None` once every cell
+/// of a row exceeds `abandon^2`: no window can come under `abandon`.
+pub fn dtw_starts(
+    q: View<'_>,
+    x: View<'_>,
+    r: usize,
+    starts: usize,
+    lens: std::ops::RangeInclusive<usize>,
+    abandon: f64,
+) -> Option<Vec<f64>> {
+    let (n, frames) = (q.frames(), x.frames());
+    let mut out = vec![f64::INFINITY; frames];
+    let (first, last) = (*lens.start(), (*lens.end()).min(frames));
+    if n == 0 || first == 0 || first > last || starts == 0 {
+        return Some(out);
+    }
+    // Lengths with a cell in every row, and the union of their bands per row, widened by the
+    // starts and cut at the last frame.
+    let live: Vec<usize> = (first..=last)
+        .filter(|&l| (0..n).all(|i| row_range(i, n, l, r).is_some()))
+        .collect();
+    if live.is_empty() {
+        return Some(out);
+    }
+    let band: Vec<(usize, usize)> = (0..n)
+        .map(|i| {
+            let (lo, hi) = live
+                .iter()
+                .filter_map(|&l| row_range(i, n, l, r))
+                .fold((usize::MAX, 0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)));
+            (lo, (hi + starts - 1).min(frames - 1))
+        })
+        .collect();
+    let limit = abandon * abandon;
+    let mut prev = vec![f64::INFINITY; frames];
+    let mut cur = vec![f64::INFINITY; frames];
+    let mut prev_range: Option<(usize, usize)> = None;
+    for (i, &(lo, hi)) in band.iter().enumerate() {
+        let mut row_min = f64::INFINITY;
+        for j in lo..=hi {
+            let c = cost(q.row(i), x.row(j));
+            let best = if i == 0 {
+                let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
+                if j < starts { 0.0 } else { left }
+            } else {
+                let up = prev[j];
+                let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
+                let diag = if j > 0 { prev[j - 1] } else { f64::INFINITY };
+                up.min(left).min(diag)
+            };
+            let v = c + best;
+            cur[j] = v;
+            row_min = row_min.min(v);
+        }
+        if row_min > limit {
+            return if row_min.is_infinite() {
+                Some(out)
+            } else {
+                None
+            };
+        }
+        if let Some((plo, phi)) = prev_range {
+            for v in &mut prev[plo..=phi] {
+                *v = f64::INFINITY;
+            }
+        }
+        std::mem::swap(&mut prev, &mut cur);
+        prev_range = Some((lo, hi));
+    }
+    if let Some((lo, hi)) = prev_range {
+        for e in lo..=hi {
+            out[e] = prev[e].sqrt();
+        }
+    }
+    Some(out)
+}
+
 /// The DTW distance and one optimal warping path (cells `(i, j)` from `(0, 0)` to
 /// `(n-1, L-1)`), or `None` if the band admits no path. Ties prefer the diagonal step.
 pub fn dtw_path(q: View<'_>, x: View<'_>, r: usize) -> Option<(f64, Vec<(usize, usize)>)> {
@@ -125,4 +230,90 @@ pub fn dtw_path(q: View<'_>, x: View<'_>, r: usize) -> Option<(f64, Vec<(usize, 
     }
     path.reverse();
     Some((total.sqrt(), path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::matching::distance::Series;
+
+    fn series(seed: u64, frames: usize, width: usize) -> Series {
+        let mut x = seed | 1;
+        let data = (0..frames * width)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                ((x >> 40) % 1000) as f32 / 500.0 - 1.0
+            })
+            .collect();
+        Series::new(width, data)
+    }
+
+    #[test]
+    fn one_pass_over_every_length_bounds_each_length_and_equals_one() {
+        for (n, r, seed) in [(20, 2, 1), (37, 4, 2), (12, 0, 3), (50, 6, 4), (5, 1, 5)] {
+            let q = series(seed, n, 3);
+            let (lmin, lmax) = ((n * 4).div_ceil(5), n * 6 / 5);
+            let x = series(seed ^ 99, lmax + 3, 3);
+            let all =
+                dtw_lengths(q.view(), x.window(0, lmax), r, lmin..=lmax, f64::INFINITY).unwrap();
+            for l in lmin..=lmax {
+                let exact = dtw(q.view(), x.window(0, l), r, f64::INFINITY, None).unwrap();
+                let b = all[l - lmin];
+                assert!(b <= exact, "n {n} r {r} l {l}: {b} > {exact}");
+                let single =
+                    dtw_lengths(q.view(), x.window(0, l), r, l..=l, f64::INFINITY).unwrap()[0];
+                assert_eq!(
+                    single.to_bits(),
+                    exact.to_bits(),
+                    "one length is DTW itself"
+                );
+            }
+            // Abandoning under the least of them is refused; above, every value comes back.
+            let least = all.iter().copied().fold(f64::INFINITY, f64::min);
+            if least.is_finite() && least > 0.0 {
+                assert!(
+                    dtw_lengths(q.view(), x.window(0, lmax), r, lmin..=lmax, least * 0.5).is_none()
+                        || least * 0.5 >= least
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn one_pass_over_every_start_bounds_each_window() {
+        for (n, r, starts, seed) in [(20, 2, 16, 1), (37, 4, 5, 2), (12, 0, 16, 3), (30, 3, 1, 4)] {
+            let q = series(seed, n, 3);
+            let (lmin, lmax) = ((n * 4).div_ceil(5), n * 6 / 5);
+            let x = series(seed ^ 7, starts + lmax + 2, 3);
+            let view = x.window(0, starts - 1 + lmax);
+            let ends = dtw_starts(q.view(), view, r, starts, lmin..=lmax, f64::INFINITY).unwrap();
+            let mut least = f64::INFINITY;
+            for s in 0..starts {
+                for l in lmin..=lmax {
+                    let exact = dtw(q.view(), x.window(s, l), r, f64::INFINITY, None).unwrap();
+                    let b = ends[s + l - 1];
+                    assert!(b <= exact, "n {n} start {s} l {l}: {b} > {exact}");
+                    least = least.min(exact);
+                }
+            }
+            // Abandoning above every window is refused; below the least bound, it abandons.
+            assert!(dtw_starts(q.view(), view, r, starts, lmin..=lmax, least).is_some());
+            let floor = ends.iter().copied().fold(f64::INFINITY, f64::min);
+            if floor > 1e-6 {
+                assert!(
+                    dtw_starts(q.view(), view, r, starts, lmin..=lmax, floor * 0.3).is_none(),
+                    "n {n}: no window is under {}",
+                    floor * 0.3
+                );
+            }
+            if starts == 1 {
+                let lengths = dtw_lengths(q.view(), view, r, lmin..=lmax, f64::INFINITY).unwrap();
+                for l in lmin..=lmax {
+                    assert_eq!(lengths[l - lmin].to_bits(), ends[l - 1].to_bits());
+                }
+            }
+        }
+    }
 }

@@ -21,7 +21,7 @@ pub mod dtw;
 pub mod euclid;
 pub mod lcss;
 
-pub use dtw::{dtw, dtw_path};
+pub use dtw::{dtw, dtw_lengths, dtw_path, dtw_starts};
 pub use euclid::euclid;
 pub use lcss::lcss;
 

@@ -217,23 +217,81 @@ impl Segments {
     /// Per segment `g`, the hull of segments `g` and `g + 1` (the last one alone): every frame
     /// a window starting inside segment `g - b` reaches with its `b`-th block of `m` frames.
     pub fn pair_hulls(&self) -> &Segments {
-        self.hulls.get_or_init(|| Box::new(self.build_pair_hulls()))
+        self.hulls.get_or_init(|| Box::new(self.pairs()))
+    }
+
+    /// [`Segments::pair_hulls`], computed: one pass, no scratch.
+    fn pairs(&self) -> Segments {
+        let (w, count) = (self.width, self.count());
+        let mut lo = self.lo.clone();
+        let mut hi = self.hi.clone();
+        for g in 0..count.saturating_sub(1) {
+            let (a, b) = (g * w, (g + 1) * w);
+            for c in 0..w {
+                lo[a + c] = lo[a + c].min(self.lo[b + c]);
+                hi[a + c] = hi[a + c].max(self.hi[b + c]);
+            }
+        }
+        Segments::from_bounds(self.m, w, self.frames, lo, hi)
     }
 
     /// Per segment `p`, the hull of segments `[p, p + SUPER_SEGMENTS]` (clamped to the last):
     /// every frame the `b`-th block of a window starting in superblock `h` can reach, with
     /// `p = h * SUPER_SEGMENTS + b`.
     pub fn wide_hulls(&self) -> &Segments {
-        self.wide.get_or_init(|| {
-            // Doubling: hulls of 2, 4, 8 segments, then one more segment: 4 passes.
-            let mut span = self.pair_hulls().bare();
-            let mut width = 2;
-            while width < SUPER_SEGMENTS {
-                span = span.union_shifted(&span, width);
-                width *= 2;
+        self.wide
+            .get_or_init(|| Box::new(self.sliding(SUPER_SEGMENTS + 1)))
+    }
+
+    /// Per segment `p`, the hull of segments `[p, p + window)` (clamped to the last), every
+    /// column at once: van Herk and Gil-Werman's running extrema, within blocks of `window`
+    /// segments forwards and backwards, so each hull costs three comparisons per value
+    /// whatever the window, and whole rows of columns are compared at a time.
+    fn sliding(&self, window: usize) -> Segments {
+        let (w, count) = (self.width, self.count());
+        let window = window.max(1);
+        fn run(
+            src: &[f32],
+            (w, count, window): (usize, usize, usize),
+            pick: impl Fn(f32, f32) -> f32,
+        ) -> Vec<f32> {
+            // Backward within each block: the extremum from `g` to the block's end.
+            let mut back = src.to_vec();
+            // Forward within each block: the extremum from the block's start to `g`.
+            let mut fwd = src.to_vec();
+            for start in (0..count).step_by(window) {
+                let end = (start + window).min(count);
+                for g in start + 1..end {
+                    let (prev, cur) = fwd.split_at_mut(g * w);
+                    for (c, v) in cur[..w].iter_mut().enumerate() {
+                        *v = pick(*v, prev[(g - 1) * w + c]);
+                    }
+                }
+                for g in (start..end.saturating_sub(1)).rev() {
+                    let (cur, next) = back.split_at_mut((g + 1) * w);
+                    for (c, v) in cur[g * w..].iter_mut().enumerate() {
+                        *v = pick(*v, next[c]);
+                    }
+                }
             }
-            Box::new(span.union_shifted(self, SUPER_SEGMENTS))
-        })
+            // The window [p, p + window) spans the end of p's block and the start of the
+            // next: back[p] and fwd[p + window - 1], clamped to the last segment.
+            for p in 0..count {
+                let q = (p + window - 1).min(count - 1);
+                if q / window != p / window {
+                    for c in 0..w {
+                        back[p * w + c] = pick(back[p * w + c], fwd[q * w + c]);
+                    }
+                }
+            }
+            back
+        }
+        if count == 0 {
+            return self.bare();
+        }
+        let lo = run(&self.lo, (w, count, window), f32::min);
+        let hi = run(&self.hi, (w, count, window), f32::max);
+        Segments::from_bounds(self.m, w, self.frames, lo, hi)
     }
 
     /// A copy without the cached hulls.
@@ -245,33 +303,6 @@ impl Segments {
             self.lo.clone(),
             self.hi.clone(),
         )
-    }
-
-    /// Per segment `p`: this hull at `p` united with `other`'s at `p + shift` (if any).
-    fn union_shifted(&self, other: &Segments, shift: usize) -> Segments {
-        let mut out = self.bare();
-        let w = self.width;
-        for p in 0..self.count().saturating_sub(shift) {
-            let (a, b) = (p * w, (p + shift) * w);
-            for c in 0..w {
-                out.lo[a + c] = out.lo[a + c].min(other.lo[b + c]);
-                out.hi[a + c] = out.hi[a + c].max(other.hi[b + c]);
-            }
-        }
-        out
-    }
-
-    fn build_pair_hulls(&self) -> Segments {
-        let mut out = self.bare();
-        let w = self.width;
-        for g in 0..self.count().saturating_sub(1) {
-            for c in 0..w {
-                let (k, n) = (g * w + c, (g + 1) * w + c);
-                out.lo[k] = self.lo[k].min(self.lo[n]);
-                out.hi[k] = self.hi[k].max(self.hi[n]);
-            }
-        }
-        out
     }
 }
 
