@@ -402,8 +402,12 @@ fn query_prints_stable_json_and_csv() {
         !m["joints"].as_array().unwrap().is_empty(),
         "the split by joint"
     );
-    // One 10 s take: the planner's estimate picks the scan here.
-    assert_eq!(v["stats"]["plan"], "scan");
+    // Which plan the estimate picks on one short take is the planner's business (its unit
+    // tests); the JSON names it either way.
+    assert!(
+        matches!(v["stats"]["plan"].as_str(), Some("scan" | "index")),
+        "{v}"
+    );
     for k in [
         "candidates",
         "lower_bounds",

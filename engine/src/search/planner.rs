@@ -9,13 +9,14 @@
 //!   blocks per group bound; a DTW window costs `n (2r + 1)`, Euclid `n`.
 //! - The **competitive fraction** `c` is the share of windows whose lower bounds cannot rule
 //!   them out before the k-th match is known, those that reach the exact distance:
-//!   `c = min(1, C k' / W)`, `k' = k (1 + number of EXCLUDE clauses)`, `C` =
-//!   [`COMPETING_PER_MATCH`]. On the realistic workload (docs/design.md 9.10) that count is
-//!   about the same for clips of 60, 120 and 240 frames: the windows near the matches
-//!   overlap them (the trivial-match neighbourhoods) and the bounds, not the clip length,
-//!   decide how many more come through.
-//! - The index **expands** groups near the matches, a segment's worth of neighbours per
-//!   window of a match's neighbourhood: `e = min(1, 0.002 + (2 k' n / F) (1 + m / n))`.
+//!   `c = min(1, max(RHO, C k' / W))`, `k' = k (1 + number of EXCLUDE clauses)`, `RHO` =
+//!   [`COMPETING_SHARE`], `C` = [`COMPETING_PER_MATCH`]. On the realistic workload
+//!   (docs/design.md 9.10) the exact distances hardly depend on the clip's length and grow
+//!   with the data, like the near-copies of the clip that a larger library holds: about
+//!   `RHO W`. A small scope still computes some per match asked for.
+//! - The index **expands** groups near the matches (about half of a segment's worth of
+//!   neighbours per window of a match's neighbourhood), and a share of every scope's groups
+//!   that the bounds cannot close: `e = min(1, 0.004 + (k' n / F) (1 + m / n))`.
 //! - `scan  = F + W (4 + n) + c W exact`: the envelope, LB_Kim and LB_Keogh on every window,
 //!   exact distances on the competitive ones.
 //! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
@@ -38,10 +39,14 @@ use crate::search::listing::Listing;
 use crate::search::{Plan, Request};
 use mocapdb_storage::ReadTxn;
 
-/// Windows expected to reach the exact distance per match asked for (`C` of the module
-/// docs). Exact distances per `LIMIT 10` query on the realistic workload at 1 M frames, DTW
-/// 10%, 16 clips: medians 287, 270 and 443 at 60, 120 and 240 frames (262 to 1,226 in all).
-pub const COMPETING_PER_MATCH: f64 = 30.0;
+/// Share of a scope's windows expected to reach the exact distance (`RHO` of the module
+/// docs). Exact distances per `LIMIT 10` query on the realistic workload, DTW 10%, 20 clips
+/// of 60-240 frames: medians of about 300, 900 and 4,300 at 1 M, 3 M and 10 M frames.
+pub const COMPETING_SHARE: f64 = 3e-4;
+
+/// Windows expected to reach the exact distance per match asked for, at least (`C` of the
+/// module docs): the floor for scopes too small for [`COMPETING_SHARE`] to hold a match.
+pub const COMPETING_PER_MATCH: f64 = 10.0;
 
 /// Catalog statistics and the two plans' estimated costs.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,8 +111,10 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
         windows as f64,
         frames.max(1) as f64,
     );
-    let competitive = (COMPETING_PER_MATCH * k / w.max(1.0)).min(1.0);
-    let expanded = (0.002 + (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf)).min(1.0);
+    let competitive = COMPETING_SHARE
+        .max(COMPETING_PER_MATCH * k / w.max(1.0))
+        .min(1.0);
+    let expanded = (0.004 + 0.5 * (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf)).min(1.0);
     let indexed = scope.iter().all(|s| s.1);
     let blocks = 2.0 * (nf / mf + 1.0);
     let scan_cost = f + w * (4.0 + nf) + competitive * w * exact_per_window;
@@ -205,7 +212,9 @@ mod tests {
         let mut r = req(123, 10);
         r.exclude_areas.push(("arms".into(), 0.05));
         let e = estimate(&r, &small, 16);
-        assert_eq!(e.competitive, 1.0);
+        assert!(e.competitive > 0.5, "{e:?}");
+        // Every group opens; about half of each opened group's windows pass its bound.
+        assert!(e.expanded > 0.5, "{e:?}");
         assert_eq!(e.cheaper(), Plan::Scan);
     }
 
