@@ -26,8 +26,10 @@
 
 #![forbid(unsafe_code)]
 
-// The layers a query flows through, bottom first: each module uses only the ones listed
-// before it (docs/design.md, section 1).
+// The layers a query flows through, bottom first, each using only those before it
+// (docs/design.md, section 1; rustfmt keeps the declarations below in name order):
+// error, model, formats, synthetic, features, matching, edit, database, search,
+// maintenance, render, execute.
 pub mod database;
 pub mod edit;
 pub mod error;

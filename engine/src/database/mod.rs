@@ -216,8 +216,10 @@ impl MotionDb {
         let config = self.config()?;
         let segment_frames = config.segment_frames;
         std::thread::scope(|scope| {
-            // One batch waits while the next is derived: memory holds at most three.
-            let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<Motion>, Vec<Derived>)>(1);
+            // Two batches may wait while the next is derived (memory holds at most four): the
+            // writer's time per batch varies with the disk's writeback, and a deeper queue
+            // keeps it busy through the slow ones.
+            let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<Motion>, Vec<Derived>)>(2);
             let writer = scope.spawn(move || -> Result<usize> {
                 let mut done = 0;
                 for (batch, derived) in rx {

@@ -6,9 +6,8 @@
 //!   of nearly equal size.
 //! - **More dimensions**: STR's slices per axis degenerate (`P^(1/D)` is 1 for `D = 31`), so
 //!   the entries are cut recursively in two along the axis where their centres spread
-//!   widest, each half holding a whole number of nodes, until a run fits one node. This is
-//!   the top-down packing that clustered the motion index's superblocks best in the
-//!   measurements of docs/design.md 9.10.
+//!   widest, each half holding a whole number of nodes, until a run fits one node (a
+//!   top-down packing; docs/design.md 8.4).
 //!
 //! Both cut runs into nearly equal sizes, which keeps every node above the minimum fill (a
 //! node holds at least `fill / 2` entries). The node boxes become the next level's entries

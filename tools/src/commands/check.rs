@@ -21,8 +21,8 @@ pub fn run(db: &Path, quick: bool) -> Result<(), CliError> {
     }
     if !quick && !s.unreadable {
         println!(
-            "  {} motion(s) verified, {} segment MBRs compared with their features",
-            r.motions, r.segments
+            "  {} motion(s) verified, {} segment MBRs and {} R-tree keys compared with their features",
+            r.motions, r.segments, r.keys
         );
     }
     for p in &s.problems {
