@@ -5,7 +5,8 @@
 //! imported with `mocapdb import`), beside the cost of touching the whole file once:
 //!
 //! - **T_pass**: map the file and read one byte of every 4 KiB page (median of 5);
-//! - **import**: `mocapdb import` of the BVH files, end to end (parsing included), frames/s;
+//! - **import**: `mocapdb import` of the BVH files, end to end (parsing included), frames/s,
+//!   median of `MOCAPDB_BENCH_IMPORT_RUNS` runs (default 3; 1 at 10 M frames);
 //! - **cold**: one `mocapdb query DB "MATCH ..." --stats` process per query: wall time and
 //!   peak resident set;
 //! - **warm**: the same queries, each new, in one open `mocapdb shell DB` (`.timer on`);
@@ -24,10 +25,12 @@
 //!
 //! Knobs: `MOCAPDB_BENCH_DIR` (workload and databases; default `target/dbpath`),
 //! `MOCAPDB_BENCH_SIZES` (frames, default `1000000,3000000`), `MOCAPDB_BENCH_10M=1` (adds
-//! 10 M), `MOCAPDB_BENCH_QUERIES` (default 20), `MOCAPDB_BENCH_VARIANT_QUERIES` (default
-//! 10), `MOCAPDB_BENCH_DTAI` (dtaidistance queries, default 2; 0 skips),
-//! `MOCAPDB_BENCH_REIMPORT=1` (rebuild the databases), `MOCAPDB_BENCH_ONLY` (comma-separated
-//! sections: `import,pass,cold,warm,variants,tree,planner,dtai`).
+//! 10 M; its query variants only with `MOCAPDB_BENCH_10M_VARIANTS=1`),
+//! `MOCAPDB_BENCH_QUERIES` (default 20), `MOCAPDB_BENCH_VARIANT_QUERIES` (default 10),
+//! `MOCAPDB_BENCH_DTAI` (dtaidistance queries, default 2; 0 skips),
+//! `MOCAPDB_BENCH_REIMPORT=1` (rebuild the databases), `MOCAPDB_BENCH_IMPORT_RUNS`,
+//! `MOCAPDB_BENCH_ONLY` (comma-separated sections:
+//! `import,pass,cold,warm,variants,tree,planner,dtai`).
 
 use mocapdb::database::MotionDb;
 use mocapdb::search::{Plan, Request};
@@ -352,9 +355,22 @@ fn run_size(
         || !size.db.exists()
         || wanted("import") && std::env::var("MOCAPDB_BENCH_ONLY").is_ok()
     {
-        let secs = import(&size.db, &size.files)?;
-        let rate = size.frames as f64 / secs;
-        println!("import: {secs:.1} s, {rate:.0} frames/s end to end (BVH parsing included)");
+        // The first import after deleting a large file meets its writeback; the median of a
+        // few runs says what the command sustains.
+        let runs = env_usize(
+            "MOCAPDB_BENCH_IMPORT_RUNS",
+            if size.frames > 5_000_000 { 1 } else { 3 },
+        )
+        .max(1);
+        let mut rates: Vec<f64> = (0..runs)
+            .map(|_| import(&size.db, &size.files).map(|secs| size.frames as f64 / secs))
+            .collect::<Result<_, _>>()?;
+        let rate = median(&mut rates);
+        println!(
+            "import: median {rate:.0} frames/s end to end over {runs} run(s) (BVH parsing included; range {:.0}-{:.0})",
+            rates[0],
+            rates[rates.len() - 1]
+        );
         row("import frames/s", format!("{rate:.0}"));
     }
     let file_bytes = std::fs::metadata(&size.db)?.len();
@@ -414,7 +430,11 @@ fn run_size(
             format!("{w:.1} ({:.2})", w / t_pass),
         );
     }
-    if wanted("variants") {
+    // At 10 M frames the variants (EXCLUDE above all) would take most of an hour: asked for
+    // with MOCAPDB_BENCH_10M_VARIANTS=1.
+    let variants_here = size.frames < 5_000_000
+        || std::env::var("MOCAPDB_BENCH_10M_VARIANTS").is_ok_and(|v| v == "1");
+    if wanted("variants") && variants_here {
         let plain: Vec<String> = queries[..nv].iter().map(|q| statement(q, &DTW)).collect();
         let mut base = warm(&size.db, &warmup, &plain)?;
         let base_median = median(&mut base);
