@@ -7,9 +7,10 @@
 //! build every disk image a power cut could leave.
 
 use crate::mmap::FileMap;
+use crate::readers::{MemSlot, MemTable, ReaderSlot};
 use std::fs::File;
 use std::io;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 /// A read-only view of `[0, len)` of the file. Readers borrow page bytes from it without
@@ -39,8 +40,24 @@ pub trait Backend: Send + Sync {
     fn map(&self, len: u64) -> io::Result<Arc<dyn Mapping>>;
     /// Takes the exclusive writer lock (fails at once with `WouldBlock` if held elsewhere).
     fn try_lock_exclusive(&self) -> io::Result<()>;
-    /// Takes a shared (reader) lock (fails at once with `WouldBlock` if a writer holds it).
+    /// Takes a shared lock (fails at once with `WouldBlock` if a writer holds it): what a
+    /// reader holds for its life where it cannot keep a slot in the reader table.
     fn try_lock_shared(&self) -> io::Result<()>;
+    /// Releases the lock of [`Backend::try_lock_exclusive`].
+    fn unlock(&self) -> io::Result<()>;
+    /// Registers a handle in the reader table ([`crate::readers`]); `exclusive` also requires
+    /// that no other handle be registered (`WouldBlock` otherwise). `Ok(None)`: the table
+    /// cannot be written here and `read_only` allows reading without it.
+    fn register_reader(
+        &self,
+        exclusive: bool,
+        read_only: bool,
+    ) -> io::Result<Option<Box<dyn ReaderSlot>>>;
+    /// False once the path this backend was opened from names another file (a compaction
+    /// renamed its copy over it): writes here would be lost.
+    fn is_current(&self) -> io::Result<bool> {
+        Ok(true)
+    }
 }
 
 /// A database file on disk: `pread`/`pwrite` for I/O, `memmap2` for reads.
@@ -52,6 +69,7 @@ pub trait Backend: Send + Sync {
 #[derive(Debug)]
 pub struct FileBackend {
     file: File,
+    path: PathBuf,
 }
 
 impl FileBackend {
@@ -63,13 +81,17 @@ impl FileBackend {
             .create(create)
             .truncate(false)
             .open(path)?;
-        Ok(FileBackend { file })
+        Ok(FileBackend {
+            file,
+            path: path.to_path_buf(),
+        })
     }
 
     /// Opens a file read-only.
     pub fn open_read_only(path: &Path) -> io::Result<FileBackend> {
         Ok(FileBackend {
             file: File::open(path)?,
+            path: path.to_path_buf(),
         })
     }
 }
@@ -107,6 +129,25 @@ impl Backend for FileBackend {
 
     fn try_lock_shared(&self) -> io::Result<()> {
         self.file.try_lock_shared().map_err(lock_error)
+    }
+
+    fn unlock(&self) -> io::Result<()> {
+        self.file.unlock()
+    }
+
+    fn register_reader(
+        &self,
+        exclusive: bool,
+        read_only: bool,
+    ) -> io::Result<Option<Box<dyn ReaderSlot>>> {
+        Ok(crate::readers::register(&self.path, exclusive, read_only)?
+            .map(|s| Box::new(s) as Box<dyn ReaderSlot>))
+    }
+
+    fn is_current(&self) -> io::Result<bool> {
+        use std::os::unix::fs::MetadataExt;
+        let (a, b) = (self.file.metadata()?, std::fs::metadata(&self.path)?);
+        Ok(a.dev() == b.dev() && a.ino() == b.ino())
     }
 }
 
@@ -176,6 +217,7 @@ struct MemFile {
 pub struct MemBackend {
     file: Arc<Mutex<MemFile>>,
     holds: Arc<Mutex<(bool, bool)>>,
+    readers: Arc<Mutex<MemTable>>,
 }
 
 impl MemBackend {
@@ -196,6 +238,7 @@ impl MemBackend {
         MemBackend {
             file: Arc::clone(&self.file),
             holds: Arc::default(),
+            readers: Arc::clone(&self.readers),
         }
     }
 
@@ -291,5 +334,22 @@ impl Backend for MemBackend {
         s.shared += 1;
         self.holds.lock().unwrap_or_else(|p| p.into_inner()).1 = true;
         Ok(())
+    }
+
+    fn unlock(&self) -> io::Result<()> {
+        let mut h = self.holds.lock().unwrap_or_else(|p| p.into_inner());
+        if h.0 {
+            self.state().exclusive = false;
+            h.0 = false;
+        }
+        Ok(())
+    }
+
+    fn register_reader(
+        &self,
+        exclusive: bool,
+        _read_only: bool,
+    ) -> io::Result<Option<Box<dyn ReaderSlot>>> {
+        Ok(Some(Box::new(MemSlot::register(&self.readers, exclusive)?)))
     }
 }

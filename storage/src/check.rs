@@ -61,6 +61,9 @@ pub struct Report {
     pub records: u64,
     /// True if the file could not be read as a database at all.
     pub unreadable: bool,
+    /// What is not damage but deserves a word (a torn or damaged meta slot the file opened
+    /// past).
+    pub warnings: Vec<String>,
 }
 
 impl Report {
@@ -386,30 +389,11 @@ impl Checker {
 /// no writer has open, or accept that a concurrent commit may show up as findings).
 pub fn check(backend: &dyn Backend) -> Report {
     let mut report = Report::default();
-    let len = match backend.len() {
-        Ok(l) => l,
-        Err(e) => {
-            report.unreadable = true;
-            report.problems.push(Problem {
-                page: None,
-                object: "file".into(),
-                message: e.to_string(),
-            });
-            return report;
-        }
-    };
-    let mut head = vec![0u8; 3 * PAGE_SIZE];
-    if len >= head.len() as u64 && backend.read_at(0, &mut head).is_ok() {
-        for slot in 1..=2u64 {
-            let b = &head[slot as usize * PAGE_SIZE..(slot as usize + 1) * PAGE_SIZE];
-            report.slots[slot as usize - 1] = match format::read_meta(b, slot, len) {
-                Ok(m) => format!("valid, transaction {}", m.txn_id),
-                Err(e) => format!("invalid: {e}"),
-            };
-        }
+    if !slot_report(backend, &mut report) {
+        return report;
     }
-    let meta = match pick_meta(backend) {
-        Ok((_, m, _)) => m,
+    match pick_meta(backend) {
+        Ok((_, m, _)) => check_state(backend, m, report),
         Err(e) => {
             report.unreadable = true;
             let page = match &e {
@@ -421,9 +405,75 @@ pub fn check(backend: &dyn Backend) -> Report {
                 object: "header".into(),
                 message: e.to_string(),
             });
-            return report;
+            report
+        }
+    }
+}
+
+/// [`check`] of the state `meta`, which the caller keeps from reuse (a pinned snapshot):
+/// what [`crate::Database::check`] runs beside writers.
+pub(crate) fn check_pinned(backend: &dyn Backend, meta: Meta) -> Report {
+    let mut report = Report::default();
+    if !slot_report(backend, &mut report) {
+        return report;
+    }
+    check_state(backend, meta, report)
+}
+
+/// Describes both meta slots into `report` (and warns of an invalid one); false if the file
+/// cannot even be measured.
+fn slot_report(backend: &dyn Backend, report: &mut Report) -> bool {
+    let len = match backend.len() {
+        Ok(l) => l,
+        Err(e) => {
+            report.unreadable = true;
+            report.problems.push(Problem {
+                page: None,
+                object: "file".into(),
+                message: e.to_string(),
+            });
+            return false;
         }
     };
+    let mut head = vec![0u8; 3 * PAGE_SIZE];
+    if len < head.len() as u64 || backend.read_at(0, &mut head).is_err() {
+        return true;
+    }
+    let mut valid = [None, None];
+    for slot in 1..=2u64 {
+        let b = &head[slot as usize * PAGE_SIZE..(slot as usize + 1) * PAGE_SIZE];
+        report.slots[slot as usize - 1] = match format::read_meta(b, slot, len) {
+            Ok(m) => {
+                valid[slot as usize - 1] = Some(m.txn_id);
+                format!("valid, transaction {}", m.txn_id)
+            }
+            Err(e) => format!("invalid: {e}"),
+        };
+    }
+    for (bad, good) in [(0, 1), (1, 0)] {
+        let (None, Some(n)) = (valid[bad], valid[good]) else {
+            continue;
+        };
+        let b = &head[(bad + 1) * PAGE_SIZE..(bad + 2) * PAGE_SIZE];
+        // The damaged slot's own claim, unverified: only to say which commit it was.
+        let claimed = crate::page::header(b).txn_id;
+        let slot = ["A", "B"][bad];
+        report.warnings.push(if claimed > n && claimed < n.saturating_add(1 << 20) {
+            format!(
+                "meta slot {slot} is invalid: transaction {claimed} was torn (a crash during its commit) or damaged; the file opens at transaction {n}"
+            )
+        } else {
+            format!(
+                "meta slot {slot} is invalid (torn by a crash during a commit, or damaged): if it held transaction {}, that commit is lost; the file opens at transaction {n}",
+                n + 1
+            )
+        });
+    }
+    true
+}
+
+/// The checker's work on the state `meta` (a snapshot its caller keeps from reuse).
+fn check_state(backend: &dyn Backend, meta: Meta, mut report: Report) -> Report {
     report.meta = Some(meta);
     let mut bytes = AlignedBytes::default();
     bytes.resize(meta.file_len as usize);

@@ -23,10 +23,16 @@ use crate::error::{Error, PageId, Result};
 use crate::format::{self, FIRST_DATA_PAGE, Meta, Root};
 use crate::freelist::FreeSpace;
 use crate::page::{self, PAGE_SIZE, PageBuf, PageHeader, PageKind};
+use crate::readers::{IDLE, ReaderSlot};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// How long [`Database::begin_write`] waits for another process's write transaction by
+/// default (see [`Database::set_lock_timeout`]).
+pub const DEFAULT_LOCK_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// A committed state: its meta and a read-only map covering its pages.
 pub struct Snapshot {
@@ -79,6 +85,22 @@ impl Verified {
     }
 }
 
+impl Snapshot {
+    /// A placeholder before the first state is read (no transaction has its id).
+    fn empty() -> Snapshot {
+        Snapshot {
+            meta: Meta {
+                txn_id: IDLE,
+                ..Meta::default()
+            },
+            map: Arc::new(crate::backend::AlignedBytes::default()),
+            free: FreeSpace::default(),
+            freelist_chain: Vec::new(),
+            verified: Verified::new(0),
+        }
+    }
+}
+
 impl std::fmt::Debug for Snapshot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Snapshot")
@@ -89,6 +111,15 @@ impl std::fmt::Debug for Snapshot {
 
 struct Inner {
     backend: Box<dyn Backend>,
+    /// This handle's slot in the reader table (docs/design.md 8.6); `None` for a read-only
+    /// handle where the table cannot be written, which holds a shared file lock instead.
+    slot: Option<Box<dyn ReaderSlot>>,
+    /// The value last published in `slot`.
+    published: AtomicU64,
+    /// True when the handle holds the writer lock for its whole life (compaction).
+    exclusive: bool,
+    /// Milliseconds [`Database::begin_write`] waits for the writer lock.
+    lock_timeout_ms: AtomicU64,
     /// Page 0 as read at open (its version raised by the first write, see
     /// [`format::FORMAT_VERSION`]).
     header: Mutex<format::FileHeader>,
@@ -101,6 +132,46 @@ struct Inner {
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Inner {
+    /// Publishes the oldest live snapshot of `readers` in the slot, when it changed. If the
+    /// write fails, the slot's content is unknown: it is written again on the next change.
+    fn publish(&self, readers: &BTreeMap<u64, usize>) -> std::io::Result<()> {
+        let oldest = readers.keys().next().copied().unwrap_or(IDLE);
+        if self.published.load(Ordering::SeqCst) == oldest {
+            return Ok(());
+        }
+        if let Some(s) = &self.slot
+            && let Err(e) = s.publish(oldest)
+        {
+            self.published.store(IDLE - 1, Ordering::SeqCst);
+            return Err(e);
+        }
+        self.published.store(oldest, Ordering::SeqCst);
+        Ok(())
+    }
+
+    fn unpin(&self, txn: u64) {
+        let mut r = lock(&self.readers);
+        if let Some(n) = r.get_mut(&txn) {
+            *n -= 1;
+            if *n == 0 {
+                r.remove(&txn);
+            }
+        }
+        // A failure leaves an older value, or forces the next publish: never too new.
+        let _ = self.publish(&r);
+    }
+
+    /// Ends this handle's write transaction: the flag, and the writer lock unless the
+    /// handle holds it for life.
+    fn release_writer(&self) {
+        if !self.exclusive {
+            let _ = self.backend.unlock();
+        }
+        self.writer.store(false, Ordering::SeqCst);
+    }
 }
 
 /// An open database file.
@@ -149,55 +220,97 @@ impl Database {
         Database::open_with(Box::new(b), false)
     }
 
-    /// Opens a database read-only (a shared lock: fails while a writer holds it).
+    /// Opens a database read-only. It reads beside writers in other processes through the
+    /// reader table; where the table cannot be written (a read-only file system or
+    /// directory) it holds a shared lock instead, so writers wait for it to close.
     pub fn open_read_only(path: &Path) -> Result<Database> {
         let b = FileBackend::open_read_only(path).map_err(Error::io("open"))?;
         Database::open_with(Box::new(b), true)
     }
 
+    /// Opens a database as its only handle, holding the writer lock until it is dropped
+    /// (what compaction needs before it replaces the file). Fails with [`Error::Busy`] while
+    /// any other handle, in this process or another, has it open.
+    pub fn open_exclusive(path: &Path) -> Result<Database> {
+        let b = FileBackend::open(path, false).map_err(Error::io("open"))?;
+        let slot = match b.register_reader(true, false) {
+            Ok(s) => s,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                return Err(Error::Busy(
+                    "another handle has the database open; close it and try again".into(),
+                ));
+            }
+            Err(e) => return Err(Error::io("register")(e)),
+        };
+        match b.try_lock_exclusive() {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                return Err(Error::Busy(
+                    "a read-only handle without a reader slot has the database open".into(),
+                ));
+            }
+            Err(e) => return Err(Error::io("lock")(e)),
+        }
+        Database::open_registered(Box::new(b), slot, false, true)
+    }
+
     /// Initialises an empty backend as a new database.
     pub fn create_with(backend: Box<dyn Backend>) -> Result<Database> {
-        lock_backend(backend.as_ref(), false)?;
-        if backend.len().map_err(Error::io("stat"))? != 0 {
-            return Err(Error::InvalidArgument(
-                "refusing to create a database over a non-empty file".into(),
-            ));
-        }
-        let meta = Meta {
-            txn_id: 0,
-            page_count: FIRST_DATA_PAGE,
-            file_len: FIRST_DATA_PAGE * PAGE_SIZE as u64,
-            ..Meta::default()
-        };
-        let mut bytes = Vec::with_capacity(3 * PAGE_SIZE);
-        bytes.extend_from_slice(format::file_header_page().bytes());
-        bytes.extend_from_slice(format::meta_page(&meta, 1).bytes());
-        bytes.extend_from_slice(format::meta_page(&meta, 2).bytes());
-        backend.write_at(0, &bytes).map_err(Error::io("write"))?;
-        backend.sync().map_err(Error::io("sync"))?;
-        Database::open_locked(backend, false)
+        let slot = register(backend.as_ref(), false)?;
+        lock_writer(backend.as_ref(), Duration::ZERO)?;
+        let written = write_new(backend.as_ref());
+        let _ = backend.unlock();
+        written?;
+        Database::open_registered(backend, slot, false, false)
     }
 
     /// Opens an existing database on any backend.
     pub fn open_with(backend: Box<dyn Backend>, read_only: bool) -> Result<Database> {
-        lock_backend(backend.as_ref(), read_only)?;
-        Database::open_locked(backend, read_only)
+        let slot = register(backend.as_ref(), read_only)?;
+        if slot.is_none() {
+            wait_for(DEFAULT_LOCK_TIMEOUT, || backend.try_lock_shared()).map_err(|e| match e {
+                Error::Busy(_) => Error::Busy(
+                    "another process is writing, and this read-only handle cannot keep a reader slot beside it (the reader table is not writable)".into(),
+                ),
+                e => e,
+            })?;
+        }
+        Database::open_registered(backend, slot, read_only, false)
     }
 
-    fn open_locked(backend: Box<dyn Backend>, read_only: bool) -> Result<Database> {
-        let (header, meta, map) = pick_meta(backend.as_ref())?;
-        let snap = load_snapshot(meta, map)?;
-        Ok(Database {
-            inner: Arc::new(Inner {
-                backend,
-                header: Mutex::new(header),
-                current: Mutex::new(Arc::new(snap)),
-                readers: Mutex::new(BTreeMap::new()),
-                writer: AtomicBool::new(false),
-                poisoned: AtomicBool::new(false),
-                read_only,
-            }),
-        })
+    fn open_registered(
+        backend: Box<dyn Backend>,
+        slot: Option<Box<dyn ReaderSlot>>,
+        read_only: bool,
+        exclusive: bool,
+    ) -> Result<Database> {
+        let inner = Arc::new(Inner {
+            backend,
+            slot,
+            published: AtomicU64::new(IDLE),
+            exclusive,
+            lock_timeout_ms: AtomicU64::new(DEFAULT_LOCK_TIMEOUT.as_millis() as u64),
+            header: Mutex::new(bytemuck::Zeroable::zeroed()),
+            current: Mutex::new(Arc::new(Snapshot::empty())),
+            readers: Mutex::new(BTreeMap::new()),
+            writer: AtomicBool::new(false),
+            poisoned: AtomicBool::new(false),
+            read_only,
+        });
+        let db = Database { inner };
+        // What is not a database at all is said so before anything else; then the first
+        // snapshot is taken under the same protocol as every later one.
+        read_head(db.inner.backend.as_ref())?;
+        drop(db.try_begin_read()?);
+        Ok(db)
+    }
+
+    /// Sets how long [`Database::begin_write`] waits while another process writes before it
+    /// fails with [`Error::Locked`] (0 fails at once).
+    pub fn set_lock_timeout(&self, timeout: Duration) {
+        self.inner
+            .lock_timeout_ms
+            .store(timeout.as_millis() as u64, Ordering::Relaxed);
     }
 
     /// The last committed meta.
@@ -206,20 +319,104 @@ impl Database {
     }
 
     /// A consistent read-only view of the last committed state. It stays valid (and its pages
-    /// are not reused) until it is dropped, whatever writers commit meanwhile.
+    /// are not reused, by this process or another) until it is dropped, whatever writers
+    /// commit meanwhile. If the file cannot be read, the view is of the newest state this
+    /// handle knows; [`Database::try_begin_read`] reports the error instead.
     pub fn begin_read(&self) -> ReadTxn {
-        let snap = Arc::clone(&lock(&self.inner.current));
-        *lock(&self.inner.readers)
-            .entry(snap.meta.txn_id)
-            .or_default() += 1;
-        ReadTxn {
-            inner: Arc::clone(&self.inner),
-            snap,
+        match self.try_begin_read() {
+            Ok(r) => r,
+            Err(_) => {
+                // Counted whatever the slot says: the view's pages are checksummed, so the
+                // worst a reuse can do is an error on read.
+                let snap = Arc::clone(&lock(&self.inner.current));
+                let mut r = lock(&self.inner.readers);
+                *r.entry(snap.meta.txn_id).or_default() += 1;
+                drop(r);
+                ReadTxn {
+                    inner: Arc::clone(&self.inner),
+                    snap,
+                }
+            }
         }
     }
 
+    /// [`Database::begin_read`], of the newest state committed by any process. The reader
+    /// protocol (docs/design.md 8.6): publish the snapshot's transaction in this handle's
+    /// slot, then read the meta again; if it moved, a writer may have missed the slot, so
+    /// start over with the newer state.
+    pub fn try_begin_read(&self) -> Result<ReadTxn> {
+        for _ in 0..1000 {
+            let newest = read_newest_txn(self.inner.backend.as_ref())?;
+            self.pin(newest)?;
+            if read_newest_txn(self.inner.backend.as_ref())? != newest {
+                self.unpin(newest);
+                continue;
+            }
+            let cur = Arc::clone(&lock(&self.inner.current));
+            let snap = if cur.meta.txn_id == newest {
+                cur
+            } else {
+                match self.load_current() {
+                    Ok(s) => s,
+                    Err(e) => {
+                        self.unpin(newest);
+                        return Err(e);
+                    }
+                }
+            };
+            if snap.meta.txn_id != newest {
+                // Loaded a later state than the one pinned: pin that one too (it is the
+                // newest, so nobody can reuse its pages before the next commit).
+                if let Err(e) = self.pin(snap.meta.txn_id) {
+                    self.unpin(newest);
+                    return Err(e);
+                }
+                self.unpin(newest);
+            }
+            return Ok(ReadTxn {
+                inner: Arc::clone(&self.inner),
+                snap,
+            });
+        }
+        Err(Error::Busy(
+            "the database changed on every attempt to take a snapshot".into(),
+        ))
+    }
+
+    /// Reads the committed state from the file and makes it this handle's current one.
+    fn load_current(&self) -> Result<Arc<Snapshot>> {
+        let (header, meta, map) = pick_meta(self.inner.backend.as_ref())?;
+        let mut cur = lock(&self.inner.current);
+        if cur.meta.txn_id == meta.txn_id {
+            return Ok(Arc::clone(&cur));
+        }
+        let snap = Arc::new(load_snapshot(meta, map)?);
+        *lock(&self.inner.header) = header;
+        *cur = Arc::clone(&snap);
+        Ok(snap)
+    }
+
+    /// Counts a snapshot of `txn` as live and publishes the handle's oldest. On an error the
+    /// snapshot is not counted: a writer may not have seen it.
+    fn pin(&self, txn: u64) -> Result<()> {
+        let mut r = lock(&self.inner.readers);
+        *r.entry(txn).or_default() += 1;
+        let published = self.inner.publish(&r);
+        drop(r);
+        published.map_err(|e| {
+            self.unpin(txn);
+            Error::io("publish in the reader table")(e)
+        })
+    }
+
+    fn unpin(&self, txn: u64) {
+        self.inner.unpin(txn);
+    }
+
     /// Starts the single write transaction. Fails with [`Error::Locked`] at once if another
-    /// write transaction of this handle is open.
+    /// write transaction of this handle is open, and after the lock timeout
+    /// ([`Database::set_lock_timeout`]) while another process writes. The transaction starts
+    /// from the newest committed state, whoever committed it.
     pub fn begin_write(&self) -> Result<WriteTxn> {
         if self.inner.read_only {
             return Err(Error::InvalidArgument(
@@ -232,18 +429,39 @@ impl Database {
         if self.inner.writer.swap(true, Ordering::SeqCst) {
             return Err(Error::Locked);
         }
-        if let Err(e) = self.upgrade_header() {
-            self.inner.writer.store(false, Ordering::SeqCst);
-            return Err(e);
+        match self.start_write() {
+            Ok(w) => Ok(w),
+            Err(e) => {
+                self.inner.release_writer();
+                Err(e)
+            }
         }
-        let base = Arc::clone(&lock(&self.inner.current));
-        let oldest = lock(&self.inner.readers)
+    }
+
+    fn start_write(&self) -> Result<WriteTxn> {
+        let b = self.inner.backend.as_ref();
+        if !self.inner.exclusive {
+            let ms = self.inner.lock_timeout_ms.load(Ordering::Relaxed);
+            lock_writer(b, Duration::from_millis(ms))?;
+        }
+        if !b.is_current().map_err(Error::io("stat"))? {
+            return Err(Error::Replaced);
+        }
+        let base = self.load_current()?;
+        self.upgrade_header()?;
+        let local = lock(&self.inner.readers)
             .keys()
             .next()
             .copied()
-            .unwrap_or(u64::MAX);
+            .unwrap_or(IDLE);
+        let others = match &self.inner.slot {
+            Some(s) => s
+                .oldest_other()
+                .map_err(Error::io("read the reader table"))?,
+            None => IDLE,
+        };
         let mut space = base.free.clone();
-        space.release(oldest.min(base.meta.txn_id));
+        space.release(local.min(others).min(base.meta.txn_id));
         Ok(WriteTxn {
             inner: Arc::clone(&self.inner),
             meta: base.meta,
@@ -286,33 +504,123 @@ impl Database {
         Ok(())
     }
 
-    /// Runs the integrity checker on this database's file (see [`crate::check()`]). Start it
-    /// when no write transaction of this handle is committing.
+    /// Runs the integrity checker (see [`crate::check()`]) on one snapshot of this database,
+    /// pinned for the run like any reader's, so writers in other processes may commit
+    /// meanwhile: it never mistakes their work for damage.
     pub fn check(&self) -> crate::check::Report {
-        crate::check::check(self.inner.backend.as_ref())
+        let r = self.begin_read();
+        let b = self.inner.backend.as_ref();
+        let mut report = crate::check::check_pinned(b, r.snap.meta);
+        if !report.warnings.is_empty() && read_newest_txn(b).ok() != Some(r.snap.meta.txn_id) {
+            // A slot that looked torn was being written by a commit that has landed since.
+            report.warnings.clear();
+        }
+        report
     }
 }
 
-fn lock_backend(b: &dyn Backend, read_only: bool) -> Result<()> {
-    let r = if read_only {
-        b.try_lock_shared()
-    } else {
-        b.try_lock_exclusive()
-    };
-    match r {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Err(Error::Locked),
+/// Registers a handle of `b` in the reader table; `None` where a read-only handle cannot.
+fn register(b: &dyn Backend, read_only: bool) -> Result<Option<Box<dyn ReaderSlot>>> {
+    match b.register_reader(false, read_only) {
+        Ok(s) => Ok(s),
+        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Err(Error::Busy(
+            "the database is being compacted; try again when it is done".into(),
+        )),
         Err(e) => Err(Error::Io {
-            op: "lock",
+            op: "register in the reader table",
             source: e,
         }),
     }
 }
 
-/// Reads page 0 and both meta slots through `read_at` and picks the committed state.
-pub(crate) fn pick_meta(
-    backend: &dyn Backend,
-) -> Result<(format::FileHeader, Meta, Arc<dyn Mapping>)> {
+/// Retries `try_lock` until it succeeds or `timeout` passes ([`Error::Busy`]).
+fn wait_for(timeout: Duration, try_lock: impl Fn() -> std::io::Result<()>) -> Result<()> {
+    let start = Instant::now();
+    let mut pause = Duration::from_millis(1);
+    loop {
+        match try_lock() {
+            Ok(()) => return Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                if start.elapsed() >= timeout {
+                    return Err(Error::Busy(format!(
+                        "waited {:.1} s for another process",
+                        start.elapsed().as_secs_f64()
+                    )));
+                }
+                std::thread::sleep(pause.min(timeout.saturating_sub(start.elapsed())));
+                pause = (pause * 2).min(Duration::from_millis(50));
+            }
+            Err(e) => {
+                return Err(Error::Io {
+                    op: "lock",
+                    source: e,
+                });
+            }
+        }
+    }
+}
+
+/// Takes the writer lock of `b`, waiting up to `timeout` ([`Error::Locked`] after it).
+fn lock_writer(b: &dyn Backend, timeout: Duration) -> Result<()> {
+    wait_for(timeout, || b.try_lock_exclusive()).map_err(|e| match e {
+        Error::Busy(_) => Error::Locked,
+        e => e,
+    })
+}
+
+/// Writes the header page and two empty meta slots to an empty backend.
+fn write_new(backend: &dyn Backend) -> Result<()> {
+    if backend.len().map_err(Error::io("stat"))? != 0 {
+        return Err(Error::InvalidArgument(
+            "refusing to create a database over a non-empty file".into(),
+        ));
+    }
+    let meta = Meta {
+        txn_id: 0,
+        page_count: FIRST_DATA_PAGE,
+        file_len: FIRST_DATA_PAGE * PAGE_SIZE as u64,
+        ..Meta::default()
+    };
+    let mut bytes = Vec::with_capacity(3 * PAGE_SIZE);
+    bytes.extend_from_slice(format::file_header_page().bytes());
+    bytes.extend_from_slice(format::meta_page(&meta, 1).bytes());
+    bytes.extend_from_slice(format::meta_page(&meta, 2).bytes());
+    backend.write_at(0, &bytes).map_err(Error::io("write"))?;
+    backend.sync().map_err(Error::io("sync"))
+}
+
+/// The transaction of the newest meta slot that decodes, read through `read_at` (a commit
+/// by another process is visible at once). A slot torn by a commit in progress does not
+/// decode and the other is the newest; both fail only if commits raced the read, so it is
+/// retried before the error stands.
+pub(crate) fn read_newest_txn(backend: &dyn Backend) -> Result<u64> {
+    let mut last = None;
+    for _ in 0..4 {
+        let mut head = vec![0u8; 2 * PAGE_SIZE];
+        backend
+            .read_at(PAGE_SIZE as u64, &mut head)
+            .map_err(Error::io("read"))?;
+        let a = format::decode_meta(&head[..PAGE_SIZE], 1);
+        let b = format::decode_meta(&head[PAGE_SIZE..], 2);
+        match (a, b) {
+            (Ok(a), Ok(b)) => return Ok(a.txn_id.max(b.txn_id)),
+            (Ok(m), Err(_)) | (Err(_), Ok(m)) => return Ok(m.txn_id),
+            (Err(a), Err(b)) => {
+                last = Some(Error::NoValidMeta {
+                    slot_a: a.to_string(),
+                    slot_b: b.to_string(),
+                })
+            }
+        }
+    }
+    Err(last.unwrap_or(Error::NoValidMeta {
+        slot_a: String::new(),
+        slot_b: String::new(),
+    }))
+}
+
+/// The file's length, its first three pages and its verified header.
+fn read_head(backend: &dyn Backend) -> Result<(u64, Vec<u8>, format::FileHeader)> {
     let len = backend.len().map_err(Error::io("stat"))?;
     if len < FIRST_DATA_PAGE * PAGE_SIZE as u64 {
         return Err(Error::NotADatabase(format!(
@@ -323,6 +631,14 @@ pub(crate) fn pick_meta(
     let mut head = vec![0u8; 3 * PAGE_SIZE];
     backend.read_at(0, &mut head).map_err(Error::io("read"))?;
     let header = format::check_file_header(&head[..PAGE_SIZE])?;
+    Ok((len, head, header))
+}
+
+/// Reads page 0 and both meta slots through `read_at` and picks the committed state.
+pub(crate) fn pick_meta(
+    backend: &dyn Backend,
+) -> Result<(format::FileHeader, Meta, Arc<dyn Mapping>)> {
+    let (len, head, header) = read_head(backend)?;
     // The newest slot that decodes is the committed state. A slot that does not decode was
     // torn by a crash during its write (or rotted) and is skipped. A slot that decodes was
     // written completely after its pages were synced, so if its pages are now missing or
@@ -511,14 +827,7 @@ impl ReadTxn {
 
 impl Drop for ReadTxn {
     fn drop(&mut self) {
-        let mut r = lock(&self.inner.readers);
-        let t = self.snap.meta.txn_id;
-        if let Some(n) = r.get_mut(&t) {
-            *n -= 1;
-            if *n == 0 {
-                r.remove(&t);
-            }
-        }
+        self.inner.unpin(self.snap.meta.txn_id);
     }
 }
 
@@ -570,7 +879,7 @@ impl std::fmt::Debug for WriteTxn {
 impl Drop for WriteTxn {
     fn drop(&mut self) {
         if !self.done {
-            self.inner.writer.store(false, Ordering::SeqCst);
+            self.inner.release_writer();
         }
     }
 }
@@ -709,7 +1018,7 @@ impl WriteTxn {
     pub fn commit(mut self) -> Result<()> {
         self.done = true;
         let r = self.commit_inner();
-        self.inner.writer.store(false, Ordering::SeqCst);
+        self.inner.release_writer();
         r
     }
 

@@ -16,8 +16,15 @@ pub enum Error {
         /// The OS error.
         source: std::io::Error,
     },
-    /// Another writer (in this process or another) holds the database.
+    /// Another write transaction (of this handle, or of another process past the lock
+    /// timeout) holds the writer lock.
     Locked,
+    /// The database cannot be used now, for the reason given (a compaction holds it, other
+    /// handles keep a compaction out, ...); nothing is wrong with the file.
+    Busy(String),
+    /// The file this handle opened was replaced (a compaction renamed its copy over it):
+    /// writing here would be lost, so the handle must be reopened.
+    Replaced,
     /// The file is not a mocapdb database.
     NotADatabase(String),
     /// The file was written by a format version this build cannot read.
@@ -74,7 +81,11 @@ impl fmt::Display for Error {
         match self {
             Error::Io { op, source } => write!(f, "I/O error during {op}: {source}"),
             Error::Locked => f.write_str(
-                "database is locked: another writer (in this process or another) has it open",
+                "database is locked: another write transaction is in progress (in this process or another); try again when it commits",
+            ),
+            Error::Busy(why) => write!(f, "database is busy: {why}"),
+            Error::Replaced => f.write_str(
+                "the database file was replaced since it was opened (compacted?): reopen it",
             ),
             Error::NotADatabase(why) => write!(f, "not a mocapdb database: {why}"),
             Error::UnsupportedVersion { found, supported } => write!(

@@ -34,6 +34,7 @@ pub mod freelist;
 #[allow(unsafe_code)]
 mod mmap;
 pub mod page;
+pub mod readers;
 pub mod rtree;
 pub mod sim;
 

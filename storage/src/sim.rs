@@ -235,4 +235,16 @@ impl Backend for CrashBackend {
     fn try_lock_shared(&self) -> io::Result<()> {
         self.locks.try_lock_shared()
     }
+
+    fn unlock(&self) -> io::Result<()> {
+        self.locks.unlock()
+    }
+
+    fn register_reader(
+        &self,
+        exclusive: bool,
+        read_only: bool,
+    ) -> io::Result<Option<Box<dyn crate::readers::ReaderSlot>>> {
+        self.locks.register_reader(exclusive, read_only)
+    }
 }

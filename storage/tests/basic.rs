@@ -103,36 +103,69 @@ fn rewrites_do_not_grow_the_file() {
 fn second_writer_is_refused() {
     let mem = MemBackend::new();
     let db = Database::create_with(Box::new(mem.reopen())).unwrap();
+    db.set_lock_timeout(std::time::Duration::ZERO);
     let w = db.begin_write().unwrap();
     assert!(matches!(db.begin_write(), Err(Error::Locked)));
     drop(w);
     assert!(db.begin_write().is_ok());
-    // A second handle on the same file (another "process") is refused too.
-    assert!(matches!(
-        Database::open_with(Box::new(mem.reopen()), false),
-        Err(Error::Locked)
-    ));
+    // A second handle on the same file (another "process") opens and reads; its write
+    // transaction waits for the first one's, and fails after the timeout.
+    let other = Database::open_with(Box::new(mem.reopen()), false).unwrap();
+    other.set_lock_timeout(std::time::Duration::from_millis(30));
+    let w = db.begin_write().unwrap();
+    let t = std::time::Instant::now();
+    assert!(matches!(other.begin_write(), Err(Error::Locked)));
+    assert!(
+        t.elapsed() >= std::time::Duration::from_millis(30),
+        "it waited"
+    );
+    drop(w);
+    assert!(other.begin_write().is_ok());
     let msg = Error::Locked.to_string();
     assert!(msg.contains("database is locked"), "{msg}");
 }
 
 #[test]
-fn file_lock_refuses_a_second_process_handle() {
+fn handles_in_two_processes_read_beside_one_writer() {
     let dir = std::env::temp_dir().join(format!("mocapdb-lock-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("a.mocapdb");
     let _ = std::fs::remove_file(&path);
     let db = Database::create(&path).unwrap();
-    assert!(matches!(Database::open(&path), Err(Error::Locked)));
-    assert!(matches!(
-        Database::open_read_only(&path),
-        Err(Error::Locked)
-    ));
-    drop(db);
+    put_version(&db, "one");
+    // Another handle (as another process would) opens for reading and for writing.
     let ro = Database::open_read_only(&path).unwrap();
+    let rw = Database::open(&path).unwrap();
     assert!(ro.begin_write().is_err());
-    drop(ro);
+    let old = ro.begin_read();
+    // A commit by the second handle is seen by the first and by new snapshots of the
+    // reader; the reader's old snapshot keeps reading the old state.
+    put_version(&rw, "two");
+    assert_eq!(version(&db.begin_read()), "two");
+    assert_eq!(version(&ro.begin_read()), "two");
+    assert_eq!(version(&old), "one");
+    // The writer may not reuse the pages the old snapshot reads, however much it writes.
+    for i in 0..50 {
+        put_version(&db, &format!("v{i}"));
+    }
+    assert_eq!(version(&old), "one");
+    drop(old);
+    // Compaction's exclusive open waits for no one: it is refused while handles are open.
+    assert!(matches!(
+        Database::open_exclusive(&path),
+        Err(Error::Busy(_))
+    ));
+    drop((db, ro, rw));
+    let only = Database::open_exclusive(&path).unwrap();
+    assert!(matches!(Database::open(&path), Err(Error::Busy(_))));
+    drop(only);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The text of record "m" in snapshot `r`.
+fn version(r: &mocapdb_storage::ReadTxn) -> String {
+    let rec = r.get_record("m").unwrap().unwrap();
+    String::from_utf8(r.blob(rec.blobs[0]).unwrap().to_vec()).unwrap()
 }
 
 /// Commits `text` as the only blob of record "m".

@@ -447,6 +447,16 @@ impl Backend for Failing {
     fn try_lock_shared(&self) -> io::Result<()> {
         self.inner.try_lock_shared()
     }
+    fn unlock(&self) -> io::Result<()> {
+        self.inner.unlock()
+    }
+    fn register_reader(
+        &self,
+        exclusive: bool,
+        read_only: bool,
+    ) -> io::Result<Option<Box<dyn mocapdb::storage::readers::ReaderSlot>>> {
+        self.inner.register_reader(exclusive, read_only)
+    }
 }
 
 fn seeded_image() -> Vec<u8> {

@@ -143,15 +143,28 @@ fn a_held_database_is_refused_and_a_stale_scratch_file_is_harmless() {
     assert!(
         matches!(
             err,
-            mocapdb::Error::Storage(mocapdb::storage::Error::Locked)
+            mocapdb::Error::Storage(mocapdb::storage::Error::Busy(_))
         ),
         "{err}"
     );
     drop(holder);
+    // A read-only handle keeps it out too: it would go on reading the replaced file.
+    let reader = MotionDb::open_read_only(&path).unwrap();
+    assert!(compact_file(&path, None, CompactOptions::default(), |_, _| {}).is_err());
+    drop(reader);
     // What a compaction killed before its rename leaves: a partial scratch file.
     std::fs::write(d.join("db.mocapdb.compact-tmp"), b"half a database").unwrap();
-    let before = answers(&MotionDb::open(&path).unwrap());
+    let before = answers(&MotionDb::open_read_only(&path).unwrap());
     compact_file(&path, None, CompactOptions::default(), |_, _| {}).unwrap();
+    assert!(!d.join("db.mocapdb.compact-tmp").exists());
+    assert!(!d.join("db.mocapdb.compact-tmp.readers").exists());
+    // The next handle that opens for writing removes what a killed compaction left.
+    std::fs::write(d.join("db.mocapdb.compact-tmp"), b"half a database").unwrap();
+    drop(MotionDb::open(&path).unwrap());
+    assert!(
+        !d.join("db.mocapdb.compact-tmp").exists(),
+        "removed on open"
+    );
     assert_eq!(answers(&MotionDb::open(&path).unwrap()), before);
     std::fs::remove_dir_all(&d).unwrap();
 }

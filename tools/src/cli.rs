@@ -105,8 +105,9 @@ pub enum Command {
         command: Option<String>,
     },
     /// Verify a database file: pages, checksums, R-tree, catalog, free list, then every
-    /// motion's curves and features and its MBR index against them. Exit 0 clean, 1 damaged,
-    /// 2 not readable as a database
+    /// motion's curves and features and its MBR index against them, on one snapshot (other
+    /// processes may write meanwhile). Exit 0 clean, 1 damaged, 2 not readable as a database,
+    /// 3 busy (a compaction holds it)
     Check {
         /// The database file.
         db: PathBuf,
@@ -136,7 +137,7 @@ pub enum Command {
     },
     /// Rewrite a database with only its live data (offline): motions contiguous, R-tree
     /// rebuilt, free pages dropped; verified by the full checker and sample queries before it
-    /// replaces DB (or is written to OUT). Refuses while another process holds DB
+    /// replaces DB (or is written to OUT). Refuses while any other process has DB open
     Compact {
         /// The database file.
         db: PathBuf,

@@ -685,3 +685,36 @@ fn import_can_store_positions_so_they_are_indexed() {
     assert!(std::fs::metadata(&db).unwrap().len() > lean);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn check_warns_when_the_newest_commit_was_torn_or_damaged() {
+    let (d, take, db) = take_and_db("tornmeta", "4", true);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let o = mocapdb(&["import", &s(&db), &s(&take), "--as", "second"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = mocapdb(&["check", &s(&db)]);
+    let (out, _) = text(&o);
+    assert!(!out.contains("warning"), "{out}");
+    // The newest slot: the one whose transaction id is higher (page 1 = A, 2 = B).
+    let mut bytes = std::fs::read(&db).unwrap();
+    let txn = |slot: usize| {
+        let at = slot * 4096 + 32;
+        u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap())
+    };
+    let newest = if txn(1) > txn(2) { 1 } else { 2 };
+    let n = txn(newest);
+    bytes[newest * 4096 + 200] ^= 0x10;
+    std::fs::write(&db, &bytes).unwrap();
+    let o = mocapdb(&["check", &s(&db)]);
+    let (out, _) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    let slot = ["", "A", "B"][newest];
+    assert!(
+        out.contains(&format!(
+            "warning: meta slot {slot} is invalid: transaction {n} was torn (a crash during its commit) or damaged; the file opens at transaction {}",
+            n - 1
+        )),
+        "{out}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}

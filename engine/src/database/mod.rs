@@ -19,6 +19,7 @@
 //! ```
 
 pub mod family;
+pub mod files;
 pub mod history;
 pub mod motion_index;
 pub(crate) mod record;
@@ -109,14 +110,54 @@ impl MotionDb {
         Ok(MotionDb::from_storage(Database::create(path)?))
     }
 
-    /// Opens an existing database file.
+    /// Opens an existing database file for reading and writing. Other handles, in this
+    /// process or others, may have it open too: readers never wait, and writes take turns
+    /// (see [`MotionDb::set_lock_timeout`]). What a killed compaction left beside the file
+    /// is removed.
     pub fn open(path: &Path) -> Result<MotionDb> {
-        Ok(MotionDb::from_storage(Database::open(path)?))
+        let db = Database::open(path)?;
+        // Registered, so no compaction runs (it would have kept this handle out). A scratch
+        // file that cannot be removed only wastes space; the next compaction replaces it.
+        let _ = files::remove_stale_scratch(path);
+        Ok(MotionDb::from_storage(db))
     }
 
     /// Opens a database file, creating it if it does not exist.
     pub fn open_or_create(path: &Path) -> Result<MotionDb> {
         Ok(MotionDb::from_storage(Database::open_or_create(path)?))
+    }
+
+    /// Opens a database file read-only: it reads beside a writer in another process, and
+    /// works on read-only files and file systems. Writes fail with a clear error.
+    pub fn open_read_only(path: &Path) -> Result<MotionDb> {
+        Ok(MotionDb::from_storage(Database::open_read_only(path)?))
+    }
+
+    /// Opens an existing file for writing, or read-only where the file or its file system
+    /// refuses writes (permission, read-only mount); creates it when it does not exist. What
+    /// the command line opens: a handle is a reader until a statement writes.
+    pub fn open_as_allowed(path: &Path) -> Result<MotionDb> {
+        if !path.exists() {
+            return MotionDb::open_or_create(path);
+        }
+        match MotionDb::open(path) {
+            Ok(db) => Ok(db),
+            Err(crate::Error::Storage(mocapdb_storage::Error::Io { source, .. }))
+                if matches!(
+                    source.kind(),
+                    std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+                ) =>
+            {
+                MotionDb::open_read_only(path)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Sets how long a write waits while another process writes before it fails (10 s by
+    /// default; 0 fails at once).
+    pub fn set_lock_timeout(&self, timeout: std::time::Duration) {
+        self.db.set_lock_timeout(timeout);
     }
 
     /// A database in memory (tests, demos).

@@ -1,7 +1,8 @@
 //! `mocapdb compact`: rewrite a database file with only its live data.
 //!
-//! 1. The source is opened for writing, which takes its exclusive lock: compaction refuses to
-//!    run while another process holds the database, and no one can change it meanwhile.
+//! 1. The source is opened exclusively ([`Database::open_exclusive`]): compaction refuses to
+//!    run while any other handle has the database open (it would keep reading, or writing,
+//!    the replaced file), keeps new handles out, and holds the writer lock throughout.
 //! 2. The live state is copied into a scratch file beside the target
 //!    (`<target>.compact-tmp`) by [`mocapdb_storage::compact::copy_records`]: each motion's
 //!    record and blobs contiguous, in name order, free pages and superseded versions left
@@ -15,7 +16,8 @@
 //!    output path is given) and the directory synced.
 //!
 //! A crash before the rename leaves the old file untouched (and a stale scratch file, removed
-//! by the next compaction); the rename is atomic, and the scratch file was committed and synced
+//! by the next compaction or the next handle that opens the database for writing); a failed
+//! compaction (out of space, ...) removes its scratch file itself; the rename is atomic, and the scratch file was committed and synced
 //! before it, so a crash after it leaves the new file. Either way the database opens.
 
 use crate::database::MotionDb;
@@ -108,42 +110,59 @@ pub fn compact_file(
             ),
         });
     }
-    let src = Database::open(path)?;
-    let before = figures(path, &src, None)?;
+    let src = Database::open_exclusive(path)?;
     let scratch = scratch_path(&target);
-    remove_if_present(&scratch)?;
+    remove_scratch(&scratch)?;
+    let report = copy_verify_rename(path, &src, &target, &scratch, options, progress);
+    if report.is_err() {
+        // Out of space, a failed verification, ...: nothing of the attempt stays behind.
+        let _ = remove_scratch(&scratch);
+    }
+    // The scratch file's reader table served only the verification's handles, now closed.
+    let _ = std::fs::remove_dir_all(mocapdb_storage::readers::table_dir(&scratch));
+    drop(src);
+    report
+}
+
+fn copy_verify_rename(
+    path: &Path,
+    src: &Database,
+    target: &Path,
+    scratch: &Path,
+    options: CompactOptions,
+    progress: impl FnMut(u64, u64),
+) -> Result<CompactReport> {
+    let before = figures(path, src, None)?;
     let copied = {
-        let dst = Database::create(&scratch)?;
+        let dst = Database::create(scratch)?;
         let keep =
             |name: &str| !(options.drop_history && crate::database::history::is_history(name));
-        copy_into(&src, dst, keep, progress)?
+        copy_into(src, dst, keep, progress)?
     };
-    let result = verify(path, &src, &scratch, options);
-    let (samples, free_after) = match result {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = std::fs::remove_file(&scratch);
-            return Err(e);
-        }
-    };
+    let (samples, free_after) = verify(path, src, scratch, options)?;
     let after = {
-        let dst = Database::open_read_only(&scratch)?;
+        let dst = Database::open_read_only(scratch)?;
         // The verification's check already counted the copy's free pages.
-        figures(&scratch, &dst, Some(free_after))?
+        figures(scratch, &dst, Some(free_after))?
     };
-    std::fs::rename(&scratch, &target).map_err(|source| Error::Io {
-        path: target.clone(),
+    std::fs::rename(scratch, target).map_err(|source| Error::Io {
+        path: target.to_path_buf(),
         source,
     })?;
-    sync_dir(&target)?;
-    drop(src);
+    sync_dir(target)?;
     Ok(CompactReport {
-        out: target,
+        out: target.to_path_buf(),
         before,
         after,
         copied,
         samples,
     })
+}
+
+/// The scratch file and its reader table.
+fn remove_scratch(scratch: &Path) -> Result<()> {
+    let _ = std::fs::remove_dir_all(mocapdb_storage::readers::table_dir(scratch));
+    remove_if_present(scratch)
 }
 
 /// Copies the live state of the motion database `src` into the empty database `dst`: every
@@ -171,9 +190,7 @@ pub fn copy_into(
 }
 
 fn scratch_path(target: &Path) -> PathBuf {
-    let mut name = target.file_name().unwrap_or_default().to_os_string();
-    name.push(".compact-tmp");
-    target.with_file_name(name)
+    crate::database::files::compact_scratch(target)
 }
 
 fn remove_if_present(p: &Path) -> Result<()> {

@@ -30,45 +30,61 @@ pub struct CheckReport {
     pub segments: u64,
     /// R-tree keys compared (with the features, and with the tree).
     pub keys: u64,
+    /// Why nothing could be checked now although nothing is wrong (a compaction holds
+    /// the database).
+    pub busy: Option<String>,
 }
 
 impl CheckReport {
-    /// True if nothing is wrong.
+    /// True if nothing is wrong (and the check ran).
     pub fn is_clean(&self) -> bool {
-        self.storage.is_clean()
+        self.busy.is_none() && self.storage.is_clean()
     }
 }
 
 /// Checks a database file without writing to it. `quick` stops after the storage check.
+/// It reads one snapshot, pinned like any reader's, so a writer in another process may
+/// commit meanwhile; a file that does not open is checked raw, to say what is wrong.
 pub fn check_file(path: &Path, quick: bool) -> CheckReport {
-    let storage = match FileBackend::open_read_only(path) {
-        Ok(b) => mocapdb_storage::check(&b),
-        Err(e) => Report {
-            problems: vec![Problem {
-                page: None,
-                object: "file".into(),
-                message: format!("{}: {e}", path.display()),
-            }],
-            unreadable: true,
-            ..Report::default()
-        },
-    };
     let mut report = CheckReport {
-        storage,
+        storage: Report::default(),
         motions: 0,
         segments: 0,
         keys: 0,
+        busy: None,
     };
-    if quick || !report.storage.is_clean() {
-        return report;
-    }
     match mocapdb_storage::Database::open_read_only(path) {
-        Ok(db) => check_motions(&MotionDb::from_storage(db), &mut report),
-        Err(e) => report.storage.problems.push(Problem {
-            page: None,
-            object: "database".into(),
-            message: e.to_string(),
-        }),
+        Ok(db) => {
+            report.storage = db.check();
+            if !quick && report.storage.is_clean() {
+                check_motions(&MotionDb::from_storage(db), &mut report);
+            }
+        }
+        Err(mocapdb_storage::Error::Busy(why)) => report.busy = Some(why),
+        Err(_) => {
+            report.storage = match FileBackend::open_read_only(path) {
+                Ok(b) => mocapdb_storage::check(&b),
+                Err(e) => Report {
+                    problems: vec![Problem {
+                        page: None,
+                        object: "file".into(),
+                        message: format!("{}: {e}", path.display()),
+                    }],
+                    unreadable: true,
+                    ..Report::default()
+                },
+            };
+            if report.storage.is_clean() {
+                // The raw check found nothing, yet the file does not open: say why.
+                if let Err(e) = mocapdb_storage::Database::open_read_only(path) {
+                    report.storage.problems.push(Problem {
+                        page: None,
+                        object: "database".into(),
+                        message: e.to_string(),
+                    });
+                }
+            }
+        }
     }
     report
 }
@@ -81,6 +97,7 @@ pub fn check_db(db: &MotionDb) -> CheckReport {
         motions: 0,
         segments: 0,
         keys: 0,
+        busy: None,
     };
     if report.storage.is_clean() {
         check_motions(db, &mut report);

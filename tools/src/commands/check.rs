@@ -3,11 +3,18 @@
 use super::CliError;
 use std::path::Path;
 
-/// Prints the findings; exit code 0 clean, 1 damaged, 2 unreadable.
+/// Exit code of a check that could not run now (a compaction holds the database).
+pub const BUSY_EXIT: u8 = 3;
+
+/// Prints the findings; exit code 0 clean, 1 damaged, 2 unreadable, 3 busy.
 pub fn run(db: &Path, quick: bool) -> Result<(), CliError> {
     let r = mocapdb::maintenance::integrity::check_file(db, quick);
     let s = &r.storage;
     println!("{}", db.display());
+    if let Some(why) = &r.busy {
+        println!("  busy: {why}; nothing was checked");
+        return Err(CliError::Exit(BUSY_EXIT));
+    }
     for (k, slot) in s.slots.iter().enumerate() {
         if !slot.is_empty() {
             println!("  meta slot {}: {slot}", ["A", "B"][k]);
@@ -24,6 +31,9 @@ pub fn run(db: &Path, quick: bool) -> Result<(), CliError> {
             "  {} motion(s) verified, {} segment MBRs and {} R-tree keys compared with their features",
             r.motions, r.segments, r.keys
         );
+    }
+    for w in &s.warnings {
+        println!("  warning: {w}");
     }
     for p in &s.problems {
         println!("  problem: {p}");

@@ -31,9 +31,11 @@ pub fn run(db: &Path, out: Option<&Path>, drop_history: bool) -> Result<(), CliE
     }
     let r = match result {
         Ok(r) => r,
-        Err(mocapdb::Error::Storage(mocapdb::storage::Error::Locked)) => {
+        Err(mocapdb::Error::Storage(
+            mocapdb::storage::Error::Locked | mocapdb::storage::Error::Busy(_),
+        )) => {
             return Err(CliError::Message(format!(
-                "{}: another process holds the database; close it and run compact again",
+                "{}: other handles have the database open (a shell, a query, an import); compaction rewrites the file, so close them and run compact again",
                 db.display()
             )));
         }

@@ -16,6 +16,31 @@ use mocapdb::formats::{self, BvhOptions, LoadOptions};
 use std::fmt;
 use std::path::Path;
 
+/// Opens (or creates) the database at `path` as the command line does: for writing where
+/// the file allows it, else read-only; the writer lock waits `MOCAPDB_LOCK_TIMEOUT` seconds
+/// (10 by default, 0 fails at once) while another process writes.
+pub(crate) fn open_db(path: &std::path::Path) -> Result<mocapdb::database::MotionDb, CliError> {
+    let db = mocapdb::database::MotionDb::open_as_allowed(path)?;
+    if let Some(t) = lock_timeout()? {
+        db.set_lock_timeout(t);
+    }
+    Ok(db)
+}
+
+fn lock_timeout() -> Result<Option<std::time::Duration>, CliError> {
+    let Ok(v) = std::env::var("MOCAPDB_LOCK_TIMEOUT") else {
+        return Ok(None);
+    };
+    match v.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.0..=86_400.0).contains(&s) => {
+            Ok(Some(std::time::Duration::from_secs_f64(s)))
+        }
+        _ => Err(CliError::Message(format!(
+            "MOCAPDB_LOCK_TIMEOUT={v:?}: give seconds between 0 and 86400"
+        ))),
+    }
+}
+
 /// A CLI failure: an engine error or a message about the command line.
 #[derive(Debug)]
 pub enum CliError {

@@ -41,7 +41,7 @@ pub fn import(
     }
     let options = load_options(read)?;
     let path = db;
-    let db = MotionDb::open_or_create(path)?;
+    let db = super::open_db(path)?;
     check_names(&db, files, name)?;
     let mut config = db.config()?;
     if store_positions
@@ -194,7 +194,7 @@ pub fn run(db: &Path, statements: &str, format: Format) -> Result<(), CliError> 
             db.display()
         )));
     }
-    let db = MotionDb::open(db)?;
+    let db = super::open_db(db)?;
     run_on(&db, &mut Session::new(), statements, format)
 }
 
@@ -246,7 +246,7 @@ pub fn render_picture(
         script.push_str(&format!(" CHANNELS {c}"));
     }
     run_on(
-        &MotionDb::open(db)?,
+        &super::open_db(db)?,
         &mut Session::new(),
         &script,
         Format::Table,

@@ -227,7 +227,7 @@ impl Shell {
                 let what = if arg.is_empty() { "$last" } else { arg };
                 self.statements(&format!("RENDER {what}"))?;
             }
-            ".open" if !arg.is_empty() => match MotionDb::open_or_create(Path::new(arg)) {
+            ".open" if !arg.is_empty() => match super::open_db(Path::new(arg)) {
                 Ok(db) => {
                     self.db = db;
                     self.path = PathBuf::from(arg);
@@ -251,7 +251,7 @@ fn fail(message: String) -> Result<bool, CliError> {
 /// Runs the shell until `.quit` or end of input (or, with `command`, runs that and exits).
 pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
     let mut session = Shell {
-        db: MotionDb::open_or_create(db)?,
+        db: super::open_db(db)?,
         path: db.to_path_buf(),
         mode: Format::Table,
         timer: false,
