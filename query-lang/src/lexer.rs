@@ -10,7 +10,7 @@
 //! - comments from `--` to the end of the line, and whitespace, are skipped.
 
 use crate::error::ParseError;
-use crate::span::Span;
+use crate::span::{Span, shown};
 
 /// What a token is.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,10 +31,10 @@ impl Tok {
     /// How an error message names the token.
     pub fn describe(&self) -> String {
         match self {
-            Tok::Word(w) => format!("'{w}'"),
-            Tok::Quoted(q) => format!("\"{q}\""),
-            Tok::Str(s) => format!("the string '{s}'"),
-            Tok::Number(_, t) => format!("the number {t}"),
+            Tok::Word(w) => format!("'{}'", shown(w)),
+            Tok::Quoted(q) => format!("\"{}\"", shown(q)),
+            Tok::Str(s) => format!("the string '{}'", shown(s)),
+            Tok::Number(_, t) => format!("the number {}", shown(t)),
             Tok::Punct(c) => format!("'{c}'"),
         }
     }
@@ -65,6 +65,12 @@ pub fn lex(src: &str) -> Result<Vec<Token>, ParseError> {
             i = src[i..].find('\n').map_or(bytes.len(), |n| i + n);
         } else if c.is_ascii_alphabetic() || c == b'_' {
             let end = scan(bytes, i, |b| b.is_ascii_alphanumeric() || b == b'_');
+            if end - i > MAX_LITERAL {
+                return Err(ParseError::new(
+                    format!("a name is limited to {MAX_LITERAL} bytes"),
+                    Span::new(i, end),
+                ));
+            }
             out.push(token(Tok::Word(src[i..end].to_string()), i, end));
             i = end;
         } else if c.is_ascii_digit()
@@ -73,7 +79,10 @@ pub fn lex(src: &str) -> Result<Vec<Token>, ParseError> {
             let end = number_end(bytes, i);
             let text = &src[i..end];
             let value: f64 = text.parse().map_err(|_| {
-                ParseError::new(format!("'{text}' is not a number"), Span::new(i, end))
+                ParseError::new(
+                    format!("'{}' is not a number", shown(text)),
+                    Span::new(i, end),
+                )
             })?;
             out.push(token(Tok::Number(value, text.to_string()), i, end));
             i = end;
@@ -149,6 +158,15 @@ fn quoted(src: &str, i: usize) -> Result<(String, usize), ParseError> {
         }
         if ch == '\n' {
             break;
+        }
+        if ch.is_control() && ch != '\t' {
+            return Err(ParseError::new(
+                format!(
+                    "a quoted literal cannot hold the control character {:?}",
+                    ch
+                ),
+                Span::new(i + 1 + k, i + 1 + k + ch.len_utf8()),
+            ));
         }
         text.push(ch);
         if text.len() > MAX_LITERAL {

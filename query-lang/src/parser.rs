@@ -4,7 +4,14 @@
 use crate::ast::*;
 use crate::error::ParseError;
 use crate::lexer::{Tok, Token, lex};
-use crate::span::Span;
+use crate::span::{Span, shown};
+
+/// The largest `LIMIT` (and `CLUSTER`): a search's queue and results grow with it.
+pub const MAX_LIMIT: u64 = 100_000;
+/// The most `EXCLUDE` clauses in one `MATCH`.
+pub const MAX_EXCLUDES: usize = 16;
+/// The largest `STRETCH`, in percent.
+pub const MAX_STRETCH: f64 = 100.0;
 
 /// Words that start statements or clauses. A motion named like one must be quoted.
 pub const KEYWORDS: &[&str] = &[
@@ -371,14 +378,27 @@ impl<'a> Parser<'a> {
                 tok: Tok::Number(_, text),
                 span,
             }) => {
-                let v: u64 = text
-                    .parse()
-                    .map_err(|_| ParseError::new(format!("expected {what}, found {text}"), span))?;
+                let v: u64 = text.parse().map_err(|_| {
+                    ParseError::new(format!("expected {what}, found {}", shown(&text)), span)
+                })?;
                 self.pos += 1;
                 Ok(v)
             }
             _ => Err(self.unexpected(what)),
         }
+    }
+
+    /// [`Parser::integer`] within `lo..=hi`, else an error at the number.
+    fn integer_in(&mut self, what: &str, lo: u64, hi: u64) -> Result<u64, ParseError> {
+        let span = self.here();
+        let v = self.integer(what)?;
+        if !(lo..=hi).contains(&v) {
+            return Err(ParseError::new(
+                format!("expected {what} from {lo} to {hi}, found {v}"),
+                span,
+            ));
+        }
+        Ok(v)
     }
 
     /// `$n` or `$last`, after its `$`.
@@ -616,9 +636,27 @@ impl<'a> Parser<'a> {
                 "ON" => m.space = Some(self.space()?),
                 "WITH" => m.measure = Some(self.measure()?),
                 "WEIGHTS" => m.weights = Some(self.weights()?),
-                "EXCLUDE" => m.excludes.push(self.exclude()?),
+                "EXCLUDE" => {
+                    if m.excludes.len() == MAX_EXCLUDES {
+                        return Err(ParseError::new(
+                            format!("more than {MAX_EXCLUDES} EXCLUDE clauses"),
+                            at,
+                        )
+                        .with_note("each EXCLUDE multiplies the candidates a search keeps"));
+                    }
+                    m.excludes.push(self.exclude()?)
+                }
                 "STRETCH" => {
-                    m.stretch = Some(self.number("a stretch percentage (20%)")?);
+                    let span = self.here();
+                    let k = self.number("a stretch percentage (20%)")?;
+                    if !(0.0..=MAX_STRETCH).contains(&k) {
+                        return Err(ParseError::new(
+                            format!("STRETCH takes a percentage from 0 to {MAX_STRETCH}"),
+                            span,
+                        )
+                        .with_note("100% allows lengths from 1 frame to twice the clip's"));
+                    }
+                    m.stretch = Some(k);
                     if !self.eat_punct('%') {
                         return Err(
                             self.unexpected("'%' (STRETCH takes a percentage: STRETCH 20%)")
@@ -627,8 +665,12 @@ impl<'a> Parser<'a> {
                 }
                 "WITHIN" => m.within = Some(self.number("a score threshold")?),
                 "IN" => m.scope = Some(self.scope()?),
-                "LIMIT" => m.limit = Some(self.integer("a whole number of matches")?),
-                "CLUSTER" => m.cluster = Some(self.integer("a whole number of clusters")?),
+                "LIMIT" => {
+                    m.limit = Some(self.integer_in("a whole number of matches", 1, MAX_LIMIT)?)
+                }
+                "CLUSTER" => {
+                    m.cluster = Some(self.integer_in("a whole number of clusters", 1, MAX_LIMIT)?)
+                }
                 _ => {
                     m.plan = Some(if self.eat_word("INDEX") {
                         Plan::Index

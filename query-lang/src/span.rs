@@ -39,26 +39,82 @@ fn floor_char(src: &str, i: usize) -> usize {
     i
 }
 
+/// Lines up to this many characters are shown whole.
+const MAX_LINE: usize = 160;
+/// Characters of context shown on each side of the offending bytes of a longer line.
+const CONTEXT: usize = 60;
+/// Carets drawn at most (a longer span gets these and `...`).
+const MAX_CARETS: usize = 40;
+
 /// The line holding `span` and a caret line under it, indented by two spaces:
 ///
 /// ```text
 ///   MATCH walk_02[120:240] WITH dwt
 ///                               ^^^ did you mean 'dtw'?
 /// ```
+///
+/// A line longer than [`MAX_LINE`] is cut to [`CONTEXT`] characters around the span (`...` marks the cuts), and
+/// control characters show as `?`, so a hostile megabyte of input gives a short message.
 pub fn caret(src: &str, span: Span, note: Option<&str>) -> String {
     let start = floor_char(src, span.start);
     let line_start = src[..start].rfind('\n').map_or(0, |i| i + 1);
     let line_end = src[start..].find('\n').map_or(src.len(), |i| start + i);
-    let line = src[line_start..line_end].trim_end_matches('\r');
+    let line: Vec<char> = src[line_start..line_end]
+        .trim_end_matches('\r')
+        .chars()
+        .map(|c| if c.is_control() && c != '\t' { '?' } else { c })
+        .collect();
     let pad = src[line_start..start].chars().count();
     let end = floor_char(src, span.end.clamp(start, line_end.max(start)));
     let width = src[start..end].chars().count().max(1);
-    let mut out = format!("  {line}\n  {}{}", " ".repeat(pad), "^".repeat(width));
+    let (from, to) = if line.len() <= MAX_LINE {
+        (0, line.len())
+    } else {
+        (
+            pad.saturating_sub(CONTEXT),
+            (pad + width.min(MAX_CARETS) + CONTEXT).min(line.len()),
+        )
+    };
+    let mut shown: String = line[from.min(to)..to].iter().collect();
+    let mut lead = pad - from;
+    if from > 0 {
+        shown.insert_str(0, "...");
+        lead += 3;
+    }
+    if to < line.len() {
+        shown.push_str("...");
+    }
+    let mut out = format!(
+        "  {shown}\n  {}{}",
+        " ".repeat(lead),
+        "^".repeat(width.min(MAX_CARETS))
+    );
+    if width > MAX_CARETS {
+        out.push_str("...");
+    }
     if let Some(n) = note {
         out.push(' ');
         out.push_str(n);
     }
     out
+}
+
+/// Characters of a token an error message repeats.
+const MAX_TOKEN: usize = 40;
+
+/// `text` as an error message shows it: at most [`MAX_TOKEN`] characters, then `...` and
+/// the length, control characters as `?`.
+pub fn shown(text: &str) -> String {
+    let n = text.chars().count();
+    let mut s: String = text
+        .chars()
+        .take(MAX_TOKEN)
+        .map(|c| if c.is_control() { '?' } else { c })
+        .collect();
+    if n > MAX_TOKEN {
+        s.push_str(&format!("... ({n} characters)"));
+    }
+    s
 }
 
 #[cfg(test)]
@@ -79,5 +135,23 @@ mod tests {
         // A span at the very end (an unexpected end of input) still gets one caret.
         let end = Span::new(src.len(), src.len());
         assert!(caret(src, end, None).ends_with('^'));
+    }
+
+    #[test]
+    fn long_lines_and_tokens_are_cut() {
+        let src = format!("MATCH {}x WITH dtw", "\0".repeat(1 << 20));
+        let at = src.find('x').unwrap_or(0);
+        let c = caret(&src, Span::new(at, at + 1), Some("here"));
+        assert!(c.len() < 200, "{c}");
+        let lines: Vec<&str> = c.lines().collect();
+        assert_eq!(lines[0].find('x'), lines[1].find('^'), "{c}");
+        assert!(lines[0].starts_with("  ...???"), "{c}");
+        let long = "a".repeat(5000);
+        assert_eq!(
+            shown(&long),
+            format!("{}... (5000 characters)", "a".repeat(40))
+        );
+        let c = caret(&long, Span::new(0, 5000), None);
+        assert!(c.len() < 200 && c.ends_with("^..."), "{c}");
     }
 }

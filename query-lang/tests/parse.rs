@@ -320,13 +320,17 @@ fn query() -> impl Strategy<Value = Match> {
         prop::option::of(weights()),
         prop::collection::vec(exclude, 0..3),
         (
-            prop::option::of(num()),
+            prop::option::of(prop_oneof![
+                (0u32..=100).prop_map(f64::from),
+                (0.0f64..100.0),
+                Just(0.1)
+            ]),
             prop::option::of(num()),
             prop::option::of(scope),
         ),
         (
-            prop::option::of(0u64..100),
-            prop::option::of(0u64..9),
+            prop::option::of(1u64..100),
+            prop::option::of(1u64..9),
             prop::option::of(prop_oneof![Just(Plan::Index), Just(Plan::Scan)]),
         ),
     )

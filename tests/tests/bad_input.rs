@@ -365,7 +365,7 @@ fn statements_over_missing_motions_and_frames_are_refused() {
         ),
         (
             "EDIT walk[0:30] SET waveshape(gain = 1e300)",
-            "not a finite number",
+            "nothing was changed",
         ),
     ] {
         let stmt = stmt.replace("'x.", &format!("'{}/x.", d.display()));

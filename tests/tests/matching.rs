@@ -2,7 +2,7 @@
 //! definitions (brute force).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use mocapdb::matching::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss};
+use mocapdb::matching::distance::{Series, allowed, cost, dtw, dtw_path, euclid, lcss, row_range};
 use mocapdb::matching::index::{index_top_k, index_top_k_excluding};
 use mocapdb::matching::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim};
 use mocapdb::matching::rows::ChunkedRows;
@@ -75,6 +75,28 @@ fn close(a: f64, b: f64) -> bool {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(mocapdb_tests::proptest_cases(400)))]
+
+    /// A band of any width, up to `usize::MAX` frames or 1e300 percent, is at most the full
+    /// band: the arithmetic must not overflow into an empty one (issue 19, item 6).
+    #[test]
+    fn huge_bands_are_the_full_band(
+        q in series(3),
+        x in series(3),
+        r in prop_oneof![Just(usize::MAX), Just(usize::MAX / 2), Just(1usize << 62), (1usize << 31)..(1usize << 40)],
+        p in prop_oneof![Just(f64::MAX), Just(f64::INFINITY), Just(1e20), 1e3f64..1e300],
+    ) {
+        let (n, l) = (q.frames(), x.frames());
+        let full = dtw_literal(&q, &x, n.max(l));
+        let got = dtw(q.view(), x.view(), r, f64::INFINITY, None).unwrap();
+        prop_assert!(close(got, full), "r = {}: {} vs {}", r, got, full);
+        let rp = mocapdb::matching::Band::Percent(p).radius(n);
+        prop_assert!(rp <= n);
+        let got = dtw(q.view(), x.view(), rp, f64::INFINITY, None).unwrap();
+        prop_assert!(close(got, full), "{}%: {} vs {}", p, got, full);
+        for i in 0..n {
+            prop_assert_eq!(row_range(i, n, l, r), Some((0, l - 1)));
+        }
+    }
 
     #[test]
     fn dtw_matches_its_definition(q in series(3), x in series(3), r in 0usize..6) {

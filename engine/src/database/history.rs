@@ -180,6 +180,17 @@ impl MotionDb {
         Ok(())
     }
 
+    /// Motion `motion` as it was before edit `id`, as the history keeps it for UNDO (`None`
+    /// if the history holds no such copy). The saved copies are not motions: no statement
+    /// names them.
+    pub fn load_before_edit(&self, id: u64, motion: &str) -> Result<Option<Motion>> {
+        let name = undo_name(id, motion);
+        let Some((r, rec, doc)) = self.record(&name)? else {
+            return Ok(None);
+        };
+        Ok(Some(crate::database::motion_of(&name, &r, &rec, &doc)?))
+    }
+
     /// Every edit still undoable, oldest first.
     pub fn history(&self) -> Result<Vec<HistoryEntry>> {
         let r = self.storage().begin_read();

@@ -430,8 +430,12 @@ impl MotionDb {
         Ok(record_in(&r, name)?.map(|(rec, doc)| (r, rec, doc)))
     }
 
-    /// Loads a motion, or `None` if there is none by that name.
+    /// Loads a motion, or `None` if there is none by that name (the database's internal
+    /// records, whose names start with a NUL, are not motions).
     pub fn load(&self, name: &str) -> Result<Option<Motion>> {
+        if name.starts_with('\0') {
+            return Ok(None);
+        }
         let Some((r, rec, doc)) = self.record(name)? else {
             return Ok(None);
         };
@@ -445,6 +449,9 @@ impl MotionDb {
 
     /// A motion and its features, from one read of its record.
     fn load_both(&self, name: &str) -> Result<Option<(Motion, MotionFeatures)>> {
+        if name.starts_with('\0') {
+            return Ok(None);
+        }
         let Some((r, rec, doc)) = self.record(name)? else {
             return Ok(None);
         };
@@ -467,7 +474,7 @@ fn default_scratch_budget() -> usize {
         .map_or(1 << 30, |m| m.saturating_mul(1 << 20))
 }
 
-/// Refuses reserved names and names repeated within one batch.
+/// Refuses reserved names, names repeated within one batch and motions without frames.
 fn check_names(motions: &[Motion]) -> Result<()> {
     for (i, m) in motions.iter().enumerate() {
         if m.name().starts_with('\0') {
@@ -477,6 +484,12 @@ fn check_names(motions: &[Motion]) -> Result<()> {
         }
         if motions[..i].iter().any(|o| o.name() == m.name()) {
             return Err(Error::MotionExists(m.name().to_string()));
+        }
+        if m.frame_count() == 0 {
+            return Err(Error::InvalidMotion(format!(
+                "motion '{}' has no frames: there is nothing to match or edit",
+                m.name()
+            )));
         }
     }
     Ok(())

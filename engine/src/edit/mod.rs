@@ -35,7 +35,7 @@ use crate::features::body_parts::{BodyParts, GROUP_NAMES, nearest};
 use crate::model::glob;
 use crate::model::motion::{FrameRange, Motion};
 use spline::Spline;
-use timewarp::{TimeMap, resample};
+use timewarp::{MAX_STRETCH, TimeMap, resample_within};
 use waveshape::Shape;
 
 /// A weight curve for `blend`.
@@ -217,6 +217,25 @@ pub fn apply(
     step: &Step,
     strength: f64,
 ) -> Result<(Motion, FrameRange)> {
+    apply_within(
+        motion,
+        range,
+        step,
+        strength,
+        MAX_STRETCH * range.len().max(1),
+    )
+}
+
+/// [`apply`], with a re-timed range allowed to grow to `max_len` frames (see
+/// [`timewarp::resample_within`]).
+pub fn apply_within(
+    motion: &Motion,
+    range: FrameRange,
+    step: &Step,
+    strength: f64,
+    max_len: usize,
+) -> Result<(Motion, FrameRange)> {
+    let resample = |m: &Motion, r: FrameRange, map: &TimeMap| resample_within(m, r, map, max_len);
     let range = FrameRange::new(range.start, range.end, motion.frame_count())?;
     if range.len() < 2 {
         return Err(Error::Edit(format!(
@@ -281,6 +300,37 @@ fn effort_values(curve: &[f32], range: FrameRange, gains: &[f64]) -> Result<Vec<
     Ok(multires::band_gains(curve, range, gains))
 }
 
+/// The largest magnitude an edit may give a channel: far beyond any angle in degrees or
+/// position in a capture's units, and well inside `f32`. Past it, unwrapping a rotation into
+/// one turn loses every digit (`displace(keys = (160: 1e20))`), and what is stored would no
+/// longer be what the edit computed.
+pub const MAX_EDITED_VALUE: f64 = 1e7;
+
+/// The edited motion from its new curves, refused (naming the first value) if an edit left a
+/// value that is not finite or beyond [`MAX_EDITED_VALUE`]: nothing is written then.
+pub(crate) fn edited(original: &Motion, frames: usize, curves: Vec<f32>) -> Result<Motion> {
+    if let Some(i) = curves
+        .iter()
+        .position(|v| !(v.is_finite() && f64::from(v.abs()) <= MAX_EDITED_VALUE))
+    {
+        return Err(Error::Edit(format!(
+            "the edit would set {} of motion '{}' at frame {} to {}, beyond the {MAX_EDITED_VALUE:e} \
+             any channel may hold; nothing was changed",
+            original.skeleton().channel_name(i / frames.max(1)),
+            original.name(),
+            i % frames.max(1),
+            curves[i]
+        )));
+    }
+    Motion::new(
+        original.name(),
+        original.skeleton().clone(),
+        original.frame_time(),
+        frames,
+        curves,
+    )
+}
+
 /// Runs `f(channel, curve, range values)` on every selected channel and mixes its output in with the
 /// fade and the strength.
 fn values(
@@ -302,13 +352,7 @@ fn values(
             *d = (v + strength * fade(t, range.len()) * (n - v)) as f32;
         }
     }
-    Motion::new(
-        motion.name(),
-        motion.skeleton().clone(),
-        motion.frame_time(),
-        frames,
-        curves,
-    )
+    edited(motion, frames, curves)
 }
 
 /// The unfaded new values of one channel under a value operation.

@@ -19,8 +19,8 @@
 //! one after the other; a step that changes lengths refuses overlapping clips, since
 //! re-timing one would move the frames of the other.
 
-use super::timewarp::{TimeMap, resample};
-use super::{Kind, Op, Step, apply, channels};
+use super::timewarp::{MAX_STRETCH, TimeMap, resample_within};
+use super::{Kind, Op, Step, apply_within, channels};
 use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::Measure;
@@ -90,6 +90,12 @@ pub fn replicate(
     let mut clips: Vec<(String, FrameRange)> = vec![(query_motion.to_string(), query)];
     clips.extend(targets.iter().map(|t| (t.motion.clone(), t.range)));
     let mut paths: Vec<Option<Vec<(usize, usize)>>> = vec![None; clips.len()];
+    // Each clip may grow to MAX_STRETCH times its length as given, over all the steps: a
+    // chain of re-timings must not multiply past it.
+    let budget: Vec<usize> = clips
+        .iter()
+        .map(|c| MAX_STRETCH * c.1.len().max(1))
+        .collect();
     for step in steps {
         if step.op.retimes() {
             refuse_overlaps(&clips)?;
@@ -106,14 +112,19 @@ pub fn replicate(
         let q_range = clips[0].1;
         // The paths pair the clips as they were before this step; a re-timed query makes
         // them all stale, but only after the targets have used them.
-        let query_retimed = set(motions, &mut clips, 0, apply(&before, q_range, step, 1.0)?);
+        let query_retimed = set(
+            motions,
+            &mut clips,
+            0,
+            apply_within(&before, q_range, step, 1.0, budget[0])?,
+        );
         for k in 1..clips.len() {
             let (name, range) = clips[k].clone();
             let m = get(motions, &name)?;
             let s = targets[k - 1].strength;
             let path = paths[k].as_deref();
             let out = match step.op.kind() {
-                Kind::Filter => apply(m, range, step, s)?,
+                Kind::Filter => apply_within(m, range, step, s, budget[k])?,
                 Kind::Displacement => {
                     let (path, now) = (path.unwrap_or(&[]), get(motions, &clips[0].0)?);
                     (
@@ -127,7 +138,7 @@ pub fn replicate(
                     };
                     let tau = TimeMap::keys(q_range, keys)?;
                     let map = compose(path.unwrap_or(&[]), q_range.len(), range.len(), &tau)?;
-                    resample(m, range, &map.with_strength(s)?)?
+                    resample_within(m, range, &map.with_strength(s)?, budget[k])?
                 }
             };
             if set(motions, &mut clips, k, out) || query_retimed {
@@ -273,13 +284,7 @@ fn displaced(
             *v = (f64::from(*v) + strength * super::fade(j, len) * x) as f32;
         }
     }
-    Motion::new(
-        m.name(),
-        m.skeleton().clone(),
-        m.frame_time(),
-        frames,
-        curves,
-    )
+    super::edited(m, frames, curves)
 }
 
 /// `d_m(j)`: the mean of `d(i)` over the path cells `(i, j)`.

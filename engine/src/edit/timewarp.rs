@@ -141,8 +141,20 @@ fn interpolate(
 }
 
 /// `motion` with the frames `range` replaced by their resampling through `map`; returns the
-/// motion and the range's new extent.
+/// motion and the range's new extent. The range may grow to [`MAX_STRETCH`] times its length.
 pub fn resample(motion: &Motion, range: FrameRange, map: &TimeMap) -> Result<(Motion, FrameRange)> {
+    resample_within(motion, range, map, MAX_STRETCH * range.len().max(1))
+}
+
+/// [`resample`], with the range allowed to grow to `max_len` frames at most: what a chain of
+/// re-timings of one clip has left of its [`MAX_STRETCH`] budget, checked before anything
+/// is allocated.
+pub fn resample_within(
+    motion: &Motion,
+    range: FrameRange,
+    map: &TimeMap,
+    max_len: usize,
+) -> Result<(Motion, FrameRange)> {
     if map.old_len() != range.len() {
         return Err(Error::Edit(format!(
             "a time map of {} frames applied to a range of {}",
@@ -152,10 +164,10 @@ pub fn resample(motion: &Motion, range: FrameRange, map: &TimeMap) -> Result<(Mo
     }
     let new_len = map.new_len();
     let frames = (motion.frame_count() - range.len()).saturating_add(new_len);
-    if new_len > MAX_STRETCH * range.len().max(1) || frames > MAX_FRAMES {
+    if new_len > max_len.min(MAX_STRETCH * range.len().max(1)) || frames > MAX_FRAMES {
         return Err(Error::Edit(format!(
             "re-timing [{}:{}) to {new_len} frames is beyond the limits ({MAX_STRETCH}x the \
-             range, {MAX_FRAMES} frames in a motion)",
+             clip as the statement gave it, over all its steps; {MAX_FRAMES} frames in a motion)",
             range.start, range.end
         )));
     }

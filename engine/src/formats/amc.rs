@@ -15,10 +15,7 @@ use std::path::Path;
 
 /// Reads an AMC file against its skeleton; the motion is named after the file stem.
 pub fn read_amc(path: &Path, asf: &AsfSkeleton, fps: f64) -> Result<Motion> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = super::source::read_file(path)?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

@@ -72,10 +72,7 @@ impl AsfSkeleton {
 
 /// Reads an ASF file from disk.
 pub fn read_asf(path: &Path) -> Result<AsfSkeleton> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = super::source::read_file(path)?;
     parse_asf(&bytes, &path.display().to_string())
 }
 

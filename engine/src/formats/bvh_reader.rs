@@ -13,6 +13,7 @@ use super::number::{fast_prefix, parse_f32};
 use super::scanner::{Scanner, Token};
 use crate::error::{Error, Format, Result};
 use crate::model::motion::Motion;
+use crate::model::motion::{MAX_FRAME_TIME, MIN_FRAME_TIME};
 use crate::model::skeleton::{ChannelKind, Joint, Skeleton};
 use std::path::Path;
 
@@ -42,10 +43,7 @@ pub struct BvhFile {
 
 /// Reads a BVH file from disk; the motion is named after the file stem.
 pub fn read_bvh(path: &Path, options: BvhOptions) -> Result<BvhFile> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = super::source::read_file(path)?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -353,12 +351,12 @@ impl<'a> Parser<'a> {
             .as_str()
             .parse::<f64>()
             .ok()
-            .filter(|v| v.is_finite() && *v > 0.0);
+            .filter(|v| (MIN_FRAME_TIME..=MAX_FRAME_TIME).contains(v));
         let Some(frame_time) = frame_time else {
             return Err(self.err_at(
                 &time_text,
                 format!(
-                    "expected a positive frame time in seconds, found '{}'",
+                    "expected a frame time from {MIN_FRAME_TIME} to {MAX_FRAME_TIME} seconds, found '{}'",
                     time_text.as_str()
                 ),
             ));
@@ -568,7 +566,10 @@ mod tests {
         let (_, _, m) = err_of("");
         assert!(m.contains("end of the file"), "{m}");
         let (_, _, m) = err_of(&SMALL.replace("Frame Time: 0.0083333", "Frame Time: -1"));
-        assert!(m.contains("positive frame time"), "{m}");
+        assert!(
+            m.contains("expected a frame time from 0.0001 to 10 seconds"),
+            "{m}"
+        );
         let (_, _, m) = err_of(&SMALL.replace("JOINT Left Leg", "JOINT Hips"));
         assert!(m.contains("used twice"), "{m}");
     }

@@ -6,12 +6,14 @@ mod bvh_reader;
 mod bvh_writer;
 mod number;
 mod scanner;
+pub mod source;
 
 pub use amc::{parse_amc, read_amc};
 pub use asf::{AsfSkeleton, parse_asf, read_asf};
 pub use bvh_reader::{BvhFile, BvhOptions, MAX_DEPTH, MAX_JOINTS, parse_bvh, read_bvh};
 pub use bvh_writer::{to_bvh_string, write_bvh};
 pub use number::parse_f32;
+pub use source::{MAX_FILE_BYTES, read_file};
 
 use crate::error::{Error, Result};
 use crate::model::motion::Motion;

@@ -125,6 +125,12 @@ fn check_motions(db: &MotionDb, report: &mut CheckReport) {
         Ok(t) => t,
         Err(e) => return problem(report, "R-tree", e.to_string()),
     };
+    let listed = db.motion_overview().unwrap_or_default();
+    for (name, _, _) in listed.iter().filter(|m| m.1 == 0) {
+        report.storage.warnings.push(format!(
+            "motion '{name}' has no frames (an earlier version imported it): searches skip it; DELETE MOTION \"{name}\" removes it"
+        ));
+    }
     for name in names {
         report.motions += 1;
         check_motion(db, &name, &name, report);

@@ -55,12 +55,16 @@ impl Default for Band {
 }
 
 impl Band {
-    /// The radius in frames for a query of `n` frames.
+    /// The radius in frames for a query of `n` frames. A radius of `n` or more already
+    /// allows every cell (the band is measured in query frames), so it is capped there: the
+    /// band arithmetic then never overflows, whatever `window =` a query gives.
     pub fn radius(self, n: usize) -> usize {
-        match self {
+        let r = match self {
             Band::Frames(r) => r,
-            Band::Percent(p) => (p.max(0.0) * n as f64 / 100.0).ceil() as usize,
-        }
+            Band::Percent(p) if p.is_nan() => 0,
+            Band::Percent(p) => (p.max(0.0) * n as f64 / 100.0).ceil().min(n as f64) as usize,
+        };
+        r.min(n)
     }
 }
 
@@ -219,7 +223,8 @@ pub fn accept<'a>(
     within: Option<f64>,
 ) -> Vec<Match> {
     let radius = trivial_radius(n);
-    let mut out: Vec<Match> = Vec::with_capacity(k);
+    // Grown as matches are accepted: `k` comes from the query.
+    let mut out: Vec<Match> = Vec::new();
     for m in sorted {
         if out.len() >= k || within.is_some_and(|w| m.score > w) || !m.distance.is_finite() {
             break;

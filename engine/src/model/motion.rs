@@ -74,11 +74,7 @@ impl Motion {
         frames: usize,
         mut curves: Vec<f32>,
     ) -> Result<Motion> {
-        if !(frame_time.is_finite() && frame_time > 0.0) {
-            return Err(Error::InvalidMotion(format!(
-                "frame time must be a positive number of seconds, got {frame_time}"
-            )));
-        }
+        check_frame_time(frame_time)?;
         let channels = skeleton.channel_count();
         if curves.len() != channels.saturating_mul(frames) {
             return Err(Error::InvalidMotion(format!(
@@ -164,11 +160,7 @@ impl Motion {
 
     /// Replaces the frame time (for files whose header is wrong).
     pub fn set_frame_time(&mut self, frame_time: f64) -> Result<()> {
-        if !(frame_time.is_finite() && frame_time > 0.0) {
-            return Err(Error::InvalidMotion(format!(
-                "frame time must be a positive number of seconds, got {frame_time}"
-            )));
-        }
+        check_frame_time(frame_time)?;
         self.frame_time = frame_time;
         Ok(())
     }
@@ -220,6 +212,24 @@ impl Motion {
             curves,
         )
     }
+}
+
+/// The shortest frame time accepted, in seconds (10,000 frames per second).
+pub const MIN_FRAME_TIME: f64 = 1e-4;
+/// The longest frame time accepted, in seconds (one frame every 10 s).
+pub const MAX_FRAME_TIME: f64 = 10.0;
+
+/// Refuses a frame time outside [`MIN_FRAME_TIME`]..=[`MAX_FRAME_TIME`]: no capture runs
+/// there, and times derived from it (seconds in JSON, resampling, timewarps) would overflow
+/// or lose every digit.
+pub fn check_frame_time(frame_time: f64) -> Result<()> {
+    if (MIN_FRAME_TIME..=MAX_FRAME_TIME).contains(&frame_time) {
+        return Ok(());
+    }
+    Err(Error::InvalidMotion(format!(
+        "frame time {frame_time} s is outside {MIN_FRAME_TIME}..={MAX_FRAME_TIME} s \
+         (10,000 to 0.1 frames per second)"
+    )))
 }
 
 /// Columns of `frames` values each, scaled and interleaved frame by frame:

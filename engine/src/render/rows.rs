@@ -147,8 +147,9 @@ impl MotionDb {
         let n = entry.clips.first().map_or(0, |c| c.before.1 - c.before.0);
         let mut rows = Vec::new();
         for c in &entry.clips {
-            let before =
-                self.stored_motion(&crate::database::history::undo_name(entry.id, &c.motion))?;
+            let before = self.load_before_edit(entry.id, &c.motion)?.ok_or_else(|| {
+                Error::Edit(format!("edit {} kept no copy of '{}'", entry.id, c.motion))
+            })?;
             let after = self.stored_motion(&c.motion)?;
             let b = FrameRange::new(c.before.0, c.before.1, before.frame_count())?;
             let a = FrameRange::new(c.after.0, c.after.1, after.frame_count())?;

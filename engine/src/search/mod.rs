@@ -82,7 +82,52 @@ pub struct Request {
     pub tree: bool,
 }
 
+/// The most matches a search returns (`LIMIT`): its queue and results grow with `k`.
+pub const MAX_MATCHES: usize = 100_000;
+/// The most `EXCLUDE` clauses of one search: each multiplies the candidates kept.
+pub const MAX_EXCLUDES: usize = 16;
+/// The largest `STRETCH`, in percent (lengths from 0 to twice the clip's).
+pub const MAX_STRETCH: f64 = 100.0;
+
 impl Request {
+    /// Refuses what no search should attempt: `k` of 0 or over [`MAX_MATCHES`], more than
+    /// [`MAX_EXCLUDES`] exclusions, a `STRETCH` outside 0..=[`MAX_STRETCH`] or a threshold
+    /// that is not a number, `CLUSTER` of 0 or above `k`.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Request(m));
+        if self.spec.k == 0 || self.spec.k > MAX_MATCHES {
+            return bad(format!(
+                "LIMIT {} is outside 1..={MAX_MATCHES} (the most matches one search returns)",
+                self.spec.k
+            ));
+        }
+        let excludes = self.exclude_areas.len() + self.exclude_clips.len();
+        if excludes > MAX_EXCLUDES {
+            return bad(format!(
+                "{excludes} EXCLUDE clauses; at most {MAX_EXCLUDES} are allowed"
+            ));
+        }
+        if let Some(k) = self.spec.stretch
+            && !(0.0..=MAX_STRETCH).contains(&k)
+        {
+            return bad(format!("STRETCH {k}% is outside 0..={MAX_STRETCH}%"));
+        }
+        let thresholds = self.exclude_areas.iter().map(|e| e.1);
+        let thresholds = thresholds.chain(self.exclude_clips.iter().map(|e| e.within));
+        if self.spec.within.is_some_and(f64::is_nan) || thresholds.clone().any(f64::is_nan) {
+            return bad("a WITHIN threshold is not a number".into());
+        }
+        if let Some(c) = self.cluster
+            && (c == 0 || c > self.spec.k)
+        {
+            return bad(format!(
+                "CLUSTER {c} needs 1..=LIMIT ({}) clusters",
+                self.spec.k
+            ));
+        }
+        Ok(())
+    }
+
     /// True if `IN` admits the motion `name` (by name or glob), or there is no `IN`.
     pub fn in_scope(&self, name: &str) -> bool {
         self.scope.as_ref().is_none_or(|scope| {
@@ -209,7 +254,8 @@ impl MotionDb {
     /// catalog's summaries; a motion's values and MBRs are opened only when the plan reaches
     /// it (docs/design.md 9.10), so a query costs what the index cannot prune.
     pub fn run(&self, req: &Request) -> Result<SearchResult> {
-        let r = std::sync::Arc::new(self.storage().begin_read());
+        req.validate()?;
+        let r = std::sync::Arc::new(self.storage().try_begin_read()?);
         let listing = self.listing(&r)?;
         let (motion, clip_matrix, own) = self.clip_motion(&r, &req.clip, req.space)?;
         let matrix = &clip_matrix;
@@ -389,7 +435,12 @@ impl MotionDb {
     ) -> Result<(Motion, crate::features::FeatureMatrix, Option<String>)> {
         match clip {
             ClipSource::Stored(name) => {
-                let Some((rec, doc)) = crate::database::record_in(r, name)? else {
+                let found = if name.starts_with('\0') {
+                    None // an internal record (the edit history's), not a motion
+                } else {
+                    crate::database::record_in(r, name)?
+                };
+                let Some((rec, doc)) = found else {
                     return Err(Error::UnknownName {
                         kind: "motion",
                         name: name.clone(),

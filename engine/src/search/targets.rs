@@ -381,6 +381,10 @@ impl Build<'_> {
         s: &SpaceSummary,
         by_family: &HashMap<u32, (Arc<Family>, Resolved)>,
     ) -> Result<Option<Candidate>> {
+        if frames == 0 {
+            // Stored by a version that accepted empty motions: no window, nothing to read.
+            return Ok(None);
+        }
         let (width, resolved): (usize, Resolved) = match s.family.and_then(|f| by_family.get(&f)) {
             Some((family, res)) => (family.columns.len(), res.clone()),
             None => {

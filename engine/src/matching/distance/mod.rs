@@ -133,7 +133,8 @@ pub fn row_range(i: usize, n: usize, l: usize, r: usize) -> Option<(usize, usize
     if n == 1 {
         return Some((0, l - 1));
     }
-    let (i, n1, l1, r) = (i as i64, n as i64 - 1, l as i64 - 1, r as i64);
+    // r >= n allows every cell already; capping it keeps the products below in range.
+    let (i, n1, l1, r) = (i as i64, n as i64 - 1, l as i64 - 1, r.min(n) as i64);
     // |i*l1 - j*n1| <= r*l1  <=>  (i - r) l1 <= j n1 <= (i + r) l1
     let lo = ((i - r) * l1).div_euclid(n1) + i64::from(((i - r) * l1).rem_euclid(n1) != 0);
     let hi = ((i + r) * l1).div_euclid(n1);
@@ -149,7 +150,7 @@ pub fn col_range(j: usize, n: usize, l: usize, r: usize) -> Option<(usize, usize
     if n == 1 {
         return Some((0, 0));
     }
-    let (j, n1, l1, r) = (j as i64, n as i64 - 1, l as i64 - 1, r as i64);
+    let (j, n1, l1, r) = (j as i64, n as i64 - 1, l as i64 - 1, r.min(n) as i64);
     // (j n1 - r l1) <= i l1 <= (j n1 + r l1)
     let a = j * n1 - r * l1;
     let b = j * n1 + r * l1;
@@ -161,7 +162,7 @@ pub fn col_range(j: usize, n: usize, l: usize, r: usize) -> Option<(usize, usize
 
 /// True if `(i, j)` is an allowed cell (the defining inequality, for tests).
 pub fn allowed(i: usize, j: usize, n: usize, l: usize, r: usize) -> bool {
-    let (i, j, n, l, r) = (i as i64, j as i64, n as i64, l as i64, r as i64);
+    let (i, j, n, l, r) = (i as i64, j as i64, n as i64, l as i64, r.min(n) as i64);
     (i * (l - 1) - j * (n - 1)).abs() <= r * (l - 1)
 }
 

@@ -1,0 +1,67 @@
+//! Reading a motion file whole, bounded: only regular files, and at most [`MAX_FILE_BYTES`]
+//! of them. A path from a query (`MATCH '/dev/zero'[0:10]`, `IMPORT '/proc/kmsg'`) must not
+//! read for ever or exhaust memory.
+
+use crate::error::{Error, Result};
+use std::io::Read;
+use std::path::Path;
+
+/// The largest motion file read (4 GiB: a BVH of about 100 M values; the largest shared take
+/// is 39 MB).
+pub const MAX_FILE_BYTES: u64 = 4 << 30;
+
+/// The bytes of the regular file at `path`, refusing devices, pipes, directories and files
+/// over [`MAX_FILE_BYTES`] (also one that grows past it while it is read).
+pub fn read_file(path: &Path) -> Result<Vec<u8>> {
+    read_file_limited(path, MAX_FILE_BYTES)
+}
+
+pub(crate) fn read_file_limited(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    let io = |source: std::io::Error| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let refuse = |why: String| io(std::io::Error::new(std::io::ErrorKind::InvalidInput, why));
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(refuse(
+            "not a regular file (a device, a pipe or a directory): motion files are read from regular files only".into(),
+        ));
+    }
+    if meta.len() > limit {
+        return Err(refuse(format!(
+            "the file is {} bytes, over the {limit}-byte limit of a motion file",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(refuse(format!(
+            "the file grew past the {limit}-byte limit of a motion file while it was read"
+        )));
+    }
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_directories_and_oversized_files_are_refused() {
+        for p in ["/dev/zero", "/dev/null", "/"] {
+            let e = read_file(Path::new(p)).unwrap_err().to_string();
+            assert!(e.contains("not a regular file"), "{p}: {e}");
+        }
+        let d = std::env::temp_dir().join(format!("mocapdb-source-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let f = d.join("big.bvh");
+        std::fs::write(&f, vec![b'x'; 100]).unwrap();
+        assert_eq!(read_file_limited(&f, 100).unwrap().len(), 100);
+        let e = read_file_limited(&f, 99).unwrap_err().to_string();
+        assert!(e.contains("over the 99-byte limit"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
