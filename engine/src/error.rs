@@ -61,6 +61,9 @@ pub enum Error {
     /// or match that does not exist, weights that select nothing, a picture that cannot be
     /// drawn, a compaction whose copy failed its check.
     Request(String),
+    /// The statement was cancelled (Ctrl-C, [`crate::database::MotionDb::interrupt_flag`])
+    /// before it finished; nothing it would have written was written.
+    Cancelled,
     /// A half-open frame range that does not fit the motion.
     FrameRange {
         /// First frame of the range.
@@ -121,6 +124,7 @@ impl fmt::Display for Error {
             Error::InvalidMotion(m) => write!(f, "invalid motion: {m}"),
             Error::Edit(m) => write!(f, "cannot edit: {m}"),
             Error::Request(m) => f.write_str(m),
+            Error::Cancelled => f.write_str("cancelled (Ctrl-C): nothing was changed"),
             Error::FrameRange { start, end, frames } => write!(
                 f,
                 "frame range [{start}:{end}) does not fit a motion of {frames} frames \

@@ -305,6 +305,21 @@ impl Database {
         Ok(db)
     }
 
+    /// This handle's token in the reader table (see [`ReaderSlot::token`]); `None` for a
+    /// read-only handle that could not register.
+    pub fn token(&self) -> Option<String> {
+        self.inner.slot.as_ref().map(|s| s.token())
+    }
+
+    /// True while the handle of `token` (from [`Database::token`], in any process) is open.
+    /// A handle that could not register sees every token as live.
+    pub fn is_live(&self, token: &str) -> Result<bool> {
+        match &self.inner.slot {
+            Some(s) => s.is_live(token).map_err(Error::io("read the reader table")),
+            None => Ok(true),
+        }
+    }
+
     /// Sets how long [`Database::begin_write`] waits while another process writes before it
     /// fails with [`Error::Locked`] (0 fails at once).
     pub fn set_lock_timeout(&self, timeout: Duration) {

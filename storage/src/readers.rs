@@ -37,6 +37,12 @@ pub trait ReaderSlot: Send + Sync + std::fmt::Debug {
     /// The oldest transaction any *other* live handle has published ([`IDLE`] if none).
     /// Slots of dead processes are reclaimed on the way.
     fn oldest_other(&self) -> io::Result<u64>;
+    /// A name for this handle, unique among the table's live handles and never reused:
+    /// what work a handle leaves in the database (an import's staged records) is tagged
+    /// with it, so another handle can tell whether its owner still runs.
+    fn token(&self) -> String;
+    /// True while the handle of `token` is open (in any process).
+    fn is_live(&self, token: &str) -> io::Result<bool>;
 }
 
 /// The table directory of the database at `db`.
@@ -98,6 +104,38 @@ pub(crate) fn register(
         open.try_lock_shared()
     };
     locked.map_err(lock_error)?;
+    // A writer may meet the slot while it is born and, finding it unlocked, take it for a
+    // dead one: it locks it for a moment (our lock then fails) or removes it (our rename then
+    // fails). Either way this slot is given up and another one made.
+    let mut last = None;
+    for _ in 0..100 {
+        match new_slot(&dir) {
+            Ok((name, file)) => {
+                return Ok(Some(FileSlot {
+                    dir,
+                    name,
+                    file,
+                    _open: open,
+                }));
+            }
+            Err(e) if unwritable(&e) => return Ok(None),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock | io::ErrorKind::NotFound
+                ) =>
+            {
+                last = Some(e);
+                std::thread::yield_now();
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| io::Error::other("no reader slot could be made")))
+}
+
+/// Creates, locks and publishes one slot in `dir`: its name and file.
+fn new_slot(dir: &Path) -> io::Result<(String, File)> {
     let id = format!(
         "{}-{}-{}",
         std::process::id(),
@@ -108,25 +146,21 @@ pub(crate) fn register(
     );
     let tmp = dir.join(format!("tmp-{id}"));
     let name = format!("slot-{id}");
-    let file = match OpenOptions::new()
+    let file = OpenOptions::new()
         .read(true)
         .write(true)
         .create_new(true)
-        .open(&tmp)
-    {
-        Ok(f) => f,
-        Err(e) if unwritable(&e) => return Ok(None),
-        Err(e) => return Err(e),
-    };
-    file.try_lock().map_err(lock_error)?;
-    write_txn(&file, IDLE)?;
-    std::fs::rename(&tmp, dir.join(&name))?;
-    Ok(Some(FileSlot {
-        dir,
-        name,
-        file,
-        _open: open,
-    }))
+        .open(&tmp)?;
+    let born = file
+        .try_lock()
+        .map_err(lock_error)
+        .and_then(|()| write_txn(&file, IDLE))
+        .and_then(|()| std::fs::rename(&tmp, dir.join(&name)));
+    if let Err(e) = born {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    Ok((name, file))
 }
 
 fn lock_error(e: std::fs::TryLockError) -> io::Error {
@@ -168,6 +202,14 @@ impl ReaderSlot for FileSlot {
         write_txn(&self.file, txn)
     }
 
+    fn token(&self) -> String {
+        self.name.clone()
+    }
+
+    fn is_live(&self, token: &str) -> io::Result<bool> {
+        self.live(token)
+    }
+
     fn oldest_other(&self) -> io::Result<u64> {
         let mut oldest = IDLE;
         for entry in std::fs::read_dir(&self.dir)? {
@@ -194,6 +236,27 @@ impl ReaderSlot for FileSlot {
             }
         }
         Ok(oldest)
+    }
+}
+
+impl FileSlot {
+    fn live(&self, token: &str) -> io::Result<bool> {
+        if token == self.name {
+            return Ok(true);
+        }
+        if !token.starts_with("slot-") || token.contains(['/', '\\']) {
+            return Ok(false);
+        }
+        let f = match File::open(self.dir.join(token)) {
+            Ok(f) => f,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(false),
+            Err(e) => return Err(e),
+        };
+        match f.try_lock_shared() {
+            Ok(()) => Ok(false),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(true),
+            Err(std::fs::TryLockError::Error(e)) => Err(e),
+        }
     }
 }
 
@@ -250,6 +313,17 @@ impl ReaderSlot for MemSlot {
         Ok(())
     }
 
+    fn token(&self) -> String {
+        format!("mem-{}", self.id)
+    }
+
+    fn is_live(&self, token: &str) -> io::Result<bool> {
+        let id = token
+            .strip_prefix("mem-")
+            .and_then(|t| t.parse::<u64>().ok());
+        Ok(id.is_some_and(|id| table(&self.table).slots.contains_key(&id)))
+    }
+
     fn oldest_other(&self) -> io::Result<u64> {
         let s = table(&self.table);
         Ok(s.slots
@@ -300,6 +374,7 @@ mod tests {
             register(&db, true, false).unwrap_err().kind(),
             io::ErrorKind::WouldBlock
         );
+        let gone = b.token();
         drop((a, b));
         let only = register(&db, true, false).unwrap().unwrap();
         assert_eq!(
@@ -307,6 +382,7 @@ mod tests {
             io::ErrorKind::WouldBlock,
             "no handle opens during a compaction"
         );
+        assert!(!only.is_live(&gone).unwrap(), "a closed handle is not live");
         drop(only);
         std::fs::remove_dir_all(&d).unwrap();
     }

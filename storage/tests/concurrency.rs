@@ -140,7 +140,8 @@ fn spawn(env: &str, path: &Path) -> Kid {
         .args(["--exact", test, "--nocapture", "--test-threads=1"])
         .env(env, path)
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        // A child's panic message reaches the test's output (it is the evidence).
+        .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
     let stdout = child.stdout.take().unwrap();

@@ -411,7 +411,7 @@ fn index_plan_equals_scan_plan_through_inserts_and_deletes() {
 }
 
 /// `import` commits batch by batch, overlapping feature work with writes, and stops at the
-/// first bad batch with the earlier ones kept.
+/// first bad batch with nothing of it visible (the batches before it were staged).
 #[test]
 fn import_commits_in_batches_and_stops_at_a_bad_one() {
     let db = MotionDb::in_memory().unwrap();
@@ -437,12 +437,15 @@ fn import_commits_in_batches_and_stops_at_a_bad_one() {
         "one progress call per batch"
     );
     assert_eq!(db.names().unwrap().len(), 5);
-    // Batches of two: [m5, m6] commits, [m7, m0] fails (m0 exists), m8 is never reached.
+    // Batches of two: [m5, m6] is staged, [m7, m0] fails (m0 exists), m8 is never reached;
+    // the staged batch is deleted again, so the import left nothing.
     let err = db.import([5, 6, 7, 0, 8].map(take), frames * 2, |_| {});
     assert!(matches!(err, Err(Error::MotionExists(n)) if n == "m0"));
-    assert_eq!(
-        db.names().unwrap(),
-        ["m0", "m1", "m2", "m3", "m4", "m5", "m6"]
+    assert_eq!(db.names().unwrap(), ["m0", "m1", "m2", "m3", "m4"]);
+    let records = db.storage().begin_read().record_names().unwrap();
+    assert!(
+        records.iter().all(|n| !n.starts_with("\0import/")),
+        "{records:?}"
     );
     let repeated = db.insert_all(&[take(9), take(9)]);
     assert!(matches!(repeated, Err(Error::MotionExists(_))));

@@ -329,3 +329,39 @@ fn item04_chained_timewarps_share_one_budget() {
         .unwrap();
     db.execute_text("UNDO").unwrap();
 }
+
+#[test]
+fn item15_the_interrupt_flag_cancels_searches_and_imports_with_nothing_written() {
+    let db = db();
+    let flag = db.interrupt_flag();
+    flag.store(true, std::sync::atomic::Ordering::SeqCst);
+    let e = db.execute_text("MATCH walk[0:60] LIMIT 3").unwrap_err();
+    assert!(matches!(e, mocapdb::Error::Cancelled), "{e}");
+    let batches = vec![
+        Ok(vec![take(2.0, 7, "new1")]),
+        Ok(vec![take(2.0, 8, "new2")]),
+    ];
+    let e = db.import_batches(batches, |_| {}).unwrap_err();
+    assert!(matches!(e, mocapdb::Error::Cancelled), "{e}");
+    assert_eq!(db.names().unwrap(), ["other", "walk"]);
+    // Cancelled part-way: the first batch was staged, then the flag went up.
+    flag.store(false, std::sync::atomic::Ordering::SeqCst);
+    let f = flag.clone();
+    let batches = (0..3).map(move |i| {
+        if i == 1 {
+            f.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+        Ok(vec![take(2.0, 9 + i, &format!("late{i}"))])
+    });
+    let e = db.import_batches(batches, |_| {}).unwrap_err();
+    assert!(matches!(e, mocapdb::Error::Cancelled), "{e}");
+    assert_eq!(db.names().unwrap(), ["other", "walk"]);
+    let records = db.storage().begin_read().record_names().unwrap();
+    assert!(
+        !records.iter().any(|n| n.starts_with("\0import/")),
+        "{records:?}"
+    );
+    // Cleared, everything works again.
+    flag.store(false, std::sync::atomic::Ordering::SeqCst);
+    assert_eq!(matches(&db, "MATCH walk[0:60] LIMIT 3").len(), 3);
+}

@@ -78,7 +78,8 @@ pub enum Command {
     },
     /// Import BVH or AMC files into a database (created if missing), named after their file
     /// stems: names checked first, then files parsed, derived and written in parallel
-    /// batches; a file that fails to read takes back what was written
+    /// batches. All or nothing: a file that fails to read, an error, Ctrl-C or a crash leaves
+    /// none of them in the database
     Import {
         /// The database file.
         db: PathBuf,

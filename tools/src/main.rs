@@ -18,6 +18,10 @@ fn main() -> ExitCode {
     match commands::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(commands::CliError::Exit(code)) => ExitCode::from(code),
+        Err(e @ commands::CliError::Engine(mocapdb::Error::Cancelled)) => {
+            eprintln!("{e}");
+            ExitCode::from(commands::INTERRUPTED_EXIT)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -293,8 +293,8 @@ fn a_many_file_import_checks_every_file_and_name_before_writing() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("bad.bvh"), "{err}");
     assert_eq!(names(), before);
-    // The same with one file per transaction: the copy committed before the bad file is
-    // deleted again.
+    // The same with one file per transaction: the copy committed (staged) before the bad
+    // file never becomes visible, and is deleted again.
     let mut args = vec!["import".to_string(), s(&db)];
     args.extend(with_bad.iter().map(|f| s(f)));
     let o = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
@@ -305,10 +305,7 @@ fn a_many_file_import_checks_every_file_and_name_before_writing() {
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("bad.bvh"), "{err}");
-    assert!(
-        err.contains("the 1 motion(s) it had written were deleted again"),
-        "{err}"
-    );
+    assert!(err.contains("nothing was imported"), "{err}");
     assert_eq!(names(), before);
     // Without them, the four copies go in.
     let o = import(&copy_refs);

@@ -133,6 +133,8 @@ impl MotionDb {
             &req.steps,
             &req.alignment,
         )?;
+        // The last moment a Ctrl-C can stop the edit with nothing written.
+        self.check_interrupt()?;
         let id = self.history()?.last().map_or(1, |e| e.id + 1);
         let entry = entry(id, req, &outcome, &motions);
         self.commit_edit(&entry, motions.into_values().collect())?;

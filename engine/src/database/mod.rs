@@ -21,6 +21,7 @@
 pub mod family;
 pub mod files;
 pub mod history;
+pub mod import;
 pub mod motion_index;
 pub(crate) mod record;
 pub mod scratch;
@@ -102,6 +103,8 @@ pub struct MotionDb {
     /// Bytes the layers above may keep in `scratch` between queries (see
     /// [`MotionDb::set_scratch_budget`]).
     pub(crate) scratch_budget: Arc<std::sync::atomic::AtomicUsize>,
+    /// Set to cancel the running statement (see [`MotionDb::interrupt_flag`]).
+    interrupt: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl MotionDb {
@@ -175,7 +178,36 @@ impl MotionDb {
             families: Default::default(),
             scratch: Default::default(),
             scratch_budget: Arc::new(std::sync::atomic::AtomicUsize::new(default_scratch_budget())),
+            interrupt: Arc::default(),
         }
+    }
+
+    /// The same database, cancelled through `flag` (one flag can serve every handle of a
+    /// program: its Ctrl-C handler sets it).
+    pub fn with_interrupt(mut self, flag: Arc<std::sync::atomic::AtomicBool>) -> MotionDb {
+        self.interrupt = flag;
+        self
+    }
+
+    /// The flag that cancels the running statement: set it (from a Ctrl-C handler, another
+    /// thread) and searches stop at their next step, imports before their next batch (what
+    /// they staged is deleted), with [`Error::Cancelled`]; nothing is written. Clear it
+    /// before the next statement.
+    pub fn interrupt_flag(&self) -> Arc<std::sync::atomic::AtomicBool> {
+        self.interrupt.clone()
+    }
+
+    /// True once the interrupt flag is set.
+    pub fn interrupted(&self) -> bool {
+        self.interrupt.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// [`Error::Cancelled`] once the interrupt flag is set.
+    pub fn check_interrupt(&self) -> Result<()> {
+        if self.interrupted() {
+            return Err(Error::Cancelled);
+        }
+        Ok(())
     }
 
     /// Sets the bytes of weighted rows a search may keep for the next one (1 GiB by default,
@@ -242,17 +274,45 @@ impl MotionDb {
         self.import_batches(batches, progress)
     }
 
-    /// Imports a stream of batches, one transaction each, and returns the frames imported;
-    /// `progress` hears the running total after each commit. Three stages overlap: this
-    /// thread pulls the next batch (which may parse files, in parallel) and derives its
-    /// features (in parallel), while a writer thread writes and syncs the batch before it.
-    /// Each batch is atomic. On an error (a batch that fails to come, a name taken or
-    /// repeated, a failed write) the batches before it stay committed and the error says
-    /// what failed; nothing after it is written.
+    /// Imports a stream of batches and returns the frames imported: all of them or, on any
+    /// error and after a crash or SIGKILL at any moment, none. `progress` hears the running
+    /// total after each batch is written. Three stages overlap: this thread pulls the next
+    /// batch (which may parse files, in parallel) and derives its features (in parallel),
+    /// while a writer thread writes and syncs the batch before it.
+    ///
+    /// Each batch commits under internal names of this import (`\0import/<handle>/name`,
+    /// invisible to searches and kept out of the R-tree), so memory stays bounded by a
+    /// batch; one last transaction renames them all into place, their keys entering the tree.
+    /// On an error the staged records are deleted; after a crash they are left behind and the
+    /// next import, or a compaction, deletes them (they carry the reader-table token of
+    /// their handle, so an import still running elsewhere is left alone).
     pub fn import_batches(
         &self,
         batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
+        progress: impl FnMut(usize) + Send,
+    ) -> Result<usize> {
+        import::remove_dead_stages(self)?;
+        let stage = import::stage_prefix(self);
+        let mut names = Vec::new();
+        let staged = self.stage_batches(&stage, batches, progress, &mut names);
+        let published =
+            staged.and_then(|done| import::publish(self, &stage, &names).map(|()| done));
+        if published.is_err() {
+            // What did not go in is taken out again; if that fails too, the next import
+            // or compaction removes it.
+            let _ = import::discard(self, &stage);
+        }
+        published
+    }
+
+    /// Writes the batches under `stage`-prefixed names, one transaction each; `names` gets
+    /// each motion's own name.
+    fn stage_batches(
+        &self,
+        stage: &str,
+        batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
         mut progress: impl FnMut(usize) + Send,
+        names: &mut Vec<String>,
     ) -> Result<usize> {
         let config = self.config()?;
         let segment_frames = config.segment_frames;
@@ -271,9 +331,19 @@ impl MotionDb {
                 Ok(done)
             });
             let produced = (|| {
+                let r = self.db.try_begin_read()?;
                 for batch in batches {
-                    let batch = batch?;
+                    self.check_interrupt()?;
+                    let mut batch = batch?;
                     check_names(&batch)?;
+                    for m in &mut batch {
+                        if r.get_record(m.name())?.is_some() || names.iter().any(|n| n == m.name())
+                        {
+                            return Err(Error::MotionExists(m.name().to_string()));
+                        }
+                        names.push(m.name().to_string());
+                        m.set_name(format!("{stage}{}", m.name()));
+                    }
                     let derived = derive(&batch, &config);
                     if tx.send((batch, derived)).is_err() {
                         // The writer stopped on an error, which it returns.
@@ -291,8 +361,7 @@ impl MotionDb {
         })
     }
 
-    /// Deletes motions in one transaction: all of them or, if one is missing, none (an
-    /// import that fails part-way takes back what it wrote with this).
+    /// Deletes motions in one transaction: all of them or, if one is missing, none.
     pub fn delete_all(&self, names: &[&str]) -> Result<()> {
         let mut w = self.begin_write()?;
         for name in names {
@@ -549,7 +618,7 @@ pub(crate) fn write_motions(
     let mut entries = Vec::new();
     for (i, motion) in motions.iter().enumerate() {
         let (features, segs) = &derived[i];
-        entries.extend(write_motion(
+        let motion_entries = write_motion(
             w,
             motion,
             features,
@@ -557,7 +626,12 @@ pub(crate) fn write_motions(
             &families[i],
             &keys[i],
             segment_frames,
-        )?);
+        )?;
+        // An internal record's keys stay out of the tree (a staged import's, until it is
+        // renamed into place).
+        if !motion.name().starts_with('\0') {
+            entries.extend(motion_entries);
+        }
     }
     if !entries.is_empty() {
         w.rtree_insert_many(entries)?;

@@ -618,7 +618,7 @@ impl MotionDb {
         }
         let count = motions.len();
         // Every file read and every name checked before the first write (`mocapdb import`
-        // streams instead, for imports larger than memory, and takes back on failure).
+        // streams instead, for imports larger than memory, staged so that it is all or nothing too).
         self.check_new(&motions)?;
         let frames = self.import(motions, crate::database::IMPORT_BATCH_FRAMES, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));

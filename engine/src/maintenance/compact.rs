@@ -135,8 +135,12 @@ fn copy_verify_rename(
     let before = figures(path, src, None)?;
     let copied = {
         let dst = Database::create(scratch)?;
-        let keep =
-            |name: &str| !(options.drop_history && crate::database::history::is_history(name));
+        // Staged records of imports are all dead here (compaction has the file to itself).
+        let keep = |name: &str| {
+            let staged = name.starts_with(crate::database::import::IMPORT_PREFIX);
+            let dropped = options.drop_history && crate::database::history::is_history(name);
+            !(staged || dropped)
+        };
         copy_into(src, dst, keep, progress)?
     };
     let (samples, free_after) = verify(path, src, scratch, options)?;

@@ -125,6 +125,13 @@ fn check_motions(db: &MotionDb, report: &mut CheckReport) {
         Ok(t) => t,
         Err(e) => return problem(report, "R-tree", e.to_string()),
     };
+    match crate::database::import::dead_stages(db) {
+        Ok(0) => {}
+        Ok(n) => report.storage.warnings.push(format!(
+            "{n} motion(s) staged by an import that did not finish (killed?): they are not in the database, and the next import or compaction deletes them"
+        )),
+        Err(e) => problem(report, "staged imports", e.to_string()),
+    }
     let listed = db.motion_overview().unwrap_or_default();
     for (name, _, _) in listed.iter().filter(|m| m.1 == 0) {
         report.storage.warnings.push(format!(

@@ -833,10 +833,9 @@ pub(crate) fn index_plan(
     failure: Option<&super::rows::Failure>,
 ) -> (Vec<Match>, Stats) {
     let mut stats = Stats::default();
-    let Some(mut ctx) = Ctx::new(query, targets, spec, false) else {
+    let Some(ctx) = Ctx::new(query, targets, spec, false, failure) else {
         return (Vec::new(), stats);
     };
-    ctx.failure = failure;
     let m = source.segment_frames().max(1);
     let Some(blocks) = Blocks::new(&ctx, m) else {
         return (Vec::new(), stats);

@@ -145,9 +145,20 @@ impl ColumnValues for mocapdb_storage::LazyF32 {
 pub struct Failure {
     set: AtomicBool,
     first: Mutex<Option<Error>>,
+    /// Set from outside (Ctrl-C): the search stops as it does on a failed read.
+    cancel: Option<std::sync::Arc<AtomicBool>>,
 }
 
 impl Failure {
+    /// A failure slot that also reads as set once `cancel` is (see
+    /// [`crate::database::MotionDb::interrupt_flag`]).
+    pub fn cancellable(cancel: std::sync::Arc<AtomicBool>) -> Failure {
+        Failure {
+            cancel: Some(cancel),
+            ..Failure::default()
+        }
+    }
+
     /// Records `e` (the first error is kept).
     pub fn fail(&self, e: Error) {
         let mut first = self.first.lock().unwrap_or_else(|p| p.into_inner());
@@ -157,9 +168,13 @@ impl Failure {
         self.set.store(true, Ordering::Release);
     }
 
-    /// True once something failed.
+    /// True once something failed, or the search was cancelled.
     pub fn is_set(&self) -> bool {
         self.set.load(Ordering::Acquire)
+            || self
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(Ordering::Relaxed))
     }
 
     /// The first error, taken out (`None` if nothing failed, or if it was taken already).

@@ -89,6 +89,8 @@ pub(crate) struct Ctx<'a> {
     bands: Vec<Option<RowBands>>,
     /// Per envelope half-width in use: each target's sliding envelope (DTW scan plan only).
     series_env: BTreeMap<usize, Vec<SeriesEnvelope>>,
+    /// Envelope half-widths are rounded up to multiples of this (see [`MAX_ENVELOPES`]).
+    half_step: usize,
     /// Build candidate envelopes per window instead (index plan).
     local_rows: bool,
     /// LCSS: the values matching the query's, and per window length the envelope widened
@@ -97,6 +99,13 @@ pub(crate) struct Ctx<'a> {
     /// Where lazily read rows report a read error: the search stops once it is set.
     pub(crate) failure: Option<&'a super::rows::Failure>,
 }
+
+/// The most distinct sliding envelopes built per target. `STRETCH` gives each window length
+/// its own band half-width; an envelope of a wider half contains the narrower one's, so its
+/// bound is smaller and still a lower bound. Rounding the widths up to a few steps keeps the
+/// memory at a few copies of the targets (361 lengths of a 300-frame clip at 60% asked for
+/// 361 envelopes per target: gigabytes) for slightly looser bounds.
+const MAX_ENVELOPES: usize = 8;
 
 impl<'a> Ctx<'a> {
     /// The shared data of a search, or `None` if it has no candidates at all. The sliding
@@ -107,6 +116,7 @@ impl<'a> Ctx<'a> {
         targets: &'a [Target<'a>],
         spec: &'a Spec,
         series_envelopes: bool,
+        failure: Option<&'a super::rows::Failure>,
     ) -> Option<Ctx<'a>> {
         let n = query.series.frames();
         if n == 0 || spec.k == 0 {
@@ -125,8 +135,17 @@ impl<'a> Ctx<'a> {
             lens.clone().map(|l| QueryEnvelope::new(q, l, r)).collect();
         let bands: Vec<Option<RowBands>> = lens.clone().map(|l| RowBands::new(n, l, r)).collect();
         let mut series_env: BTreeMap<usize, Vec<SeriesEnvelope>> = BTreeMap::new();
+        let widest = bands.iter().flatten().map(|b| b.half).max().unwrap_or(0);
+        let half_step = widest.div_ceil(MAX_ENVELOPES).max(1);
         if series_envelopes && matches!(spec.measure, Measure::Dtw(_)) {
-            for half in bands.iter().flatten().map(|b| b.half) {
+            for half in bands
+                .iter()
+                .flatten()
+                .map(|b| b.half.next_multiple_of(half_step))
+            {
+                if failure.is_some_and(|f| f.is_set()) {
+                    return None;
+                }
                 series_env.entry(half).or_insert_with(|| {
                     targets
                         .iter()
@@ -161,9 +180,10 @@ impl<'a> Ctx<'a> {
             envelopes,
             bands,
             series_env,
+            half_step,
             local_rows: !series_envelopes,
             lcss,
-            failure: None,
+            failure,
         })
     }
 
@@ -210,7 +230,8 @@ impl<'a> Ctx<'a> {
             let x = t.series.window(it.start as usize, it.len as usize);
             SeriesEnvelope::window_rows(x, q, bands, &mut rows);
         } else {
-            let se = self.series_env.get(&bands.half)?.get(it.target as usize)?;
+            let half = bands.half.next_multiple_of(self.half_step);
+            let se = self.series_env.get(&half)?.get(it.target as usize)?;
             se.lb_rows_banded(q, it.start as usize, bands, &mut rows);
         }
         Some(rows)
@@ -342,8 +363,20 @@ pub fn scan_top_k_excluding(
     spec: &Spec,
     exclusions: &[Exclusion<'_>],
 ) -> (Vec<Match>, Stats) {
+    scan_top_k_with(query, targets, spec, exclusions, None)
+}
+
+/// [`scan_top_k_excluding`] that stops early once `failure` is set (a failed lazy read, or a
+/// cancellation): the caller must then discard the answer.
+pub fn scan_top_k_with(
+    query: &Query,
+    targets: &[Target<'_>],
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+    failure: Option<&super::rows::Failure>,
+) -> (Vec<Match>, Stats) {
     let mut stats = Stats::default();
-    let Some(ctx) = Ctx::new(query, targets, spec, true) else {
+    let Some(ctx) = Ctx::new(query, targets, spec, true, failure) else {
         return (Vec::new(), stats);
     };
     let q = query.series.view();
@@ -354,6 +387,9 @@ pub fn scan_top_k_excluding(
         let frames = t.series.frames();
         if t.series.width() != query.series.width {
             continue;
+        }
+        if ctx.failure.is_some_and(|f| f.is_set()) {
+            return (Vec::new(), stats);
         }
         for l in ctx.lens.clone() {
             if l > frames {

@@ -255,6 +255,7 @@ impl MotionDb {
     /// it (docs/design.md 9.10), so a query costs what the index cannot prune.
     pub fn run(&self, req: &Request) -> Result<SearchResult> {
         req.validate()?;
+        self.check_interrupt()?;
         let r = std::sync::Arc::new(self.storage().try_begin_read()?);
         let listing = self.listing(&r)?;
         let (motion, clip_matrix, own) = self.clip_motion(&r, &req.clip, req.space)?;
@@ -299,10 +300,13 @@ impl MotionDb {
         if set.failure.is_set() {
             // Nothing built on a failed read is kept for the next search.
             self.scratch.put(TARGETS, std::sync::Arc::new(()));
-            return Err(set
-                .failure
-                .take()
-                .unwrap_or_else(|| Error::Request("a read failed during the search".into())));
+            return Err(set.failure.take().unwrap_or_else(|| {
+                if self.interrupted() {
+                    Error::Cancelled
+                } else {
+                    Error::Request("a read failed during the search".into())
+                }
+            }));
         }
         drop(set);
         self.trim_search_cache();
@@ -386,7 +390,13 @@ impl MotionDb {
                 Some(&set.failure),
             )
         } else {
-            crate::matching::scan::scan_top_k_excluding(q, &targets, &req.spec, &exclusions)
+            crate::matching::scan::scan_top_k_with(
+                q,
+                &targets,
+                &req.spec,
+                &exclusions,
+                Some(&set.failure),
+            )
         };
         if set.failure.is_set() {
             return Err(Error::Request("a read failed during the search".into()));

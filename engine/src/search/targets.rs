@@ -284,7 +284,7 @@ impl MotionDb {
     ) -> Result<TargetSet> {
         use rayon::prelude::*;
         let m = self.config()?.segment_frames;
-        let failure = Arc::new(Failure::default());
+        let failure = Arc::new(Failure::cancellable(self.interrupt_flag()));
         let in_scope: Vec<&Listed> = listing
             .motions
             .iter()

@@ -20,11 +20,52 @@ use std::path::Path;
 /// the file allows it, else read-only; the writer lock waits `MOCAPDB_LOCK_TIMEOUT` seconds
 /// (10 by default, 0 fails at once) while another process writes.
 pub(crate) fn open_db(path: &std::path::Path) -> Result<mocapdb::database::MotionDb, CliError> {
-    let db = mocapdb::database::MotionDb::open_as_allowed(path)?;
+    let db = mocapdb::database::MotionDb::open_as_allowed(path)?.with_interrupt(interrupt());
     if let Some(t) = lock_timeout()? {
         db.set_lock_timeout(t);
     }
     Ok(db)
+}
+
+/// Exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+pub const INTERRUPTED_EXIT: u8 = 130;
+
+/// The process's one interrupt flag, set by Ctrl-C: the running statement stops at its next
+/// step with nothing written (see `MotionDb::interrupt_flag`). A second Ctrl-C while the
+/// flag is still set ends the process, for work that does not look at the flag.
+pub(crate) fn interrupt() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, OnceLock};
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let set = flag.clone();
+        // Without a handler (one was installed already) Ctrl-C keeps its default: the
+        // process ends, which every write survives (docs/design.md 8.3).
+        let _ = ctrlc::set_handler(move || {
+            if AT_PROMPT.load(Ordering::SeqCst) {
+                return;
+            }
+            if set.swap(true, Ordering::SeqCst) {
+                std::process::exit(i32::from(INTERRUPTED_EXIT));
+            }
+        });
+        flag
+    })
+    .clone()
+}
+
+/// True while the shell waits at its prompt: Ctrl-C there cancels nothing and ends nothing.
+static AT_PROMPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Tells the Ctrl-C handler whether the shell waits at its prompt.
+pub(crate) fn at_prompt(yes: bool) {
+    AT_PROMPT.store(yes, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Clears the interrupt flag before the next statement.
+pub(crate) fn clear_interrupt() {
+    interrupt().store(false, std::sync::atomic::Ordering::SeqCst);
 }
 
 fn lock_timeout() -> Result<Option<std::time::Duration>, CliError> {

@@ -23,9 +23,9 @@ fn import_batch_bytes() -> u64 {
 /// Imports `files`, named after their file stems (or `name`, for a single file). The names
 /// are checked first (none repeated, none taken); then the files stream through in batches
 /// of about [`IMPORT_BATCH_BYTES`]: each batch parsed in parallel, its features derived in
-/// parallel and written in one transaction while the next batch is parsed. Should a file
-/// fail to read, or a write fail, the motions already committed are deleted again, so the
-/// database holds what it held before (a crash part-way leaves the batches committed).
+/// parallel and written while the next batch is parsed, under staged names that one last
+/// transaction renames into place ([`MotionDb::import_batches`]): should a file fail to
+/// read, a write fail, or the process be killed, none of the files is in the database.
 pub fn import(
     db: &Path,
     files: &[PathBuf],
@@ -66,7 +66,6 @@ pub fn import(
         }
         b
     });
-    // Each batch's names, in order: the first `commits` of them are in the database.
     let mut names: Vec<Vec<String>> = Vec::new();
     let mut batches = batches_of(&bytes).into_iter().map(|range| {
         let loaded = mocapdb::formats::load_all(&files[range.clone()], &options)?;
@@ -89,8 +88,7 @@ pub fn import(
         }
         Ok(motions)
     });
-    let mut commits = 0usize;
-    let result = db.import_batches(&mut batches, |_| commits += 1);
+    let result = db.import_batches(&mut batches, |_| {});
     drop(batches);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -104,11 +102,10 @@ pub fn import(
             );
             Ok(())
         }
-        Err(e) if commits > 0 => {
-            take_back(&db, &names[..commits].concat());
+        Err(e) => {
+            eprintln!("nothing was imported");
             Err(e.into())
         }
-        Err(e) => Err(e.into()),
     }
 }
 
@@ -130,21 +127,6 @@ fn check_names(db: &MotionDb, files: &[PathBuf], name: Option<&str>) -> Result<(
         }
     }
     Ok(())
-}
-
-/// Deletes the motions of a failed import's committed batches.
-fn take_back(db: &MotionDb, names: &[String]) {
-    let ours: Vec<&str> = names.iter().map(String::as_str).collect();
-    match db.delete_all(&ours) {
-        Ok(()) => eprintln!(
-            "the import failed part-way: the {} motion(s) it had written were deleted again",
-            ours.len()
-        ),
-        Err(e) => eprintln!(
-            "the import failed part-way, and deleting the {} motion(s) it had written failed too ({e}): delete them by hand",
-            ours.len()
-        ),
-    }
 }
 
 /// Consecutive file ranges of about [`IMPORT_BATCH_BYTES`] each.

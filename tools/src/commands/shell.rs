@@ -195,6 +195,8 @@ impl Shell {
     /// Runs complete statements; errors are printed, and returned for script mode.
     fn statements(&mut self, text: &str) -> Result<(), CliError> {
         let clock = Instant::now();
+        // A Ctrl-C from now on cancels this statement; the session and its result sets stay.
+        super::clear_interrupt();
         let r = run_on(&self.db, &mut self.results, text, self.mode);
         if let Err(e) = &r {
             eprintln!("error: {e}");
@@ -262,7 +264,10 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
         return session.statements(c);
     }
     let script = !std::io::stdin().is_terminal();
-    let mut rl: Editor<Completion, DefaultHistory> = Editor::new()
+    // Signals stay on in the line editor's raw mode, so Ctrl-C during a statement reaches
+    // the interrupt flag (super::interrupt) and cancels it; at the prompt it is ignored.
+    let config = rustyline::Config::builder().enable_signals(true).build();
+    let mut rl: Editor<Completion, DefaultHistory> = Editor::with_config(config)
         .map_err(|e| CliError::Message(format!("cannot start the line editor: {e}")))?;
     rl.set_helper(Some(Completion::new(&session.db)));
     let history = history_path().filter(|_| !script);
@@ -283,7 +288,10 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
             (false, true) => "mocapdb> ",
             (false, false) => "    ...> ",
         };
-        let line = match rl.readline(prompt) {
+        super::at_prompt(true);
+        let read = rl.readline(prompt);
+        super::at_prompt(false);
+        let line = match read {
             Ok(l) => l,
             Err(ReadlineError::Interrupted) => {
                 buffer.clear();
@@ -316,6 +324,10 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
             continue;
         }
         let _ = rl.add_history_entry(buffer.trim_end());
+        // Saved now, not only at a clean exit: a killed session keeps what was typed.
+        if let Some(h) = &history {
+            let _ = rl.save_history(h);
+        }
         let r = session.statements(&buffer);
         // Statements may have imported, renamed or deleted motions.
         rl.set_helper(Some(Completion::new(&session.db)));

@@ -1,0 +1,93 @@
+//! The staging of an import (see [`MotionDb::import_batches`]): batches commit under
+//! internal names `\0import/<token>/<name>`, and one last transaction renames them all into
+//! place, so an import is all or nothing whatever stops it. `<token>` is the importing
+//! handle's reader-table token (`mocapdb_storage::Database::token`): staged records whose
+//! handle is gone belong to an import that was killed, and are deleted by the next import
+//! or a compaction.
+
+use crate::database::{MotionDb, motion_index};
+use crate::error::{Error, Result};
+
+/// Prefix of every staged record.
+pub const IMPORT_PREFIX: &str = "\0import/";
+
+/// The name prefix of this handle's staged records.
+pub(crate) fn stage_prefix(db: &MotionDb) -> String {
+    let token = db
+        .storage()
+        .token()
+        .unwrap_or_else(|| format!("pid-{}", std::process::id()));
+    format!("{IMPORT_PREFIX}{token}/")
+}
+
+/// The staged records of `db`, grouped by their import's token.
+fn staged(db: &MotionDb) -> Result<Vec<(String, String)>> {
+    let r = db.storage().try_begin_read()?;
+    Ok(r.record_names()?
+        .into_iter()
+        .filter_map(|n| {
+            let rest = n.strip_prefix(IMPORT_PREFIX)?;
+            let (token, _) = rest.split_once('/')?;
+            Some((token.to_string(), n.clone()))
+        })
+        .collect())
+}
+
+/// Deletes the staged records of imports whose handle is gone (killed part-way); returns how
+/// many. An import still running, in this process or another, is left alone.
+pub fn remove_dead_stages(db: &MotionDb) -> Result<usize> {
+    let dead: Vec<String> = staged(db)?
+        .into_iter()
+        .filter(|(token, _)| !db.storage().is_live(token).unwrap_or(true))
+        .map(|(_, name)| name)
+        .collect();
+    delete(db, &dead)?;
+    Ok(dead.len())
+}
+
+/// The staged records of imports that are not running (for the checker's word on them).
+pub fn dead_stages(db: &MotionDb) -> Result<usize> {
+    Ok(staged(db)?
+        .into_iter()
+        .filter(|(token, _)| !db.storage().is_live(token).unwrap_or(true))
+        .count())
+}
+
+/// Renames every staged motion of `stage` into place in one transaction (their keys enter
+/// the R-tree), or none if a name is taken meanwhile.
+pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String]) -> Result<()> {
+    if names.is_empty() {
+        return Ok(());
+    }
+    let mut w = db.begin_write()?;
+    for n in names {
+        motion_index::rename(&mut w, &format!("{stage}{n}"), n).map_err(|e| match e {
+            Error::Storage(mocapdb_storage::Error::NameExists(_)) => Error::MotionExists(n.clone()),
+            e => e,
+        })?;
+    }
+    w.commit()?;
+    Ok(())
+}
+
+/// Deletes this handle's staged records.
+pub(crate) fn discard(db: &MotionDb, stage: &str) -> Result<()> {
+    let mine: Vec<String> = staged(db)?
+        .into_iter()
+        .map(|(_, n)| n)
+        .filter(|n| n.starts_with(stage))
+        .collect();
+    delete(db, &mine)
+}
+
+fn delete(db: &MotionDb, names: &[String]) -> Result<()> {
+    if names.is_empty() {
+        return Ok(());
+    }
+    let mut w = db.begin_write()?;
+    for n in names {
+        motion_index::delete(&mut w, n)?;
+    }
+    w.commit()?;
+    Ok(())
+}
