@@ -83,12 +83,23 @@ pub enum Command {
     Import {
         /// The database file.
         db: PathBuf,
-        /// Motion files; each becomes a motion named after its file stem.
+        /// Motion files, or directories searched recursively for .bvh and .amc files; each
+        /// file becomes a motion named after its file stem.
         #[arg(required = true)]
         files: Vec<PathBuf>,
         /// Name the motion this (one file only).
         #[arg(long = "as")]
         name: Option<String>,
+        /// Skip files that fail to read: report each, import the others, and exit with 1.
+        #[arg(long)]
+        keep_going: bool,
+        /// Skip files whose motion name is already in the database.
+        #[arg(long, conflicts_with = "replace")]
+        skip_existing: bool,
+        /// Replace motions whose name is already in the database (in the import's one last
+        /// transaction, all or nothing like the rest).
+        #[arg(long)]
+        replace: bool,
         /// Also store and index the `positions` space with each motion (a database setting,
         /// kept for later imports). By default only `rotations`, the default space, is stored,
         /// and `ON positions` derives positions at query time.

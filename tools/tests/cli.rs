@@ -715,3 +715,74 @@ fn check_warns_when_the_newest_commit_was_torn_or_damaged() {
     );
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn import_takes_directories_and_skips_replaces_or_keeps_going() {
+    let d = tmp("importdirs");
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let lib = d.join("lib");
+    std::fs::create_dir_all(lib.join("sub")).unwrap();
+    for (f, seed) in [("lib/one.bvh", "1"), ("lib/sub/two.bvh", "2")] {
+        let o = mocapdb(&["generate", &s(&d.join(f)), "--seconds", "3", "--seed", seed]);
+        assert!(o.status.success());
+    }
+    std::fs::write(lib.join("sub/bad.bvh"), "junk").unwrap();
+    std::fs::write(lib.join("notes.txt"), "not a motion").unwrap();
+    let db = d.join("db.mocapdb");
+    let _ = std::fs::remove_file(&db);
+    let names = || {
+        let o = mocapdb(&["query", &s(&db), "SHOW MOTIONS"]);
+        text(&o).0
+    };
+    // A bad file among them: nothing goes in, and the file is named.
+    let o = mocapdb(&["import", &s(&db), &s(&lib)]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("bad.bvh") && err.contains("nothing was imported"),
+        "{err}"
+    );
+    // --keep-going: the two good files (found recursively), the bad one reported, exit 1.
+    let o = mocapdb(&["import", &s(&db), &s(&lib), "--keep-going"]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(out.contains("imported 2 motion(s)"), "{out}");
+    assert!(
+        err.contains("bad.bvh") && err.contains("(skipped)"),
+        "{err}"
+    );
+    assert!(names().starts_with("2 motion(s)"));
+    // Again: taken names are an error, skipped with --skip-existing, replaced with --replace.
+    let o = mocapdb(&["import", &s(&db), &s(&lib.join("one.bvh"))]);
+    assert!(text(&o).1.contains("already exists"));
+    let o = mocapdb(&[
+        "import",
+        &s(&db),
+        &s(&lib.join("one.bvh")),
+        "--skip-existing",
+    ]);
+    assert!(o.status.success());
+    assert!(text(&o).0.contains("skipped 1 file(s)"), "{:?}", text(&o));
+    let other = d.join("other.bvh");
+    let o = mocapdb(&["generate", &s(&other), "--seconds", "5", "--seed", "9"]);
+    assert!(o.status.success());
+    let o = mocapdb(&["import", &s(&db), &s(&other), "--as", "one", "--replace"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let listing = names();
+    assert!(listing.starts_with("2 motion(s)"), "{listing}");
+    let one = listing
+        .lines()
+        .find(|l| l.trim_start().starts_with("one"))
+        .unwrap();
+    let frames = mocapdb(&["inspect", &s(&other)]);
+    let want = text(&frames)
+        .0
+        .lines()
+        .find(|l| l.trim_start().starts_with("frames"))
+        .and_then(|l| l.split_whitespace().nth(1).map(str::to_string))
+        .unwrap();
+    assert!(one.contains(&format!("{want} frames")), "{one} vs {want}");
+    let o = mocapdb(&["check", &s(&db)]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    std::fs::remove_dir_all(&d).unwrap();
+}

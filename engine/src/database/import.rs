@@ -54,13 +54,17 @@ pub fn dead_stages(db: &MotionDb) -> Result<usize> {
 }
 
 /// Renames every staged motion of `stage` into place in one transaction (their keys enter
-/// the R-tree), or none if a name is taken meanwhile.
-pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String]) -> Result<()> {
+/// the R-tree), or none if a name is taken meanwhile; with `replace`, a motion of the same
+/// name is deleted in that transaction first.
+pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String], replace: bool) -> Result<()> {
     if names.is_empty() {
         return Ok(());
     }
     let mut w = db.begin_write()?;
     for n in names {
+        if replace && w.get_record(n)?.is_some() {
+            motion_index::delete(&mut w, n)?;
+        }
         motion_index::rename(&mut w, &format!("{stage}{n}"), n).map_err(|e| match e {
             Error::Storage(mocapdb_storage::Error::NameExists(_)) => Error::MotionExists(n.clone()),
             e => e,

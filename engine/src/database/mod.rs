@@ -89,6 +89,14 @@ impl StoredMotion {
     }
 }
 
+/// How [`MotionDb::import_batches_with`] treats names already in the database.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ImportOptions {
+    /// Replace a motion of the same name (its edit history stays, and UNDO of an edit of the
+    /// old motion then refuses: the motion changed since). Otherwise such a name is an error.
+    pub replace: bool,
+}
+
 /// A database of motions.
 #[derive(Debug, Clone)]
 pub struct MotionDb {
@@ -291,12 +299,23 @@ impl MotionDb {
         batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
         progress: impl FnMut(usize) + Send,
     ) -> Result<usize> {
+        self.import_batches_with(batches, ImportOptions::default(), progress)
+    }
+
+    /// [`MotionDb::import_batches`] with options: `replace` lets a motion replace the one
+    /// of its name, in the same last transaction (all or nothing still).
+    pub fn import_batches_with(
+        &self,
+        batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
+        options: ImportOptions,
+        progress: impl FnMut(usize) + Send,
+    ) -> Result<usize> {
         import::remove_dead_stages(self)?;
         let stage = import::stage_prefix(self);
         let mut names = Vec::new();
-        let staged = self.stage_batches(&stage, batches, progress, &mut names);
-        let published =
-            staged.and_then(|done| import::publish(self, &stage, &names).map(|()| done));
+        let staged = self.stage_batches(&stage, batches, options, progress, &mut names);
+        let published = staged
+            .and_then(|done| import::publish(self, &stage, &names, options.replace).map(|()| done));
         if published.is_err() {
             // What did not go in is taken out again; if that fails too, the next import
             // or compaction removes it.
@@ -311,6 +330,7 @@ impl MotionDb {
         &self,
         stage: &str,
         batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
+        options: ImportOptions,
         mut progress: impl FnMut(usize) + Send,
         names: &mut Vec<String>,
     ) -> Result<usize> {
@@ -337,8 +357,8 @@ impl MotionDb {
                     let mut batch = batch?;
                     check_names(&batch)?;
                     for m in &mut batch {
-                        if r.get_record(m.name())?.is_some() || names.iter().any(|n| n == m.name())
-                        {
+                        let taken = !options.replace && r.get_record(m.name())?.is_some();
+                        if taken || names.iter().any(|n| n == m.name()) {
                             return Err(Error::MotionExists(m.name().to_string()));
                         }
                         names.push(m.name().to_string());

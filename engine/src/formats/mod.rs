@@ -139,7 +139,12 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Loaded> {
 /// failure the error is that of the first failing file in that order, as a serial loop would
 /// report it.
 pub fn load_all(paths: &[PathBuf], options: &LoadOptions) -> Result<Vec<Loaded>> {
+    load_each(paths, options).into_iter().collect()
+}
+
+/// Reads every file in parallel, each to its motion or its error, in `paths`' order (what an
+/// import that skips bad files needs).
+pub fn load_each(paths: &[PathBuf], options: &LoadOptions) -> Vec<Result<Loaded>> {
     use rayon::prelude::*;
-    let loaded: Vec<Result<Loaded>> = paths.par_iter().map(|p| load(p, options)).collect();
-    loaded.into_iter().collect()
+    paths.par_iter().map(|p| load(p, options)).collect()
 }

@@ -152,9 +152,21 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             db,
             files,
             name,
+            keep_going,
+            skip_existing,
+            replace,
             store_positions,
             read,
-        } => query::import(&db, &files, name.as_deref(), store_positions, &read),
+        } => {
+            let how = query::ImportArgs {
+                name: name.as_deref(),
+                keep_going,
+                skip_existing,
+                replace,
+                store_positions,
+            };
+            query::import(&db, &files, &how, &read)
+        }
         Command::Query {
             db,
             statements,

@@ -20,20 +20,37 @@ fn import_batch_bytes() -> u64 {
         .unwrap_or(IMPORT_BATCH_BYTES)
 }
 
-/// Imports `files`, named after their file stems (or `name`, for a single file). The names
-/// are checked first (none repeated, none taken); then the files stream through in batches
-/// of about [`IMPORT_BATCH_BYTES`]: each batch parsed in parallel, its features derived in
-/// parallel and written while the next batch is parsed, under staged names that one last
-/// transaction renames into place ([`MotionDb::import_batches`]): should a file fail to
-/// read, a write fail, or the process be killed, none of the files is in the database.
+/// How `mocapdb import` treats names and failures.
+#[derive(Debug, Clone, Copy)]
+pub struct ImportArgs<'a> {
+    /// `--as`: the one motion's name.
+    pub name: Option<&'a str>,
+    /// `--keep-going`: skip files that fail to read.
+    pub keep_going: bool,
+    /// `--skip-existing`: skip files whose name is taken.
+    pub skip_existing: bool,
+    /// `--replace`: replace motions whose name is taken.
+    pub replace: bool,
+    /// `--store-positions`.
+    pub store_positions: bool,
+}
+
+/// Imports `inputs` (files, and directories searched recursively), named after their file
+/// stems (or `--as`, for a single file). The names are checked first (none repeated; one
+/// taken is an error unless `--skip-existing` or `--replace`); then the files stream through
+/// in batches of about [`IMPORT_BATCH_BYTES`]: each batch parsed in parallel, its features
+/// derived in parallel and written while the next batch is parsed, under staged names that
+/// one last transaction renames into place ([`MotionDb::import_batches_with`]): should a
+/// file fail to read (without `--keep-going`), a write fail, or the process be killed, none
+/// of the files is in the database.
 pub fn import(
     db: &Path,
-    files: &[PathBuf],
-    name: Option<&str>,
-    store_positions: bool,
+    inputs: &[PathBuf],
+    how: &ImportArgs<'_>,
     read: &ReadArgs,
 ) -> Result<(), CliError> {
-    if name.is_some() && files.len() != 1 {
+    let files = expand_inputs(inputs)?;
+    if how.name.is_some() && files.len() != 1 {
         return Err(CliError::Message(format!(
             "--as names one motion, but {} files were given",
             files.len()
@@ -42,9 +59,16 @@ pub fn import(
     let options = load_options(read)?;
     let path = db;
     let db = super::open_db(path)?;
-    check_names(&db, files, name)?;
+    let (files, skipped) = check_names(&db, &files, how)?;
+    if skipped > 0 {
+        println!("skipped {skipped} file(s) whose motion is already in the database");
+    }
+    if files.is_empty() {
+        println!("nothing to import into {}", path.display());
+        return Ok(());
+    }
     let mut config = db.config()?;
-    if store_positions
+    if how.store_positions
         && !config
             .stored_spaces
             .contains(&mocapdb::FeatureSpace::Positions)
@@ -66,29 +90,19 @@ pub fn import(
         }
         b
     });
-    let mut names: Vec<Vec<String>> = Vec::new();
+    let (mut imported, mut failed) = (0usize, 0usize);
     let mut batches = batches_of(&bytes).into_iter().map(|range| {
-        let loaded = mocapdb::formats::load_all(&files[range.clone()], &options)?;
-        let mut motions = Vec::with_capacity(loaded.len());
-        let mut batch_names = Vec::with_capacity(loaded.len());
-        for (f, l) in files[range.clone()].iter().zip(loaded) {
-            for w in &l.warnings {
-                eprintln!("warning: {}: {w}", f.display());
-            }
-            let mut m = l.motion;
-            if let Some(n) = name {
-                m.set_name(n);
-            }
-            batch_names.push(m.name().to_string());
-            motions.push(m);
-        }
-        names.push(batch_names);
+        let motions = load_batch(&files[range.clone()], &options, how, &mut failed)?;
+        imported += motions.len();
         if let Some(b) = &bar {
             b.inc(bytes[range].iter().sum());
         }
         Ok(motions)
     });
-    let result = db.import_batches(&mut batches, |_| {});
+    let import_options = mocapdb::database::ImportOptions {
+        replace: how.replace,
+    };
+    let result = db.import_batches_with(&mut batches, import_options, |_| {});
     drop(batches);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -96,10 +110,13 @@ pub fn import(
     match result {
         Ok(frames) => {
             println!(
-                "imported {} motion(s), {frames} frames into {}",
-                names.iter().map(Vec::len).sum::<usize>(),
+                "imported {imported} motion(s), {frames} frames into {}",
                 path.display()
             );
+            if failed > 0 {
+                eprintln!("{failed} file(s) failed to read and were skipped (--keep-going)");
+                return Err(CliError::Exit(1));
+            }
             Ok(())
         }
         Err(e) => {
@@ -109,24 +126,115 @@ pub fn import(
     }
 }
 
-/// Refuses names repeated among the files or already in the database, before anything is
-/// read: a clash found at the last of a thousand files writes nothing.
-fn check_names(db: &MotionDb, files: &[PathBuf], name: Option<&str>) -> Result<(), CliError> {
+/// Reads one batch of files. With `--keep-going` a file that fails is reported and left out
+/// (`failed` counts them); otherwise the first failure is the batch's error.
+fn load_batch(
+    files: &[PathBuf],
+    options: &mocapdb::formats::LoadOptions,
+    how: &ImportArgs<'_>,
+    failed: &mut usize,
+) -> mocapdb::Result<Vec<mocapdb::Motion>> {
+    let loaded = mocapdb::formats::load_each(files, options);
+    let mut motions = Vec::with_capacity(loaded.len());
+    for (f, l) in files.iter().zip(loaded) {
+        let l = match l {
+            Ok(l) => l,
+            Err(e) if how.keep_going => {
+                eprintln!("error: {e} (skipped)");
+                *failed += 1;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        for w in &l.warnings {
+            eprintln!("warning: {}: {w}", f.display());
+        }
+        let mut m = l.motion;
+        if let Some(n) = how.name {
+            m.set_name(n);
+        }
+        motions.push(m);
+    }
+    Ok(motions)
+}
+
+/// The files of `inputs`: each file as given, and each directory's `.bvh` and `.amc` files,
+/// recursively, in name order.
+fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, CliError> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let start = out.len();
+            walk(p, &mut out)?;
+            out[start..].sort();
+            if out.len() == start {
+                return Err(CliError::Message(format!(
+                    "{}: the directory holds no .bvh or .amc file",
+                    p.display()
+                )));
+            }
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), CliError> {
+    let io = |e: std::io::Error| CliError::Message(format!("{}: {e}", dir.display()));
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let entry = entry.map_err(io)?;
+        let kind = entry.file_type().map_err(io)?;
+        let p = entry.path();
+        if kind.is_dir() {
+            walk(&p, out)?;
+        } else if kind.is_file()
+            && p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("bvh") || e.eq_ignore_ascii_case("amc"))
+        {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+/// Checks the names before anything is read, so a clash found at the last of a thousand
+/// files writes nothing: none repeated among the files; one already in the database is an
+/// error, or its file is skipped (`--skip-existing`, counted) or replaces it (`--replace`).
+/// Returns the files to import.
+fn check_names(
+    db: &MotionDb,
+    files: &[PathBuf],
+    how: &ImportArgs<'_>,
+) -> Result<(Vec<PathBuf>, usize), CliError> {
     let mut seen = std::collections::HashSet::new();
     let existing: std::collections::HashSet<String> = db.names()?.into_iter().collect();
+    let mut keep = Vec::with_capacity(files.len());
+    let mut skipped = 0;
     for f in files {
-        let n = match name {
+        let n = match how.name {
             Some(n) => n.to_string(),
             None => f
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default(),
         };
-        if existing.contains(&n) || !seen.insert(n.clone()) {
+        if !seen.insert(n.clone()) {
+            return Err(CliError::Message(format!(
+                "two files would both be motion '{n}' (the second: {}); rename one, or import it with --as",
+                f.display()
+            )));
+        }
+        if existing.contains(&n) && how.skip_existing {
+            skipped += 1;
+            continue;
+        }
+        if existing.contains(&n) && !how.replace {
             return Err(mocapdb::Error::MotionExists(n).into());
         }
+        keep.push(f.clone());
     }
-    Ok(())
+    Ok((keep, skipped))
 }
 
 /// Consecutive file ranges of about [`IMPORT_BATCH_BYTES`] each.
