@@ -69,6 +69,18 @@ pub fn knob(name: &str, default: u64) -> u64 {
         .unwrap_or(default)
 }
 
+/// A generated take of `seconds` at 30 fps from `seed`, named `name`: the unit tests' motion.
+pub fn synthetic_take(seconds: f64, seed: u64, name: &str) -> mocapdb::Motion {
+    mocapdb::synthetic::generate(&mocapdb::synthetic::Config {
+        seconds,
+        fps: 30.0,
+        seed,
+        name: name.into(),
+        ..Default::default()
+    })
+    .motion
+}
+
 /// Property-test case count: `default`, or `MOCAPDB_PROPTEST_CASES` when set (the knob for
 /// longer runs; `.ci/run` keeps the defaults so CI stays bounded).
 pub fn proptest_cases(default: u32) -> u32 {

@@ -7,7 +7,7 @@
 
 use mocapdb::database::MotionDb;
 use mocapdb::database::history::curves_crc;
-use mocapdb::{formats, synthetic};
+use mocapdb::formats;
 use mocapdb_storage::{Backend, Database, MemBackend, backend::Mapping};
 use std::io;
 use std::path::PathBuf;
@@ -35,16 +35,7 @@ fn state(db: &MotionDb) -> (Vec<(String, u32, usize)>, usize) {
     (motions, db.history().unwrap().len())
 }
 
-fn take(seconds: f64, seed: u64, name: &str) -> mocapdb::Motion {
-    synthetic::generate(&synthetic::Config {
-        seconds,
-        fps: 30.0,
-        seed,
-        name: name.into(),
-        ..Default::default()
-    })
-    .motion
-}
+use mocapdb_tests::synthetic_take as take;
 
 /// A database with one motion and one edit.
 fn seeded() -> MotionDb {

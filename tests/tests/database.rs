@@ -771,16 +771,7 @@ fn index_searches_build_only_the_rows_they_read() {
     use mocapdb::search::Plan;
     let path = temp("chunked-rows");
     let db = MotionDb::create(&path).unwrap();
-    let take = |seconds: f64, seed: u64, name: &str| {
-        synthetic::generate(&Config {
-            seconds,
-            fps: 30.0,
-            seed,
-            name: name.into(),
-            ..Default::default()
-        })
-        .motion
-    };
+    let take = mocapdb_tests::synthetic_take;
     db.insert(&take(10.0, 1, "clip")).unwrap();
     // The generator's cycles repeat almost exactly; a slow drift on every channel (0.01
     // degrees a frame) makes far windows differ, as in a real take.

@@ -5,19 +5,10 @@
 
 use mocapdb::database::MotionDb;
 use mocapdb::execute::Output;
-use mocapdb::synthetic;
+
 use std::time::{Duration, Instant};
 
-fn take(seconds: f64, seed: u64, name: &str) -> mocapdb::Motion {
-    synthetic::generate(&synthetic::Config {
-        seconds,
-        fps: 30.0,
-        seed,
-        name: name.into(),
-        ..Default::default()
-    })
-    .motion
-}
+use mocapdb_tests::synthetic_take as take;
 
 fn db() -> MotionDb {
     let db = MotionDb::in_memory().unwrap();

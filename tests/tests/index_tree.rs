@@ -22,14 +22,7 @@ fn temp(name: &str) -> PathBuf {
 }
 
 fn take(seed: u64, seconds: f64, name: &str) -> Motion {
-    synthetic::generate(&Config {
-        seconds,
-        seed,
-        fps: 30.0,
-        name: name.into(),
-        ..Default::default()
-    })
-    .motion
+    mocapdb_tests::synthetic_take(seconds, seed, name)
 }
 
 /// `m` with one more joint (a static child of the last joint, which depth-first order makes

@@ -1,22 +1,11 @@
 //! The `mocapdb` binary, driven as a user would drive it.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+mod common;
+use common::*;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn mocapdb(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mocapdb"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("mocapdb-cli-{}-{name}", std::process::id()));

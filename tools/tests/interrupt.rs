@@ -3,14 +3,13 @@
 //! survive; history is saved after every statement.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+mod common;
+use common::*;
+
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn s(p: &Path) -> String {
-    p.to_string_lossy().into_owned()
-}
 
 /// A database of three 2-minute takes: big enough that the slow query below runs for minutes.
 fn slow_db(name: &str) -> (PathBuf, PathBuf) {

@@ -7,20 +7,12 @@
 //! it to 1000).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+mod common;
+use common::*;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn mocapdb(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mocapdb"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn s(p: &Path) -> String {
-    p.to_string_lossy().into_owned()
-}
 
 /// What the model compares: the motions (name and frames) and the history's length.
 #[derive(Debug, Clone, PartialEq)]

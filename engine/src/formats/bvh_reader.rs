@@ -15,6 +15,7 @@ use crate::error::{Error, Format, Result};
 use crate::model::motion::Motion;
 use crate::model::motion::{MAX_FRAME_TIME, MIN_FRAME_TIME};
 use crate::model::skeleton::{ChannelKind, Joint, Skeleton};
+use std::io::Read;
 use std::path::Path;
 
 /// Most joints a BVH hierarchy may declare.
@@ -41,14 +42,27 @@ pub struct BvhFile {
     pub warnings: Vec<String>,
 }
 
-/// Reads a BVH file from disk; the motion is named after the file stem.
+/// Reads a BVH file from disk; the motion is named after the file stem. The frame lines are
+/// streamed into the channel curves: memory holds the header, a buffer and the curves, not
+/// the file's text.
 pub fn read_bvh(path: &Path, options: BvhOptions) -> Result<BvhFile> {
-    let bytes = super::source::read_file(path)?;
+    let (file, len) = super::source::open_regular(path)?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "motion".into());
-    parse_bvh(&bytes, &name, &path.display().to_string(), options)
+    let input = std::io::BufReader::with_capacity(1 << 20, file.take(super::MAX_FILE_BYTES));
+    parse_stream(
+        input,
+        len,
+        &name,
+        &path.display().to_string(),
+        options,
+        |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+    )
 }
 
 /// Parses BVH bytes. `name` names the motion, `file` is used in error messages.
@@ -61,8 +75,30 @@ pub fn read_bvh(path: &Path, options: BvhOptions) -> Result<BvhFile> {
 /// assert_eq!(bvh.motion.curve(1), &[2.0, 5.0]);
 /// ```
 pub fn parse_bvh(bytes: &[u8], name: &str, file: &str, options: BvhOptions) -> Result<BvhFile> {
+    parse_stream(bytes, bytes.len() as u64, name, file, options, |source| {
+        Error::Io {
+            path: file.into(),
+            source,
+        }
+    })
+}
+
+/// The most bytes of header (hierarchy and the `MOTION` lines) read before the frames.
+const MAX_HEADER: usize = 64 << 20;
+
+/// Parses a BVH from `input` (`len` bytes, for sizing): the header is read whole and parsed
+/// as before, then the frame lines one at a time straight into channel-major curves.
+fn parse_stream(
+    mut input: impl std::io::BufRead,
+    len: u64,
+    name: &str,
+    file: &str,
+    options: BvhOptions,
+    io: impl Fn(std::io::Error) -> Error,
+) -> Result<BvhFile> {
+    let (header, at_end) = read_header(&mut input).map_err(&io)?;
     let mut p = Parser {
-        s: Scanner::new(bytes),
+        s: Scanner::new(&header),
         file,
     };
     let joints = p.hierarchy()?;
@@ -74,8 +110,34 @@ pub fn parse_bvh(bytes: &[u8], name: &str, file: &str, options: BvhOptions) -> R
             p.err_here("the hierarchy declares no channels, so there is no motion to read".into())
         );
     }
-    let values = p.frames(channels, declared)?;
-    let found = values.len() / channels;
+    let left = len.saturating_sub(header.len() as u64) as usize + p.s.rest().len();
+    let mut curves = Curves::new(channels, declared.min(left / (2 * channels) + 1));
+    let first = p.s.line();
+    if at_end {
+        // The whole input is in the header buffer (a file with lone-CR line ends, or a short
+        // one): its rest holds the frame lines.
+        let rest = p.s.rest();
+        let sep = if rest.contains(&b'\n') { b'\n' } else { b'\r' };
+        for (line, raw) in (first..).zip(rest.split(|&b| b == sep)) {
+            p.frame_line(raw, line, &mut curves)?;
+        }
+    } else {
+        let mut line = first;
+        let mut rest = p.s.rest().to_vec();
+        loop {
+            let done = input.read_until(b'\n', &mut rest).map_err(&io)? == 0;
+            if rest.last() == Some(&b'\n') || done {
+                let raw = rest.strip_suffix(b"\n").unwrap_or(&rest);
+                p.frame_line(raw, line, &mut curves)?;
+                line += 1;
+                rest.clear();
+            }
+            if done {
+                break;
+            }
+        }
+    }
+    let found = curves.frames;
     let mut warnings = Vec::new();
     if found != declared {
         let msg = format!(
@@ -94,13 +156,80 @@ pub fn parse_bvh(bytes: &[u8], name: &str, file: &str, options: BvhOptions) -> R
         }
         warnings.push(msg);
     }
-    let motion = Motion::from_frame_major(name, skeleton, frame_time, &values)
+    let motion = Motion::new(name, skeleton, frame_time, found, curves.finish())
         .map_err(|e| p.err_here(e.to_string()))?;
     Ok(BvhFile {
         motion,
         declared_frames: declared,
         warnings,
     })
+}
+
+/// The input up to and including the `Frame Time` line (or all of it, or [`MAX_HEADER`]
+/// bytes), and whether the input ended there.
+fn read_header(input: &mut impl std::io::BufRead) -> std::io::Result<(Vec<u8>, bool)> {
+    let mut header = Vec::new();
+    loop {
+        let start = header.len();
+        if input.read_until(b'\n', &mut header)? == 0 {
+            return Ok((header, true));
+        }
+        let line = String::from_utf8_lossy(&header[start..]).to_ascii_lowercase();
+        if line.trim_start().starts_with("frame time") || header.len() > MAX_HEADER {
+            return Ok((header, false));
+        }
+    }
+}
+
+/// Channel curves filled frame by frame, channel-major: channel `c`'s frame `f` at
+/// `c * cap + f`, so no frame-major copy is ever made. `cap` grows (doubling, the columns
+/// moved apart) when a file holds more frames than it declared.
+struct Curves {
+    values: Vec<f32>,
+    channels: usize,
+    cap: usize,
+    frames: usize,
+}
+
+impl Curves {
+    fn new(channels: usize, cap: usize) -> Curves {
+        Curves {
+            values: vec![0.0; channels * cap.max(1)],
+            channels,
+            cap: cap.max(1),
+            frames: 0,
+        }
+    }
+
+    /// Adds one frame's values (in channel order).
+    fn push(&mut self, row: &[f32]) {
+        if self.frames == self.cap {
+            let cap = self.cap * 2;
+            let mut grown = vec![0.0; self.channels * cap];
+            for c in 0..self.channels {
+                grown[c * cap..c * cap + self.frames]
+                    .copy_from_slice(&self.values[c * self.cap..c * self.cap + self.frames]);
+            }
+            (self.values, self.cap) = (grown, cap);
+        }
+        for (c, &v) in row.iter().enumerate() {
+            self.values[c * self.cap + self.frames] = v;
+        }
+        self.frames += 1;
+    }
+
+    /// The curves of the frames pushed, `channels * frames` values (the columns moved
+    /// together in place: each moves down, so none overwrites one not yet moved).
+    fn finish(mut self) -> Vec<f32> {
+        let n = self.frames;
+        for c in 1..self.channels {
+            self.values
+                .copy_within(c * self.cap..c * self.cap + n, c * n);
+        }
+        self.values.truncate(self.channels * n);
+        self.values.shrink_to_fit();
+        self.values
+    }
 }
 
 struct Parser<'a> {
@@ -365,68 +494,82 @@ impl<'a> Parser<'a> {
         Ok((frames, line, frame_time))
     }
 
-    /// Reads the frame lines: every non-blank line holds exactly `channels` numbers.
-    fn frames(&mut self, channels: usize, declared: usize) -> Result<Vec<f32>> {
-        let rest = self.s.rest();
-        let max_frames = rest.len() / (2 * channels) + 1;
-        let mut values = Vec::with_capacity(declared.min(max_frames).saturating_mul(channels));
-        let sep = if rest.contains(&b'\n') { b'\n' } else { b'\r' };
-        for (line, raw) in (self.s.line()..).zip(rest.split(|&b| b == sep)) {
-            let before = values.len();
-            let mut i = 0;
-            while i < raw.len() {
-                while i < raw.len() && raw[i].is_ascii_whitespace() {
-                    i += 1;
-                }
-                if i == raw.len() {
-                    break;
-                }
-                let start = i;
-                let count = values.len() - before;
-                if count == channels {
-                    return Err(self.err(line, start + 1, format!("frame line holds more than the {channels} values the hierarchy declares")));
-                }
-                // One pass for the common number: parse it and find its end together.
-                if let Some((v, used)) = fast_prefix(&raw[i..])
-                    && raw.get(i + used).is_none_or(u8::is_ascii_whitespace)
-                {
-                    // The fast path only yields finite values.
-                    values.push(v);
-                    i += used;
-                    continue;
-                }
-                while i < raw.len() && !raw[i].is_ascii_whitespace() {
-                    i += 1;
-                }
-                let tok = &raw[start..i];
-                match parse_f32(tok) {
-                    Some(v) if v.is_finite() => values.push(v),
-                    Some(_) => {
-                        return Err(self.err(line, start + 1, format!(
+    /// Reads one frame line into `curves`: a blank line adds nothing, any other must hold
+    /// exactly one number per channel.
+    fn frame_line(&self, raw: &[u8], line: usize, curves: &mut Curves) -> Result<()> {
+        let channels = curves.channels;
+        let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        let mut row: Vec<f32> = Vec::with_capacity(channels);
+        let mut i = 0;
+        while i < raw.len() {
+            while i < raw.len() && raw[i].is_ascii_whitespace() {
+                i += 1;
+            }
+            if i == raw.len() {
+                break;
+            }
+            let start = i;
+            if row.len() == channels {
+                return Err(self.err(
+                    line,
+                    start + 1,
+                    format!(
+                        "frame line holds more than the {channels} values the hierarchy declares"
+                    ),
+                ));
+            }
+            // One pass for the common number: parse it and find its end together.
+            if let Some((v, used)) = fast_prefix(&raw[i..])
+                && raw.get(i + used).is_none_or(u8::is_ascii_whitespace)
+            {
+                // The fast path only yields finite values.
+                row.push(v);
+                i += used;
+                continue;
+            }
+            while i < raw.len() && !raw[i].is_ascii_whitespace() {
+                i += 1;
+            }
+            let tok = &raw[start..i];
+            match parse_f32(tok) {
+                Some(v) if v.is_finite() => row.push(v),
+                Some(_) => {
+                    return Err(self.err(
+                        line,
+                        start + 1,
+                        format!(
                             "value '{}' is not a finite 32-bit number (NaN, infinite or too large)",
                             String::from_utf8_lossy(tok)
-                        )));
-                    }
-                    None => {
-                        return Err(self.err(
-                            line,
-                            start + 1,
-                            format!(
-                                "expected a number, found '{}'",
-                                String::from_utf8_lossy(tok)
-                            ),
-                        ));
-                    }
+                        ),
+                    ));
+                }
+                None => {
+                    return Err(self.err(
+                        line,
+                        start + 1,
+                        format!(
+                            "expected a number, found '{}'",
+                            String::from_utf8_lossy(tok)
+                        ),
+                    ));
                 }
             }
-            let count = values.len() - before;
-            if count != 0 && count != channels {
-                return Err(self.err(line, i + 1, format!(
-                    "frame line holds {count} values, the hierarchy declares {channels} channels"
-                )));
-            }
         }
-        Ok(values)
+        if row.is_empty() {
+            return Ok(());
+        }
+        if row.len() != channels {
+            return Err(self.err(
+                line,
+                i + 1,
+                format!(
+                    "frame line holds {} values, the hierarchy declares {channels} channels",
+                    row.len()
+                ),
+            ));
+        }
+        curves.push(&row);
+        Ok(())
     }
 }
 

@@ -6,34 +6,46 @@ use crate::error::{Error, Result};
 use crate::model::motion::Motion;
 use crate::model::skeleton::{JointId, Skeleton};
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::Path;
 
 /// The motion as BVH text.
 pub fn to_bvh_string(motion: &Motion) -> String {
+    let mut out = Vec::new();
+    // Writing to memory cannot fail.
+    let _ = write_bvh_to(motion, &mut out);
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Writes the BVH text of `motion` to `out`, a frame line at a time (a file is written through
+/// a buffer, never built whole in memory).
+pub fn write_bvh_to(motion: &Motion, out: &mut impl std::io::Write) -> std::io::Result<()> {
     let skeleton = motion.skeleton();
-    let mut out = String::with_capacity(64 * skeleton.joint_count() + 12 * motion.curves().len());
-    out.push_str("HIERARCHY\n");
+    let mut head = String::with_capacity(64 * skeleton.joint_count());
+    head.push_str("HIERARCHY\n");
     for root in (0..skeleton.joint_count()).filter(|&j| skeleton.joint(j).parent.is_none()) {
-        write_joint(skeleton, root, 0, &mut out);
+        write_joint(skeleton, root, 0, &mut head);
     }
     let _ = write!(
-        out,
+        head,
         "MOTION\nFrames: {}\nFrame Time: {}\n",
         motion.frame_count(),
         motion.frame_time()
     );
+    out.write_all(head.as_bytes())?;
     let channels = skeleton.channel_count();
+    let mut line = String::with_capacity(12 * channels);
     for f in 0..motion.frame_count() {
+        line.clear();
         for c in 0..channels {
             if c > 0 {
-                out.push(' ');
+                line.push(' ');
             }
-            let _ = write!(out, "{}", motion.value(f, c));
+            let _ = write!(line, "{}", motion.value(f, c));
         }
-        out.push('\n');
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
     }
-    out
+    Ok(())
 }
 
 fn write_joint(skeleton: &Skeleton, id: JointId, depth: usize, out: &mut String) {
@@ -67,14 +79,15 @@ fn write_joint(skeleton: &Skeleton, id: JointId, depth: usize, out: &mut String)
 /// Writes the motion as a BVH file, atomically: to a temporary file beside `path`, then
 /// renamed over it, so a crash never leaves half a file under the final name.
 pub fn write_bvh(motion: &Motion, path: &Path) -> Result<()> {
-    let text = to_bvh_string(motion);
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
     };
     let tmp = path.with_extension("bvh.tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(text.as_bytes()).map_err(io)?;
+    let f = std::fs::File::create(&tmp).map_err(io)?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    write_bvh_to(motion, &mut w).map_err(io)?;
+    let f = w.into_inner().map_err(|e| io(e.into_error()))?;
     f.sync_all().map_err(io)?;
     drop(f);
     std::fs::rename(&tmp, path).map_err(io)

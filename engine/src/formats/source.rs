@@ -22,6 +22,30 @@ pub(crate) fn read_file_limited(path: &Path, limit: u64) -> Result<Vec<u8>> {
         source,
     };
     let refuse = |why: String| io(std::io::Error::new(std::io::ErrorKind::InvalidInput, why));
+    let (file, len) = open_limited(path, limit)?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(refuse(format!(
+            "the file grew past the {limit}-byte limit of a motion file while it was read"
+        )));
+    }
+    Ok(bytes)
+}
+
+/// The regular file at `path` opened for reading, and its length; refused as
+/// [`read_file`] refuses. A reader that streams the file takes at most
+/// [`MAX_FILE_BYTES`] of it (`Read::take`).
+pub fn open_regular(path: &Path) -> Result<(std::fs::File, u64)> {
+    open_limited(path, MAX_FILE_BYTES)
+}
+
+fn open_limited(path: &Path, limit: u64) -> Result<(std::fs::File, u64)> {
+    let io = |source: std::io::Error| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let refuse = |why: String| io(std::io::Error::new(std::io::ErrorKind::InvalidInput, why));
     let file = std::fs::File::open(path).map_err(io)?;
     let meta = file.metadata().map_err(io)?;
     if !meta.is_file() {
@@ -35,14 +59,7 @@ pub(crate) fn read_file_limited(path: &Path, limit: u64) -> Result<Vec<u8>> {
             meta.len()
         )));
     }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
-    if bytes.len() as u64 > limit {
-        return Err(refuse(format!(
-            "the file grew past the {limit}-byte limit of a motion file while it was read"
-        )));
-    }
-    Ok(bytes)
+    Ok((file, meta.len()))
 }
 
 #[cfg(test)]
