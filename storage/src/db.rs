@@ -535,21 +535,28 @@ impl Database {
 }
 
 /// Registers a handle of `b` in the reader table; `None` where a read-only handle cannot.
+/// While a compaction holds the table, waits for it up to [`DEFAULT_LOCK_TIMEOUT`].
 fn register(b: &dyn Backend, read_only: bool) -> Result<Option<Box<dyn ReaderSlot>>> {
-    match b.register_reader(false, read_only) {
-        Ok(s) => Ok(s),
-        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Err(Error::Busy(
-            "the database is being compacted; try again when it is done".into(),
-        )),
-        Err(e) => Err(Error::Io {
+    let mut slot = None;
+    let registered = wait_for(DEFAULT_LOCK_TIMEOUT, || {
+        slot = b.register_reader(false, read_only)?;
+        Ok(())
+    });
+    match registered {
+        Ok(()) => Ok(slot),
+        Err(Error::Busy(waited)) => Err(Error::Busy(format!(
+            "the database is being compacted ({waited}); try again when it is done"
+        ))),
+        Err(Error::Io { source, .. }) => Err(Error::Io {
             op: "register in the reader table",
-            source: e,
+            source,
         }),
+        Err(e) => Err(e),
     }
 }
 
 /// Retries `try_lock` until it succeeds or `timeout` passes ([`Error::Busy`]).
-fn wait_for(timeout: Duration, try_lock: impl Fn() -> std::io::Result<()>) -> Result<()> {
+fn wait_for(timeout: Duration, mut try_lock: impl FnMut() -> std::io::Result<()>) -> Result<()> {
     let start = Instant::now();
     let mut pause = Duration::from_millis(1);
     loop {

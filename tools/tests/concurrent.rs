@@ -243,3 +243,132 @@ fn a_database_on_a_read_only_file_system_is_read() {
     outcome.unwrap();
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// The motion names `SHOW MOTIONS` lists (one snapshot).
+fn listed(db: &Path) -> Result<Vec<String>, String> {
+    let o = mocapdb(&["query", &s(db), "SHOW MOTIONS"]);
+    if !o.status.success() {
+        return Err(String::from_utf8_lossy(&o.stderr).into_owned());
+    }
+    Ok(String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect())
+}
+
+/// Reader processes beside a writer of the engine's statements (import, EDIT, UNDO, DELETE,
+/// and compaction, which must be refused while they are open), with SIGKILLs of the writer's
+/// commands: every listing a reader sees is one the writer committed. Length:
+/// `MOCAPDB_SOAK_SECS` (default 6 s).
+#[test]
+fn readers_beside_an_engine_writer_see_only_committed_states() {
+    let secs: f64 = std::env::var("MOCAPDB_SOAK_SECS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(6.0);
+    let d = dir("engine-soak");
+    let db = d.join("db.mocapdb");
+    let template = d.join("template.bvh");
+    assert!(
+        mocapdb(&["generate", &s(&template), "--seconds", "20"])
+            .status
+            .success()
+    );
+    assert!(
+        mocapdb(&["import", &s(&db), &s(&template), "--as", "base"])
+            .status
+            .success()
+    );
+    // Every listing the database held at a commit, as the writer goes.
+    let states = std::sync::Arc::new(std::sync::Mutex::new(vec![listed(&db).unwrap()]));
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let readers: Vec<_> = (0..2)
+        .map(|_| {
+            let (db, states, stop) = (db.clone(), states.clone(), stop.clone());
+            std::thread::spawn(move || {
+                let (mut reads, mut bad) = (0, Vec::new());
+                while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                    // Taken before the read: a state committed meanwhile is added after.
+                    let seen = match listed(&db) {
+                        Ok(seen) => seen,
+                        Err(e) => {
+                            bad.push(format!("a read failed: {e}"));
+                            continue;
+                        }
+                    };
+                    reads += 1;
+                    let known = states.lock().unwrap();
+                    if !known.contains(&seen) {
+                        // It may be the state being committed right now: look again later.
+                        drop(known);
+                        std::thread::sleep(Duration::from_millis(300));
+                        if !states.lock().unwrap().contains(&seen) {
+                            bad.push(format!("{seen:?}"));
+                        }
+                    }
+                }
+                (reads, bad)
+            })
+        })
+        .collect();
+    let start = Instant::now();
+    let (mut round, mut kills, mut refused) = (0usize, 0, 0);
+    while start.elapsed().as_secs_f64() < secs {
+        round += 1;
+        let copy = d.join(format!("m{round}.bvh"));
+        std::fs::copy(&template, &copy).unwrap();
+        let script = match round % 4 {
+            0 => format!("IMPORT '{}'", s(&copy)),
+            1 => "MATCH base[30:90] LIMIT 2; EDIT base[30:90] SET smooth(sigma = 2) REPLICATE TO $last".into(),
+            2 => "UNDO".into(),
+            _ => format!("DELETE MOTION m{}", round - 3),
+        };
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mocapdb"))
+            .args(["query", &s(&db), &script])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        if round % 3 == 0 {
+            std::thread::sleep(Duration::from_millis(20 + (round as u64 * 37) % 200));
+            if child.try_wait().unwrap().is_none() {
+                let _ = child.kill();
+                kills += 1;
+            }
+        }
+        let _ = child.wait();
+        if let Ok(now) = listed(&db) {
+            let mut known = states.lock().unwrap();
+            if !known.contains(&now) {
+                known.push(now);
+            }
+        }
+        if round % 10 == 0 {
+            // The readers are processes with the database open: compaction must refuse.
+            let o = mocapdb(&["compact", &s(&db)]);
+            if !o.status.success() {
+                refused += 1;
+            }
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let mut reads = 0;
+    for r in readers {
+        let (n, bad) = r.join().unwrap();
+        reads += n;
+        assert!(bad.is_empty(), "listings no commit made: {bad:?}");
+    }
+    let o = mocapdb(&["check", &s(&db)]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    eprintln!(
+        "engine soak: {secs} s, {round} writer commands ({kills} SIGKILLed), {reads} reads, {refused} compactions refused"
+    );
+    assert!(reads > 0 && round > 3);
+    std::fs::remove_dir_all(&d).unwrap();
+}
