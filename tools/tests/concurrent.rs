@@ -258,9 +258,9 @@ fn listed(db: &Path) -> Result<Vec<String>, String> {
 }
 
 /// Reader processes beside a writer of the engine's statements (import, EDIT, UNDO, DELETE,
-/// and compaction, which must be refused while they are open), with SIGKILLs of the writer's
-/// commands: every listing a reader sees is one the writer committed. Length:
-/// `MOCAPDB_SOAK_SECS` (default 6 s).
+/// and compaction, refused while a reader has the file open and otherwise making the next
+/// readers wait), with SIGKILLs of the writer's commands: every listing a reader sees is one
+/// the writer committed. Length: `MOCAPDB_SOAK_SECS` (default 6 s).
 #[test]
 fn readers_beside_an_engine_writer_see_only_committed_states() {
     let secs: f64 = std::env::var("MOCAPDB_SOAK_SECS")
@@ -345,7 +345,8 @@ fn readers_beside_an_engine_writer_see_only_committed_states() {
             }
         }
         if round % 10 == 0 {
-            // The readers are processes with the database open: compaction must refuse.
+            // Refused when a reader process has the file open at that moment; when it runs,
+            // the readers that start meanwhile wait for it. Either way they see whole states.
             let o = mocapdb(&["compact", &s(&db)]);
             if !o.status.success() {
                 refused += 1;
