@@ -167,6 +167,21 @@ fn import_export_show_describe_rename_delete() {
     };
     let names: Vec<&str> = list.iter().map(|(n, _, _)| n.as_str()).collect();
     assert_eq!(names, ["a", "b", "take0", "take1", "take2", "third one"]);
+    // Each remembers its file (canonical path), its length and its SHA-256.
+    let a = std::fs::canonicalize(dir.join("a.bvh")).unwrap();
+    let described = db.execute_text("DESCRIBE \"third one\"").unwrap();
+    let Some(Output::Text(lines)) = described.first() else {
+        panic!()
+    };
+    let bytes = std::fs::read(dir.join("a.bvh")).unwrap();
+    assert!(
+        lines.iter().any(|l| l.starts_with(&format!(
+            "source: {} ({} bytes, sha256 ",
+            a.display(),
+            bytes.len()
+        ))),
+        "{lines:?}"
+    );
     assert!(
         db.execute_text(&format!("IMPORT '{d}/*.bvh' AS x"))
             .is_err(),

@@ -125,6 +125,11 @@ impl MotionDb {
         if req.steps.is_empty() {
             return Err(Error::Edit("an edit needs at least one operation".into()));
         }
+        // An edited motion still comes from its file.
+        let sources: BTreeMap<String, _> = motions
+            .iter()
+            .map(|(n, m)| (n.clone(), m.source().cloned()))
+            .collect();
         let outcome = replicate(
             &mut motions,
             &req.motion,
@@ -133,6 +138,9 @@ impl MotionDb {
             &req.steps,
             &req.alignment,
         )?;
+        for (n, m) in motions.iter_mut() {
+            m.set_source(sources.get(n).cloned().flatten());
+        }
         // The last moment a Ctrl-C can stop the edit with nothing written.
         self.check_interrupt()?;
         let id = self.history()?.last().map_or(1, |e| e.id + 1);

@@ -42,7 +42,7 @@ use std::path::Path;
 use crate::database::family::{Family, FamilyCache};
 pub use crate::database::record::RECORD_VERSION;
 use crate::database::record::{
-    StoredColumn, StoredFeatures, StoredJoint, StoredKeys, StoredMbrs, StoredMotion,
+    StoredColumn, StoredFeatures, StoredJoint, StoredKeys, StoredMbrs, StoredMotion, StoredSource,
 };
 use crate::database::scratch::Scratch;
 use crate::database::summary::{SpaceSummary, Summary};
@@ -764,6 +764,11 @@ fn write_motion(
         height: body.height,
         features: stored_features,
         curves: Some(0),
+        source: motion.source().map(|src| StoredSource {
+            path: src.path.clone(),
+            sha256: src.sha256.clone(),
+            bytes: src.bytes,
+        }),
     };
     let data = crate::database::record::encode(&doc).ok_or_else(|| {
         Error::InvalidMotion(format!(
@@ -815,6 +820,22 @@ pub(crate) fn summary_of(name: &str, rec: &Record, doc: &StoredMotion) -> Result
 
 /// The motion a decoded record describes, with its curves read from their blobs.
 pub(crate) fn motion_of(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+) -> Result<Motion> {
+    let mut m = stored_curves(name, r, rec, doc)?;
+    m.set_source(doc.source.as_ref().map(|s| crate::model::motion::Source {
+        path: s.path.clone(),
+        sha256: s.sha256.clone(),
+        bytes: s.bytes,
+    }));
+    Ok(m)
+}
+
+/// The motion of a record without its source: skeleton, timing and curves.
+fn stored_curves(
     name: &str,
     r: &mocapdb_storage::ReadTxn,
     rec: &Record,

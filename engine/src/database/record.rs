@@ -14,11 +14,11 @@
 use serde::{Deserialize, Serialize};
 
 /// Version of the motion record layout written by this build.
-/// Version 4 adds each stored space's index keys (its family and the blob of its
+/// Version 5 adds the file the motion was read from (path, SHA-256, length). Version 4 adds each stored space's index keys (its family and the blob of its
 /// superblocks' R-tree keys, docs/design.md 9.10). Version 3 is the binary encoding of this
 /// module. Version 2 (JSON) keeps every channel curve in one blob (`curves`); version 1
 /// (JSON) had one blob per channel, which cost a header page per channel. All four are read.
-pub const RECORD_VERSION: u32 = 4;
+pub const RECORD_VERSION: u32 = 5;
 
 /// The first bytes of a binary record.
 pub(crate) const MAGIC: [u8; 4] = *b"\0MRB";
@@ -73,6 +73,14 @@ pub(crate) struct StoredMbrs {
     pub(crate) blob: usize,
 }
 
+/// The file a motion was read from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct StoredSource {
+    pub(crate) path: String,
+    pub(crate) sha256: String,
+    pub(crate) bytes: u64,
+}
+
 /// A motion record's document.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct StoredMotion {
@@ -89,6 +97,9 @@ pub(crate) struct StoredMotion {
     /// absent, and blobs `0..channels` hold one curve each.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) curves: Option<usize>,
+    /// Version 5 and later: the file it was read from, if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) source: Option<StoredSource>,
 }
 
 /// Why a record's bytes do not decode.
@@ -147,6 +158,14 @@ pub(crate) fn encode(doc: &StoredMotion) -> Option<Vec<u8>> {
         }
     }
     w.opt_usize(doc.curves)?;
+    if doc.version >= 5 {
+        w.0.push(u8::from(doc.source.is_some()));
+        if let Some(src) = &doc.source {
+            w.str(&src.path)?;
+            w.str(&src.sha256)?;
+            w.0.extend_from_slice(&src.bytes.to_le_bytes());
+        }
+    }
     Some(w.0)
 }
 
@@ -308,6 +327,19 @@ impl<'a> Reader<'a> {
             .map(|_| self.features(version))
             .collect::<Result<_, _>>()?;
         let curves = self.opt_usize("the curves blob")?;
+        let source = if version >= 5 && self.flag("the source flag")? {
+            Some(StoredSource {
+                path: self.str("the source path")?,
+                sha256: self.str("the source hash")?,
+                bytes: u64::from_le_bytes(
+                    self.take(8, "the source length")?
+                        .try_into()
+                        .map_err(|_| self.error("the source length"))?,
+                ),
+            })
+        } else {
+            None
+        };
         Ok(StoredMotion {
             version,
             frame_time,
@@ -319,6 +351,7 @@ impl<'a> Reader<'a> {
             height,
             features,
             curves,
+            source,
         })
     }
 
@@ -450,6 +483,7 @@ mod tests {
                 },
             ],
             curves: Some(0),
+            source: None,
         }
     }
 
@@ -467,11 +501,21 @@ mod tests {
             ..doc
         };
         assert_eq!(decode(&encode(&bare).unwrap()).unwrap(), bare);
-        // Version 3 has no keys flag: its spaces read back without keys.
+        let sourced = StoredMotion {
+            source: Some(StoredSource {
+                path: "takes/walk.bvh".into(),
+                sha256: "ab".repeat(32),
+                bytes: 1 << 40,
+            }),
+            ..sample()
+        };
+        assert_eq!(decode(&encode(&sourced).unwrap()).unwrap(), sourced);
+        // Version 3 has no keys flag (its spaces read back without keys) and, like 4, no
+        // source flag.
         let mut v3 = sample();
         v3.version = 3;
         let bytes = encode(&v3).unwrap();
-        assert_eq!(bytes.len(), encode(&sample()).unwrap().len() - 2 - 8);
+        assert_eq!(bytes.len(), encode(&sample()).unwrap().len() - 1 - 2 - 8);
         let back = decode(&bytes).unwrap();
         assert!(back.features.iter().all(|f| f.keys.is_none()));
     }

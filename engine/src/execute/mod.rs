@@ -191,6 +191,13 @@ impl MotionDb {
                         s.channel_count(),
                         s.joint(0).name
                     ),
+                    match m.source() {
+                        Some(src) => format!(
+                            "source: {} ({} bytes, sha256 {})",
+                            src.path, src.bytes, src.sha256
+                        ),
+                        None => "source: not recorded (imported before sources were kept, or not from a file)".into(),
+                    },
                 ]))
             }
             q::Statement::Import { path, name } => self.import_files(path, name.as_ref()),

@@ -20,7 +20,9 @@ pub fn read_amc(path: &Path, asf: &AsfSkeleton, fps: f64) -> Result<Motion> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "motion".into());
-    parse_amc(&bytes, asf, fps, &name, &path.display().to_string())
+    let mut m = parse_amc(&bytes, asf, fps, &name, &path.display().to_string())?;
+    m.set_source(Some(super::source::source_of(path, &bytes)));
+    Ok(m)
 }
 
 /// Parses AMC bytes against `asf` at `fps` frames per second.

@@ -51,18 +51,26 @@ pub fn read_bvh(path: &Path, options: BvhOptions) -> Result<BvhFile> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "motion".into());
-    let input = std::io::BufReader::with_capacity(1 << 20, file.take(super::MAX_FILE_BYTES));
-    parse_stream(
-        input,
+    let mut input = std::io::BufReader::with_capacity(
+        1 << 20,
+        super::source::Hashing::new(file.take(super::MAX_FILE_BYTES)),
+    );
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut bvh = parse_stream(
+        &mut input,
         len,
         &name,
         &path.display().to_string(),
         options,
-        |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-    )
+        io,
+    )?;
+    // Whatever the parser left unread (nothing, for a whole file) counts in the hash too.
+    std::io::copy(&mut input, &mut std::io::sink()).map_err(io)?;
+    bvh.motion.set_source(Some(input.into_inner().source(path)));
+    Ok(bvh)
 }
 
 /// Parses BVH bytes. `name` names the motion, `file` is used in error messages.

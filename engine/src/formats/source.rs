@@ -62,6 +62,67 @@ fn open_limited(path: &Path, limit: u64) -> Result<(std::fs::File, u64)> {
     Ok((file, meta.len()))
 }
 
+/// A reader that hashes what passes through it (SHA-256) and counts it: a streamed file's
+/// [`crate::model::motion::Source`] without a second pass.
+pub(crate) struct Hashing<R> {
+    inner: R,
+    hasher: sha2::Sha256,
+    bytes: u64,
+}
+
+impl<R: std::io::Read> Hashing<R> {
+    pub(crate) fn new(inner: R) -> Hashing<R> {
+        use sha2::Digest;
+        Hashing {
+            inner,
+            hasher: sha2::Sha256::new(),
+            bytes: 0,
+        }
+    }
+
+    /// The source record of what was read, under `path`.
+    pub(crate) fn source(self, path: &Path) -> crate::model::motion::Source {
+        use sha2::Digest;
+        crate::model::motion::Source {
+            path: shown_path(path),
+            sha256: hex(&self.hasher.finalize()),
+            bytes: self.bytes,
+        }
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for Hashing<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        use sha2::Digest;
+        let n = self.inner.read(buf)?;
+        self.hasher.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+}
+
+/// The source record of a file read whole.
+pub(crate) fn source_of(path: &Path, bytes: &[u8]) -> crate::model::motion::Source {
+    use sha2::Digest;
+    crate::model::motion::Source {
+        path: shown_path(path),
+        sha256: hex(&sha2::Sha256::digest(bytes)),
+        bytes: bytes.len() as u64,
+    }
+}
+
+/// The canonical (absolute) path where it can be had: a relative path means nothing later.
+fn shown_path(path: &Path) -> String {
+    std::fs::canonicalize(path)
+        .unwrap_or_else(|_| path.to_path_buf())
+        .display()
+        .to_string()
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

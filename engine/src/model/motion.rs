@@ -53,13 +53,37 @@ impl FrameRange {
 /// let m: &Motion = &take.motion;
 /// assert_eq!(m.curve(0).len(), m.frame_count());
 /// ```
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Motion {
     name: String,
     skeleton: Skeleton,
     frame_time: f64,
     frames: usize,
     curves: Vec<f32>,
+    source: Option<Source>,
+}
+
+/// Two motions are equal when their name, skeleton, timing and curves are: where they were
+/// read from ([`Motion::source`]) is not part of the motion.
+impl PartialEq for Motion {
+    fn eq(&self, other: &Motion) -> bool {
+        self.name == other.name
+            && self.skeleton == other.skeleton
+            && self.frame_time == other.frame_time
+            && self.frames == other.frames
+            && self.curves == other.curves
+    }
+}
+
+/// The file a motion was read from: what `DESCRIBE` says of its origin.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Source {
+    /// The path as it was given.
+    pub path: String,
+    /// SHA-256 of the file's bytes, in hex.
+    pub sha256: String,
+    /// The file's length.
+    pub bytes: u64,
 }
 
 impl Motion {
@@ -104,6 +128,7 @@ impl Motion {
             frame_time,
             frames,
             curves,
+            source: None,
         })
     }
 
@@ -131,6 +156,16 @@ impl Motion {
             }
         }
         Motion::new(name, skeleton, frame_time, frames, curves)
+    }
+
+    /// The file the motion was read from, if it was (kept through the database and edits).
+    pub fn source(&self) -> Option<&Source> {
+        self.source.as_ref()
+    }
+
+    /// Records (or forgets) the file the motion was read from.
+    pub fn set_source(&mut self, source: Option<Source>) {
+        self.source = source;
     }
 
     /// The motion's name.
