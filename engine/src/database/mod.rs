@@ -352,13 +352,15 @@ impl MotionDb {
             });
             let produced = (|| {
                 let r = self.db.try_begin_read()?;
+                // The names of the batches before, to find a repeat among batches at once.
+                let mut seen = std::collections::HashSet::new();
                 for batch in batches {
                     self.check_interrupt()?;
                     let mut batch = batch?;
                     check_names(&batch)?;
                     for m in &mut batch {
                         let taken = !options.replace && r.get_record(m.name())?.is_some();
-                        if taken || names.iter().any(|n| n == m.name()) {
+                        if taken || !seen.insert(m.name().to_string()) {
                             return Err(Error::MotionExists(m.name().to_string()));
                         }
                         names.push(m.name().to_string());
@@ -379,20 +381,6 @@ impl MotionDb {
                 .unwrap_or_else(|p| std::panic::resume_unwind(p))?;
             produced.map(|()| done)
         })
-    }
-
-    /// Deletes motions in one transaction: all of them or, if one is missing, none.
-    pub fn delete_all(&self, names: &[&str]) -> Result<()> {
-        let mut w = self.begin_write()?;
-        for name in names {
-            reserved(name)?;
-            motion_index::delete(&mut w, name).map_err(|e| match e {
-                Error::Storage(e) => not_found(e, name),
-                e => e,
-            })?;
-        }
-        w.commit()?;
-        Ok(())
     }
 
     /// Checks that every motion could be stored: no reserved name, no name repeated among

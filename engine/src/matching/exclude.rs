@@ -150,6 +150,18 @@ fn radius(measure: Measure, n: usize) -> usize {
     }
 }
 
+/// The frames `[start, start + len)` of target `t` on an area's columns, if the target has
+/// those columns and the window fits in it (otherwise the area drops nothing).
+fn area_window<'a>(
+    targets: &[Option<Rows<'a>>],
+    t: usize,
+    start: usize,
+    len: usize,
+) -> Option<crate::matching::distance::View<'a>> {
+    let series = targets.get(t).copied().flatten()?;
+    (start + len <= series.frames()).then(|| series.window(start, len))
+}
+
 impl Exclusion<'_> {
     /// True if the candidate is certainly dropped by a cheap test: for an area, its distance
     /// along the diagonal (an upper bound of DTW's, for a window of the clip's length) within
@@ -167,19 +179,12 @@ impl Exclusion<'_> {
                 if len != n || matches!(measure, Measure::Lcss(..)) {
                     return false;
                 }
-                let Some(series) = targets.get(t).copied().flatten() else {
+                let Some(window) = area_window(targets, t, start, len) else {
                     return false;
                 };
-                if start + len > series.frames() {
-                    return false;
-                }
                 let scale = score_scale(measure, n, query.weight_sum);
-                euclid(
-                    query.series.view(),
-                    series.window(start, len),
-                    within * scale,
-                )
-                .is_some_and(|d| d / scale <= *within)
+                euclid(query.series.view(), window, within * scale)
+                    .is_some_and(|d| d / scale <= *within)
             }
             Exclusion::Clip(_) => self.drops(t, start, len, measure),
         }
@@ -194,25 +199,15 @@ impl Exclusion<'_> {
                 within,
                 ..
             } => {
-                let Some(series) = targets.get(t).copied().flatten() else {
+                let Some(window) = area_window(targets, t, start, len) else {
                     return false;
                 };
-                if start + len > series.frames() {
-                    return false;
-                }
                 let n = query.series.frames();
                 let scale = score_scale(measure, n, query.weight_sum);
                 // Above this the score is certainly above `within`, whatever the rounding of
                 // the division below: abandoning there decides the same as the full distance.
                 let limit = within * scale * (1.0 + 1e-9);
-                let d = distance(
-                    query,
-                    series.window(start, len),
-                    measure,
-                    radius(measure, n),
-                    limit,
-                    None,
-                );
+                let d = distance(query, window, measure, radius(measure, n), limit, None);
                 d / scale <= *within
             }
             Exclusion::Clip(clip) => {
