@@ -139,13 +139,7 @@ fn two_shells_a_query_and_a_check_beside_an_import() {
         let n = count(out.lines().next().unwrap());
         assert!((1..=5).contains(&n), "a state between the commits: {out}");
         queries += 1;
-        let o = mocapdb(&["check", &s(&db)]);
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "check beside a writer: {}",
-            String::from_utf8_lossy(&o.stdout)
-        );
+        assert_checks_clean(&db, "check beside a writer");
         checks += 1;
         let in_a = a.motions();
         assert!(
@@ -182,8 +176,7 @@ fn two_shells_a_query_and_a_check_beside_an_import() {
     a.close();
     b.close();
     assert!(mocapdb(&["compact", &s(&db)]).status.success());
-    let o = mocapdb(&["check", &s(&db)]);
-    assert_eq!(o.status.code(), Some(0));
+    assert_checks_clean(&db, "after the compaction");
     std::fs::remove_dir_all(&d).unwrap();
 }
 
@@ -227,13 +220,7 @@ fn a_database_on_a_read_only_file_system_is_read() {
         assert!(String::from_utf8_lossy(&o.stdout).starts_with("1 motion(s)"));
         let o = mocapdb(&["query", &s(&db), "MATCH take[10:40] LIMIT 2"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = mocapdb(&["check", &s(&db)]);
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&o.stdout)
-        );
+        assert_checks_clean(&db, "on the read-only mount");
         let o = mocapdb(&["query", &s(&db), "DELETE MOTION take"]);
         assert!(!o.status.success());
         let err = String::from_utf8_lossy(&o.stderr);
@@ -360,13 +347,7 @@ fn readers_beside_an_engine_writer_see_only_committed_states() {
         reads += n;
         assert!(bad.is_empty(), "listings no commit made: {bad:?}");
     }
-    let o = mocapdb(&["check", &s(&db)]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stdout)
-    );
+    assert_checks_clean(&db, "after the engine soak");
     eprintln!(
         "engine soak: {secs} s, {round} writer commands ({kills} SIGKILLed), {reads} reads, {refused} compactions refused"
     );

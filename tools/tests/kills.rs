@@ -132,13 +132,7 @@ fn sigkills_during_import_edit_undo_and_compact_leave_a_whole_state() {
             kills += 1;
         }
         let _ = child.wait();
-        let o = mocapdb(&["check", &s(&db)]);
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "round {round} ({kind}): {}",
-            String::from_utf8_lossy(&o.stdout)
-        );
+        assert_checks_clean(&db, &format!("round {round} ({kind})"));
         let after = state(&db);
         let ok = match kind {
             "import" => {

@@ -24,3 +24,14 @@ pub fn text(o: &Output) -> (String, String) {
 pub fn s(p: &Path) -> String {
     p.to_string_lossy().into_owned()
 }
+
+/// `mocapdb check db` exits 0 (clean); `context` says when, should it not.
+pub fn assert_checks_clean(db: &Path, context: &str) {
+    let o = mocapdb(&["check", &s(db)]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{context}: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}
