@@ -254,11 +254,18 @@ pub enum Space {
     Rotations,
     /// Heading-aligned joint positions.
     Positions,
+    /// The canonical body's joint positions, across skeletons and frame rates.
+    Body,
 }
 
 impl Space {
     /// Every space, in the order error messages list them.
-    pub const ALL: [Space; 3] = [Space::Angles, Space::Rotations, Space::Positions];
+    pub const ALL: [Space; 4] = [
+        Space::Angles,
+        Space::Rotations,
+        Space::Positions,
+        Space::Body,
+    ];
 
     /// The keyword.
     pub fn name(self) -> &'static str {
@@ -266,6 +273,7 @@ impl Space {
             Space::Angles => "angles",
             Space::Rotations => "rotations",
             Space::Positions => "positions",
+            Space::Body => "body",
         }
     }
 }

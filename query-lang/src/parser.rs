@@ -469,8 +469,8 @@ impl<'a> Parser<'a> {
             }
         }
         Err(self.unexpected_word(
-            "a feature space (angles, rotations, positions)",
-            &["angles", "rotations", "positions"],
+            "a feature space (angles, rotations, positions, body)",
+            &["angles", "rotations", "positions", "body"],
         ))
     }
 

@@ -7,11 +7,18 @@
 //! Knobs: `MOCAPDB_BENCH_SETS` (`synthetic,cmu,bandai`, default all), `MOCAPDB_BENCH_WEIGHTS`
 //! (extra WEIGHTS entries, e.g. `hands=0.5`), `MOCAPDB_BENCH_VEL_WEIGHT`,
 //! `MOCAPDB_BENCH_CLIP=start` (clips start at 25/50/75%). The `retrieval` test checks the
-//! defaults' rows against the reference in every `cargo test`.
+//! defaults' rows against the reference in every `cargo test`. A last table measures
+//! retrieval across skeletons (`body`'s bone directions, and the canonical joint positions it
+//! was measured against, docs/design.md 9.11): Bandai walk/run clips among the CMU takes and
+//! back; and a last one the joint positions within each data set.
 
+use mocapdb::features::FeatureMatrix;
 use mocapdb::features::FeatureSpace;
 use mocapdb::matching::Measure;
-use mocapdb_tests::retrieval::{Setup, Take, bandai_takes, cmu_takes, evaluate, synthetic_takes};
+use mocapdb_tests::retrieval::{
+    Setup, Take, bandai_takes, body_matrix, cmu_takes, evaluate, evaluate_across,
+    joint_position_matrix, synthetic_takes,
+};
 
 /// `MOCAPDB_BENCH_WEIGHTS="torso=2,hands=0.5"`: extra WEIGHTS entries on every row.
 fn env_weights() -> Vec<(String, f32)> {
@@ -115,6 +122,93 @@ fn main() {
                 q.p10,
                 cls.join(", "),
                 q.ms_per_query
+            );
+        }
+    }
+    across(&sets);
+    within_directions(&sets);
+}
+
+/// Joint positions within one skeleton, beside the table's `body` (bone directions) rows.
+fn within_directions(sets: &[(&str, Vec<Take>)]) {
+    println!();
+    println!("| data | feature | measure | P@10 | P@10 multi-take classes (best possible) |");
+    println!("|---|---|---|---:|---:|");
+    for (name, takes) in sets {
+        if takes.is_empty() {
+            continue;
+        }
+        let swapped: Vec<Take> = takes
+            .iter()
+            .map(|t| {
+                let mut t = t.clone();
+                t.features.body_space = joint_position_matrix(&t);
+                t
+            })
+            .collect();
+        let q = evaluate(&swapped, &Setup::defaults(FeatureSpace::Body));
+        println!(
+            "| {name} | canonical joint positions | DTW 10% | {:.3} | {:.3} ({:.3}) |",
+            q.p10, q.multi.0, q.multi.1
+        );
+    }
+}
+
+/// The cross-skeleton table: each feature of the canonical body, both directions, both classes.
+fn across(sets: &[(&str, Vec<Take>)]) {
+    let find = |prefix: &str| {
+        sets.iter()
+            .find(|(n, _)| n.starts_with(prefix))
+            .map(|s| &s.1)
+    };
+    let (Some(cmu), Some(bandai)) = (find("CMU"), find("Bandai")) else {
+        return;
+    };
+    if cmu.is_empty() || bandai.is_empty() {
+        return;
+    }
+    println!();
+    println!(
+        "Across skeletons: 1 s clips of one data set's walks and runs among the other's takes only"
+    );
+    println!(
+        "| feature | measure | Bandai walk -> CMU | Bandai run -> CMU | CMU walk -> Bandai | CMU run -> Bandai | mean |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|");
+    type Feature = fn(&Take) -> FeatureMatrix;
+    let features: [(&str, Feature); 2] = [
+        ("body: bone directions", body_matrix),
+        ("joint positions", joint_position_matrix),
+    ];
+    for (fname, f) in features {
+        for (mname, measure) in [
+            (
+                "DTW 10%",
+                Measure::Dtw(mocapdb::matching::Band::Percent(10.0)),
+            ),
+            ("Euclid", Measure::Euclid),
+        ] {
+            let setup = Setup {
+                measure,
+                weights: env_weights(),
+                ..Setup::defaults(FeatureSpace::Body)
+            };
+            let mut cells = Vec::new();
+            let mut sum = 0.0;
+            for (from, among) in [(bandai, cmu), (cmu, bandai)] {
+                for class in ["walk", "run"] {
+                    let a = evaluate_across(from, among, class, &setup, &f);
+                    cells.push(format!(
+                        "{:.3} (chance {:.2}, {} q)",
+                        a.p10, a.chance, a.queries
+                    ));
+                    sum += a.p10;
+                }
+            }
+            println!(
+                "| {fname} | {mname} | {} | {:.3} |",
+                cells.join(" | "),
+                sum / 4.0
             );
         }
     }

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// One labelled take, resampled to 30 fps, with its features.
+#[derive(Clone)]
 pub struct Take {
     /// File stem (Bandai), file name (CMU) or `synthetic-N`.
     pub name: String,
@@ -345,4 +346,98 @@ fn supply<'t>(others: impl Iterator<Item = &'t Take>, label: &str, n: usize) -> 
 
 fn overlap(a0: usize, a1: usize, b0: usize, b1: usize) -> usize {
     a1.min(b1).saturating_sub(a0.max(b0))
+}
+
+/// The class a take counts as across data sets: Bandai's `dash` is a run.
+pub fn cross_class(label: &str) -> &str {
+    match label {
+        "dash" => "run",
+        l => l,
+    }
+}
+
+/// What [`evaluate_across`] measures for one direction and class.
+#[derive(Debug, Clone)]
+pub struct Across {
+    /// Mean precision@10.
+    pub p10: f64,
+    /// The chance level: the share of the targets' frames in takes of the class.
+    pub chance: f64,
+    /// Queries run.
+    pub queries: usize,
+}
+
+/// Precision@10 of clips of `from`'s takes of class `class` (by [`cross_class`]) searched
+/// among `among`'s takes only, in the matrices `matrix` gives (default weights of that
+/// matrix with the setup's `WEIGHTS` entries, the setup's measure): the cross-skeleton protocol of docs/design.md 9.11.
+pub fn evaluate_across(
+    from: &[Take],
+    among: &[Take],
+    class: &str,
+    setup: &Setup,
+    matrix: &dyn Fn(&Take) -> FeatureMatrix,
+) -> Across {
+    let mats: Vec<FeatureMatrix> = among.iter().map(matrix).collect();
+    let mut total = 0.0;
+    let mut queries = 0;
+    for q in from.iter().filter(|t| cross_class(&t.label) == class) {
+        let qm = matrix(q);
+        let Ok(sel) = select(&qm, &setup.weights(q, &qm)) else {
+            continue;
+        };
+        let series: Vec<Option<Series>> = mats.iter().map(|m| series(m, &sel)).collect();
+        let idx: Vec<usize> = (0..among.len()).filter(|&i| series[i].is_some()).collect();
+        let targets: Vec<Target<'_>> = idx
+            .iter()
+            .filter_map(|&i| {
+                Some(Target {
+                    name: &among[i].name,
+                    series: series[i].as_ref()?.into(),
+                    exclude: None,
+                })
+            })
+            .collect();
+        for (range, _) in setup.clips(q) {
+            let Ok(qq) = query(&qm, range, &sel) else {
+                continue;
+            };
+            let spec = Spec {
+                measure: setup.measure,
+                k: 10,
+                within: None,
+                stretch: None,
+            };
+            let (found, _) = scan_top_k(&qq, &targets, &spec);
+            let relevant = found
+                .iter()
+                .filter(|m| cross_class(&among[idx[m.target]].label) == class)
+                .count();
+            total += relevant as f64 / 10.0;
+            queries += 1;
+        }
+    }
+    let frames = |keep: &dyn Fn(&Take) -> bool| -> usize {
+        among
+            .iter()
+            .filter(|t| keep(t))
+            .map(|t| t.motion.frame_count())
+            .sum()
+    };
+    Across {
+        p10: total / queries.max(1) as f64,
+        chance: frames(&|t| cross_class(&t.label) == class) as f64
+            / frames(&|_| true).max(1) as f64,
+        queries,
+    }
+}
+
+/// The `body` matrix of a take.
+pub fn body_matrix(t: &Take) -> FeatureMatrix {
+    t.features.body_space.clone()
+}
+
+/// The canonical joints' positions of a take (the alternative to `body`'s bone directions
+/// that docs/design.md 9.11 measured).
+pub fn joint_position_matrix(t: &Take) -> FeatureMatrix {
+    mocapdb::features::body_space::joint_positions(&t.motion)
 }

@@ -656,10 +656,17 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
     let lean = MotionDb::create(&temp("lean")).unwrap();
     assert_eq!(
         lean.config().unwrap().stored_spaces,
-        vec![FeatureSpace::Rotations],
-        "the default stores the default space only"
+        vec![FeatureSpace::Rotations, FeatureSpace::Body],
+        "the default stores the default space and the cross-skeleton one"
     );
+    lean.set_config(&DbConfig {
+        stored_spaces: vec![FeatureSpace::Rotations],
+        ..Default::default()
+    })
+    .unwrap();
     lean.insert_all(&takes).unwrap();
+    let default = MotionDb::create(&temp("default")).unwrap();
+    default.insert_all(&takes).unwrap();
     let full = MotionDb::create(&temp("full")).unwrap();
     full.set_config(&DbConfig {
         stored_spaces: vec![FeatureSpace::Rotations, FeatureSpace::Positions],
@@ -678,6 +685,12 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
     };
     assert_eq!(spaces(&lean), ["rotations"]);
     assert_eq!(spaces(&full), ["rotations", "positions"]);
+    assert_eq!(spaces(&default), ["rotations", "body"]);
+    assert_eq!(
+        lean.load_features("t1").unwrap().unwrap().body_space,
+        default.load_features("t1").unwrap().unwrap().body_space,
+        "body derived on the fly equals body read from the file"
+    );
     assert!(
         std::fs::metadata(temp_path("lean")).unwrap().len()
             < std::fs::metadata(temp_path("full")).unwrap().len()
@@ -707,6 +720,21 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
         let got = run(&lean);
         assert!(!got.is_empty());
         assert_eq!(got, run(&full), "{plan:?}");
+        let body = |db: &MotionDb| {
+            db.search_with(
+                "t0",
+                clip,
+                FeatureSpace::Body,
+                &Default::default(),
+                &Spec::default(),
+                plan,
+            )
+            .unwrap()
+            .matches
+        };
+        let got = body(&default);
+        assert!(!got.is_empty());
+        assert_eq!(got, body(&lean), "body, {plan:?}");
     }
     // A take of another skeleton is skipped by its joint names, before any derivation.
     if let Some(main) = shared_dir("mocap") {
@@ -723,6 +751,15 @@ fn positions_are_stored_only_when_configured_and_answer_the_same_either_way() {
             )
             .unwrap();
         assert_eq!((found.searched, found.skipped), (3, 1));
+        assert_eq!(
+            found.skip_reasons[0].reason,
+            mocapdb::search::SkipReason::OtherSkeleton
+        );
+        assert!(
+            found.skip_summary().contains("use ON body"),
+            "{}",
+            found.skip_summary()
+        );
     }
     for bad in [
         vec![FeatureSpace::Positions],

@@ -137,6 +137,17 @@ proptest! {
                     let name = format!("m{next}");
                     next += 1;
                     let mut m = take(seed % 1000, 3.0 + (seed % 4) as f64, &name);
+                    if seed % 3 == 0 {
+                        // Another frame rate: `body` resamples it, the other spaces skip it.
+                        m = synthetic::generate(&Config {
+                            seconds: 3.0,
+                            fps: 60.0,
+                            seed: seed % 1000,
+                            name: name.clone(),
+                            ..Default::default()
+                        })
+                        .motion;
+                    }
                     if extra {
                         m = with_extra_joint(&m);
                     }
@@ -181,10 +192,14 @@ proptest! {
             for &(qi, start, k) in &queries {
                 let name = &names[qi % names.len()];
                 let frames = db.load(name).unwrap().unwrap().frame_count();
-                let len = [12usize, 24, 40][k as usize % 3].min(frames - 1).max(4);
+                // Long enough for 4 `body` frames at 30 fps from a 60 fps take.
+                let len = [12usize, 24, 40][k as usize % 3].min(frames - 1).max(8);
                 let s = start as usize % (frames - len);
                 let mut req = Request::new(name, FrameRange { start: s, end: s + len });
                 req.spec = spec(k);
+                if start % 3 == 0 {
+                    req.space = mocapdb::FeatureSpace::Body;
+                }
                 if k >= 6 {
                     req.weights = mocapdb::matching::prepare::WeightSpec {
                         only: true,

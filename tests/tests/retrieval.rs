@@ -107,3 +107,49 @@ fn the_default_space_finds_the_synthetic_actions() {
         assert!(*p >= 0.8, "synthetic {class}: P@10 {p:.3}");
     }
 }
+
+/// Cross-skeleton retrieval `ON body` (issue 20's target): 1 s clips of Bandai walks and
+/// runs (dash counts as run) searched among the CMU takes only find CMU walks and runs, and
+/// CMU walk and run clips find Bandai ones: P@10 averaged over the four directions x classes
+/// at least 0.85, each well above its chance level (at least halfway from chance to 1).
+#[test]
+fn body_matches_walks_and_runs_across_skeletons() {
+    let (Some(cmu), Some(bandai)) = (real(cmu_takes), real(bandai_takes)) else {
+        return;
+    };
+    let setup = Setup::defaults(FeatureSpace::Body);
+    let mut sum = 0.0;
+    let mut below = Vec::new();
+    let sets = [
+        (&bandai, &cmu, "Bandai", "CMU"),
+        (&cmu, &bandai, "CMU", "Bandai"),
+    ];
+    for (from, among, fname, aname) in sets {
+        for class in ["walk", "run"] {
+            let a = retrieval::evaluate_across(from, among, class, &setup, &retrieval::body_matrix);
+            eprintln!(
+                "ON body, {fname} {class} clips among {aname}: P@10 {:.3} (chance {:.3}), {} queries",
+                a.p10, a.chance, a.queries
+            );
+            assert!(a.queries > 0, "no {fname} {class} clips");
+            if a.p10 < a.chance + 0.5 * (1.0 - a.chance) {
+                below.push(format!(
+                    "{fname} {class}: P@10 {:.3}, chance {:.3}",
+                    a.p10, a.chance
+                ));
+            }
+            sum += a.p10;
+        }
+    }
+    let mean = sum / 4.0;
+    eprintln!("ON body across skeletons: mean P@10 {mean:.3}");
+    assert!(
+        below.is_empty(),
+        "not well above chance: {}",
+        below.join("; ")
+    );
+    assert!(
+        mean >= 0.85,
+        "mean cross-skeleton P@10 {mean:.3} below 0.85"
+    );
+}

@@ -185,6 +185,12 @@ fn family_in(w: &mocapdb_storage::WriteTxn, id: u32) -> Result<Family> {
 /// The groups of [`DIRECTIONS`] as column indices of `matrix` (a feature space of `motion`):
 /// each group's joints (arms without their hands), velocity columns left out.
 pub fn direction_groups(motion: &Motion, matrix: &FeatureMatrix) -> Vec<Vec<usize>> {
+    if matrix.space() == FeatureSpace::Body {
+        return DIRECTIONS
+            .iter()
+            .map(|&(group, _)| crate::features::body_space::group_columns(matrix, group))
+            .collect();
+    }
     let parts = crate::BodyParts::resolve(motion.skeleton());
     DIRECTIONS
         .iter()

@@ -54,7 +54,8 @@ pub struct Config {
     /// Segment length `m` of the MBR index, in frames.
     pub segment_frames: usize,
     /// The feature spaces stored and indexed with each motion written from now on: the
-    /// default space `rotations`, plus `positions` if asked for. A query on a space a record
+    /// default space `rotations` and the cross-skeleton `body` (new databases), plus
+    /// `positions` if asked for. A query on a space a record
     /// does not store derives it from the motion's curves and bounds it from the series it
     /// builds (see docs/design.md 9.7). Settings stored before this field read as
     /// `rotations` and `positions`, what those builds stored.
@@ -66,7 +67,7 @@ impl Default for Config {
     fn default() -> Config {
         Config {
             segment_frames: crate::matching::segment::DEFAULT_SEGMENT_FRAMES,
-            stored_spaces: vec![FeatureSpace::Rotations],
+            stored_spaces: vec![FeatureSpace::Rotations, FeatureSpace::Body],
         }
     }
 }
@@ -446,7 +447,7 @@ impl MotionDb {
             || repeated
         {
             return Err(Error::InvalidMotion(format!(
-                "stored spaces must be rotations, optionally with positions, each once; got {}",
+                "stored spaces must be rotations, optionally with positions and body, each once; got {}",
                 spaces
                     .iter()
                     .map(|s| s.name())
@@ -927,6 +928,10 @@ pub(crate) fn features_of(
             )
         }
     };
+    let body_space = match take(FeatureSpace::Body, &mut spaces) {
+        Some(b) => b,
+        None => Spatial::compute(motion).body_space,
+    };
     let angles = MotionFeatures::compute_angles(motion);
     let body = BodyFrame {
         pelvis: doc.pelvis,
@@ -939,6 +944,7 @@ pub(crate) fn features_of(
         angles,
         rotations,
         positions,
+        body_space,
     })
 }
 
@@ -961,6 +967,7 @@ pub(crate) fn space_of(
     let derived = Spatial::compute(motion);
     Ok(match space {
         FeatureSpace::Positions => derived.positions,
+        FeatureSpace::Body => derived.body_space,
         _ => derived.rotations,
     })
 }
@@ -1086,7 +1093,7 @@ impl<'a> SpaceView<'a> {
             name,
             r,
             rec,
-            frames: doc.frames,
+            frames: space.frames_of(doc.frames, doc.frame_time),
             space,
             f,
         })

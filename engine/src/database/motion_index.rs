@@ -44,6 +44,7 @@ pub(crate) fn space_byte(s: FeatureSpace) -> u8 {
         FeatureSpace::Angles => 0,
         FeatureSpace::Rotations => 1,
         FeatureSpace::Positions => 2,
+        FeatureSpace::Body => 3,
     }
 }
 

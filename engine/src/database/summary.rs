@@ -2,12 +2,12 @@
 //! name in the catalog's leaves ([`mocapdb_storage::CatalogEntry::summary`]), so planning and
 //! resolving a query read the catalog and no record (docs/design.md 9.10).
 //!
-//! Binary, little-endian, 16 + 24 bytes per stored space (64 for two spaces, well inside the
-//! storage crate's 96):
+//! Binary, little-endian, 16 + 24 bytes per stored space (88 for all three stored spaces,
+//! inside the storage crate's 96):
 //!
 //! ```text
 //! version u8 (1) | spaces u8 | 0 u16 | frames u32 | frame_time f64
-//! per space: space u8 (1 rotations, 2 positions) | flags u8 (1 MBRs, 2 keys in the R-tree)
+//! per space: space u8 (1 rotations, 2 positions, 3 body) | flags u8 (1 MBRs, 2 keys in the R-tree)
 //!            | 0 u16 | family u32 (u32::MAX: none) | values blob u64 | MBR blob u64 (0: none)
 //! ```
 //!
@@ -50,6 +50,7 @@ fn space_id(s: FeatureSpace) -> u8 {
         FeatureSpace::Angles => 0,
         FeatureSpace::Rotations => 1,
         FeatureSpace::Positions => 2,
+        FeatureSpace::Body => 3,
     }
 }
 
@@ -121,6 +122,7 @@ impl Summary {
             let space = match bytes[at] {
                 1 => FeatureSpace::Rotations,
                 2 => FeatureSpace::Positions,
+                3 => FeatureSpace::Body,
                 b => return Err(format!("summary space {b} is not stored")),
             };
             let flags = bytes[at + 1];

@@ -303,6 +303,7 @@ impl MotionDb {
             q::Space::Angles => FeatureSpace::Angles,
             q::Space::Rotations => FeatureSpace::Rotations,
             q::Space::Positions => FeatureSpace::Positions,
+            q::Space::Body => FeatureSpace::Body,
         };
         let band = |w: Option<q::Window>| match w {
             None => Band::default(),
@@ -375,7 +376,9 @@ impl MotionDb {
     }
 
     fn explain(&self, session: &Session, m: &q::Match, analyze: bool) -> Result<Output> {
-        let req = self.request(session, m)?;
+        let asked = self.request(session, m)?;
+        // Estimated in the space's frames (a `body` search runs at 30 fps).
+        let req = self.request_in_space_frames(&asked)?;
         let (plan, chosen_by) = self.choose_plan(&req)?;
         // The estimate is printed for forced plans too: what the planner would have weighed.
         let e = match chosen_by {
@@ -390,7 +393,7 @@ impl MotionDb {
         let lens = crate::matching::lengths(n, req.spec.measure, req.spec.stretch);
         let actual = if analyze {
             let clock = Instant::now();
-            let r = self.run(&req)?;
+            let r = self.run(&asked)?;
             Some((r, clock.elapsed().as_secs_f64() * 1e3))
         } else {
             None
@@ -470,9 +473,16 @@ impl MotionDb {
             lens.start(),
             lens.end()
         );
-        let searched = actual.as_ref().map_or_else(String::new, |(r, _)| {
-            format!("{} searched, {} skipped", r.searched, r.skipped)
-        });
+        let searched = actual
+            .as_ref()
+            .map_or_else(String::new, |(r, _)| match r.skipped {
+                0 => format!("{} searched, 0 skipped", r.searched),
+                n => format!(
+                    "{} searched, {n} skipped ({})",
+                    r.searched,
+                    r.skip_summary()
+                ),
+            });
         let exact = match req.spec.measure {
             crate::matching::Measure::Euclid => "euclid".to_string(),
             crate::matching::Measure::Dtw(b) => format!("dtw (band {})", b.radius(n)),
@@ -760,6 +770,7 @@ fn write_table(m: &Motion, features: Option<q::Space>, path: &Path, format: Tabl
                 q::Space::Angles => FeatureSpace::Angles,
                 q::Space::Rotations => FeatureSpace::Rotations,
                 q::Space::Positions => FeatureSpace::Positions,
+                q::Space::Body => FeatureSpace::Body,
             });
             (
                 x.columns().iter().map(|c| c.name.clone()).collect(),

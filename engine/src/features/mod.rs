@@ -24,6 +24,8 @@
 //! degrees per second for `angles`.
 
 pub mod body_parts;
+pub mod body_space;
+pub mod canonical;
 
 use crate::features::body_parts::BodyParts;
 use crate::model::kinematics::{FrameMajor, Pose, pose_of_frame};
@@ -44,14 +46,18 @@ pub enum FeatureSpace {
     Rotations,
     /// Heading-aligned, height-normalised joint positions.
     Positions,
+    /// The canonical body's joint positions, at [`body_space::BODY_FPS`]: comparable across
+    /// skeletons and frame rates.
+    Body,
 }
 
 impl FeatureSpace {
     /// Every feature space.
-    pub const ALL: [FeatureSpace; 3] = [
+    pub const ALL: [FeatureSpace; 4] = [
         FeatureSpace::Angles,
         FeatureSpace::Rotations,
         FeatureSpace::Positions,
+        FeatureSpace::Body,
     ];
 
     /// Lower-case name as used in queries (`angles`, `rotations`, `positions`).
@@ -60,6 +66,16 @@ impl FeatureSpace {
             FeatureSpace::Angles => "angles",
             FeatureSpace::Rotations => "rotations",
             FeatureSpace::Positions => "positions",
+            FeatureSpace::Body => "body",
+        }
+    }
+
+    /// The frames of a motion of `frames` frames `frame_time` apart in this space: the same
+    /// frames, except in `body`, which is resampled to [`body_space::BODY_FPS`].
+    pub fn frames_of(self, frames: usize, frame_time: f64) -> usize {
+        match self {
+            FeatureSpace::Body => body_space::body_frames(frames, frame_time),
+            _ => frames,
         }
     }
 
@@ -207,6 +223,8 @@ pub struct MotionFeatures {
     pub rotations: FeatureMatrix,
     /// The `positions` space.
     pub positions: FeatureMatrix,
+    /// The `body` space (no columns if the skeleton lacks a canonical joint).
+    pub body_space: FeatureMatrix,
 }
 
 impl MotionFeatures {
@@ -222,6 +240,7 @@ impl MotionFeatures {
         let Spatial {
             rotations,
             positions,
+            body_space,
             body,
         } = Spatial::compute(motion);
         MotionFeatures {
@@ -229,6 +248,7 @@ impl MotionFeatures {
             angles: MotionFeatures::compute_angles(motion),
             rotations,
             positions,
+            body_space,
         }
     }
 }
@@ -239,6 +259,7 @@ impl MotionFeatures {
 pub(crate) struct Spatial {
     pub(crate) rotations: FeatureMatrix,
     pub(crate) positions: FeatureMatrix,
+    pub(crate) body_space: FeatureMatrix,
     pub(crate) body: BodyFrame,
 }
 
@@ -264,8 +285,10 @@ impl Spatial {
         let mut heading: Vec<(f64, f64)> = Vec::with_capacity(frames);
         let rows = FrameMajor::of(motion);
         let mut p = Pose::default();
+        let mut canonical = body_space::BodyPoints::new(skeleton, frames);
         for f in 0..frames {
             pose_of_frame(skeleton, rows.frame(f), &mut p);
+            canonical.push(skeleton, &p);
             for (k, &j) in rot_joints.iter().enumerate() {
                 let m = &p.local[j];
                 let vals = [m[0][0], m[1][0], m[2][0], m[0][1], m[1][1], m[2][1]];
@@ -355,15 +378,18 @@ impl Spatial {
             },
             rotations,
             positions,
+            body_space: canonical.matrix(frames, motion.frame_time()),
         }
     }
 
-    /// The matrix of a storable space (`None` for `angles`, which is never stored).
+    /// The matrix of a storable space (`None` for `angles`, which is never stored, and for
+    /// `body` of a skeleton that lacks a canonical joint).
     pub(crate) fn get(&self, space: FeatureSpace) -> Option<&FeatureMatrix> {
         match space {
             FeatureSpace::Angles => None,
             FeatureSpace::Rotations => Some(&self.rotations),
             FeatureSpace::Positions => Some(&self.positions),
+            FeatureSpace::Body => Some(&self.body_space).filter(|m| !m.columns.is_empty()),
         }
     }
 }
@@ -397,6 +423,7 @@ impl MotionFeatures {
             FeatureSpace::Angles => &self.angles,
             FeatureSpace::Rotations => &self.rotations,
             FeatureSpace::Positions => &self.positions,
+            FeatureSpace::Body => &self.body_space,
         }
     }
 
@@ -406,6 +433,7 @@ impl MotionFeatures {
             FeatureSpace::Angles => self.angles,
             FeatureSpace::Rotations => self.rotations,
             FeatureSpace::Positions => self.positions,
+            FeatureSpace::Body => self.body_space,
         }
     }
 }
@@ -466,17 +494,19 @@ pub fn static_joints(motion: &Motion) -> Vec<bool> {
     (0..skeleton.joint_count())
         .map(|j| {
             let first = skeleton.first_channel(j);
-            (first..first + skeleton.joint(j).channels.len()).all(|c| {
-                let curve = motion.curve(c);
-                let (lo, hi) = curve
-                    .iter()
-                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
-                        (lo.min(v), hi.max(v))
-                    });
-                curve.is_empty() || hi - lo <= 1e-6 * hi.abs().max(lo.abs()).max(1.0)
-            })
+            (first..first + skeleton.joint(j).channels.len()).all(|c| is_static(motion.curve(c)))
         })
         .collect()
+}
+
+/// True if a curve never changes (within float noise of its magnitude).
+fn is_static(curve: &[f32]) -> bool {
+    let (lo, hi) = curve
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    curve.is_empty() || hi - lo <= 1e-6 * hi.abs().max(lo.abs()).max(1.0)
 }
 
 /// The default weight of the `hands` group's columns in `rotations`.
@@ -488,9 +518,24 @@ pub fn static_joints(motion: &Motion) -> Vec<bool> {
 /// costs Bandai 0.04, because a hand's position carries its whole arm's motion.
 pub const ROTATIONS_HAND_WEIGHT: f32 = 0.25;
 
+/// The `body` bones weighted 0 by default: the pelvis to the hips and to `spine1`, and
+/// `spine3` to the collars. They are rigid with the pelvis or chest, so their directions say
+/// where a rig puts those joints more than how the body moves: on the shared data they are
+/// the columns that differ most between rigs for the same walk, and leaving them out keeps
+/// cross-skeleton P@10 (0.943 against 0.940) and within-skeleton P@10 (CMU 0.969, Bandai
+/// 0.815 against 0.805) at least as high (docs/design.md 9.11).
+pub const BODY_RIG_BONES: [usize; 5] = [
+    canonical::joint::LEFT_HIP,
+    canonical::joint::RIGHT_HIP,
+    canonical::joint::SPINE1,
+    canonical::joint::LEFT_COLLAR,
+    canonical::joint::RIGHT_COLLAR,
+];
+
 /// Default matching weights for a feature matrix of `motion`: 0 on the root chain (the pelvis
-/// and above: global position and heading say where, not how, someone moves), 0 on static
-/// joints, 0 on velocity columns and, in `angles`, on position channels;
+/// and above: global position and heading say where, not how, someone moves; in `body`,
+/// [`BODY_RIG_BONES`] instead), 0 on static joints (in `positions` and `body`, on columns
+/// that do not change), 0 on velocity columns and, in `angles`, on position channels;
 /// [`ROTATIONS_HAND_WEIGHT`] on the hands in `rotations`; 1 elsewhere.
 pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
     let root_chain = motion.skeleton().root_chain();
@@ -500,11 +545,27 @@ pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
         FeatureSpace::Rotations => parts.group("hands").unwrap_or(&[]),
         _ => &[],
     };
+    // Positions move with every joint above them: a joint whose own rotations are static
+    // (ACCAD's hands) still moves with its arm, so these spaces look at the column itself.
+    let by_column = matches!(matrix.space(), FeatureSpace::Positions | FeatureSpace::Body);
+    let root_off = matrix.space() != FeatureSpace::Body;
     matrix
         .columns()
         .iter()
-        .map(|c| {
-            let off = root_chain.contains(&c.joint) || stat[c.joint] || c.velocity || !c.rotation;
+        .enumerate()
+        .map(|(i, c)| {
+            let still = if by_column {
+                is_static(matrix.column(i))
+            } else {
+                stat[c.joint]
+            };
+            let rig_bone = matrix.space() == FeatureSpace::Body
+                && canonical::column_joint(&c.name).is_some_and(|j| BODY_RIG_BONES.contains(&j));
+            let off = (root_off && root_chain.contains(&c.joint))
+                || rig_bone
+                || still
+                || c.velocity
+                || !c.rotation;
             if off {
                 0.0
             } else if hands.contains(&c.joint) {

@@ -410,7 +410,11 @@ impl MotionDb {
         };
         crate::database::motion_of(name, &r, &rec, &doc)?;
         let mut out = Vec::new();
-        for space in [FeatureSpace::Rotations, FeatureSpace::Positions] {
+        for space in [
+            FeatureSpace::Rotations,
+            FeatureSpace::Positions,
+            FeatureSpace::Body,
+        ] {
             if let Some((m, s)) = crate::database::stored_space(name, &r, &rec, &doc, space)? {
                 out.push((space, m, s));
             }

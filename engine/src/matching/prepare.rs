@@ -61,7 +61,27 @@ pub fn resolve_weights(
                 .map(|(i, _)| i)
                 .collect()
         };
-        let cols: Vec<usize> = if let Some(g) = parts.group(pattern) {
+        let body = matrix.space() == FeatureSpace::Body;
+        let canonical_cols = |pattern: &str| -> Vec<usize> {
+            matrix
+                .columns()
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| {
+                    !c.velocity
+                        && c.name
+                            .split('.')
+                            .next()
+                            .is_some_and(|j| glob::matches(pattern, j))
+                })
+                .map(|(i, _)| i)
+                .collect()
+        };
+        let cols: Vec<usize> = if body && parts.group(pattern).is_some() {
+            crate::features::body_space::group_columns(matrix, pattern)
+        } else if body && !pattern.contains('.') && !canonical_cols(pattern).is_empty() {
+            canonical_cols(pattern)
+        } else if let Some(g) = parts.group(pattern) {
             joint_cols(g)
         } else if pattern.contains('.') {
             matrix

@@ -20,6 +20,22 @@ pub(crate) struct Listed {
     pub(crate) summary: Option<Summary>,
 }
 
+/// A motion's own frame count and frame time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Timing {
+    /// Frames.
+    pub(crate) frames: usize,
+    /// Seconds per frame.
+    pub(crate) frame_time: f64,
+}
+
+impl Timing {
+    /// Its frames in `space` (see [`FeatureSpace::frames_of`]).
+    pub(crate) fn frames_in(&self, space: FeatureSpace) -> usize {
+        space.frames_of(self.frames, self.frame_time)
+    }
+}
+
 /// Every visible motion of a snapshot, in name order.
 #[derive(Debug)]
 pub(crate) struct Listing {
@@ -68,14 +84,22 @@ impl MotionDb {
         r: &ReadTxn,
         m: &Listed,
         space: FeatureSpace,
-    ) -> Result<(usize, Option<SpaceSummary>)> {
+    ) -> Result<(Timing, Option<SpaceSummary>)> {
         if let Some(s) = &m.summary {
-            return Ok((s.frames, s.space(space).copied()));
+            let t = Timing {
+                frames: s.frames,
+                frame_time: s.frame_time,
+            };
+            return Ok((t, s.space(space).copied()));
         }
         let d = self.decoded_one(r, &m.name, m.record)?;
         let (rec, doc) = (&d.0, &d.1);
+        let t = Timing {
+            frames: doc.frames,
+            frame_time: doc.frame_time,
+        };
         let Some(f) = doc.features.iter().find(|f| f.space == space.name()) else {
-            return Ok((doc.frames, None));
+            return Ok((t, None));
         };
         let blob = |i: usize| {
             rec.blobs
@@ -88,7 +112,7 @@ impl MotionDb {
             None => None,
         };
         Ok((
-            doc.frames,
+            t,
             Some(SpaceSummary {
                 space,
                 family: None,

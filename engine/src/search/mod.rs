@@ -16,6 +16,7 @@ use crate::matching::prepare::{Selection, WeightSpec, query, resolve_weights, se
 use crate::matching::{Match, Query, Spec, Stats, Target};
 use crate::model::motion::{FrameRange, Motion};
 use crate::search::listing::Listing;
+pub use crate::search::targets::SkipReason;
 use crate::search::targets::TargetSet;
 
 /// Which plan runs a search.
@@ -160,8 +161,11 @@ impl Request {
 pub struct Found {
     /// Motion name.
     pub motion: String,
-    /// Half-open frame range `[start, end)`.
+    /// Half-open frame range `[start, end)`, in the motion's own frames (a `body` search
+    /// compares at 30 fps and converts back).
     pub range: FrameRange,
+    /// The motion's seconds per frame (`range` in seconds is `range * frame_time`).
+    pub frame_time: f64,
     /// The measure's distance.
     pub distance: f64,
     /// The score (see [`crate::matching`]).
@@ -184,12 +188,29 @@ pub struct SearchResult {
     pub matches: Vec<Found>,
     /// What the plan did.
     pub stats: Stats,
-    /// Motions in scope skipped because they lack a column the query weights.
+    /// Motions in scope not searched.
     pub skipped: usize,
+    /// Why they were not: each reason with its count and, for other skeletons, how many
+    /// skeletons (families) they were of.
+    pub skip_reasons: Vec<SkipCount>,
     /// Motions searched.
     pub searched: usize,
     /// The plan that ran.
     pub plan: Plan,
+    /// The space compared.
+    pub space: FeatureSpace,
+}
+
+impl SearchResult {
+    /// The skips in words, e.g. "12 of 3 other skeletons: their joints differ; use ON body",
+    /// joined by "; " (empty if nothing was skipped).
+    pub fn skip_summary(&self) -> String {
+        self.skip_reasons
+            .iter()
+            .map(|s| s.describe(self.space))
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
 }
 
 impl MotionDb {
@@ -259,6 +280,8 @@ impl MotionDb {
         let r = std::sync::Arc::new(self.storage().try_begin_read()?);
         let listing = self.listing(&r)?;
         let (motion, clip_matrix, own) = self.clip_motion(&r, &req.clip, req.space)?;
+        no_body_is_an_error(&motion, &clip_matrix)?;
+        let req = &self.in_space_frames(&r, &listing, req, Some(&motion))?;
         let matrix = &clip_matrix;
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
         let q = query(matrix, req.range, &sel)?;
@@ -281,10 +304,11 @@ impl MotionDb {
                 self.clip_motion(&r, &ClipSource::Stored(neg.motion.clone()), req.space)?;
             let x = &x;
             let s = select(x, &resolve_weights(&m, x, &neg.weights)?)?;
+            // The clip's range, already in the space's frames (see `in_space_frames`).
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
         }
-        let set = self.cached_targets(&r, &listing, req, &sels)?;
+        let set = self.cached_targets(&r, &listing, req, &sels, motion.frame_time())?;
         let result = self.run_on(
             &set,
             req,
@@ -311,6 +335,81 @@ impl MotionDb {
         drop(set);
         self.trim_search_cache();
         result
+    }
+
+    /// `req` with its frame ranges in the space's frames: a `body` search runs at
+    /// [`crate::features::body_space::BODY_FPS`], so the clip's range and each EXCLUDE
+    /// clip's are converted from their motions' own frames (after checking them there);
+    /// other spaces' requests are returned as they are. `clip` is the clip's motion when the
+    /// caller has it.
+    pub(crate) fn in_space_frames(
+        &self,
+        r: &mocapdb_storage::ReadTxn,
+        listing: &Listing,
+        req: &Request,
+        clip: Option<&Motion>,
+    ) -> Result<Request> {
+        use crate::features::body_space::to_body_range;
+        if req.space != FeatureSpace::Body {
+            return Ok(req.clone());
+        }
+        let timing_of = |name: &str| -> Result<listing::Timing> {
+            let Ok(i) = listing
+                .motions
+                .binary_search_by(|l| l.name.as_str().cmp(name))
+            else {
+                return Err(Error::UnknownName {
+                    kind: "motion",
+                    name: name.to_string(),
+                    suggestion: crate::features::body_parts::nearest(
+                        name,
+                        self.names().unwrap_or_default(),
+                    ),
+                });
+            };
+            Ok(self.space_summary(r, &listing.motions[i], req.space)?.0)
+        };
+        let convert = |range: FrameRange, t: listing::Timing| -> Result<FrameRange> {
+            let range = FrameRange::new(range.start, range.end, t.frames)?;
+            Ok(to_body_range(
+                range,
+                t.frame_time,
+                t.frames_in(FeatureSpace::Body),
+            ))
+        };
+        let clip_timing = match (clip, &req.clip) {
+            (Some(m), _) => listing::Timing {
+                frames: m.frame_count(),
+                frame_time: m.frame_time(),
+            },
+            (None, ClipSource::External(m)) => listing::Timing {
+                frames: m.frame_count(),
+                frame_time: m.frame_time(),
+            },
+            (None, ClipSource::Stored(name)) => timing_of(name)?,
+        };
+        let mut out = req.clone();
+        out.range = convert(req.range, clip_timing)?;
+        if out.range.len() < 4 {
+            return Err(Error::Request(format!(
+                "a query ON body needs at least 4 frames at 30 fps ({:.2} s); [{}:{}) is {:.2} s",
+                4.0 / crate::features::body_space::BODY_FPS,
+                req.range.start,
+                req.range.end,
+                req.range.len() as f64 * clip_timing.frame_time
+            )));
+        }
+        for c in &mut out.exclude_clips {
+            c.range = convert(c.range, timing_of(&c.motion)?)?;
+        }
+        Ok(out)
+    }
+
+    /// [`MotionDb::in_space_frames`] on a fresh snapshot: what EXPLAIN estimates with.
+    pub fn request_in_space_frames(&self, req: &Request) -> Result<Request> {
+        let r = self.storage().begin_read();
+        let listing = self.listing(&r)?;
+        self.in_space_frames(&r, &listing, req, None)
     }
 
     /// Drops the cached targets once the rows they have built pass the budget
@@ -415,10 +514,15 @@ impl MotionDb {
             .enumerate()
             .map(|(i, m)| Found {
                 motion: owned[m.target].name.clone(),
-                range: FrameRange {
-                    start: m.start,
-                    end: m.start + m.len,
-                },
+                range: own_frames(
+                    req.space,
+                    FrameRange {
+                        start: m.start,
+                        end: m.start + m.len,
+                    },
+                    owned[m.target].timing,
+                ),
+                frame_time: owned[m.target].timing.frame_time,
                 distance: m.distance,
                 score: m.score,
                 cluster: clusters.as_ref().map(|c| (c.cluster[i], c.medoid[i])),
@@ -429,9 +533,11 @@ impl MotionDb {
         Ok(SearchResult {
             matches,
             stats,
-            skipped: set.skipped,
+            skipped: set.skipped.len(),
+            skip_reasons: skip_counts(&set.skipped),
             searched: owned.len(),
             plan,
+            space: req.space,
         })
     }
 
@@ -493,11 +599,19 @@ impl MotionDb {
         listing: &Listing,
         req: &Request,
         sels: &[Selection],
+        clip_frame_time: f64,
     ) -> Result<std::sync::Arc<TargetSet>> {
         if sels.len() > 1 {
-            return Ok(std::sync::Arc::new(self.target_set(r, listing, req, sels)?));
+            return Ok(std::sync::Arc::new(self.target_set(
+                r,
+                listing,
+                req,
+                sels,
+                clip_frame_time,
+            )?));
         }
         let key = CacheKey {
+            frame_time: clip_frame_time.to_bits(),
             txn: r.meta().txn_id,
             space: req.space,
             names: sels[0].names.clone(),
@@ -507,7 +621,7 @@ impl MotionDb {
         if let Some(c) = self.scratch.get::<Cached>(TARGETS).filter(|c| c.key == key) {
             return Ok(c.set.clone());
         }
-        let set = std::sync::Arc::new(self.target_set(r, listing, req, sels)?);
+        let set = std::sync::Arc::new(self.target_set(r, listing, req, sels, clip_frame_time)?);
         self.scratch.put(
             TARGETS,
             std::sync::Arc::new(Cached {
@@ -516,6 +630,85 @@ impl MotionDb {
             }),
         );
         Ok(set)
+    }
+}
+
+/// A reason motions were skipped, how many, and of how many skeletons (for
+/// [`SkipReason::OtherSkeleton`]: the distinct families among them; 0 where unknown).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkipCount {
+    /// Why.
+    pub reason: SkipReason,
+    /// Motions.
+    pub motions: usize,
+    /// Skeletons they are of.
+    pub skeletons: usize,
+}
+
+impl SkipCount {
+    /// The reason and its remedy, as the result line and EXPLAIN print it.
+    pub fn describe(&self, space: FeatureSpace) -> String {
+        let n = self.motions;
+        match self.reason {
+            SkipReason::OtherSkeleton if space == FeatureSpace::Body => {
+                format!("{n} lack the clip's body columns")
+            }
+            SkipReason::OtherSkeleton => {
+                let of = match self.skeletons {
+                    0 | 1 => "another skeleton".to_string(),
+                    k => format!("{k} other skeletons"),
+                };
+                format!("{n} of {of}: their joints differ; use ON body")
+            }
+            SkipReason::NoBody => format!(
+                "{n} whose skeleton lacks canonical joints (see SHOW SKELETONS; MAP JOINT sets them)"
+            ),
+            SkipReason::OtherFrameRate => {
+                format!("{n} at another frame rate; use ON body, which resamples to 30 fps")
+            }
+            SkipReason::Empty => format!("{n} without frames"),
+        }
+    }
+}
+
+/// The skips of a search counted by reason.
+fn skip_counts(skipped: &[targets::Skip]) -> Vec<SkipCount> {
+    let mut by: std::collections::BTreeMap<SkipReason, (usize, std::collections::BTreeSet<u32>)> =
+        Default::default();
+    for s in skipped {
+        let e = by.entry(s.reason).or_default();
+        e.0 += 1;
+        e.1.extend(s.family);
+    }
+    by.into_iter()
+        .map(|(reason, (motions, fams))| SkipCount {
+            reason,
+            motions,
+            skeletons: fams.len(),
+        })
+        .collect()
+}
+
+/// An error naming what a clip's skeleton lacks when its `body` matrix has no columns.
+fn no_body_is_an_error(motion: &Motion, m: &crate::features::FeatureMatrix) -> Result<()> {
+    if m.space() != FeatureSpace::Body || !m.columns().is_empty() {
+        return Ok(());
+    }
+    let map = crate::features::canonical::CanonicalMap::resolve(motion.skeleton());
+    Err(Error::Request(format!(
+        "'{}' has no body space: its skeleton lacks the canonical joints {} (SHOW SKELETONS \
+         lists each skeleton's mapping)",
+        motion.name(),
+        map.missing().join(", ")
+    )))
+}
+
+/// A match's frames in its motion's own frames: `body` searches run at 30 fps.
+fn own_frames(space: FeatureSpace, r: FrameRange, t: listing::Timing) -> FrameRange {
+    if space == FeatureSpace::Body {
+        crate::features::body_space::from_body_range(r, t.frame_time, t.frames)
+    } else {
+        r
     }
 }
 
@@ -534,6 +727,8 @@ struct Cached {
 /// an insert, delete, rename or import invalidates the cache.
 #[derive(Debug, PartialEq)]
 struct CacheKey {
+    /// The clip's frame time (motions at other rates are skipped outside `body`).
+    frame_time: u64,
     txn: u64,
     space: FeatureSpace,
     names: Vec<String>,
@@ -566,18 +761,26 @@ fn part_columns(motion: &Motion, sel: &Selection) -> Vec<(String, Vec<usize>)> {
         "torso",
         "root",
     ];
+    use crate::features::canonical::{canonical_group, column_joint};
     let skeleton = motion.skeleton();
     let parts = crate::BodyParts::resolve(skeleton);
     let mut out: Vec<(String, Vec<usize>)> =
         ORDER.iter().map(|g| (g.to_string(), Vec::new())).collect();
     let mut other = Vec::new();
     for (k, name) in sel.names.iter().enumerate() {
-        let joint = name.split('.').next().and_then(|j| skeleton.find_joint(j));
-        let slot = joint.and_then(|j| {
+        // `body` columns are named by canonical joint, grouped the same on every rig.
+        let slot = if let Some(c) = column_joint(name) {
             ORDER
                 .iter()
-                .position(|g| parts.group(g).is_some_and(|js| js.contains(&j)))
-        });
+                .position(|g| canonical_group(g).is_some_and(|js| js.contains(&c)))
+        } else {
+            let joint = name.split('.').next().and_then(|j| skeleton.find_joint(j));
+            joint.and_then(|j| {
+                ORDER
+                    .iter()
+                    .position(|g| parts.group(g).is_some_and(|js| js.contains(&j)))
+            })
+        };
         match slot {
             Some(i) => out[i].1.push(k),
             None => other.push(k),

@@ -157,7 +157,8 @@ impl MotionDb {
             .iter()
             .filter(|l| req.in_scope(&l.name))
             .map(|l| {
-                let (frames, s) = self.space_summary(r, l, req.space)?;
+                let (t, s) = self.space_summary(r, l, req.space)?;
+                let frames = t.frames_in(req.space);
                 let stored =
                     req.space != FeatureSpace::Angles && s.is_some_and(|s| s.mbrs.is_some());
                 Ok((frames as u64, stored))

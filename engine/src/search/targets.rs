@@ -6,7 +6,7 @@
 
 use crate::database::family::Family;
 use crate::database::summary::SpaceSummary;
-use crate::database::{MotionDb, bad, features_of, motion_of};
+use crate::database::{MotionDb, bad, motion_of, space_of};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
 use crate::matching::distance::Series;
@@ -15,7 +15,7 @@ use crate::matching::prepare::{Selection, series};
 use crate::matching::rows::{ChunkedRows, ColumnValues, Failure, Rows};
 use crate::matching::segment::Segments;
 use crate::search::Request;
-use crate::search::listing::{Listed, Listing};
+use crate::search::listing::{Listed, Listing, Timing};
 use mocapdb_storage::{BlobId, LazyF32, ReadTxn};
 use std::collections::HashMap;
 use std::sync::{Arc, OnceLock};
@@ -165,6 +165,8 @@ pub(crate) struct Candidate {
     pub(crate) keyed: Option<u32>,
     /// Its record's blob (the R-tree's payloads name it).
     pub(crate) record: u64,
+    /// Its own frames and frame time (a `body` search reports matches in them).
+    pub(crate) timing: Timing,
 }
 
 /// Every motion a search compares, with what their data opened so far.
@@ -174,8 +176,8 @@ pub(crate) struct TargetSet {
     pub(crate) txn: Arc<ReadTxn>,
     /// The targets, in name order.
     pub(crate) targets: Vec<Candidate>,
-    /// Motions in scope that lack a column of the query's selection.
-    pub(crate) skipped: usize,
+    /// Motions in scope not searched, and why.
+    pub(crate) skipped: Vec<Skip>,
     /// Where their reads report errors.
     pub(crate) failure: Arc<Failure>,
     /// The families of keyed targets, and for each the selection's columns in it.
@@ -281,6 +283,7 @@ impl MotionDb {
         listing: &Listing,
         req: &Request,
         sels: &[Selection],
+        clip_frame_time: f64,
     ) -> Result<TargetSet> {
         use rayon::prelude::*;
         let m = self.config()?.segment_frames;
@@ -294,7 +297,7 @@ impl MotionDb {
         let mut by_family: HashMap<u32, (Arc<Family>, Resolved)> = HashMap::new();
         let mut spaces = Vec::with_capacity(in_scope.len());
         for l in &in_scope {
-            let (frames, s) = self.space_summary(r, l, req.space)?;
+            let (t, s) = self.space_summary(r, l, req.space)?;
             if let Some(f) = s.and_then(|s| s.family)
                 && !by_family.contains_key(&f)
             {
@@ -303,12 +306,12 @@ impl MotionDb {
                 let resolved = sels.iter().map(|sel| find_all(&cols, &sel.names)).collect();
                 by_family.insert(f, (family, resolved));
             }
-            spaces.push((frames, s));
+            spaces.push((t, s));
         }
-        let built: Vec<Option<Candidate>> = in_scope
+        let built: Vec<Built> = in_scope
             .par_iter()
             .zip(&spaces)
-            .map(|(l, (frames, s))| {
+            .map(|(l, (t, s))| {
                 let ctx = Build {
                     db: self,
                     r,
@@ -316,18 +319,25 @@ impl MotionDb {
                     space: req.space,
                     m,
                     failure: &failure,
+                    clip_frame_time,
                 };
                 match s {
-                    Some(s) => ctx.stored(l, *frames, s, &by_family),
+                    Some(s) => ctx.stored(l, *t, s, &by_family),
                     None => ctx.derived(l),
                 }
             })
             .collect::<Result<_>>()?;
-        let skipped = built.iter().filter(|t| t.is_none()).count();
-        let targets: Vec<Candidate> = built.into_iter().flatten().collect();
+        let mut targets = Vec::with_capacity(built.len());
+        let mut skipped = Vec::new();
+        for b in built {
+            match b {
+                Ok(c) => targets.push(c),
+                Err(skip) => skipped.push(skip),
+            }
+        }
         if let Some(scope) = &req.scope
             && targets.is_empty()
-            && skipped == 0
+            && skipped.is_empty()
         {
             return Err(Error::UnknownName {
                 kind: "motion or glob",
@@ -369,28 +379,78 @@ struct Build<'a> {
     space: FeatureSpace,
     m: usize,
     failure: &'a Arc<Failure>,
+    /// The query clip's frame time: spaces other than `body` compare frame by frame, so a
+    /// motion at another rate is skipped.
+    clip_frame_time: f64,
+}
+
+/// A target, or why a motion in scope is not one.
+type Built = std::result::Result<Candidate, Skip>;
+
+/// Why a motion in scope is not searched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum SkipReason {
+    /// It lacks a column the query compares: another skeleton (its joints differ).
+    OtherSkeleton,
+    /// Its skeleton lacks a canonical joint, so it has no `body` space.
+    NoBody,
+    /// Its frame rate differs from the clip's (only `body` resamples).
+    OtherFrameRate,
+    /// It has no frames.
+    Empty,
+}
+
+/// One motion skipped by a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Skip {
+    /// Why.
+    pub reason: SkipReason,
+    /// Its family in the searched space, where it has one (to count other skeletons).
+    pub family: Option<u32>,
+}
+
+impl Skip {
+    fn of(reason: SkipReason) -> Skip {
+        Skip {
+            reason,
+            family: None,
+        }
+    }
 }
 
 impl Build<'_> {
+    /// A skip if the motion is at another frame rate than the clip and the space does not
+    /// resample (rates within 1% are the same: files round their frame times).
+    fn other_rate(&self, t: &Timing) -> Option<Skip> {
+        let ratio = t.frame_time / self.clip_frame_time;
+        (self.space != FeatureSpace::Body && (ratio - 1.0).abs() > 0.01)
+            .then(|| Skip::of(SkipReason::OtherFrameRate))
+    }
+
     /// A motion whose record stores the space: nothing read but its columns' names (from
     /// its family, or its own record for one written before families).
     fn stored(
         &self,
         l: &Listed,
-        frames: usize,
+        timing: Timing,
         s: &SpaceSummary,
         by_family: &HashMap<u32, (Arc<Family>, Resolved)>,
-    ) -> Result<Option<Candidate>> {
+    ) -> Result<Built> {
+        let frames = timing.frames_in(self.space);
         if frames == 0 {
             // Stored by a version that accepted empty motions: no window, nothing to read.
-            return Ok(None);
+            return Ok(Err(Skip::of(SkipReason::Empty)));
         }
+        let other = Err(Skip {
+            reason: SkipReason::OtherSkeleton,
+            family: s.family,
+        });
         let (width, resolved): (usize, Resolved) = match s.family.and_then(|f| by_family.get(&f)) {
             Some((family, res)) => (family.columns.len(), res.clone()),
             None => {
                 let d = self.db.decoded_one(self.r, &l.name, l.record)?;
                 let Some(f) = d.1.features.iter().find(|f| f.space == self.space.name()) else {
-                    return Ok(None);
+                    return Ok(other);
                 };
                 let cols: Vec<&str> = f.columns.iter().map(|c| c.name.as_str()).collect();
                 let res = self
@@ -402,8 +462,11 @@ impl Build<'_> {
             }
         };
         let Some(Some(main)) = resolved.first() else {
-            return Ok(None);
+            return Ok(other);
         };
+        if let Some(skip) = self.other_rate(&timing) {
+            return Ok(Err(skip));
+        }
         let len = width
             .checked_mul(frames)
             .ok_or_else(|| bad(&l.name, "features do not fit in memory".into()))?;
@@ -457,7 +520,7 @@ impl Build<'_> {
             .zip(&self.sels[1..])
             .map(|(c, sel)| c.as_ref().and_then(|c| lazy(c, sel)))
             .collect();
-        Ok(Some(Candidate {
+        Ok(Ok(Candidate {
             name: l.name.clone(),
             rows: main_rows,
             extra,
@@ -465,28 +528,46 @@ impl Build<'_> {
             extra_mbrs,
             keyed: if s.keyed { s.family } else { None },
             record: l.record.blob,
+            timing,
         }))
     }
 
     /// A motion whose record lacks the space (`angles`, or a space the database does not
     /// store): derived from its curves now, unless a selected column names a joint its
-    /// skeleton lacks (another skeleton: skipped without running forward kinematics).
-    fn derived(&self, l: &Listed) -> Result<Option<Candidate>> {
+    /// skeleton lacks (another skeleton: skipped without running forward kinematics) or, for
+    /// `body`, its skeleton lacks a canonical joint.
+    fn derived(&self, l: &Listed) -> Result<Built> {
         let d = self.db.decoded_one(self.r, &l.name, l.record)?;
         let (rec, doc) = (&d.0, &d.1);
-        if !self.sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
-            return Ok(None);
+        let other = Err(Skip::of(SkipReason::OtherSkeleton));
+        let body = self.space == FeatureSpace::Body;
+        if !body && !self.sels[0].names.iter().all(|n| doc.has_joint_of(n)) {
+            return Ok(other);
+        }
+        let timing = Timing {
+            frames: doc.frames,
+            frame_time: doc.frame_time,
+        };
+        if let Some(skip) = self.other_rate(&timing) {
+            return Ok(Err(skip));
         }
         let motion = motion_of(&l.name, self.r, rec, doc)?;
-        let matrix = features_of(&l.name, self.r, rec, doc, &motion)?.take(self.space);
+        if body
+            && crate::features::canonical::CanonicalMap::resolve(motion.skeleton())
+                .complete()
+                .is_none()
+        {
+            return Ok(Err(Skip::of(SkipReason::NoBody)));
+        }
+        let matrix = space_of(&l.name, self.r, rec, doc, &motion, self.space)?;
         let Some(main) = series(&matrix, &self.sels[0]) else {
-            return Ok(None);
+            return Ok(other);
         };
         let extra = self.sels[1..]
             .iter()
             .map(|s| series(&matrix, s).map(CandidateRows::Whole))
             .collect();
-        Ok(Some(Candidate {
+        Ok(Ok(Candidate {
             name: l.name.clone(),
             rows: CandidateRows::Whole(main),
             extra,
@@ -494,6 +575,7 @@ impl Build<'_> {
             extra_mbrs: Vec::new(),
             keyed: None,
             record: l.record.blob,
+            timing,
         }))
     }
 }

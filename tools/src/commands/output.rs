@@ -64,6 +64,8 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 "motion": m.motion,
                 "start": m.range.start,
                 "end": m.range.end,
+                "start_s": m.range.start as f64 * m.frame_time,
+                "end_s": m.range.end as f64 * m.frame_time,
                 "length": m.range.len(),
                 "distance": m.distance,
                 "score": m.score,
@@ -76,6 +78,12 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 "plan": plan_name(r.plan),
                 "motions": r.searched,
                 "skipped": r.skipped,
+                "skip_reasons": r.skip_reasons.iter().map(|s| json!({
+                    "reason": format!("{:?}", s.reason),
+                    "motions": s.motions,
+                    "skeletons": s.skeletons,
+                    "text": s.describe(r.space),
+                })).collect::<Vec<_>>(),
                 "candidates": r.stats.candidates,
                 "lower_bounds": r.stats.lower_bounds,
                 "exact": r.stats.exact,
@@ -106,11 +114,14 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             s.trim_end().to_string()
         }
         (Output::Matches { set, result: r }, Format::Table) => {
+            let skipped = match r.skipped {
+                0 => "0 skipped".to_string(),
+                n => format!("{n} skipped: {}", r.skip_summary()),
+            };
             let mut s = format!(
-                "${set}: {} match(es) from {} motion(s) ({} skipped), plan {}, {:.2}% of {} windows pruned\n",
+                "${set}: {} match(es) from {} motion(s) ({skipped}), plan {}, {:.2}% of {} windows pruned\n",
                 r.matches.len(),
                 r.searched,
-                r.skipped,
                 plan_name(r.plan),
                 r.stats.pruned() * 100.0,
                 r.stats.candidates

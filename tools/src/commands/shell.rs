@@ -54,6 +54,7 @@ impl Completion {
                 "angles",
                 "rotations",
                 "positions",
+                "body",
                 "euclid",
                 "dtw",
                 "lcss",
