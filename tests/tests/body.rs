@@ -176,3 +176,245 @@ fn a_rig_without_a_body_is_skipped_with_its_reason() {
         .to_string();
     assert!(e.contains("canonical"), "{e}");
 }
+
+/// Storing `body` adds at most 20% to a database's bytes per frame (issue 20's budget) on the
+/// shared BVH library as a whole and on its 120 fps CMU takes (whose body rows are a quarter
+/// of their frames). The 30 fps Bandai takes alone (one body row per frame, 253 frames a
+/// take, so per-motion page overhead weighs) are printed and held to 25%.
+#[test]
+fn storing_body_costs_at_most_a_fifth_more_bytes_per_frame() {
+    use mocapdb::database::Config;
+    let Some(mocap) = mocapdb_tests::shared_dir("mocap") else {
+        return;
+    };
+    for set in ["bvh/cmu-daz-przestr", "bvh/bandai-namco-ds1", "bvh"] {
+        let files = mocapdb_tests::files_with_ext(&mocap.join(set), "bvh");
+        let motions: Vec<Motion> = files
+            .iter()
+            .map(|f| {
+                mocapdb::formats::read_bvh(f, Default::default())
+                    .unwrap()
+                    .motion
+            })
+            .collect();
+        let frames: usize = motions.iter().map(Motion::frame_count).sum();
+        let size = |spaces: Vec<FeatureSpace>, tag: &str| -> u64 {
+            let dir = std::env::temp_dir()
+                .join(format!("mocapdb-body-size-{}-{tag}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join("db.mocapdb");
+            let db = MotionDb::create(&path).unwrap();
+            db.set_config(&Config {
+                stored_spaces: spaces,
+                ..Default::default()
+            })
+            .unwrap();
+            db.insert_all(&motions).unwrap();
+            drop(db);
+            let bytes = std::fs::metadata(&path).unwrap().len();
+            let _ = std::fs::remove_dir_all(&dir);
+            bytes
+        };
+        let without = size(vec![FeatureSpace::Rotations], "rot");
+        let with = size(vec![FeatureSpace::Rotations, FeatureSpace::Body], "body");
+        let ratio = with as f64 / without as f64;
+        eprintln!(
+            "{set}: {frames} frames, {:.0} bytes/frame with rotations, {:.0} with body too: +{:.1}%",
+            without as f64 / frames as f64,
+            with as f64 / frames as f64,
+            (ratio - 1.0) * 100.0
+        );
+        let budget = if set.contains("bandai") { 1.25 } else { 1.20 };
+        assert!(
+            ratio <= budget,
+            "{set}: body adds {:.1}%",
+            (ratio - 1.0) * 100.0
+        );
+    }
+}
+
+#[test]
+fn an_exclude_clip_of_another_skeleton_is_an_error_except_on_body() {
+    let g = generated(30.0, "g");
+    let db = MotionDb::in_memory().unwrap();
+    db.insert(&g.motion).unwrap();
+    db.insert(&renamed(&g.motion, "other")).unwrap();
+    let statement = |space: &str| {
+        format!("MATCH \"g\"[100:160] ON {space} EXCLUDE \"other\"[0:60] WITHIN 0.5 LIMIT 3")
+    };
+    let e = db
+        .execute_text(&statement("rotations"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("another skeleton") && e.contains("ON body"),
+        "{e}"
+    );
+    let out = db.execute_text(&statement("body")).unwrap();
+    assert_eq!(out.len(), 1);
+}
+
+/// `m` in Bandai's naming convention (`UpperArm_L` for `LeftArm`, ...): another skeleton to
+/// every name-based space and to the edits' channel names, the same body to `body`.
+fn bandai_named(m: &Motion, name: &str) -> Motion {
+    let rename = |n: &str| -> String {
+        let table = [
+            ("LeftUpLeg", "UpperLeg_L"),
+            ("LeftLeg", "LowerLeg_L"),
+            ("LeftFoot", "Foot_L"),
+            ("LeftToeBase", "Toes_L"),
+            ("RightUpLeg", "UpperLeg_R"),
+            ("RightLeg", "LowerLeg_R"),
+            ("RightFoot", "Foot_R"),
+            ("RightToeBase", "Toes_R"),
+            ("Spine1", "Chest"),
+            ("LeftShoulder", "Shoulder_L"),
+            ("LeftArm", "UpperArm_L"),
+            ("LeftForeArm", "LowerArm_L"),
+            ("LeftHand", "Hand_L"),
+            ("RightShoulder", "Shoulder_R"),
+            ("RightArm", "UpperArm_R"),
+            ("RightForeArm", "LowerArm_R"),
+            ("RightHand", "Hand_R"),
+        ];
+        table
+            .iter()
+            .find(|(a, _)| *a == n)
+            .map_or_else(|| format!("rig:{n}"), |(_, b)| b.to_string())
+    };
+    let joints: Vec<Joint> = m
+        .skeleton()
+        .joints()
+        .iter()
+        .map(|j| Joint {
+            name: rename(&j.name),
+            ..j.clone()
+        })
+        .collect();
+    let s = Skeleton::new(joints).unwrap();
+    Motion::new(
+        name,
+        s,
+        m.frame_time(),
+        m.frame_count(),
+        m.curves().to_vec(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn edits_replicate_across_skeletons_through_the_canonical_body() {
+    let g = generated(30.0, "g");
+    let db = MotionDb::in_memory().unwrap();
+    db.insert(&g.motion).unwrap();
+    let other = bandai_named(&g.motion, "other");
+    db.insert(&other).unwrap();
+    let before = db.load("other").unwrap().unwrap();
+    // A channel edit on the query's LeftArm lands on the match's UpperArm_L, the same
+    // canonical joint (left_shoulder); the match is the query's own frames, so the two agree.
+    db.execute_text(
+        "MATCH \"g\"[100:160] ON body IN \"other\" LIMIT 1; EDIT \"g\"[100:160] SET displace(\"LeftArm.Zrotation\", keys = (130: 20)), smooth(legs, sigma = 2) REPLICATE TO $1",
+    )
+    .unwrap();
+    let (g2, o2) = (
+        db.load("g").unwrap().unwrap(),
+        db.load("other").unwrap().unwrap(),
+    );
+    let gc = g2.skeleton().find_channel("LeftArm.Zrotation").unwrap();
+    let oc = o2.skeleton().find_channel("UpperArm_L.Zrotation").unwrap();
+    let oc_before = before
+        .skeleton()
+        .find_channel("UpperArm_L.Zrotation")
+        .unwrap();
+    assert!(
+        (o2.value(130, oc) - before.value(130, oc_before) - 20.0).abs() < 1e-3,
+        "the displacement reached the match"
+    );
+    // Inside the match's fade (its first and last 7 frames blend into the untouched ones).
+    for t in 108..152 {
+        assert!(
+            (g2.value(t, gc) - o2.value(t, oc)).abs() < 1e-3,
+            "frame {t}"
+        );
+    }
+    // Legs were smoothed on the match's own legs.
+    let knee = o2.skeleton().find_channel("LowerLeg_L.Xrotation").unwrap();
+    let gknee = g2.skeleton().find_channel("LeftLeg.Xrotation").unwrap();
+    assert!((o2.value(120, knee) - g2.value(120, gknee)).abs() < 1e-3);
+    db.execute_text("UNDO").unwrap();
+    assert_eq!(
+        db.load("other").unwrap().unwrap().curves(),
+        before.curves(),
+        "UNDO is bit-exact"
+    );
+    // A joint the canonical body does not have cannot be carried: a clear refusal.
+    let e = db
+        .execute_text(
+            "MATCH \"g\"[100:160] ON body IN \"other\" LIMIT 1; EDIT \"g\"[100:160] SET displace(\"LHipJoint.Zrotation\", keys = (130: 5)) REPLICATE TO $1",
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not a joint of the canonical body"), "{e}");
+    assert_eq!(db.load("other").unwrap().unwrap().curves(), before.curves());
+}
+
+#[test]
+fn a_30_fps_edit_replicates_onto_its_120_fps_match() {
+    let g30 = generated(30.0, "g30");
+    let g120 = generated(120.0, "g120");
+    let db = MotionDb::in_memory().unwrap();
+    db.insert(&g30.motion).unwrap();
+    db.insert(&g120.motion).unwrap();
+    db.execute_text(
+        "MATCH \"g30\"[90:150] ON body IN \"g120\" LIMIT 1; EDIT \"g30\"[90:150] SET displace(\"LeftArm.Zrotation\", keys = (120: 30)) REPLICATE TO $1",
+    )
+    .unwrap();
+    let before = g120.motion.clone();
+    let after = db.load("g120").unwrap().unwrap();
+    let c = after.skeleton().find_channel("LeftArm.Zrotation").unwrap();
+    // The displacement peaks near 4 s (frame 120 at 30 fps is frame 480 at 120 fps).
+    let peak = (0..after.frame_count())
+        .max_by(|&a, &b| {
+            let d = |t: usize| (after.value(t, c) - before.value(t, c)).abs();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    assert!((peak as i64 - 480).abs() <= 8, "peak at frame {peak}");
+    let d = after.value(peak, c) - before.value(peak, c);
+    assert!((d - 30.0).abs() < 3.0, "peak displacement {d}");
+}
+
+/// `positions` weighs a joint by its own position columns: ACCAD's hands have static
+/// rotation channels but move with the arms, and keep their default weight.
+#[test]
+fn positions_keep_joints_whose_rotations_are_static_but_which_move() {
+    let Some(holdout) = mocapdb_tests::shared_dir("mocap-holdout") else {
+        return;
+    };
+    let file = holdout.join("accad-possumwood/Male2_Extended_1.bvh");
+    let m = mocapdb::formats::read_bvh(&file, Default::default())
+        .unwrap()
+        .motion;
+    let hand = m.skeleton().find_joint("LeftHand").unwrap();
+    assert!(
+        mocapdb::features::static_joints(&m)[hand],
+        "ACCAD's LeftHand rotations are static"
+    );
+    let f = mocapdb::MotionFeatures::compute(&m);
+    for space in [FeatureSpace::Positions, FeatureSpace::Body] {
+        let x = f.get(space);
+        let w = mocapdb::default_weights(&m, x);
+        let weighted: Vec<&str> = x
+            .columns()
+            .iter()
+            .zip(&w)
+            .filter(|(c, w)| c.joint == hand && **w > 0.0)
+            .map(|(c, _)| c.name.as_str())
+            .collect();
+        assert!(
+            !weighted.is_empty(),
+            "{space}: the hand's columns lost their weight"
+        );
+    }
+}

@@ -104,7 +104,7 @@ pub fn replicate(
             let query = clip_series(motions, &clips[0], align, None)?;
             for k in 1..clips.len() {
                 if paths[k].is_none() {
-                    paths[k] = Some(path_to(motions, &query, &clips[k], align)?);
+                    paths[k] = Some(path_to(motions, &query, &clips[0], &clips[k], align)?);
                 }
             }
         }
@@ -124,7 +124,11 @@ pub fn replicate(
             let s = targets[k - 1].strength;
             let path = paths[k].as_deref();
             let out = match step.op.kind() {
-                Kind::Filter => apply_within(m, range, step, s, budget[k])?,
+                // A match of another skeleton (found `ON body`): the step's named joints and
+                // channels are carried over through the canonical body.
+                Kind::Filter => {
+                    apply_within(m, range, &carry_step(&before, m, step)?, s, budget[k])?
+                }
                 Kind::Displacement => {
                     let (path, now) = (path.unwrap_or(&[]), get(motions, &clips[0].0)?);
                     (
@@ -202,7 +206,7 @@ pub fn alignment_path(
     align: &Alignment,
 ) -> Result<Vec<(usize, usize)>> {
     let q = clip_series(motions, query, align, None)?;
-    path_to(motions, &q, target, align)
+    path_to(motions, &q, query, target, align)
 }
 
 /// A clip's scaled feature series under `align` (the query's own selection if `sel` is
@@ -225,14 +229,158 @@ fn clip_series(
     Ok((s, sel))
 }
 
-/// The path from the query's series to a target clip.
+/// The path from the query's series to a target clip, in the clips' own frames (`body`
+/// aligns at 30 fps; its path is carried back to each clip's rate).
 fn path_to(
+    motions: &BTreeMap<String, Motion>,
+    q: &(Series, Selection),
+    query: &(String, FrameRange),
+    target: &(String, FrameRange),
+    align: &Alignment,
+) -> Result<Vec<(usize, usize)>> {
+    let path = series_path(motions, q, target, align)?;
+    if align.space != FeatureSpace::Body {
+        return Ok(path);
+    }
+    let own = |c: &(String, FrameRange)| -> Result<(usize, f64)> {
+        Ok((c.1.len(), get(motions, &c.0)?.frame_time()))
+    };
+    Ok(own_frame_path(&path, own(query)?, own(target)?))
+}
+
+/// A path between two clips' `body` rows (30 fps) as a path between their own frames: each
+/// frame of either clip is paired with the mean frame of the other that its nearest body
+/// row is paired with, so every frame of both appears (what [`remap`] and [`compose`] need).
+pub fn own_frame_path(
+    path: &[(usize, usize)],
+    (nq, ftq): (usize, f64),
+    (nt, ftt): (usize, f64),
+) -> Vec<(usize, usize)> {
+    use crate::features::body_space::BODY_FPS;
+    let (bq, bt) = path
+        .iter()
+        .fold((0, 0), |(a, b), &(i, j)| (a.max(i + 1), b.max(j + 1)));
+    if path.is_empty() || nq == 0 || nt == 0 {
+        return Vec::new();
+    }
+    // The mean partner of each body row of one side.
+    let partners = |len: usize, key: fn(&(usize, usize)) -> (usize, usize)| -> Vec<f64> {
+        let mut sum = vec![0.0; len];
+        let mut count = vec![0usize; len];
+        for p in path {
+            let (k, v) = key(p);
+            sum[k] += v as f64;
+            count[k] += 1;
+        }
+        sum.iter()
+            .zip(&count)
+            .map(|(s, &c)| s / c.max(1) as f64)
+            .collect()
+    };
+    let of_q = partners(bq, |p| (p.0, p.1));
+    let of_t = partners(bt, |p| (p.1, p.0));
+    let row = |f: usize, ft: f64, rows: usize| {
+        ((f as f64 * ft * BODY_FPS).round() as usize).min(rows - 1)
+    };
+    let frame = |r: f64, ft: f64, len: usize| ((r / BODY_FPS / ft).round() as usize).min(len - 1);
+    let mut out: Vec<(usize, usize)> = (0..nq)
+        .map(|a| (a, frame(of_q[row(a, ftq, bq)], ftt, nt)))
+        .chain((0..nt).map(|b| (frame(of_t[row(b, ftt, bt)], ftq, nq), b)))
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// A step as it applies to `target`: unchanged for the query's own skeleton and for group
+/// names (which every rig resolves itself); on another skeleton each named joint or channel
+/// becomes the target's joint of the same canonical role, with the same channel kind.
+fn carry_step(query: &Motion, target: &Motion, step: &Step) -> Result<Step> {
+    use crate::features::body_parts::GROUP_NAMES;
+    let same = query.skeleton().joints().iter().map(|j| &j.name).eq(target
+        .skeleton()
+        .joints()
+        .iter()
+        .map(|j| &j.name));
+    if same || step.targets.is_empty() {
+        return Ok(step.clone());
+    }
+    let mut targets = Vec::new();
+    for t in &step.targets {
+        if GROUP_NAMES.iter().any(|g| g.eq_ignore_ascii_case(t)) {
+            targets.push(t.clone());
+            continue;
+        }
+        for c in channels(query, std::slice::from_ref(t))? {
+            let tc = carry_channel(query, target, c)?;
+            targets.push(target.skeleton().channel_name(tc));
+        }
+    }
+    Ok(Step {
+        op: step.op.clone(),
+        targets,
+    })
+}
+
+/// The channel of `target` that `query`'s channel `c` corresponds to: the same name on the
+/// same skeleton, else the channel of the same kind (axis) on the joint of the same
+/// canonical role. The axis is carried by name: rigs whose joints share axis conventions
+/// (the BVH rigs of the shared data) move alike; an error if the target lacks the joint or
+/// the channel.
+fn carry_channel(query: &Motion, target: &Motion, c: usize) -> Result<usize> {
+    use crate::features::canonical::{CANONICAL_JOINTS, CanonicalMap, Slot};
+    let (qs, ts) = (query.skeleton(), target.skeleton());
+    let name = qs.channel_name(c);
+    if let Some(k) = (0..ts.channel_count()).find(|&k| ts.channel_name(k) == name) {
+        return Ok(k);
+    }
+    let ch = qs.channels()[c];
+    let qmap = CanonicalMap::resolve(qs);
+    let role = (0..CANONICAL_JOINTS.len()).find(|&r| qmap.slot(r) == Some(Slot::Joint(ch.joint)));
+    let Some(role) = role else {
+        return Err(Error::Edit(format!(
+            "cannot carry {name} to '{}' (another skeleton): {} is not a joint of the \
+             canonical body; edit a group (legs, left_arm, ...) instead",
+            target.name(),
+            qs.joint(ch.joint).name
+        )));
+    };
+    let Some(Slot::Joint(tj)) = CanonicalMap::resolve(ts).slot(role) else {
+        return Err(Error::Edit(format!(
+            "cannot carry {name} to '{}': its skeleton has no joint for {}",
+            target.name(),
+            CANONICAL_JOINTS[role]
+        )));
+    };
+    let first = ts.first_channel(tj);
+    ts.joint(tj)
+        .channels
+        .iter()
+        .position(|&k| k == ch.kind)
+        .map(|i| first + i)
+        .ok_or_else(|| {
+            Error::Edit(format!(
+                "cannot carry {name} to '{}': its {} ({}) has no {} channel",
+                target.name(),
+                CANONICAL_JOINTS[role],
+                ts.joint(tj).name,
+                ch.kind.bvh_name()
+            ))
+        })
+}
+
+/// The DTW path between the query's series and a target clip's, in the space's rows.
+fn series_path(
     motions: &BTreeMap<String, Motion>,
     (qs, sel): &(Series, Selection),
     target: &(String, FrameRange),
     align: &Alignment,
 ) -> Result<Vec<(usize, usize)>> {
-    let (n, l) = (qs.frames(), target.1.len());
+    // Rows, not frames: a `body` clip's rows are at 30 fps.
+    let rows = align
+        .space
+        .frames_of(target.1.len(), get(motions, &target.0)?.frame_time());
+    let (n, l) = (qs.frames(), rows);
     if n.saturating_mul(l) > super::blend::MAX_ALIGNMENT_CELLS {
         return Err(Error::Edit(format!(
             "aligning the {n}-frame clip with the {l}-frame match in '{}' would take {} DTW \
@@ -270,13 +418,10 @@ fn displaced(
     let frames = m.frame_count();
     let mut curves = m.curves().to_vec();
     for c in channels(before, &step.targets)? {
-        let name = before.skeleton().channel_name(c);
         let d: Vec<f64> = (q_range.start..q_range.end)
             .map(|t| f64::from(after.value(t, c)) - f64::from(before.value(t, c)))
             .collect();
-        let mc = (0..m.skeleton().channel_count())
-            .find(|&k| m.skeleton().channel_name(k) == name)
-            .ok_or_else(|| Error::Edit(format!("match '{}' has no channel {name}", m.name())))?;
+        let mc = carry_channel(before, m, c)?;
         let dm = remap(path, &d, range.len());
         let dst = &mut curves[mc * frames + range.start..mc * frames + range.end];
         let len = range.len();

@@ -4,7 +4,8 @@
 //! Per frame, each canonical joint but the pelvis gives the unit vector from its canonical
 //! parent (SMPL's tree: hips and `spine1` hang from the pelvis, collars from `spine3`, ...)
 //! to itself, in the body's heading-aligned frame (turned about the vertical so the
-//! canonical hips' left-right axis lies along +X). Columns `<joint>.dx .dy .dz`: `left_knee.dx`
+//! canonical hips' left-right axis lies along +X). Columns `<joint>.dx .dy .dz` for the 16
+//! joints of [`BONES`] (48 columns; [`RIG_BONES`] says why five are left out): `left_knee.dx`
 //! is the thigh's direction. Directions do not depend on bone lengths, units, the actor's
 //! height or where the floor is, and only weakly on where a rig puts a joint along its
 //! bone; on the shared data they beat joint positions (heading-aligned, scaled by body size,
@@ -128,7 +129,9 @@ impl BodyPoints {
             };
         };
         let values = own(self);
-        let columns: Vec<FeatureColumn> = (1..22)
+        let columns: Vec<FeatureColumn> = BONES
+            .iter()
+            .copied()
             .flat_map(|c| suffixes.map(|s| (c, s)))
             .map(|(c, s)| FeatureColumn {
                 name: format!("{}.{s}", CANONICAL_JOINTS[c]),
@@ -220,10 +223,10 @@ impl BodyPoints {
                 None
             })
             .collect();
-        let mut out = vec![0.0f32; 21 * 3 * frames];
+        let mut out = vec![0.0f32; BONES.len() * 3 * frames];
         for f in 0..frames {
             let (c, s) = self.heading(f);
-            for j in 1..22 {
+            for (k, &j) in BONES.iter().enumerate() {
                 let Some(p) = from[j] else {
                     continue;
                 };
@@ -233,7 +236,7 @@ impl BodyPoints {
                 let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 if len > 0.0 {
                     for (i, x) in v.iter().enumerate() {
-                        out[((j - 1) * 3 + i) * frames + f] = (x / len) as f32;
+                        out[(k * 3 + i) * frames + f] = (x / len) as f32;
                     }
                 }
             }
@@ -256,22 +259,56 @@ impl BodyPoints {
                 .collect(),
         );
         let floor = if floor.is_finite() { floor } else { 0.0 };
-        let mut out = vec![0.0f32; 21 * 3 * frames];
+        let mut out = vec![0.0f32; BONES.len() * 3 * frames];
         for f in 0..frames {
             let centre = self.pt(f, joint::PELVIS);
             let (c, s) = self.heading(f);
-            for j in 1..22 {
+            for (k, &j) in BONES.iter().enumerate() {
                 let q = self.pt(f, j);
                 let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
                 let v = [c * dx + s * dz, q[1] - floor, -s * dx + c * dz];
                 for (i, x) in v.iter().enumerate() {
-                    out[((j - 1) * 3 + i) * frames + f] = (x / size) as f32;
+                    out[(k * 3 + i) * frames + f] = (x / size) as f32;
                 }
             }
         }
         out
     }
 }
+
+/// The canonical joints whose bones (from their canonical parents) are `body`'s columns: every
+/// one but the pelvis and [`RIG_BONES`].
+pub const BONES: [usize; 16] = [
+    joint::LEFT_KNEE,
+    joint::RIGHT_KNEE,
+    joint::SPINE2,
+    joint::LEFT_ANKLE,
+    joint::RIGHT_ANKLE,
+    joint::SPINE3,
+    joint::LEFT_FOOT,
+    joint::RIGHT_FOOT,
+    joint::NECK,
+    joint::HEAD,
+    joint::LEFT_SHOULDER,
+    joint::RIGHT_SHOULDER,
+    joint::LEFT_ELBOW,
+    joint::RIGHT_ELBOW,
+    joint::LEFT_WRIST,
+    joint::RIGHT_WRIST,
+];
+
+/// The bones left out of `body`: the pelvis to the hips and to `spine1`, and `spine3` to the
+/// collars. They are rigid with the pelvis or chest, so their directions say where a rig puts
+/// those joints more than how the body moves: for the same walk they are the columns that
+/// differ most between rigs, and weighted 0 they left every retrieval figure at least as
+/// high as with them (docs/design.md 9.11), so they are not stored at all.
+pub const RIG_BONES: [usize; 5] = [
+    joint::LEFT_HIP,
+    joint::RIGHT_HIP,
+    joint::SPINE1,
+    joint::LEFT_COLLAR,
+    joint::RIGHT_COLLAR,
+];
 
 /// Each canonical joint's parent in SMPL's tree (the pelvis its own).
 const PARENT: [usize; 22] = [

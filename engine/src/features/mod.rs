@@ -518,23 +518,9 @@ fn is_static(curve: &[f32]) -> bool {
 /// costs Bandai 0.04, because a hand's position carries its whole arm's motion.
 pub const ROTATIONS_HAND_WEIGHT: f32 = 0.25;
 
-/// The `body` bones weighted 0 by default: the pelvis to the hips and to `spine1`, and
-/// `spine3` to the collars. They are rigid with the pelvis or chest, so their directions say
-/// where a rig puts those joints more than how the body moves: on the shared data they are
-/// the columns that differ most between rigs for the same walk, and leaving them out keeps
-/// cross-skeleton P@10 (0.943 against 0.940) and within-skeleton P@10 (CMU 0.969, Bandai
-/// 0.815 against 0.805) at least as high (docs/design.md 9.11).
-pub const BODY_RIG_BONES: [usize; 5] = [
-    canonical::joint::LEFT_HIP,
-    canonical::joint::RIGHT_HIP,
-    canonical::joint::SPINE1,
-    canonical::joint::LEFT_COLLAR,
-    canonical::joint::RIGHT_COLLAR,
-];
-
 /// Default matching weights for a feature matrix of `motion`: 0 on the root chain (the pelvis
-/// and above: global position and heading say where, not how, someone moves; in `body`,
-/// [`BODY_RIG_BONES`] instead), 0 on static joints (in `positions` and `body`, on columns
+/// and above: global position and heading say where, not how, someone moves; not in `body`,
+/// whose bones all move), 0 on static joints (in `positions` and `body`, on columns
 /// that do not change), 0 on velocity columns and, in `angles`, on position channels;
 /// [`ROTATIONS_HAND_WEIGHT`] on the hands in `rotations`; 1 elsewhere.
 pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
@@ -559,13 +545,8 @@ pub fn default_weights(motion: &Motion, matrix: &FeatureMatrix) -> Vec<f32> {
             } else {
                 stat[c.joint]
             };
-            let rig_bone = matrix.space() == FeatureSpace::Body
-                && canonical::column_joint(&c.name).is_some_and(|j| BODY_RIG_BONES.contains(&j));
-            let off = (root_off && root_chain.contains(&c.joint))
-                || rig_bone
-                || still
-                || c.velocity
-                || !c.rotation;
+            let off =
+                (root_off && root_chain.contains(&c.joint)) || still || c.velocity || !c.rotation;
             if off {
                 0.0
             } else if hands.contains(&c.joint) {

@@ -304,6 +304,14 @@ impl MotionDb {
                 self.clip_motion(&r, &ClipSource::Stored(neg.motion.clone()), req.space)?;
             let x = &x;
             let s = select(x, &resolve_weights(&m, x, &neg.weights)?)?;
+            if let Some(missing) = s.names.iter().find(|n| matrix.find(n).is_none()) {
+                // Its columns are not the targets' it would exclude from: it would do nothing.
+                return Err(Error::Request(format!(
+                    "EXCLUDE clip '{}' is of another skeleton than the query's clip (the clip has \
+                     no column {missing}); use ON body to compare across skeletons",
+                    neg.motion
+                )));
+            }
             // The clip's range, already in the space's frames (see `in_space_frames`).
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
