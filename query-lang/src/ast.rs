@@ -18,6 +18,8 @@ pub enum Statement {
     },
     /// `SHOW MOTIONS`
     ShowMotions,
+    /// `SHOW SKELETONS`: each skeleton group with its motions, frame rates and canonical body.
+    ShowSkeletons,
     /// `SHOW $n`: a result set again.
     ShowResult(ResultSet),
     /// `SHOW GROUPS [motion]`

@@ -157,6 +157,7 @@ impl Display for Statement {
                 )
             }
             Statement::ShowMotions => write!(f, "SHOW MOTIONS"),
+            Statement::ShowSkeletons => write!(f, "SHOW SKELETONS"),
             Statement::ShowResult(r) => write!(f, "SHOW {r}"),
             Statement::ShowGroups(None) => write!(f, "SHOW GROUPS"),
             Statement::ShowGroups(Some(n)) => write!(f, "SHOW GROUPS {n}"),

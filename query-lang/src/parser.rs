@@ -34,6 +34,7 @@ pub const KEYWORDS: &[&str] = &[
     "SHOW",
     "MOTIONS",
     "GROUPS",
+    "SKELETONS",
     "DESCRIBE",
     "IMPORT",
     "AS",
@@ -242,6 +243,9 @@ impl<'a> Parser<'a> {
             if self.eat_word("MOTIONS") {
                 return Ok(Statement::ShowMotions);
             }
+            if self.eat_word("SKELETONS") {
+                return Ok(Statement::ShowSkeletons);
+            }
             if self.eat_punct('$') {
                 return Ok(Statement::ShowResult(self.result_set()?));
             }
@@ -254,8 +258,8 @@ impl<'a> Parser<'a> {
                 return Ok(Statement::ShowGroups(name));
             }
             return Err(self.unexpected_word(
-                "MOTIONS, GROUPS or a result set ($1, $last)",
-                &["MOTIONS", "GROUPS"],
+                "MOTIONS, SKELETONS, GROUPS or a result set ($1, $last)",
+                &["MOTIONS", "SKELETONS", "GROUPS"],
             ));
         }
         if self.eat_word("DESCRIBE") {

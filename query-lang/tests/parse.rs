@@ -69,6 +69,7 @@ fn the_issue_example_parses_clause_by_clause() {
 fn every_statement_form() {
     let cases: &[(&str, Statement)] = &[
         ("show motions", Statement::ShowMotions),
+        ("SHOW SKELETONS", Statement::ShowSkeletons),
         ("SHOW $last", Statement::ShowResult(ResultSet::Last)),
         ("SHOW $12", Statement::ShowResult(ResultSet::Number(12))),
         ("SHOW GROUPS", Statement::ShowGroups(None)),

@@ -418,3 +418,41 @@ fn positions_keep_joints_whose_rotations_are_static_but_which_move() {
         );
     }
 }
+
+#[test]
+fn show_skeletons_and_describe_say_which_group_and_mapping() {
+    use mocapdb::execute::Output;
+    let g = generated(30.0, "g");
+    let db = MotionDb::in_memory().unwrap();
+    db.insert(&g.motion).unwrap();
+    db.insert(&bandai_named(&g.motion, "other")).unwrap();
+    db.insert(&renamed(&g.motion, "copy")).unwrap();
+    let text = |src: &str| -> Vec<String> {
+        match db.execute_text(src).unwrap().pop() {
+            Some(Output::Text(lines)) => lines,
+            other => panic!("{other:?}"),
+        }
+    };
+    let lines = text("SHOW SKELETONS");
+    assert_eq!(lines[0], "3 skeleton(s)");
+    let other = lines
+        .iter()
+        .position(|l| l.contains(": other"))
+        .expect("a group holding 'other'");
+    assert!(
+        lines[other].contains("1 motion(s) at 30.000 fps"),
+        "{}",
+        lines[other]
+    );
+    let mapping = lines[other + 1..other + 6].join(" ");
+    assert!(mapping.contains("all 22 canonical joints"), "{mapping}");
+    assert!(mapping.contains("left_shoulder=UpperArm_L"), "{mapping}");
+    let d = text("DESCRIBE \"other\"").join("\n");
+    assert!(d.contains("skeleton group: ") && d.contains(" of 3"), "{d}");
+    assert!(d.contains("left_knee=LowerLeg_L"), "{d}");
+    let Some(Output::Motions(rows)) = db.execute_text("SHOW MOTIONS").unwrap().pop() else {
+        panic!("SHOW MOTIONS")
+    };
+    let groups: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.3).collect();
+    assert_eq!(groups.len(), 3, "{rows:?}");
+}

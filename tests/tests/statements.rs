@@ -165,7 +165,7 @@ fn import_export_show_describe_rename_delete() {
     let Some(Output::Motions(list)) = db.execute_text("SHOW MOTIONS").unwrap().pop() else {
         panic!()
     };
-    let names: Vec<&str> = list.iter().map(|(n, _, _)| n.as_str()).collect();
+    let names: Vec<&str> = list.iter().map(|(n, _, _, _)| n.as_str()).collect();
     assert_eq!(names, ["a", "b", "take0", "take1", "take2", "third one"]);
     // Each remembers its file (canonical path), its length and its SHA-256.
     let a = std::fs::canonicalize(dir.join("a.bvh")).unwrap();

@@ -25,6 +25,7 @@ pub mod import;
 pub mod motion_index;
 pub(crate) mod record;
 pub mod scratch;
+pub mod skeletons;
 pub mod summary;
 
 use crate::error::{Error, Result};
@@ -823,13 +824,8 @@ pub(crate) fn motion_of(
     Ok(m)
 }
 
-/// The motion of a record without its source: skeleton, timing and curves.
-fn stored_curves(
-    name: &str,
-    r: &mocapdb_storage::ReadTxn,
-    rec: &Record,
-    doc: &StoredMotion,
-) -> Result<Motion> {
+/// The skeleton a decoded record describes.
+pub(crate) fn skeleton_of(name: &str, doc: &StoredMotion) -> Result<Skeleton> {
     let joints = doc
         .joints
         .iter()
@@ -851,7 +847,17 @@ fn stored_curves(
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let skeleton = Skeleton::new(joints)?;
+    Skeleton::new(joints)
+}
+
+/// The motion of a record without its source: skeleton, timing and curves.
+fn stored_curves(
+    name: &str,
+    r: &mocapdb_storage::ReadTxn,
+    rec: &Record,
+    doc: &StoredMotion,
+) -> Result<Motion> {
+    let skeleton = skeleton_of(name, doc)?;
     let channels = skeleton.channel_count();
     if let Some(i) = doc.curves {
         let blob = *rec

@@ -99,8 +99,8 @@ pub enum Output {
     },
     /// `EXPLAIN [ANALYZE]`: the plan, as lines of text.
     Explain(Vec<String>),
-    /// `SHOW MOTIONS`: name, frames, frames per second.
-    Motions(Vec<(String, usize, f64)>),
+    /// `SHOW MOTIONS`: name, frames, frames per second, skeleton group (`SHOW SKELETONS`).
+    Motions(Vec<(String, usize, f64, usize)>),
     /// Anything else: lines to print.
     Text(Vec<String>),
 }
@@ -173,7 +173,8 @@ impl MotionDb {
                 Ok(Output::Matches { set: n, result })
             }
             q::Statement::Explain { analyze, query } => self.explain(session, query, *analyze),
-            q::Statement::ShowMotions => Ok(Output::Motions(self.motion_overview()?)),
+            q::Statement::ShowMotions => self.show_motions(),
+            q::Statement::ShowSkeletons => self.show_skeletons(),
             q::Statement::ShowGroups(name) => self.show_groups(name.as_ref()),
             q::Statement::Describe(name) => {
                 let m = self.stored(name)?;
@@ -198,7 +199,10 @@ impl MotionDb {
                         ),
                         None => "source: not recorded (imported before sources were kept, or not from a file)".into(),
                     },
-                ]))
+                ]
+                .into_iter()
+                .chain(self.describe_body(&m)?)
+                .collect()))
             }
             q::Statement::Import { path, name } => self.import_files(path, name.as_ref()),
             q::Statement::Export { clip, features, to } => {
@@ -221,6 +225,73 @@ impl MotionDb {
                 )]))
             }
         }
+    }
+
+    /// `SHOW MOTIONS`: each motion with its skeleton group's number.
+    fn show_motions(&self) -> Result<Output> {
+        let groups = self.skeleton_groups()?;
+        let group_of: std::collections::HashMap<&str, usize> = groups
+            .iter()
+            .flat_map(|g| g.motions.iter().map(move |m| (m.as_str(), g.number)))
+            .collect();
+        let rows = self
+            .motion_overview()?
+            .into_iter()
+            .map(|(n, f, fps)| {
+                let g = group_of.get(n.as_str()).copied().unwrap_or(0);
+                (n, f, fps, g)
+            })
+            .collect();
+        Ok(Output::Motions(rows))
+    }
+
+    /// `SHOW SKELETONS`: each group's motions, frame rates and canonical joints.
+    fn show_skeletons(&self) -> Result<Output> {
+        let groups = self.skeleton_groups()?;
+        let mut lines = vec![format!("{} skeleton(s)", groups.len())];
+        for g in &groups {
+            let fps: Vec<String> = g.fps.iter().map(|f| format!("{f:.3}")).collect();
+            let shown: Vec<&str> = g.motions.iter().take(6).map(String::as_str).collect();
+            let more = match g.motions.len().saturating_sub(shown.len()) {
+                0 => String::new(),
+                n => format!(" and {n} more"),
+            };
+            lines.push(format!(
+                "skeleton {}: {} motion(s) at {} fps, {} joints (root {}): {}{more}",
+                g.number,
+                g.motions.len(),
+                fps.join(", "),
+                g.skeleton.joint_count(),
+                g.skeleton.joint(0).name,
+                shown.join(", ")
+            ));
+            lines.extend(
+                body_lines(&g.skeleton, &g.map)
+                    .into_iter()
+                    .map(|l| format!("  {l}")),
+            );
+        }
+        Ok(Output::Text(lines))
+    }
+
+    /// DESCRIBE's lines on a motion's skeleton group and canonical body.
+    fn describe_body(&self, m: &Motion) -> Result<Vec<String>> {
+        let groups = self.skeleton_groups()?;
+        let mut out = Vec::new();
+        if let Some(g) = groups
+            .iter()
+            .find(|g| g.motions.iter().any(|n| n == m.name()))
+        {
+            out.push(format!(
+                "skeleton group: {} of {} ({} motion(s); SHOW SKELETONS lists them)",
+                g.number,
+                groups.len(),
+                g.motions.len()
+            ));
+        }
+        let map = crate::features::canonical::CanonicalMap::resolve(m.skeleton());
+        out.extend(body_lines(m.skeleton(), &map));
+        Ok(out)
     }
 
     fn stored(&self, name: &q::Name) -> Result<Motion> {
@@ -803,4 +874,40 @@ fn write_table(m: &Motion, features: Option<q::Space>, path: &Path, format: Tabl
         path: path.to_path_buf(),
         source: e,
     })
+}
+
+/// A canonical body in words: whether it is complete (and how many stand-ins it has), and
+/// every canonical joint with the rig joint it is at, six to a line.
+fn body_lines(
+    skeleton: &crate::model::skeleton::Skeleton,
+    map: &crate::features::canonical::CanonicalMap,
+) -> Vec<String> {
+    use crate::features::canonical::{CANONICAL_JOINTS, Found};
+    let missing = map.missing();
+    let stand_ins = (0..CANONICAL_JOINTS.len())
+        .filter(|&c| map.found(c).is_some_and(|(_, how)| how == Found::StandIn))
+        .count();
+    let mut out = vec![if missing.is_empty() {
+        format!(
+            "body: all 22 canonical joints ({stand_ins} stand-in(s)); ON body compares it with every other complete body"
+        )
+    } else {
+        format!(
+            "body: none; the skeleton lacks {} (ON body skips its motions)",
+            missing.join(", ")
+        )
+    }];
+    let cells: Vec<String> = CANONICAL_JOINTS
+        .iter()
+        .enumerate()
+        .map(|(c, name)| match map.found(c) {
+            Some((slot, Found::Name)) => format!("{name}={}", slot.describe(skeleton)),
+            Some((slot, how)) => format!("{name}={} ({how})", slot.describe(skeleton)),
+            None => format!("{name}=-"),
+        })
+        .collect();
+    for chunk in cells.chunks(6) {
+        out.push(format!("  {}", chunk.join(", ")));
+    }
+    out
 }

@@ -24,8 +24,8 @@
 //!    midpoint of `spine3` and the shoulder. A rig without a hip, knee, ankle, shoulder,
 //!    elbow, wrist or head on either side has no `body` space.
 //!
-//! A user overrides any of this with `MAP JOINT "lShldr" TO left_shoulder FOR SKELETON OF
-//! "07_01"` (see [`CanonicalMap::resolve_with`]).
+//! A caller of the library can override any of this with [`CanonicalMap::resolve_with`]; a
+//! statement that stores such overrides in a database (`MAP JOINT`) is not built yet.
 
 use crate::model::skeleton::{JointId, Skeleton};
 use std::fmt;
@@ -164,7 +164,7 @@ pub enum Found {
     Tree,
     /// A stand-in for a joint the rig lacks.
     StandIn,
-    /// Set by a `MAP JOINT` statement.
+    /// Set by the caller ([`CanonicalMap::resolve_with`]).
     User,
 }
 
@@ -174,7 +174,7 @@ impl fmt::Display for Found {
             Found::Name => "name",
             Found::Tree => "tree",
             Found::StandIn => "stand-in",
-            Found::User => "MAP JOINT",
+            Found::User => "set by the caller",
         })
     }
 }
@@ -637,6 +637,23 @@ fn path_up(skeleton: &Skeleton, j: JointId, ancestor: JointId) -> Vec<JointId> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn overrides_come_before_anything_inferred() {
+        let s = crate::synthetic::skeleton();
+        let arm = s.find_joint("LeftArm").unwrap_or(0);
+        let fore = s.find_joint("LeftForeArm").unwrap_or(0);
+        // Say the forearm is the shoulder: the name rule no longer fills that slot.
+        let m = CanonicalMap::resolve_with(&s, &[(fore, joint::LEFT_SHOULDER)]);
+        assert_eq!(
+            m.found(joint::LEFT_SHOULDER),
+            Some((Slot::Joint(fore), Found::User))
+        );
+        assert_ne!(m.slot(joint::LEFT_SHOULDER), Some(Slot::Joint(arm)));
+        // Out-of-range overrides are ignored rather than trusted.
+        let m = CanonicalMap::resolve_with(&s, &[(10_000, 0), (0, 99)]);
+        assert_eq!(m, CanonicalMap::resolve(&s));
+    }
 
     #[test]
     fn names_split_into_side_and_rest() {

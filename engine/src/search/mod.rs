@@ -668,9 +668,9 @@ impl SkipCount {
                 };
                 format!("{n} of {of}: their joints differ; use ON body")
             }
-            SkipReason::NoBody => format!(
-                "{n} whose skeleton lacks canonical joints (see SHOW SKELETONS; MAP JOINT sets them)"
-            ),
+            SkipReason::NoBody => {
+                format!("{n} whose skeleton lacks canonical joints (SHOW SKELETONS says which)")
+            }
             SkipReason::OtherFrameRate => {
                 format!("{n} at another frame rate; use ON body, which resamples to 30 fps")
             }

@@ -154,20 +154,20 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             s
         }
         (Output::Motions(v), Format::Json) => json!({
-            "motions": v.iter().map(|(n, f, fps)| json!({"name": n, "frames": f, "fps": fps})).collect::<Vec<_>>()
+            "motions": v.iter().map(|(n, f, fps, sk)| json!({"name": n, "frames": f, "fps": fps, "skeleton": sk})).collect::<Vec<_>>()
         })
         .to_string(),
         (Output::Motions(v), Format::Csv) => {
-            let mut s = String::from("name,frames,fps");
-            for (n, f, fps) in v {
-                s.push_str(&format!("\n{},{f},{fps}", csv_field(n)));
+            let mut s = String::from("name,frames,fps,skeleton");
+            for (n, f, fps, sk) in v {
+                s.push_str(&format!("\n{},{f},{fps},{sk}", csv_field(n)));
             }
             s
         }
         (Output::Motions(v), Format::Table) => {
             let mut s = format!("{} motion(s)", v.len());
-            for (name, frames, fps) in v {
-                s.push_str(&format!("\n  {name:<30} {frames:>8} frames at {fps:.3} fps"));
+            for (name, frames, fps, sk) in v {
+                s.push_str(&format!("\n  {name:<30} {frames:>8} frames at {fps:.3} fps  skeleton {sk}"));
             }
             s
         }
