@@ -84,6 +84,7 @@ fn request(targets: Vec<Target>) -> EditRequest {
             space: FeatureSpace::Rotations,
             weights: Default::default(),
             measure: Default::default(),
+            maps: Default::default(),
         },
         statement: "bench".into(),
     }

@@ -51,6 +51,16 @@ pub enum Statement {
         /// The new name.
         to: Name,
     },
+    /// `MAP JOINT joint TO canonical FOR SKELETON OF motion`: corrects the canonical body of
+    /// a skeleton.
+    MapJoint {
+        /// The skeleton's joint.
+        joint: Name,
+        /// The canonical joint it is (`left_shoulder`, ...).
+        canonical: Name,
+        /// A motion of the skeleton.
+        motion: Name,
+    },
     /// `EDIT clip SET op, ... [REPLICATE TO $n[...]] [STRENGTH BY SIMILARITY]`
     Edit(Edit),
     /// `HISTORY`: the edits that `UNDO` can revert.

@@ -180,6 +180,14 @@ impl Display for Statement {
             }
             Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
             Statement::Rename { from, to } => write!(f, "RENAME MOTION {from} TO {to}"),
+            Statement::MapJoint {
+                joint,
+                canonical,
+                motion,
+            } => write!(
+                f,
+                "MAP JOINT {joint} TO {canonical} FOR SKELETON OF {motion}"
+            ),
             Statement::Edit(e) => write!(f, "{e}"),
             Statement::History => write!(f, "HISTORY"),
             Statement::Undo => write!(f, "UNDO"),

@@ -44,6 +44,11 @@ pub const KEYWORDS: &[&str] = &[
     "DELETE",
     "MOTION",
     "RENAME",
+    "MAP",
+    "JOINT",
+    "FOR",
+    "SKELETON",
+    "OF",
     "EDIT",
     "SET",
     "REPLICATE",
@@ -58,7 +63,7 @@ pub const KEYWORDS: &[&str] = &[
 ];
 
 const STATEMENTS: &[&str] = &[
-    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "EDIT",
+    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "EDIT",
     "HISTORY", "UNDO", "RENDER",
 ];
 
@@ -289,6 +294,21 @@ impl<'a> Parser<'a> {
             self.expect_word("MOTION")?;
             return Ok(Statement::Delete(self.name("a motion name")?));
         }
+        if self.eat_word("MAP") {
+            self.expect_word("JOINT")?;
+            let joint = self.name("a joint name of the skeleton")?;
+            self.expect_word("TO")?;
+            let canonical = self.name("a canonical joint (left_shoulder, spine3, ...)")?;
+            self.expect_word("FOR")?;
+            self.expect_word("SKELETON")?;
+            self.expect_word("OF")?;
+            let motion = self.name("a motion of the skeleton")?;
+            return Ok(Statement::MapJoint {
+                joint,
+                canonical,
+                motion,
+            });
+        }
         if self.eat_word("RENAME") {
             self.expect_word("MOTION")?;
             let from = self.name("a motion name")?;
@@ -309,7 +329,7 @@ impl<'a> Parser<'a> {
             return Ok(Statement::Render(self.render_body()?));
         }
         Err(self.unexpected_word(
-            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME, EDIT, HISTORY, UNDO, RENDER)",
+            "a statement (MATCH, EXPLAIN, SHOW, DESCRIBE, IMPORT, EXPORT, DELETE, RENAME, MAP, EDIT, HISTORY, UNDO, RENDER)",
             STATEMENTS,
         ))
     }

@@ -103,6 +103,14 @@ fn every_statement_form() {
                 to: Name::new("b c"),
             },
         ),
+        (
+            "map joint \"lShldr\" to left_shoulder for skeleton of \"07_01\"",
+            Statement::MapJoint {
+                joint: Name::new("lShldr"),
+                canonical: Name::new("left_shoulder"),
+                motion: Name::new("07_01"),
+            },
+        ),
     ];
     for (src, want) in cases {
         assert_eq!(&one(src), want, "{src}");

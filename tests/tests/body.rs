@@ -456,3 +456,73 @@ fn show_skeletons_and_describe_say_which_group_and_mapping() {
     let groups: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.3).collect();
     assert_eq!(groups.len(), 3, "{rows:?}");
 }
+
+#[test]
+fn map_joint_corrects_a_skeleton_in_the_database_and_persists() {
+    use mocapdb::maintenance::integrity::check_db;
+    let g = generated(30.0, "g");
+    let dir = std::env::temp_dir().join(format!("mocapdb-map-joint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("db.mocapdb");
+    let db = MotionDb::create(&path).unwrap();
+    db.insert(&g.motion).unwrap();
+    db.insert(&bandai_named(&g.motion, "other")).unwrap();
+    let clip = FrameRange {
+        start: 100,
+        end: 160,
+    };
+    let best = |db: &MotionDb| {
+        let mut req = Request::new("g", clip);
+        req.space = FeatureSpace::Body;
+        req.scope = Some(vec!["other*".into()]);
+        let r = db.run(&req).unwrap();
+        (r.matches[0].motion.clone(), r.matches[0].distance)
+    };
+    assert!(best(&db).1 < 1e-9);
+    // A wrong correction moves the body: the copy no longer matches exactly.
+    let out = db
+        .execute_text("MAP JOINT \"LowerArm_L\" TO left_shoulder FOR SKELETON OF \"other\"")
+        .unwrap();
+    let text = format!("{out:?}");
+    assert!(
+        text.contains("body derived again for 1 motion(s)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("left_shoulder=LowerArm_L (MAP JOINT)"),
+        "{text}"
+    );
+    assert!(best(&db).1 > 1.0, "{:?}", best(&db));
+    assert!(check_db(&db).is_clean());
+    // It is stored: a reopened database keeps it, and a new motion of the skeleton gets it.
+    drop(db);
+    let db = MotionDb::open(&path).unwrap();
+    db.insert(&bandai_named(&g.motion, "other2")).unwrap();
+    let f = |n: &str| db.load_features(n).unwrap().unwrap().body_space;
+    assert_eq!(f("other"), f("other2"));
+    assert_ne!(f("other"), f("g"));
+    // Mapping the shoulder back restores the exact match, for both motions.
+    db.execute_text("MAP JOINT \"UpperArm_L\" TO left_shoulder FOR SKELETON OF \"other\"")
+        .unwrap();
+    assert_eq!(f("other"), f("g"));
+    assert_eq!(f("other2"), f("g"));
+    assert!(best(&db).1 < 1e-9);
+    let report = check_db(&db);
+    assert!(report.is_clean(), "{:#?}", report.storage.problems);
+    // Unknown joints and canonical names are refused with a suggestion.
+    let e = db
+        .execute_text("MAP JOINT \"UpperArm_X\" TO left_shoulder FOR SKELETON OF \"other\"")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("UpperArm_X") && e.contains("did you mean"),
+        "{e}"
+    );
+    let e = db
+        .execute_text("MAP JOINT \"UpperArm_L\" TO left_sholder FOR SKELETON OF \"other\"")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("left_shoulder"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -281,6 +281,7 @@ fn soak() {
                         space: FeatureSpace::Rotations,
                         weights: Default::default(),
                         measure: Measure::default(),
+                        maps: Default::default(),
                     },
                     statement: format!("soak step {step}"),
                 }))

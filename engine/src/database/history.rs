@@ -111,7 +111,7 @@ impl MotionDb {
     ///     range: FrameRange { start: 30, end: 90 },
     ///     steps: vec![Step { op: Op::Smooth(3.0), targets: vec!["arms".into()] }],
     ///     targets: Vec::new(),
-    ///     alignment: Alignment { space: FeatureSpace::Rotations, weights: Default::default(), measure: Default::default() },
+    ///     alignment: Alignment { space: FeatureSpace::Rotations, weights: Default::default(), measure: Default::default(), maps: Default::default() },
     ///     statement: "EDIT synthetic[30:90] SET smooth(arms, sigma = 3)".into(),
     /// }).unwrap();
     /// assert_eq!(report.id, 1);
@@ -169,8 +169,16 @@ impl MotionDb {
     fn commit_edit(&self, entry: &HistoryEntry, motions: Vec<Motion>) -> Result<()> {
         let config = self.config()?;
         let segment_frames = config.segment_frames;
-        let derived = derive(&motions, &config);
+        let maps = self.skeleton_maps()?;
+        let derived = derive(&motions, &config, &maps);
         let mut w = self.begin_write()?;
+        // A MAP JOINT committed since the maps were read: derive under the new ones.
+        let now = crate::database::maps_of(w.get_record(crate::database::MAPS_RECORD)?)?;
+        let derived = if now == maps {
+            derived
+        } else {
+            derive(&motions, &config, &now)
+        };
         // The originals keep their bytes under internal names (their keys leave the R-tree
         // with the rename); the edited motions go in under the motions' names.
         for m in &motions {

@@ -47,6 +47,7 @@ use crate::database::record::{
 };
 use crate::database::scratch::Scratch;
 use crate::database::summary::{SpaceSummary, Summary};
+use crate::features::canonical::SkeletonMaps;
 use std::sync::Arc;
 
 /// Database-wide settings, kept in the catalog under [`CONFIG_RECORD`].
@@ -79,6 +80,27 @@ fn both_spaces() -> Vec<FeatureSpace> {
 
 /// Catalog name of the settings record. Motion names never start with a NUL.
 pub const CONFIG_RECORD: &str = "\0config";
+
+/// Catalog name of the `MAP JOINT` corrections of every skeleton
+/// ([`crate::features::canonical::SkeletonMaps`], JSON).
+pub const MAPS_RECORD: &str = "\0skeleton-maps";
+
+/// The `MAP JOINT` overrides of `motion`'s skeleton in snapshot `r`.
+pub(crate) fn overrides_in(
+    r: &mocapdb_storage::ReadTxn,
+    motion: &Motion,
+) -> Result<Vec<(crate::model::skeleton::JointId, usize)>> {
+    Ok(maps_of(r.get_record(MAPS_RECORD)?)?.overrides(motion.skeleton()))
+}
+
+/// The skeleton maps in a maps record (none if there is no record).
+pub(crate) fn maps_of(rec: Option<Record>) -> Result<SkeletonMaps> {
+    match rec {
+        None => Ok(SkeletonMaps::default()),
+        Some(r) => serde_json::from_slice(&r.data)
+            .map_err(|e| bad(MAPS_RECORD, format!("skeleton maps do not decode: {e}"))),
+    }
+}
 
 impl StoredMotion {
     /// True if `column` (`Joint.component`) names one of the record's joints.
@@ -258,8 +280,14 @@ impl MotionDb {
     pub fn insert_all(&self, motions: &[Motion]) -> Result<()> {
         check_names(motions)?;
         let config = self.config()?;
-        let derived = derive(motions, &config);
-        self.write_batch(motions, &derived, config.segment_frames)
+        let maps = self.skeleton_maps()?;
+        let derived = derive(motions, &config, &maps);
+        self.write_batch(motions, &derived, &config, &maps)
+    }
+
+    /// Every skeleton's `MAP JOINT` corrections (see [`MAPS_RECORD`]).
+    pub fn skeleton_maps(&self) -> Result<SkeletonMaps> {
+        maps_of(self.db.begin_read().get_record(MAPS_RECORD)?)
     }
 
     /// Imports a stream of motions in transactions of about `batch_frames` frames each, and
@@ -337,7 +365,8 @@ impl MotionDb {
         names: &mut Vec<String>,
     ) -> Result<usize> {
         let config = self.config()?;
-        let segment_frames = config.segment_frames;
+        let maps = self.skeleton_maps()?;
+        let (config, maps) = (&config, &maps);
         std::thread::scope(|scope| {
             // Two batches may wait while the next is derived (memory holds at most four): the
             // writer's time per batch varies with the disk's writeback, and a deeper queue
@@ -346,7 +375,7 @@ impl MotionDb {
             let writer = scope.spawn(move || -> Result<usize> {
                 let mut done = 0;
                 for (batch, derived) in rx {
-                    self.write_batch(&batch, &derived, segment_frames)?;
+                    self.write_batch(&batch, &derived, config, maps)?;
                     done += batch.iter().map(Motion::frame_count).sum::<usize>();
                     progress(done);
                 }
@@ -368,7 +397,7 @@ impl MotionDb {
                         names.push(m.name().to_string());
                         m.set_name(format!("{stage}{}", m.name()));
                     }
-                    let derived = derive(&batch, &config);
+                    let derived = derive(&batch, config, maps);
                     if tx.send((batch, derived)).is_err() {
                         // The writer stopped on an error, which it returns.
                         break;
@@ -400,14 +429,26 @@ impl MotionDb {
     }
 
     /// Writes motions and what [`derive`] made of them in one transaction.
+    /// Writes a batch derived with `maps` in one transaction. A `MAP JOINT` committed since
+    /// `maps` were read (by another process) changes what `body` must hold: the batch is
+    /// derived again under the transaction's maps.
     fn write_batch(
         &self,
         motions: &[Motion],
         derived: &[Derived],
-        segment_frames: usize,
+        config: &Config,
+        maps: &SkeletonMaps,
     ) -> Result<()> {
         let mut w = self.begin_write()?;
-        write_motions(&mut w, motions, derived, segment_frames)?;
+        let now = maps_of(w.get_record(MAPS_RECORD)?)?;
+        let again;
+        let derived = if now == *maps {
+            derived
+        } else {
+            again = derive(motions, config, &now);
+            &again
+        };
+        write_motions(&mut w, motions, derived, config.segment_frames)?;
         w.commit()?;
         Ok(())
     }
@@ -577,13 +618,14 @@ fn check_names(motions: &[Motion]) -> Result<()> {
 /// A motion's derived features and the MBRs of each space `config` stores, in storage order.
 pub(crate) type Derived = (Spatial, Vec<(FeatureSpace, Segments)>);
 
-/// Each motion's features and the MBRs of the spaces `config` stores, derived in parallel.
-pub(crate) fn derive(motions: &[Motion], config: &Config) -> Vec<Derived> {
+/// Each motion's features and the MBRs of the spaces `config` stores, derived in parallel,
+/// `body` with each skeleton's `maps`.
+pub(crate) fn derive(motions: &[Motion], config: &Config, maps: &SkeletonMaps) -> Vec<Derived> {
     use rayon::prelude::*;
     motions
         .par_iter()
         .map(|m| {
-            let f = Spatial::compute(m);
+            let f = Spatial::compute_with(m, &maps.overrides(m.skeleton()));
             let segs = config
                 .stored_spaces
                 .iter()
@@ -924,19 +966,19 @@ pub(crate) fn features_of(
         take(FeatureSpace::Rotations, &mut spaces),
         take(FeatureSpace::Positions, &mut spaces),
     ) {
-        (Some(r), Some(p)) => (r, p),
+        (Some(rot), Some(pos)) => (rot, pos),
         // A space the database was not set to store: derived from the curves, as at import.
-        (r, p) => {
+        (rot, pos) => {
             let derived = Spatial::compute(motion);
             (
-                r.unwrap_or(derived.rotations),
-                p.unwrap_or(derived.positions),
+                rot.unwrap_or(derived.rotations),
+                pos.unwrap_or(derived.positions),
             )
         }
     };
     let body_space = match take(FeatureSpace::Body, &mut spaces) {
         Some(b) => b,
-        None => Spatial::compute(motion).body_space,
+        None => Spatial::compute_with(motion, &overrides_in(r, motion)?).body_space,
     };
     let angles = MotionFeatures::compute_angles(motion);
     let body = BodyFrame {
@@ -970,7 +1012,7 @@ pub(crate) fn space_of(
     if let Some(view) = SpaceView::of(name, r, rec, doc, space) {
         return view.matrix();
     }
-    let derived = Spatial::compute(motion);
+    let derived = Spatial::compute_with(motion, &overrides_in(r, motion)?);
     Ok(match space {
         FeatureSpace::Positions => derived.positions,
         FeatureSpace::Body => derived.body_space,

@@ -12,7 +12,6 @@ use crate::database::summary::Summary;
 use crate::database::{MotionDb, bad, skeleton_of};
 use crate::error::Result;
 use crate::features::FeatureSpace;
-use crate::features::canonical::CanonicalMap;
 use crate::model::skeleton::Skeleton;
 use std::collections::HashMap;
 
@@ -27,8 +26,8 @@ pub struct SkeletonGroup {
     pub fps: Vec<f64>,
     /// The skeleton (of its first motion; the others share its joints).
     pub skeleton: Skeleton,
-    /// Its canonical joints.
-    pub map: CanonicalMap,
+    /// Its canonical joints (with its `MAP JOINT` corrections).
+    pub map: crate::features::canonical::CanonicalMap,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
@@ -52,6 +51,7 @@ impl MotionDb {
     /// ```
     pub fn skeleton_groups(&self) -> Result<Vec<SkeletonGroup>> {
         let r = self.storage().begin_read();
+        let maps = crate::database::maps_of(r.get_record(crate::database::MAPS_RECORD)?)?;
         let mut order: Vec<Key> = Vec::new();
         let mut groups: HashMap<Key, (Vec<String>, Vec<f64>, mocapdb_storage::RecordRef)> =
             HashMap::new();
@@ -93,12 +93,98 @@ impl MotionDb {
             fps.sort_by(f64::total_cmp);
             out.push(SkeletonGroup {
                 number: i + 1,
-                map: CanonicalMap::resolve(&skeleton),
+                map: maps.map_of(&skeleton),
                 motions,
                 fps,
                 skeleton,
             });
         }
         Ok(out)
+    }
+}
+
+/// What a `MAP JOINT` did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mapped {
+    /// The motions of the skeleton whose `body` rows were derived again.
+    pub motions: Vec<String>,
+    /// The skeleton's canonical body now.
+    pub map: crate::features::canonical::CanonicalMap,
+    /// The skeleton.
+    pub skeleton: Skeleton,
+}
+
+impl MotionDb {
+    /// `MAP JOINT joint TO canonical FOR SKELETON OF motion`: puts canonical joint
+    /// `canonical` at `joint` of `motion`'s skeleton, stores the correction in the database
+    /// ([`crate::database::MAPS_RECORD`]) and derives the `body` rows of every motion of that
+    /// skeleton again, all in one transaction. Imports and edits of the skeleton apply it
+    /// from then on.
+    pub fn map_joint(&self, motion: &str, joint: &str, canonical: &str) -> Result<Mapped> {
+        use crate::database::{MAPS_RECORD, derive, maps_of, motion_index, write_motions};
+        use crate::error::Error;
+        use crate::features::body_parts::nearest;
+        use crate::features::canonical::{CANONICAL_JOINTS, canonical_index, skeleton_key};
+        let unknown = |kind, name: &str, among: Vec<String>| Error::UnknownName {
+            kind,
+            name: name.to_string(),
+            suggestion: nearest(name, among),
+        };
+        let Some(m) = self.load(motion)? else {
+            return Err(unknown("motion", motion, self.names().unwrap_or_default()));
+        };
+        let skeleton = m.skeleton().clone();
+        if skeleton.find_joint(joint).is_none() {
+            let names = skeleton.joints().iter().map(|j| j.name.clone()).collect();
+            return Err(unknown("joint", joint, names));
+        }
+        if canonical_index(canonical).is_none() {
+            let names = CANONICAL_JOINTS.iter().map(|c| c.to_string()).collect();
+            return Err(unknown("canonical joint", canonical, names));
+        }
+        let key = skeleton_key(&skeleton);
+        let group = self
+            .skeleton_groups()?
+            .into_iter()
+            .find(|g| g.motions.iter().any(|n| n == motion))
+            .map(|g| g.motions)
+            .unwrap_or_else(|| vec![motion.to_string()]);
+        let mut motions = Vec::with_capacity(group.len());
+        for n in &group {
+            if let Some(x) = self.load(n)?
+                && skeleton_key(x.skeleton()) == key
+            {
+                motions.push(x);
+            }
+        }
+        let config = self.config()?;
+        let mut maps = self.skeleton_maps()?;
+        maps.set(&skeleton, joint, canonical);
+        let mut derived = derive(&motions, &config, &maps);
+        let mut w = self.begin_write()?;
+        // Another process may have mapped a joint since: keep its corrections too.
+        let mut now = maps_of(w.get_record(MAPS_RECORD)?)?;
+        now.set(&skeleton, joint, canonical);
+        if now != maps {
+            derived = derive(&motions, &config, &now);
+            maps = now;
+        }
+        let data = serde_json::to_vec(&maps)
+            .map_err(|e| Error::InvalidMotion(format!("cannot encode the skeleton maps: {e}")))?;
+        let record = mocapdb_storage::Record {
+            data,
+            blobs: Vec::new(),
+        };
+        w.put_record(MAPS_RECORD, &record)?;
+        for x in &motions {
+            motion_index::delete(&mut w, x.name())?;
+        }
+        write_motions(&mut w, &motions, &derived, config.segment_frames)?;
+        w.commit()?;
+        Ok(Mapped {
+            motions: motions.iter().map(|x| x.name().to_string()).collect(),
+            map: maps.map_of(&skeleton),
+            skeleton,
+        })
     }
 }

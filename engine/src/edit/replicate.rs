@@ -22,6 +22,7 @@
 use super::timewarp::{MAX_STRETCH, TimeMap, resample_within};
 use super::{Kind, Op, Step, apply_within, channels};
 use crate::error::{Error, Result};
+use crate::features::canonical::SkeletonMaps;
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::Measure;
 use crate::matching::distance::{Series, dtw_path};
@@ -38,6 +39,9 @@ pub struct Alignment {
     pub weights: WeightSpec,
     /// Measure (its band bounds the path).
     pub measure: Measure,
+    /// The database's `MAP JOINT` corrections: how `body` and channels carried to another
+    /// skeleton map each rig (empty: the inferred mappings).
+    pub maps: SkeletonMaps,
 }
 
 /// A match an edit is replicated to.
@@ -127,12 +131,13 @@ pub fn replicate(
                 // A match of another skeleton (found `ON body`): the step's named joints and
                 // channels are carried over through the canonical body.
                 Kind::Filter => {
-                    apply_within(m, range, &carry_step(&before, m, step)?, s, budget[k])?
+                    let carried = carry_step(&before, m, step, &align.maps)?;
+                    apply_within(m, range, &carried, s, budget[k])?
                 }
                 Kind::Displacement => {
                     let (path, now) = (path.unwrap_or(&[]), get(motions, &clips[0].0)?);
                     (
-                        displaced(&before, q_range, now, m, range, step, path, s)?,
+                        displaced(&before, q_range, now, m, range, step, path, s, &align.maps)?,
                         range,
                     )
                 }
@@ -218,7 +223,7 @@ fn clip_series(
     sel: Option<&Selection>,
 ) -> Result<(Series, Selection)> {
     let m = get(motions, &clip.0)?.slice(clip.1, clip.0.clone())?;
-    let f = MotionFeatures::compute(&m);
+    let f = MotionFeatures::compute_with(&m, &align.maps.overrides(m.skeleton()));
     let x = f.get(align.space);
     let sel = match sel {
         Some(s) => s.clone(),
@@ -295,7 +300,7 @@ pub fn own_frame_path(
 /// A step as it applies to `target`: unchanged for the query's own skeleton and for group
 /// names (which every rig resolves itself); on another skeleton each named joint or channel
 /// becomes the target's joint of the same canonical role, with the same channel kind.
-fn carry_step(query: &Motion, target: &Motion, step: &Step) -> Result<Step> {
+fn carry_step(query: &Motion, target: &Motion, step: &Step, maps: &SkeletonMaps) -> Result<Step> {
     use crate::features::body_parts::GROUP_NAMES;
     let same = query.skeleton().joints().iter().map(|j| &j.name).eq(target
         .skeleton()
@@ -312,7 +317,7 @@ fn carry_step(query: &Motion, target: &Motion, step: &Step) -> Result<Step> {
             continue;
         }
         for c in channels(query, std::slice::from_ref(t))? {
-            let tc = carry_channel(query, target, c)?;
+            let tc = carry_channel(query, target, c, maps)?;
             targets.push(target.skeleton().channel_name(tc));
         }
     }
@@ -327,15 +332,15 @@ fn carry_step(query: &Motion, target: &Motion, step: &Step) -> Result<Step> {
 /// canonical role. The axis is carried by name: rigs whose joints share axis conventions
 /// (the BVH rigs of the shared data) move alike; an error if the target lacks the joint or
 /// the channel.
-fn carry_channel(query: &Motion, target: &Motion, c: usize) -> Result<usize> {
-    use crate::features::canonical::{CANONICAL_JOINTS, CanonicalMap, Slot};
+fn carry_channel(query: &Motion, target: &Motion, c: usize, maps: &SkeletonMaps) -> Result<usize> {
+    use crate::features::canonical::{CANONICAL_JOINTS, Slot};
     let (qs, ts) = (query.skeleton(), target.skeleton());
     let name = qs.channel_name(c);
     if let Some(k) = (0..ts.channel_count()).find(|&k| ts.channel_name(k) == name) {
         return Ok(k);
     }
     let ch = qs.channels()[c];
-    let qmap = CanonicalMap::resolve(qs);
+    let qmap = maps.map_of(qs);
     let role = (0..CANONICAL_JOINTS.len()).find(|&r| qmap.slot(r) == Some(Slot::Joint(ch.joint)));
     let Some(role) = role else {
         return Err(Error::Edit(format!(
@@ -345,7 +350,7 @@ fn carry_channel(query: &Motion, target: &Motion, c: usize) -> Result<usize> {
             qs.joint(ch.joint).name
         )));
     };
-    let Some(Slot::Joint(tj)) = CanonicalMap::resolve(ts).slot(role) else {
+    let Some(Slot::Joint(tj)) = maps.map_of(ts).slot(role) else {
         return Err(Error::Edit(format!(
             "cannot carry {name} to '{}': its skeleton has no joint for {}",
             target.name(),
@@ -414,6 +419,7 @@ fn displaced(
     step: &Step,
     path: &[(usize, usize)],
     strength: f64,
+    maps: &SkeletonMaps,
 ) -> Result<Motion> {
     let frames = m.frame_count();
     let mut curves = m.curves().to_vec();
@@ -421,7 +427,7 @@ fn displaced(
         let d: Vec<f64> = (q_range.start..q_range.end)
             .map(|t| f64::from(after.value(t, c)) - f64::from(before.value(t, c)))
             .collect();
-        let mc = carry_channel(before, m, c)?;
+        let mc = carry_channel(before, m, c, maps)?;
         let dm = remap(path, &d, range.len());
         let dst = &mut curves[mc * frames + range.start..mc * frames + range.end];
         let len = range.len();

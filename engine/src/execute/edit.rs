@@ -37,6 +37,7 @@ impl MotionDb {
                     space: crate::FeatureSpace::Rotations,
                     weights: Default::default(),
                     measure: Default::default(),
+                    maps: Default::default(),
                 },
             ),
             Some(r) => self.targets(session, r, e.by_similarity)?,
@@ -108,6 +109,7 @@ impl MotionDb {
             space: req.space,
             weights: req.weights.clone(),
             measure: req.spec.measure,
+            maps: self.skeleton_maps()?,
         };
         Ok((targets, alignment))
     }

@@ -213,6 +213,24 @@ impl MotionDb {
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))
             }
             q::Statement::Edit(e) => self.edit_statement(session, e),
+            q::Statement::MapJoint {
+                joint,
+                canonical,
+                motion,
+            } => {
+                let m = self
+                    .map_joint(&motion.text, &joint.text, &canonical.text)
+                    .map_err(|e| at(&joint.span, e))?;
+                let mut lines = vec![format!(
+                    "mapped {} to {} for the skeleton of {}: body derived again for {} motion(s)",
+                    joint.text,
+                    canonical.text.to_ascii_lowercase(),
+                    motion.text,
+                    m.motions.len()
+                )];
+                lines.extend(body_lines(&m.skeleton, &m.map));
+                Ok(Output::Text(lines))
+            }
             q::Statement::History => self.history_statement(),
             q::Statement::Undo => self.undo_statement(),
             q::Statement::Render(r) => self.render_statement(session, r),
@@ -289,7 +307,7 @@ impl MotionDb {
                 g.motions.len()
             ));
         }
-        let map = crate::features::canonical::CanonicalMap::resolve(m.skeleton());
+        let map = self.skeleton_maps()?.map_of(m.skeleton());
         out.extend(body_lines(m.skeleton(), &map));
         Ok(out)
     }

@@ -65,9 +65,14 @@ pub(crate) struct BodyPoints {
 }
 
 impl BodyPoints {
-    /// Points of `skeleton`'s canonical joints, none if it lacks one.
-    pub(crate) fn new(skeleton: &Skeleton, frames: usize) -> BodyPoints {
-        let slots = CanonicalMap::resolve(skeleton).complete();
+    /// Points of `skeleton`'s canonical joints (with `overrides`, see
+    /// [`CanonicalMap::resolve_with`]), none if it lacks one.
+    pub(crate) fn new(
+        skeleton: &Skeleton,
+        frames: usize,
+        overrides: &[(crate::model::skeleton::JointId, usize)],
+    ) -> BodyPoints {
+        let slots = CanonicalMap::resolve_with(skeleton, overrides).complete();
         BodyPoints {
             points: Vec::with_capacity(if slots.is_some() { frames * 22 } else { 0 }),
             slots,
@@ -342,7 +347,7 @@ fn renormalise(data: &mut [f32], frames: usize) {
 pub fn joint_positions(motion: &Motion) -> FeatureMatrix {
     let skeleton = motion.skeleton();
     let frames = motion.frame_count();
-    let mut points = BodyPoints::new(skeleton, frames);
+    let mut points = BodyPoints::new(skeleton, frames, &[]);
     let rows = crate::model::kinematics::FrameMajor::of(motion);
     let mut p = Pose::default();
     for f in 0..frames {

@@ -24,8 +24,10 @@
 //!    midpoint of `spine3` and the shoulder. A rig without a hip, knee, ankle, shoulder,
 //!    elbow, wrist or head on either side has no `body` space.
 //!
-//! A caller of the library can override any of this with [`CanonicalMap::resolve_with`]; a
-//! statement that stores such overrides in a database (`MAP JOINT`) is not built yet.
+//! A user overrides any of this per skeleton with `MAP JOINT "lShldr" TO left_shoulder FOR
+//! SKELETON OF "07_01"`: the database keeps every skeleton's corrections in one record
+//! ([`SkeletonMaps`]), and every mapping of a skeleton applies them first
+//! ([`CanonicalMap::resolve_with`]).
 
 use crate::model::skeleton::{JointId, Skeleton};
 use std::fmt;
@@ -125,6 +127,61 @@ pub fn column_joint(column: &str) -> Option<usize> {
     canonical_index(column.split('.').next()?)
 }
 
+/// The `MAP JOINT` corrections of every skeleton: for each skeleton (by [`skeleton_key`]),
+/// the rig joints the user put at canonical joints, by name. Stored as JSON in one database
+/// record, so one read gives every skeleton's.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SkeletonMaps {
+    /// Skeleton key to `(rig joint, canonical joint)` pairs, in the order they were set.
+    pub skeletons: std::collections::BTreeMap<String, Vec<(String, String)>>,
+}
+
+impl SkeletonMaps {
+    /// The overrides of `skeleton`, as `(joint id, canonical index)` (pairs naming a joint
+    /// or canonical joint that does not exist are left out).
+    pub fn overrides(&self, skeleton: &Skeleton) -> Vec<(JointId, usize)> {
+        let Some(pairs) = self.skeletons.get(&skeleton_key(skeleton)) else {
+            return Vec::new();
+        };
+        pairs
+            .iter()
+            .filter_map(|(j, c)| Some((skeleton.find_joint(j)?, canonical_index(c)?)))
+            .collect()
+    }
+
+    /// The canonical body of `skeleton` with its overrides.
+    pub fn map_of(&self, skeleton: &Skeleton) -> CanonicalMap {
+        CanonicalMap::resolve_with(skeleton, &self.overrides(skeleton))
+    }
+
+    /// Puts canonical joint `canonical` at rig joint `joint` of `skeleton`: a joint holds one
+    /// canonical role, and a role one joint, so earlier pairs naming either are dropped.
+    pub fn set(&mut self, skeleton: &Skeleton, joint: &str, canonical: &str) {
+        let pairs = self.skeletons.entry(skeleton_key(skeleton)).or_default();
+        pairs.retain(|(j, c)| j != joint && !c.eq_ignore_ascii_case(canonical));
+        pairs.push((joint.to_string(), canonical.to_ascii_lowercase()));
+    }
+}
+
+/// A skeleton's identity for [`SkeletonMaps`]: FNV-1a of its joint names and parents, hex.
+pub fn skeleton_key(skeleton: &Skeleton) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for j in skeleton.joints() {
+        let parent = j.parent.map_or(u32::MAX, |p| p as u32);
+        for &b in j
+            .name
+            .as_bytes()
+            .iter()
+            .chain(&parent.to_le_bytes())
+            .chain(b"\n")
+        {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
 /// Where a canonical joint is on a rig.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Slot {
@@ -164,7 +221,7 @@ pub enum Found {
     Tree,
     /// A stand-in for a joint the rig lacks.
     StandIn,
-    /// Set by the caller ([`CanonicalMap::resolve_with`]).
+    /// Set by a `MAP JOINT` statement (or a caller of [`CanonicalMap::resolve_with`]).
     User,
 }
 
@@ -174,7 +231,7 @@ impl fmt::Display for Found {
             Found::Name => "name",
             Found::Tree => "tree",
             Found::StandIn => "stand-in",
-            Found::User => "set by the caller",
+            Found::User => "MAP JOINT",
         })
     }
 }

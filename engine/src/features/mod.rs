@@ -237,12 +237,18 @@ impl MotionFeatures {
     /// assert!(f.get(FeatureSpace::Rotations).find("LeftLeg.r1").is_some());
     /// ```
     pub fn compute(motion: &Motion) -> MotionFeatures {
+        MotionFeatures::compute_with(motion, &[])
+    }
+
+    /// [`MotionFeatures::compute`] with the canonical body's overrides for the motion's
+    /// skeleton (`MAP JOINT`, see [`canonical::SkeletonMaps::overrides`]).
+    pub fn compute_with(motion: &Motion, overrides: &[(JointId, usize)]) -> MotionFeatures {
         let Spatial {
             rotations,
             positions,
             body_space,
             body,
-        } = Spatial::compute(motion);
+        } = Spatial::compute_with(motion, overrides);
         MotionFeatures {
             body,
             angles: MotionFeatures::compute_angles(motion),
@@ -264,8 +270,13 @@ pub(crate) struct Spatial {
 }
 
 impl Spatial {
-    /// Derives `rotations`, `positions` and the body frame of a motion.
+    /// Derives `rotations`, `positions`, `body` and the body frame of a motion.
     pub(crate) fn compute(motion: &Motion) -> Spatial {
+        Spatial::compute_with(motion, &[])
+    }
+
+    /// [`Spatial::compute`] with the canonical body's overrides (`MAP JOINT`).
+    pub(crate) fn compute_with(motion: &Motion, overrides: &[(JointId, usize)]) -> Spatial {
         let skeleton = motion.skeleton();
         let parts = BodyParts::resolve(skeleton);
         let frames = motion.frame_count();
@@ -285,7 +296,7 @@ impl Spatial {
         let mut heading: Vec<(f64, f64)> = Vec::with_capacity(frames);
         let rows = FrameMajor::of(motion);
         let mut p = Pose::default();
-        let mut canonical = body_space::BodyPoints::new(skeleton, frames);
+        let mut canonical = body_space::BodyPoints::new(skeleton, frames, overrides);
         for f in 0..frames {
             pose_of_frame(skeleton, rows.frame(f), &mut p);
             canonical.push(skeleton, &p);

@@ -71,6 +71,7 @@ impl MotionDb {
             space: req.space,
             weights: req.weights.clone(),
             measure: req.spec.measure,
+            maps: self.skeleton_maps()?,
         };
         let mut motions = BTreeMap::new();
         motions.insert(QUERY.to_string(), query.clone());

@@ -280,7 +280,7 @@ impl MotionDb {
         let r = std::sync::Arc::new(self.storage().try_begin_read()?);
         let listing = self.listing(&r)?;
         let (motion, clip_matrix, own) = self.clip_motion(&r, &req.clip, req.space)?;
-        no_body_is_an_error(&motion, &clip_matrix)?;
+        no_body_is_an_error(&r, &motion, &clip_matrix)?;
         let req = &self.in_space_frames(&r, &listing, req, Some(&motion))?;
         let matrix = &clip_matrix;
         let sel = select(matrix, &resolve_weights(&motion, matrix, &req.weights)?)?;
@@ -579,7 +579,9 @@ impl MotionDb {
                 Ok((motion, matrix, Some(name.clone())))
             }
             ClipSource::External(m) => {
-                Ok(((**m).clone(), MotionFeatures::compute(m).take(space), None))
+                let overrides = crate::database::overrides_in(r, m)?;
+                let f = MotionFeatures::compute_with(m, &overrides);
+                Ok(((**m).clone(), f.take(space), None))
             }
         }
     }
@@ -669,7 +671,9 @@ impl SkipCount {
                 format!("{n} of {of}: their joints differ; use ON body")
             }
             SkipReason::NoBody => {
-                format!("{n} whose skeleton lacks canonical joints (SHOW SKELETONS says which)")
+                format!(
+                    "{n} whose skeleton lacks canonical joints (SHOW SKELETONS says which; MAP JOINT sets them)"
+                )
             }
             SkipReason::OtherFrameRate => {
                 format!("{n} at another frame rate; use ON body, which resamples to 30 fps")
@@ -698,14 +702,19 @@ fn skip_counts(skipped: &[targets::Skip]) -> Vec<SkipCount> {
 }
 
 /// An error naming what a clip's skeleton lacks when its `body` matrix has no columns.
-fn no_body_is_an_error(motion: &Motion, m: &crate::features::FeatureMatrix) -> Result<()> {
+fn no_body_is_an_error(
+    r: &mocapdb_storage::ReadTxn,
+    motion: &Motion,
+    m: &crate::features::FeatureMatrix,
+) -> Result<()> {
     if m.space() != FeatureSpace::Body || !m.columns().is_empty() {
         return Ok(());
     }
-    let map = crate::features::canonical::CanonicalMap::resolve(motion.skeleton());
+    let map = crate::database::maps_of(r.get_record(crate::database::MAPS_RECORD)?)?
+        .map_of(motion.skeleton());
     Err(Error::Request(format!(
         "'{}' has no body space: its skeleton lacks the canonical joints {} (SHOW SKELETONS \
-         lists each skeleton's mapping)",
+         lists each skeleton's mapping; MAP JOINT sets a joint)",
         motion.name(),
         map.missing().join(", ")
     )))

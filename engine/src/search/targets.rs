@@ -553,7 +553,8 @@ impl Build<'_> {
         }
         let motion = motion_of(&l.name, self.r, rec, doc)?;
         if body
-            && crate::features::canonical::CanonicalMap::resolve(motion.skeleton())
+            && crate::database::maps_of(self.r.get_record(crate::database::MAPS_RECORD)?)?
+                .map_of(motion.skeleton())
                 .complete()
                 .is_none()
         {

@@ -365,7 +365,8 @@ mod tests {
             c.candidates("match walk[0:9] on rot", 22),
             (19, vec!["rotations".to_string()])
         );
-        assert_eq!(c.candidates("ma", 2).1, ["match"]);
+        assert_eq!(c.candidates("ma", 2).1, ["map", "match"]);
+        assert_eq!(c.candidates("mat", 3).1, ["match"]);
         assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
         assert!(c.candidates("MATCH ", 6).1.is_empty());
         // A multi-byte separator before the word must not split a character.
