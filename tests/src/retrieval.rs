@@ -280,16 +280,9 @@ pub fn evaluate(takes: &[Take], setup: &Setup) -> Quality {
             })
             .collect();
         for (range, label) in setup.clips(q) {
-            let Ok(qq) = query(qm, range, &sel) else {
+            let Some(found) = top10(setup, qm, range, &sel, &targets) else {
                 continue;
             };
-            let spec = Spec {
-                measure: setup.measure,
-                k: 10,
-                within: None,
-                stretch: None,
-            };
-            let (found, _) = scan_top_k(&qq, &targets, &spec);
             queries += 1;
             let relevant = found
                 .iter()
@@ -329,6 +322,25 @@ pub fn evaluate(takes: &[Take], setup: &Setup) -> Quality {
         queries,
         ms_per_query: started.elapsed().as_secs_f64() * 1e3 / queries.max(1) as f64,
     }
+}
+
+/// The exact top 10 under `setup`'s measure of clip `range` of `qm` among `targets`, or
+/// `None` if the clip does not make a query.
+fn top10(
+    setup: &Setup,
+    qm: &FeatureMatrix,
+    range: FrameRange,
+    sel: &mocapdb::matching::prepare::Selection,
+    targets: &[Target<'_>],
+) -> Option<Vec<mocapdb::matching::Match>> {
+    let qq = query(qm, range, sel).ok()?;
+    let spec = Spec {
+        measure: setup.measure,
+        k: 10,
+        within: None,
+        stretch: None,
+    };
+    Some(scan_top_k(&qq, targets, &spec).0)
 }
 
 /// Non-trivial windows of `n` frames (starts more than the trivial-match radius apart, as
@@ -398,16 +410,9 @@ pub fn evaluate_across(
             })
             .collect();
         for (range, _) in setup.clips(q) {
-            let Ok(qq) = query(&qm, range, &sel) else {
+            let Some(found) = top10(setup, &qm, range, &sel, &targets) else {
                 continue;
             };
-            let spec = Spec {
-                measure: setup.measure,
-                k: 10,
-                within: None,
-                stretch: None,
-            };
-            let (found, _) = scan_top_k(&qq, &targets, &spec);
             let relevant = found
                 .iter()
                 .filter(|m| cross_class(&among[idx[m.target]].label) == class)

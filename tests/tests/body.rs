@@ -18,15 +18,14 @@ fn generated(fps: f64, name: &str) -> synthetic::Take {
     })
 }
 
-/// `m` with every joint renamed (`Hips` to `bone_Hips`): another skeleton to the name-based
-/// spaces, the same body to `body` (its names still say what each joint is).
-fn renamed(m: &Motion, name: &str) -> Motion {
+/// `m` with every joint renamed by `rename`, as motion `name`.
+fn with_names(m: &Motion, name: &str, rename: impl Fn(&str) -> String) -> Motion {
     let joints: Vec<Joint> = m
         .skeleton()
         .joints()
         .iter()
         .map(|j| Joint {
-            name: format!("rig:{}", j.name),
+            name: rename(&j.name),
             ..j.clone()
         })
         .collect();
@@ -39,6 +38,12 @@ fn renamed(m: &Motion, name: &str) -> Motion {
         m.curves().to_vec(),
     )
     .unwrap()
+}
+
+/// `m` with every joint renamed (`Hips` to `rig:Hips`): another skeleton to the name-based
+/// spaces, the same body to `body` (the namespace is not part of a joint's role).
+fn renamed(m: &Motion, name: &str) -> Motion {
+    with_names(m, name, |n| format!("rig:{n}"))
 }
 
 #[test]
@@ -283,24 +288,7 @@ fn bandai_named(m: &Motion, name: &str) -> Motion {
             .find(|(a, _)| *a == n)
             .map_or_else(|| format!("rig:{n}"), |(_, b)| b.to_string())
     };
-    let joints: Vec<Joint> = m
-        .skeleton()
-        .joints()
-        .iter()
-        .map(|j| Joint {
-            name: rename(&j.name),
-            ..j.clone()
-        })
-        .collect();
-    let s = Skeleton::new(joints).unwrap();
-    Motion::new(
-        name,
-        s,
-        m.frame_time(),
-        m.frame_count(),
-        m.curves().to_vec(),
-    )
-    .unwrap()
+    with_names(m, name, rename)
 }
 
 #[test]

@@ -10,7 +10,8 @@
 //! - **cold**: one `mocapdb query DB "MATCH ..." --stats` process per query: wall time and
 //!   peak resident set;
 //! - **warm**: the same queries, each new, in one open `mocapdb shell DB` (`.timer on`);
-//! - the query variants STRETCH 20%, EXCLUDE arms, legs only and LCSS, warm and cold;
+//! - the query variants STRETCH 20%, EXCLUDE arms, legs only, LCSS and `ON body` (the
+//!   cross-skeleton space, docs/design.md 9.11), warm and cold;
 //! - **R-tree against the linear pass**, in this process on the same file: the work (f32
 //!   comparisons) and time spent bounding superblocks, and the whole query's time;
 //! - **the planner's estimates** (groups expected to open, windows expected to compete)
@@ -192,7 +193,7 @@ const DTW: Variant = Variant {
     clauses: "WITH dtw(window = 10%) LIMIT 10",
 };
 
-const VARIANTS: [Variant; 4] = [
+const VARIANTS: [Variant; 5] = [
     Variant {
         name: "STRETCH 20%",
         clauses: "WITH dtw(window = 10%) STRETCH 20% LIMIT 10",
@@ -208,6 +209,10 @@ const VARIANTS: [Variant; 4] = [
     Variant {
         name: "LCSS 10%, eps 0.25",
         clauses: "WITH lcss(window = 10%, epsilon = 0.25) LIMIT 10",
+    },
+    Variant {
+        name: "ON body",
+        clauses: "ON body WITH dtw(window = 10%) LIMIT 10",
     },
 ];
 

@@ -452,7 +452,7 @@ impl MotionFeatures {
 /// Left and right anchor joints for the heading: the top-most joint of each leg that does not
 /// sit on the pelvis at rest (CMU's `LHipJoint` does), or else of each arm.
 fn across_joints(skeleton: &Skeleton, parts: &BodyParts) -> Option<(JointId, JointId)> {
-    let rest = rest_positions(skeleton);
+    let rest = canonical::rest_positions(skeleton);
     let pelvis = rest[skeleton.pelvis()];
     let first_away = |group: &str| {
         parts.group(group)?.iter().copied().find(|&j| {
@@ -467,21 +467,6 @@ fn across_joints(skeleton: &Skeleton, parts: &BodyParts) -> Option<(JointId, Joi
         }
     }
     None
-}
-
-fn rest_positions(skeleton: &Skeleton) -> Vec<Vec3> {
-    let mut out: Vec<Vec3> = Vec::with_capacity(skeleton.joint_count());
-    for j in skeleton.joints() {
-        let p = match j.parent {
-            None => j.offset,
-            Some(p) => {
-                let q = out[p];
-                [q[0] + j.offset[0], q[1] + j.offset[1], q[2] + j.offset[2]]
-            }
-        };
-        out.push(p);
-    }
-    out
 }
 
 /// The median of the finite values of `v` (NaN if there are none).
