@@ -87,6 +87,18 @@ fn inspect_one(file: &Path, tree: bool, options: &formats::LoadOptions) -> Resul
         features.rotations.columns().len(),
         features.positions.columns().len()
     );
+    let map = mocapdb::features::canonical::CanonicalMap::resolve(s);
+    match map.missing().as_slice() {
+        [] => println!(
+            "  body         {} columns at 30 fps ({} rows): all 22 canonical joints (SHOW SKELETONS in a database lists the mapping)",
+            features.body_space.columns().len(),
+            features.body_space.frame_count()
+        ),
+        missing => println!(
+            "  body         none: the skeleton lacks the canonical joints {} (ON body skips it)",
+            missing.join(", ")
+        ),
+    }
     let wraps = count_wraps(m);
     if wraps > 0 {
         println!("  unwrapped    {wraps} jumps of more than 180 degrees between frames removed");
