@@ -53,6 +53,9 @@ class ResultSet:
     def to_records(self) -> List[dict]:
         """The matches as dicts (rank, motion, start, end, length, start_s, end_s,
         distance, score, cluster, medoid), e.g. for pandas.DataFrame."""
+    def to_numpy(self) -> np.ndarray:
+        """The matches as a structured array (rank, motion, start, end, length, start_s,
+        end_s, distance, score, cluster, medoid; -1 where there is no CLUSTER)."""
     def __len__(self) -> int: ...
 
 class Motion:
@@ -75,6 +78,8 @@ class Motion:
     @property
     def curves(self) -> npt.NDArray[np.float32]:
         """Every channel's values, frames x channels (a copy)."""
+    def clip(self, start: int, end: int) -> "Motion":
+        """Frames [start, end) as a new, unstored motion named name[start:end]."""
     def features(self, space: str) -> Tuple[List[str], npt.NDArray[np.float32]]:
         """(column names, rows x columns) of angles, rotations, positions or body
         (body rows are at 30 fps)."""

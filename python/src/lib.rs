@@ -178,6 +178,7 @@ impl Database {
         Ok(Motion {
             db: self.db.clone(),
             motion: m,
+            stored: true,
         })
     }
 
@@ -349,6 +350,52 @@ impl ResultSet {
         Ok(list)
     }
 
+    /// The matches as a numpy structured array: fields rank, motion (str), start, end,
+    /// length, start_s, end_s, distance, score, cluster and medoid (-1 without CLUSTER).
+    fn to_numpy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let width = self
+            .matches
+            .iter()
+            .map(|m| m.motion.chars().count())
+            .max()
+            .unwrap_or(1);
+        let rows = PyList::empty(py);
+        for (i, m) in self.matches.iter().enumerate() {
+            let row = (
+                i + 1,
+                m.motion.as_str(),
+                m.start,
+                m.end,
+                m.length,
+                m.start_s,
+                m.end_s,
+                m.distance,
+                m.score,
+                m.cluster.map_or(-1, |c| c as i64),
+                m.medoid.map_or(-1, i64::from),
+            );
+            rows.append(row)?;
+        }
+        let text = format!("U{}", width.max(1));
+        let fields = [
+            ("rank", "i8"),
+            ("motion", text.as_str()),
+            ("start", "i8"),
+            ("end", "i8"),
+            ("length", "i8"),
+            ("start_s", "f8"),
+            ("end_s", "f8"),
+            ("distance", "f8"),
+            ("score", "f8"),
+            ("cluster", "i8"),
+            ("medoid", "i8"),
+        ];
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("dtype", PyList::new(py, fields)?)?;
+        py.import("numpy")?
+            .call_method("array", (rows,), Some(&kwargs))
+    }
+
     fn __len__(&self) -> usize {
         self.matches.len()
     }
@@ -367,6 +414,9 @@ impl ResultSet {
 struct Motion {
     db: MotionDb,
     motion: mocapdb_engine::Motion,
+    /// True if it is a stored motion as stored (its features are read from the file); a
+    /// clip's are derived.
+    stored: bool,
 }
 
 #[pymethods]
@@ -425,6 +475,19 @@ impl Motion {
         frame_major(py, m.curves(), frames, channels)
     }
 
+    /// Frames `[start, end)` of the motion as a new (unstored) motion named
+    /// `name[start:end]`.
+    fn clip(&self, start: usize, end: usize) -> PyResult<Motion> {
+        let range = mocapdb_engine::FrameRange::new(start, end, self.motion.frame_count())
+            .map_err(py_err)?;
+        let name = format!("{}[{start}:{end}]", self.motion.name());
+        Ok(Motion {
+            db: self.db.clone(),
+            motion: self.motion.slice(range, name).map_err(py_err)?,
+            stored: false,
+        })
+    }
+
     /// One feature space (`angles`, `rotations`, `positions`, `body`) as `(column names,
     /// float32 array of rows x columns)`; `body` rows are at 30 fps.
     fn features<'py>(
@@ -438,10 +501,15 @@ impl Motion {
             ))
         })?;
         let name = self.motion.name().to_string();
-        let f = py
-            .detach(|| self.db.load_features(&name))
-            .map_err(py_err)?
-            .ok_or_else(|| Error::new_err(format!("no motion '{name}' in the database")))?;
+        let f = if self.stored {
+            py.detach(|| self.db.load_features(&name))
+                .map_err(py_err)?
+                .ok_or_else(|| Error::new_err(format!("no motion '{name}' in the database")))?
+        } else {
+            let maps = self.db.skeleton_maps().map_err(py_err)?;
+            let overrides = maps.overrides(self.motion.skeleton());
+            py.detach(|| mocapdb_engine::MotionFeatures::compute_with(&self.motion, &overrides))
+        };
         let x = f.get(s);
         let names = x.columns().iter().map(|c| c.name.clone()).collect();
         let array = frame_major(py, x.data(), x.frame_count(), x.columns().len())?;

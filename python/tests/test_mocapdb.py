@@ -162,3 +162,20 @@ def test_ctrl_c_cancels_a_running_search(tmp_path):
     assert time.monotonic() - started < 30
     # The database goes on answering.
     assert len(d.query('MATCH "07_01"[100:220] LIMIT 2')) == 2
+
+
+def test_to_numpy_and_clip(db):
+    r = db.query('MATCH "07_01"[100:220] LIMIT 4')
+    a = r.to_numpy()
+    assert a.shape == (4,) and list(a["rank"]) == [1, 2, 3, 4]
+    assert [str(x) for x in a["motion"]] == [m.motion for m in r.matches]
+    assert np.allclose(a["score"], [m.score for m in r.matches]) and (a["cluster"] == -1).all()
+    m = db.motion("07_01")
+    c = m.clip(100, 220)
+    assert c.name == "07_01[100:220]" and c.frame_count == 120
+    assert np.array_equal(c.curves, m.curves[100:220])
+    cols, x = c.features("rotations")
+    full_cols, full = m.features("rotations")
+    assert cols == full_cols and np.allclose(x, full[100:220], atol=1e-6)
+    with pytest.raises(mocapdb.Error):
+        m.clip(10, 5)
