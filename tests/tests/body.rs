@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use mocapdb::database::MotionDb;
-use mocapdb::search::{Request, SkipReason};
+use mocapdb::search::{Request, SearchResult, SkipReason};
 use mocapdb::synthetic::{self, Action, Config};
 use mocapdb::{FeatureSpace, FrameRange, Joint, Motion, Skeleton};
 
@@ -91,13 +91,19 @@ fn a_30_fps_clip_finds_its_kick_in_the_same_take_at_120_fps() {
     // In `rotations` the 120 fps take is skipped, with the reason and the remedy.
     req.space = FeatureSpace::Rotations;
     let r = db.run(&req).unwrap();
-    assert_eq!((r.searched, r.skipped), (0, 1));
-    assert_eq!(r.skip_reasons[0].reason, SkipReason::OtherFrameRate);
-    assert!(
-        r.skip_summary().contains("another frame rate; use ON body"),
-        "{}",
-        r.skip_summary()
+    assert_one_skip(
+        &r,
+        0,
+        SkipReason::OtherFrameRate,
+        "another frame rate; use ON body",
     );
+}
+
+/// `r` searched `searched` motions and skipped one, for `reason`, saying `text`.
+fn assert_one_skip(r: &SearchResult, searched: usize, reason: SkipReason, text: &str) {
+    assert_eq!((r.searched, r.skipped), (searched, 1));
+    assert_eq!(r.skip_reasons[0].reason, reason);
+    assert!(r.skip_summary().contains(text), "{}", r.skip_summary());
 }
 
 #[test]
@@ -112,13 +118,13 @@ fn other_skeletons_are_skipped_with_the_remedy_and_found_on_body() {
     };
     let mut req = Request::new("g", clip);
     let r = db.run(&req).unwrap();
-    assert_eq!((r.searched, r.skipped), (1, 1));
-    assert_eq!(r.skip_reasons[0].reason, SkipReason::OtherSkeleton);
-    assert_eq!(r.skip_reasons[0].skeletons, 1);
-    assert!(
-        r.skip_summary()
-            .contains("their joints differ; use ON body")
+    assert_one_skip(
+        &r,
+        1,
+        SkipReason::OtherSkeleton,
+        "their joints differ; use ON body",
     );
+    assert_eq!(r.skip_reasons[0].skeletons, 1);
     req.space = FeatureSpace::Body;
     let r = db.run(&req).unwrap();
     assert_eq!((r.searched, r.skipped), (2, 0));
@@ -164,13 +170,7 @@ fn a_rig_without_a_body_is_skipped_with_its_reason() {
     let mut req = Request::new("g", FrameRange { start: 30, end: 90 });
     req.space = FeatureSpace::Body;
     let r = db.run(&req).unwrap();
-    assert_eq!((r.searched, r.skipped), (1, 1));
-    assert_eq!(r.skip_reasons[0].reason, SkipReason::NoBody);
-    assert!(
-        r.skip_summary().contains("lacks canonical joints"),
-        "{}",
-        r.skip_summary()
-    );
+    assert_one_skip(&r, 1, SkipReason::NoBody, "lacks canonical joints");
     // Its own clip cannot be searched on body: the error says why.
     let e = db
         .run(&Request {

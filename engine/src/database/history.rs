@@ -172,13 +172,7 @@ impl MotionDb {
         let maps = self.skeleton_maps()?;
         let derived = derive(&motions, &config, &maps);
         let mut w = self.begin_write()?;
-        // A MAP JOINT committed since the maps were read: derive under the new ones.
-        let now = crate::database::maps_of(w.get_record(crate::database::MAPS_RECORD)?)?;
-        let derived = if now == maps {
-            derived
-        } else {
-            derive(&motions, &config, &now)
-        };
+        let derived = crate::database::derived_under(&w, &motions, &config, &maps, derived)?;
         // The originals keep their bytes under internal names (their keys leave the R-tree
         // with the rename); the edited motions go in under the motions' names.
         for m in &motions {

@@ -90,7 +90,30 @@ pub(crate) fn overrides_in(
     r: &mocapdb_storage::ReadTxn,
     motion: &Motion,
 ) -> Result<Vec<(crate::model::skeleton::JointId, usize)>> {
-    Ok(maps_of(r.get_record(MAPS_RECORD)?)?.overrides(motion.skeleton()))
+    Ok(maps_in(r)?.overrides(motion.skeleton()))
+}
+
+/// Every skeleton's `MAP JOINT` corrections in snapshot `r`.
+pub(crate) fn maps_in(r: &mocapdb_storage::ReadTxn) -> Result<SkeletonMaps> {
+    maps_of(r.get_record(MAPS_RECORD)?)
+}
+
+/// `derived`, made under `maps`, or the motions derived again if a `MAP JOINT` committed
+/// since `maps` were read (by another process) changed what `body` must hold: checked
+/// under write transaction `w`, so what is written matches the corrections it commits with.
+pub(crate) fn derived_under(
+    w: &mocapdb_storage::WriteTxn,
+    motions: &[Motion],
+    config: &Config,
+    maps: &SkeletonMaps,
+    derived: Vec<Derived>,
+) -> Result<Vec<Derived>> {
+    let now = maps_of(w.get_record(MAPS_RECORD)?)?;
+    Ok(if now == *maps {
+        derived
+    } else {
+        derive(motions, config, &now)
+    })
 }
 
 /// The skeleton maps in a maps record (none if there is no record).
@@ -282,12 +305,12 @@ impl MotionDb {
         let config = self.config()?;
         let maps = self.skeleton_maps()?;
         let derived = derive(motions, &config, &maps);
-        self.write_batch(motions, &derived, &config, &maps)
+        self.write_batch(motions, derived, &config, &maps)
     }
 
     /// Every skeleton's `MAP JOINT` corrections (see [`MAPS_RECORD`]).
     pub fn skeleton_maps(&self) -> Result<SkeletonMaps> {
-        maps_of(self.db.begin_read().get_record(MAPS_RECORD)?)
+        maps_in(&self.db.begin_read())
     }
 
     /// Imports a stream of motions in transactions of about `batch_frames` frames each, and
@@ -375,7 +398,7 @@ impl MotionDb {
             let writer = scope.spawn(move || -> Result<usize> {
                 let mut done = 0;
                 for (batch, derived) in rx {
-                    self.write_batch(&batch, &derived, config, maps)?;
+                    self.write_batch(&batch, derived, config, maps)?;
                     done += batch.iter().map(Motion::frame_count).sum::<usize>();
                     progress(done);
                 }
@@ -428,27 +451,18 @@ impl MotionDb {
         Ok(())
     }
 
-    /// Writes motions and what [`derive`] made of them in one transaction.
-    /// Writes a batch derived with `maps` in one transaction. A `MAP JOINT` committed since
-    /// `maps` were read (by another process) changes what `body` must hold: the batch is
-    /// derived again under the transaction's maps.
+    /// Writes motions and what [`derive`] made of them under `maps` in one transaction (see
+    /// [`derived_under`]).
     fn write_batch(
         &self,
         motions: &[Motion],
-        derived: &[Derived],
+        derived: Vec<Derived>,
         config: &Config,
         maps: &SkeletonMaps,
     ) -> Result<()> {
         let mut w = self.begin_write()?;
-        let now = maps_of(w.get_record(MAPS_RECORD)?)?;
-        let again;
-        let derived = if now == *maps {
-            derived
-        } else {
-            again = derive(motions, config, &now);
-            &again
-        };
-        write_motions(&mut w, motions, derived, config.segment_frames)?;
+        let derived = derived_under(&w, motions, config, maps, derived)?;
+        write_motions(&mut w, motions, &derived, config.segment_frames)?;
         w.commit()?;
         Ok(())
     }

@@ -51,7 +51,7 @@ impl MotionDb {
     /// ```
     pub fn skeleton_groups(&self) -> Result<Vec<SkeletonGroup>> {
         let r = self.storage().begin_read();
-        let maps = crate::database::maps_of(r.get_record(crate::database::MAPS_RECORD)?)?;
+        let maps = crate::database::maps_in(&r)?;
         let mut order: Vec<Key> = Vec::new();
         let mut groups: HashMap<Key, (Vec<String>, Vec<f64>, mocapdb_storage::RecordRef)> =
             HashMap::new();

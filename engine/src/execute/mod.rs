@@ -388,12 +388,7 @@ impl MotionDb {
     /// A `MATCH` as a [`Request`].
     fn request(&self, session: &Session, m: &q::Match) -> Result<Request> {
         let (clip, range) = self.clip(session, &m.clip)?;
-        let space = match m.space.unwrap_or(q::Space::Rotations) {
-            q::Space::Angles => FeatureSpace::Angles,
-            q::Space::Rotations => FeatureSpace::Rotations,
-            q::Space::Positions => FeatureSpace::Positions,
-            q::Space::Body => FeatureSpace::Body,
-        };
+        let space = feature_space(m.space.unwrap_or(q::Space::Rotations));
         let band = |w: Option<q::Window>| match w {
             None => Band::default(),
             Some(q::Window::Frames(r)) => Band::Frames(r as usize),
@@ -855,12 +850,7 @@ fn write_table(m: &Motion, features: Option<q::Space>, path: &Path, format: Tabl
         }
         Some(space) => {
             let f = crate::MotionFeatures::compute(m);
-            let x = f.get(match space {
-                q::Space::Angles => FeatureSpace::Angles,
-                q::Space::Rotations => FeatureSpace::Rotations,
-                q::Space::Positions => FeatureSpace::Positions,
-                q::Space::Body => FeatureSpace::Body,
-            });
+            let x = f.get(feature_space(space));
             (
                 x.columns().iter().map(|c| c.name.clone()).collect(),
                 (0..x.frame_count())
@@ -928,4 +918,14 @@ fn body_lines(
         out.push(format!("  {}", chunk.join(", ")));
     }
     out
+}
+
+/// The engine's feature space of a query-language space keyword.
+fn feature_space(s: q::Space) -> FeatureSpace {
+    match s {
+        q::Space::Angles => FeatureSpace::Angles,
+        q::Space::Rotations => FeatureSpace::Rotations,
+        q::Space::Positions => FeatureSpace::Positions,
+        q::Space::Body => FeatureSpace::Body,
+    }
 }

@@ -19,7 +19,7 @@
 //! occurrences in 120 fps takes and back. Frame ranges are converted at the edges of a search
 //! ([`to_body_range`], [`from_body_range`]).
 
-use crate::features::canonical::{CANONICAL_JOINTS, CanonicalMap, Slot, joint};
+use crate::features::canonical::{CANONICAL_JOINTS, CanonicalMap, Slot, dist, joint};
 use crate::features::{FeatureColumn, FeatureMatrix, FeatureSpace, median};
 use crate::model::kinematics::Pose;
 use crate::model::motion::{FrameRange, Motion};
@@ -319,10 +319,6 @@ pub const RIG_BONES: [usize; 5] = [
 const PARENT: [usize; 22] = [
     0, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19,
 ];
-
-fn dist(a: Vec3, b: Vec3) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
 
 /// Interpolated directions are shorter than 1 between frames: each (dx, dy, dz) triple of
 /// `data` (column-major, `frames` rows) is scaled back to unit length.

@@ -437,24 +437,14 @@ impl CanonicalMap {
         let mut branches: Vec<JointId> = skeleton.children(pelvis).to_vec();
         branches.sort_by(|&a, &b| lowest(a).total_cmp(&lowest(b)));
         if branches.len() >= 3 {
-            let (a, b) = sided(branches[0], branches[1], &rest, skeleton);
-            for (root, off) in [(a, 0), (b, 1)] {
-                let chain = moving_chain(skeleton, root, &rest);
-                let limb = [
-                    joint::LEFT_HIP,
-                    joint::LEFT_KNEE,
-                    joint::LEFT_ANKLE,
-                    joint::LEFT_FOOT,
-                ];
-                // The thigh is the chain's first long bone: a hip stub (CMU's `LHipJoint`)
-                // is shorter than half the longest.
-                let skip = long_bone_start(&chain, &rest);
-                for (k, &c) in limb.iter().enumerate() {
-                    if let Some(&j) = chain.get(skip + k) {
-                        self.fill(c + off, Slot::Joint(j), Found::Tree);
-                    }
-                }
-            }
+            let legs = sided(branches[0], branches[1], &rest, skeleton);
+            let limb = [
+                joint::LEFT_HIP,
+                joint::LEFT_KNEE,
+                joint::LEFT_ANKLE,
+                joint::LEFT_FOOT,
+            ];
+            self.limbs_along(skeleton, &rest, legs, limb, true);
         }
         // Arms: branches of the spine (above the pelvis) that are not the head's.
         let Some(head) = self.at(joint::HEAD) else {
@@ -474,19 +464,39 @@ impl CanonicalMap {
             })
             .collect();
         if arms.len() == 2 {
-            let (a, b) = sided(arms[0], arms[1], &rest, skeleton);
-            for (root, off) in [(a, 0), (b, 1)] {
-                let chain = moving_chain(skeleton, root, &rest);
-                let limb = [
-                    joint::LEFT_COLLAR,
-                    joint::LEFT_SHOULDER,
-                    joint::LEFT_ELBOW,
-                    joint::LEFT_WRIST,
-                ];
-                for (k, &c) in limb.iter().enumerate() {
-                    if let Some(&j) = chain.get(k) {
-                        self.fill(c + off, Slot::Joint(j), Found::Tree);
-                    }
+            let arms = sided(arms[0], arms[1], &rest, skeleton);
+            let limb = [
+                joint::LEFT_COLLAR,
+                joint::LEFT_SHOULDER,
+                joint::LEFT_ELBOW,
+                joint::LEFT_WRIST,
+            ];
+            self.limbs_along(skeleton, &rest, arms, limb, false);
+        }
+    }
+
+    /// Fills the left limb `limb` (its four canonical joints, the right ones one index up)
+    /// along the chains below `(left, right)`, from the tree. With `skip_stub`, the chain's
+    /// first long bone starts the limb: a hip stub (CMU's `LHipJoint`) is shorter than half
+    /// the longest bone.
+    fn limbs_along(
+        &mut self,
+        skeleton: &Skeleton,
+        rest: &[[f64; 3]],
+        (left, right): (JointId, JointId),
+        limb: [usize; 4],
+        skip_stub: bool,
+    ) {
+        for (root, off) in [(left, 0), (right, 1)] {
+            let chain = moving_chain(skeleton, root, rest);
+            let skip = if skip_stub {
+                long_bone_start(&chain, rest)
+            } else {
+                0
+            };
+            for (k, &c) in limb.iter().enumerate() {
+                if let Some(&j) = chain.get(skip + k) {
+                    self.fill(c + off, Slot::Joint(j), Found::Tree);
                 }
             }
         }
@@ -670,7 +680,8 @@ fn long_bone_start(chain: &[JointId], rest: &[[f64; 3]]) -> usize {
     bones.iter().position(|&b| b >= 0.5 * longest).unwrap_or(0)
 }
 
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+/// The Euclidean distance between two points.
+pub(crate) fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 

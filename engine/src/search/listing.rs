@@ -30,6 +30,14 @@ pub(crate) struct Timing {
 }
 
 impl Timing {
+    /// A motion's timing.
+    pub(crate) fn of(m: &crate::model::motion::Motion) -> Timing {
+        Timing {
+            frames: m.frame_count(),
+            frame_time: m.frame_time(),
+        }
+    }
+
     /// Its frames in `space` (see [`FeatureSpace::frames_of`]).
     pub(crate) fn frames_in(&self, space: FeatureSpace) -> usize {
         space.frames_of(self.frames, self.frame_time)

@@ -386,14 +386,8 @@ impl MotionDb {
             ))
         };
         let clip_timing = match (clip, &req.clip) {
-            (Some(m), _) => listing::Timing {
-                frames: m.frame_count(),
-                frame_time: m.frame_time(),
-            },
-            (None, ClipSource::External(m)) => listing::Timing {
-                frames: m.frame_count(),
-                frame_time: m.frame_time(),
-            },
+            (Some(m), _) => listing::Timing::of(m),
+            (None, ClipSource::External(m)) => listing::Timing::of(m),
             (None, ClipSource::Stored(name)) => timing_of(name)?,
         };
         let mut out = req.clone();
@@ -710,8 +704,7 @@ fn no_body_is_an_error(
     if m.space() != FeatureSpace::Body || !m.columns().is_empty() {
         return Ok(());
     }
-    let map = crate::database::maps_of(r.get_record(crate::database::MAPS_RECORD)?)?
-        .map_of(motion.skeleton());
+    let map = crate::database::maps_in(r)?.map_of(motion.skeleton());
     Err(Error::Request(format!(
         "'{}' has no body space: its skeleton lacks the canonical joints {} (SHOW SKELETONS \
          lists each skeleton's mapping; MAP JOINT sets a joint)",

@@ -534,8 +534,8 @@ impl Build<'_> {
 
     /// A motion whose record lacks the space (`angles`, or a space the database does not
     /// store): derived from its curves now, unless a selected column names a joint its
-    /// skeleton lacks (another skeleton: skipped without running forward kinematics) or, for
-    /// `body`, its skeleton lacks a canonical joint.
+    /// skeleton lacks (another skeleton: skipped without running forward kinematics). In
+    /// `body` a skeleton that lacks a canonical joint derives no columns and is skipped.
     fn derived(&self, l: &Listed) -> Result<Built> {
         let d = self.db.decoded_one(self.r, &l.name, l.record)?;
         let (rec, doc) = (&d.0, &d.1);
@@ -552,15 +552,11 @@ impl Build<'_> {
             return Ok(Err(skip));
         }
         let motion = motion_of(&l.name, self.r, rec, doc)?;
-        if body
-            && crate::database::maps_of(self.r.get_record(crate::database::MAPS_RECORD)?)?
-                .map_of(motion.skeleton())
-                .complete()
-                .is_none()
-        {
+        let matrix = space_of(&l.name, self.r, rec, doc, &motion, self.space)?;
+        if body && matrix.columns().is_empty() {
+            // Its skeleton (with its MAP JOINT corrections) lacks a canonical joint.
             return Ok(Err(Skip::of(SkipReason::NoBody)));
         }
-        let matrix = space_of(&l.name, self.r, rec, doc, &motion, self.space)?;
         let Some(main) = series(&matrix, &self.sels[0]) else {
             return Ok(other);
         };
