@@ -77,7 +77,8 @@ class Motion:
     def channels(self) -> List[str]: ...
     @property
     def curves(self) -> npt.NDArray[np.float32]:
-        """Every channel's values, frames x channels (a copy)."""
+        """Every channel's values, frames x channels, read-only: copied once on first
+        access, the same array after (a Fortran-ordered view)."""
     def clip(self, start: int, end: int) -> "Motion":
         """Frames [start, end) as a new, unstored motion named name[start:end]."""
     def features(self, space: str) -> Tuple[List[str], npt.NDArray[np.float32]]:
@@ -87,8 +88,22 @@ class Motion:
 class Database:
     """A database, with a session whose result sets ($1, $last) last as long as it."""
 
-    def import_files(self, paths: List[_Path]) -> List[str]:
-        """Imports BVH/AMC files in one transaction (all or none); returns their names."""
+    def import_files(
+        self,
+        paths: List[_Path],
+        *,
+        name: Optional[str] = None,
+        skip_existing: bool = False,
+        replace: bool = False,
+        keep_going: bool = False,
+        fps: Optional[float] = None,
+        asf: Optional[_Path] = None,
+        lenient_frames: bool = False,
+        store_positions: bool = False,
+    ) -> List[str]:
+        """Imports BVH/AMC files (directories searched recursively) with the options of
+        `mocapdb import`: all or none; returns the names imported (keep_going: each file
+        that failed is a warning)."""
     def execute(self, statements: str) -> List[Union[ResultSet, str, List[dict]]]:
         """Runs ';'-separated statements; one result per statement."""
     def query(self, statement: str) -> ResultSet:

@@ -4,8 +4,10 @@
 //! the engine keeps curves channel-major and numpy users expect frames x channels); engine
 //! errors become `mocapdb.Error` subclasses, never a crash.
 
-use mocapdb_engine::database::MotionDb;
+use mocapdb_engine::database::import::OnExisting;
+use mocapdb_engine::database::{ImportOptions, MotionDb};
 use mocapdb_engine::execute::{Output, Session};
+use mocapdb_engine::formats::{BvhOptions, LoadOptions, load_each};
 use mocapdb_engine::search::Found;
 use mocapdb_engine::{Error as EngineError, FeatureSpace};
 use numpy::{PyArray1, PyArrayMethods};
@@ -15,6 +17,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
 use std::sync::Mutex;
+
+/// Motions per staged import transaction: the files are already in memory, so this only
+/// bounds one transaction's size.
+const IMPORT_BATCH_MOTIONS: usize = 64;
 
 create_exception!(
     mocapdb,
@@ -137,15 +143,79 @@ fn in_memory() -> PyResult<Database> {
 
 #[pymethods]
 impl Database {
-    /// Imports BVH or AMC files, each named after its file stem, in one transaction: all of
-    /// them or, if one fails to read or a name is taken, none. Returns the names imported.
-    fn import_files(&self, py: Python<'_>, paths: Vec<PathBuf>) -> PyResult<Vec<String>> {
-        cancellable(py, &self.db, || {
-            let loaded = mocapdb_engine::formats::load_all(&paths, &Default::default())?;
-            let motions: Vec<_> = loaded.into_iter().map(|l| l.motion).collect();
-            self.db.insert_all(&motions)?;
-            Ok(motions.iter().map(|m| m.name().to_string()).collect())
-        })
+    /// Imports motion files (BVH, AMC; directories are searched recursively), each named
+    /// after its file stem (or `name`, for one file), with the options of `mocapdb import`.
+    /// Names are checked before anything is read; then all files or, if one fails to read
+    /// (without `keep_going`), a name is taken (without `skip_existing` / `replace`), or
+    /// Ctrl-C, none of them go in. Returns the names imported; with `keep_going` each file
+    /// that failed is reported as a Python warning.
+    #[pyo3(signature = (paths, *, name = None, skip_existing = false, replace = false,
+        keep_going = false, fps = None, asf = None, lenient_frames = false,
+        store_positions = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn import_files(
+        &self,
+        py: Python<'_>,
+        paths: Vec<PathBuf>,
+        name: Option<String>,
+        skip_existing: bool,
+        replace: bool,
+        keep_going: bool,
+        fps: Option<f64>,
+        asf: Option<PathBuf>,
+        lenient_frames: bool,
+        store_positions: bool,
+    ) -> PyResult<Vec<String>> {
+        if fps.is_some_and(|f| !(f.is_finite() && f > 0.0)) {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "fps must be a positive number",
+            ));
+        }
+        let options = LoadOptions {
+            bvh: BvhOptions {
+                lenient_frame_count: lenient_frames,
+            },
+            asf,
+            fps,
+        };
+        let on_existing = match (skip_existing, replace) {
+            (true, _) => OnExisting::Skip,
+            (false, true) => OnExisting::Replace,
+            (false, false) => OnExisting::Refuse,
+        };
+        let (names, failures) = cancellable(py, &self.db, || {
+            let files = mocapdb_engine::formats::motion_files(&paths)?;
+            let plan = self.db.plan_files(&files, name.as_deref(), on_existing)?;
+            let mut failures = Vec::new();
+            let mut motions = Vec::new();
+            for (f, l) in plan.files.iter().zip(load_each(&plan.files, &options)) {
+                match l {
+                    Ok(l) => motions.push(l.motion),
+                    Err(e) if keep_going => failures.push(format!("{}: {e}", f.display())),
+                    Err(e) => return Err(e),
+                }
+            }
+            if let Some(n) = &name {
+                motions.iter_mut().for_each(|m| m.set_name(n.clone()));
+            }
+            if store_positions {
+                self.db.store_space(FeatureSpace::Positions)?;
+            }
+            let import = ImportOptions { replace };
+            let batches = motions.chunks(IMPORT_BATCH_MOTIONS).map(|c| Ok(c.to_vec()));
+            self.db.import_batches_with(batches, import, |_| {})?;
+            Ok((
+                motions.iter().map(|m| m.name().to_string()).collect(),
+                failures,
+            ))
+        })?;
+        if !failures.is_empty() {
+            let warn = py.import("warnings")?;
+            for f in failures {
+                warn.call_method1("warn", (format!("skipped (keep_going): {f}"),))?;
+            }
+        }
+        Ok(names)
     }
 
     /// Runs statements of the query language (`;`-separated) and returns one result per
@@ -179,6 +249,7 @@ impl Database {
             db: self.db.clone(),
             motion: m,
             stored: true,
+            curves: Default::default(),
         })
     }
 
@@ -417,6 +488,8 @@ struct Motion {
     /// True if it is a stored motion as stored (its features are read from the file); a
     /// clip's are derived.
     stored: bool,
+    /// `curves`, made on first access.
+    curves: std::sync::OnceLock<Py<PyAny>>,
 }
 
 #[pymethods]
@@ -467,12 +540,23 @@ impl Motion {
         (0..s.channel_count()).map(|c| s.channel_name(c)).collect()
     }
 
-    /// Every channel's values as a float32 array of frames x channels (a copy).
+    /// Every channel's values as a read-only float32 array of frames x channels. The first
+    /// access copies the curves once into numpy; every later access returns the same array
+    /// (`curves.copy()` gives one to change; edits go through `EDIT` statements).
     #[getter]
     fn curves<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        if let Some(a) = self.curves.get() {
+            return Ok(a.bind(py).clone());
+        }
         let m = &self.motion;
         let (frames, channels) = (m.frame_count(), m.skeleton().channel_count());
-        frame_major(py, m.curves(), frames, channels)
+        let a = frame_major(py, m.curves(), frames, channels)?;
+        a.getattr("flags")?.setattr("writeable", false)?;
+        Ok(self
+            .curves
+            .get_or_init(|| a.clone().unbind())
+            .bind(py)
+            .clone())
     }
 
     /// Frames `[start, end)` of the motion as a new (unstored) motion named
@@ -485,6 +569,7 @@ impl Motion {
             db: self.db.clone(),
             motion: self.motion.slice(range, name).map_err(py_err)?,
             stored: false,
+            curves: Default::default(),
         })
     }
 
@@ -526,22 +611,17 @@ impl Motion {
     }
 }
 
-/// Column-major values (`columns` runs of `frames`) as a frames x columns float32 array.
+/// Column-major values (`columns` runs of `frames`) as a frames x columns float32 array: one
+/// copy into a channels x frames array, returned transposed (a Fortran-ordered view, so no
+/// second pass reorders it; `numpy.ascontiguousarray` makes a row-major copy if needed).
 fn frame_major<'py>(
     py: Python<'py>,
     data: &[f32],
     frames: usize,
     columns: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let mut out = vec![0.0f32; frames * columns];
-    for c in 0..columns {
-        for (f, v) in data[c * frames..(c + 1) * frames].iter().enumerate() {
-            out[f * columns + c] = *v;
-        }
-    }
-    Ok(PyArray1::from_vec(py, out)
-        .reshape([frames, columns])?
-        .into_any())
+    let by_column = PyArray1::from_slice(py, data).reshape([columns, frames])?;
+    by_column.getattr("T")
 }
 
 /// mocapdb: find every similar occurrence of a motion-capture clip, and edit them all at once.

@@ -179,3 +179,39 @@ def test_to_numpy_and_clip(db):
     assert cols == full_cols and np.allclose(x, full[100:220], atol=1e-6)
     with pytest.raises(mocapdb.Error):
         m.clip(10, 5)
+
+
+def test_import_options(tmp_path):
+    walks = shared_walks()
+    folder = os.path.dirname(walks[0])
+    with mocapdb.create(str(tmp_path / "o.mocapdb")) as d:
+        assert d.import_files([walks[0]], name="first") == ["first"]
+        with pytest.raises(mocapdb.Error, match="one motion"):
+            d.import_files(walks[:2], name="x")
+        assert d.import_files([walks[0]], name="first", skip_existing=True) == []
+        with pytest.raises(mocapdb.Error, match="already"):
+            d.import_files([walks[0]], name="first")
+        # Replacing in place: the frame rate given wins, the name stays.
+        assert d.import_files([walks[0]], name="first", replace=True, fps=60.0) == ["first"]
+        assert d.motion("first").fps == pytest.approx(60.0)
+        # A directory is searched; a file that fails to read is skipped with a warning.
+        bad = tmp_path / "bad.bvh"
+        bad.write_text("HIERARCHY\nROOT x {\n")
+        with pytest.warns(UserWarning, match="bad.bvh"):
+            got = d.import_files([str(bad), walks[1]], keep_going=True)
+        assert got == [os.path.basename(walks[1])[:-4]]
+        (tmp_path / "empty").mkdir()
+        with pytest.raises(mocapdb.Error, match="no motion file"):
+            d.import_files([str(tmp_path / "empty")])
+        got = d.import_files([folder], skip_existing=True)
+        assert len(got) == len(glob.glob(os.path.join(folder, "*.bvh"))) - 1
+
+
+def test_curves_are_one_shared_read_only_view(db):
+    m = db.motion("07_01")
+    c = m.curves
+    assert c is m.curves and not c.flags.writeable
+    assert c.shape == (m.frame_count, len(m.channels))
+    with pytest.raises(ValueError):
+        c[0, 0] = 1.0
+    assert np.array_equal(c.copy()[5], c[5])

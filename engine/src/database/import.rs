@@ -95,3 +95,68 @@ fn delete(db: &MotionDb, names: &[String]) -> Result<()> {
     w.commit()?;
     Ok(())
 }
+
+/// What an import of files does with a motion name already in the database.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum OnExisting {
+    /// Refuse the import before anything is read ([`Error::MotionExists`]).
+    #[default]
+    Refuse,
+    /// Leave the file out (and the stored motion as it is).
+    Skip,
+    /// Let the file replace the stored motion.
+    Replace,
+}
+
+/// The files an import will read, after its names were checked ([`MotionDb::plan_files`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FilePlan {
+    /// Files to read, in order.
+    pub files: Vec<std::path::PathBuf>,
+    /// Names already in the database whose files are left out ([`OnExisting::Skip`]).
+    pub skipped: Vec<String>,
+}
+
+impl MotionDb {
+    /// Checks an import's names before anything is read, so a clash found at the last of a
+    /// thousand files writes nothing: each file is named after its stem (or `name`, which
+    /// needs exactly one file); none may repeat among the files; one already stored is
+    /// treated as `on_existing` says.
+    pub fn plan_files(
+        &self,
+        files: &[std::path::PathBuf],
+        name: Option<&str>,
+        on_existing: OnExisting,
+    ) -> Result<FilePlan> {
+        if name.is_some() && files.len() != 1 {
+            return Err(Error::Request(format!(
+                "a given name names one motion, but {} files were given",
+                files.len()
+            )));
+        }
+        let existing: std::collections::HashSet<String> = self.names()?.into_iter().collect();
+        let mut seen = std::collections::HashSet::new();
+        let mut plan = FilePlan::default();
+        for f in files {
+            let n = match name {
+                Some(n) => n.to_string(),
+                None => f
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            };
+            if !seen.insert(n.clone()) {
+                return Err(Error::Request(format!(
+                    "two files would both be motion '{n}' (the second: {}); rename one, or import it under another name",
+                    f.display()
+                )));
+            }
+            match (existing.contains(&n), on_existing) {
+                (true, OnExisting::Skip) => plan.skipped.push(n),
+                (true, OnExisting::Refuse) => return Err(Error::MotionExists(n)),
+                _ => plan.files.push(f.clone()),
+            }
+        }
+        Ok(plan)
+    }
+}

@@ -487,6 +487,18 @@ impl MotionDb {
         Ok(c)
     }
 
+    /// Adds `space` to the spaces stored (and indexed) with every motion imported from now
+    /// on (`mocapdb import --store-positions`); motions already stored keep theirs and
+    /// derive it per query. A space already stored is left as it is.
+    pub fn store_space(&self, space: FeatureSpace) -> Result<()> {
+        let mut config = self.config()?;
+        if config.stored_spaces.contains(&space) {
+            return Ok(());
+        }
+        config.stored_spaces.push(space);
+        self.set_config(&config)
+    }
+
     /// Stores new settings. The segment length can change only while the database holds no
     /// motion: every stored MBR must share it.
     pub fn set_config(&self, config: &Config) -> Result<()> {

@@ -4,6 +4,7 @@ pub mod amc;
 pub mod asf;
 mod bvh_reader;
 mod bvh_writer;
+mod inputs;
 mod number;
 mod scanner;
 pub mod source;
@@ -12,6 +13,7 @@ pub use amc::{parse_amc, read_amc};
 pub use asf::{AsfSkeleton, parse_asf, read_asf};
 pub use bvh_reader::{BvhFile, BvhOptions, MAX_DEPTH, MAX_JOINTS, parse_bvh, read_bvh};
 pub use bvh_writer::{to_bvh_string, write_bvh};
+pub use inputs::{MOTION_EXTENSIONS, is_motion_file, motion_files};
 pub use number::parse_f32;
 pub use source::{MAX_FILE_BYTES, read_file};
 

@@ -4,6 +4,7 @@ use super::output::{Format, render};
 use super::{CliError, load_options};
 use crate::cli::ReadArgs;
 use mocapdb::database::MotionDb;
+use mocapdb::database::import::OnExisting;
 use mocapdb::execute::Session;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -49,32 +50,29 @@ pub fn import(
     how: &ImportArgs<'_>,
     read: &ReadArgs,
 ) -> Result<(), CliError> {
-    let files = expand_inputs(inputs)?;
-    if how.name.is_some() && files.len() != 1 {
-        return Err(CliError::Message(format!(
-            "--as names one motion, but {} files were given",
-            files.len()
-        )));
-    }
+    let files = mocapdb::formats::motion_files(inputs)?;
     let options = load_options(read)?;
     let path = db;
     let db = super::open_db(path)?;
-    let (files, skipped) = check_names(&db, &files, how)?;
-    if skipped > 0 {
-        println!("skipped {skipped} file(s) whose motion is already in the database");
+    let on_existing = match (how.skip_existing, how.replace) {
+        (true, _) => OnExisting::Skip,
+        (false, true) => OnExisting::Replace,
+        (false, false) => OnExisting::Refuse,
+    };
+    let plan = db.plan_files(&files, how.name, on_existing)?;
+    if !plan.skipped.is_empty() {
+        println!(
+            "skipped {} file(s) whose motion is already in the database",
+            plan.skipped.len()
+        );
     }
+    let files = plan.files;
     if files.is_empty() {
         println!("nothing to import into {}", path.display());
         return Ok(());
     }
-    let mut config = db.config()?;
-    if how.store_positions
-        && !config
-            .stored_spaces
-            .contains(&mocapdb::FeatureSpace::Positions)
-    {
-        config.stored_spaces.push(mocapdb::FeatureSpace::Positions);
-        db.set_config(&config)?;
+    if how.store_positions {
+        db.store_space(mocapdb::FeatureSpace::Positions)?;
     }
     let bytes: Vec<u64> = files
         .iter()
@@ -156,85 +154,6 @@ fn load_batch(
         motions.push(m);
     }
     Ok(motions)
-}
-
-/// The files of `inputs`: each file as given, and each directory's `.bvh` and `.amc` files,
-/// recursively, in name order.
-fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, CliError> {
-    let mut out = Vec::new();
-    for p in inputs {
-        if p.is_dir() {
-            let start = out.len();
-            walk(p, &mut out)?;
-            out[start..].sort();
-            if out.len() == start {
-                return Err(CliError::Message(format!(
-                    "{}: the directory holds no .bvh or .amc file",
-                    p.display()
-                )));
-            }
-        } else {
-            out.push(p.clone());
-        }
-    }
-    Ok(out)
-}
-
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), CliError> {
-    let io = |e: std::io::Error| CliError::Message(format!("{}: {e}", dir.display()));
-    for entry in std::fs::read_dir(dir).map_err(io)? {
-        let entry = entry.map_err(io)?;
-        let kind = entry.file_type().map_err(io)?;
-        let p = entry.path();
-        if kind.is_dir() {
-            walk(&p, out)?;
-        } else if kind.is_file()
-            && p.extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("bvh") || e.eq_ignore_ascii_case("amc"))
-        {
-            out.push(p);
-        }
-    }
-    Ok(())
-}
-
-/// Checks the names before anything is read, so a clash found at the last of a thousand
-/// files writes nothing: none repeated among the files; one already in the database is an
-/// error, or its file is skipped (`--skip-existing`, counted) or replaces it (`--replace`).
-/// Returns the files to import.
-fn check_names(
-    db: &MotionDb,
-    files: &[PathBuf],
-    how: &ImportArgs<'_>,
-) -> Result<(Vec<PathBuf>, usize), CliError> {
-    let mut seen = std::collections::HashSet::new();
-    let existing: std::collections::HashSet<String> = db.names()?.into_iter().collect();
-    let mut keep = Vec::with_capacity(files.len());
-    let mut skipped = 0;
-    for f in files {
-        let n = match how.name {
-            Some(n) => n.to_string(),
-            None => f
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        };
-        if !seen.insert(n.clone()) {
-            return Err(CliError::Message(format!(
-                "two files would both be motion '{n}' (the second: {}); rename one, or import it with --as",
-                f.display()
-            )));
-        }
-        if existing.contains(&n) && how.skip_existing {
-            skipped += 1;
-            continue;
-        }
-        if existing.contains(&n) && !how.replace {
-            return Err(mocapdb::Error::MotionExists(n).into());
-        }
-        keep.push(f.clone());
-    }
-    Ok((keep, skipped))
 }
 
 /// Consecutive file ranges of about [`IMPORT_BATCH_BYTES`] each.
