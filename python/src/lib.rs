@@ -143,8 +143,9 @@ fn in_memory() -> PyResult<Database> {
 
 #[pymethods]
 impl Database {
-    /// Imports motion files (BVH, AMC; directories are searched recursively), each named
-    /// after its file stem (or `name`, for one file), with the options of `mocapdb import`.
+    /// Imports motion files (BVH, AMC, FBX, glTF/GLB; directories are searched recursively),
+    /// each named after its file stem (`stem/take` for each take of an FBX or glTF file with
+    /// several; `name` replaces the stem, for one file), with the options of `mocapdb import`.
     /// Names are checked before anything is read; then all files or, if one fails to read
     /// (without `keep_going`), a name is taken (without `skip_existing` / `replace`), or
     /// Ctrl-C, none of them go in. Returns the names imported; with `keep_going` each file
@@ -190,13 +191,17 @@ impl Database {
             let mut motions = Vec::new();
             for (f, l) in plan.files.iter().zip(load_each(&plan.files, &options)) {
                 match l {
-                    Ok(l) => motions.push(l.motion),
+                    Ok(l) => motions.extend(l.into_iter().map(|l| l.motion)),
                     Err(e) if keep_going => failures.push(format!("{}: {e}", f.display())),
                     Err(e) => return Err(e),
                 }
             }
-            if let Some(n) = &name {
-                motions.iter_mut().for_each(|m| m.set_name(n.clone()));
+            if let (Some(n), Some(stem)) = (&name, plan.files.first().and_then(|f| f.file_stem())) {
+                let stem = stem.to_string_lossy();
+                for m in &mut motions {
+                    let renamed = mocapdb_engine::formats::renamed(m.name(), &stem, n);
+                    m.set_name(renamed);
+                }
             }
             if store_positions {
                 self.db.store_space(FeatureSpace::Positions)?;

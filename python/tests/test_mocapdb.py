@@ -215,3 +215,19 @@ def test_curves_are_one_shared_read_only_view(db):
     with pytest.raises(ValueError):
         c[0, 0] = 1.0
     assert np.array_equal(c.copy()[5], c[5])
+
+
+def test_fbx_and_gltf_files_import_each_take_as_a_motion(tmp_path):
+    fbx = os.path.join(SHARED, "formats", "fbx", "pab-ozz", "locomotions.fbx")
+    glb = os.path.join(SHARED, "formats", "gltf", "bevy-fox", "Fox.glb")
+    if not (os.path.exists(fbx) and os.path.exists(glb)):
+        if os.environ.get("MOCAPDB_REQUIRE_SHARED") == "1":
+            pytest.fail(f"MOCAPDB_REQUIRE_SHARED=1 but {SHARED}/formats is missing")
+        pytest.skip(f"SKIPPED: {SHARED}/formats is missing")
+    with mocapdb.create(str(tmp_path / "f.mocapdb")) as d:
+        got = d.import_files([fbx, glb])
+        assert got == ["locomotions/jog", "locomotions/run", "locomotions/walk",
+                       "Fox/Survey", "Fox/Walk", "Fox/Run"]
+        assert d.import_files([fbx], skip_existing=True) == []
+        assert d.import_files([fbx], name="pab", replace=True) == ["pab/jog", "pab/run", "pab/walk"]
+        assert d.motion("Fox/Walk").frame_count == 18

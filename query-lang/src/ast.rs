@@ -42,6 +42,14 @@ pub enum Statement {
         /// `.bvh`, `.csv` or `.json`.
         to: String,
     },
+    /// `EXPORT $n TO 'dir/'` (each match its own GLB file) or `TO 'x.glb'` (one file, an
+    /// animation per match).
+    ExportSet {
+        /// The result set.
+        set: ResultSet,
+        /// A folder (ending in `/`) or a `.glb` file.
+        to: String,
+    },
     /// `DELETE MOTION name`
     Delete(Name),
     /// `RENAME MOTION a TO b`

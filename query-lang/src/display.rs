@@ -178,6 +178,10 @@ impl Display for Statement {
                 write!(f, " TO ")?;
                 quoted(f, to, '\'')
             }
+            Statement::ExportSet { set, to } => {
+                write!(f, "EXPORT {set} TO ")?;
+                quoted(f, to, '\'')
+            }
             Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
             Statement::Rename { from, to } => write!(f, "RENAME MOTION {from} TO {to}"),
             Statement::MapJoint {

@@ -280,6 +280,19 @@ impl<'a> Parser<'a> {
             return Ok(Statement::Import { path, name });
         }
         if self.eat_word("EXPORT") {
+            // `$n` alone is the whole result set; `$n[k]` one match, a clip.
+            let whole_set = matches!(self.peek().map(|t| &t.tok), Some(Tok::Punct('$')))
+                && !matches!(
+                    self.toks.get(self.pos + 2).map(|t| &t.tok),
+                    Some(Tok::Punct('['))
+                );
+            if whole_set {
+                self.expect_punct('$')?;
+                let set = self.result_set()?;
+                self.expect_word("TO")?;
+                let to = self.string("a quoted folder ('matches/') or .glb file")?;
+                return Ok(Statement::ExportSet { set, to });
+            }
             let clip = self.clip()?;
             let features = if self.eat_word("FEATURES") {
                 Some(self.space()?)

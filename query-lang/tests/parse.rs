@@ -111,9 +111,25 @@ fn every_statement_form() {
                 motion: Name::new("07_01"),
             },
         ),
+        (
+            "EXPORT $2 TO 'matches/'",
+            Statement::ExportSet {
+                set: ResultSet::Number(2),
+                to: "matches/".into(),
+            },
+        ),
+        (
+            "export $last to 'all.glb'",
+            Statement::ExportSet {
+                set: ResultSet::Last,
+                to: "all.glb".into(),
+            },
+        ),
     ];
     for (src, want) in cases {
         assert_eq!(&one(src), want, "{src}");
+        // The printed form parses back to the same statement.
+        assert_eq!(&one(&one(src).to_string()), want, "{src}");
     }
     let Statement::Export { clip, features, to } =
         one("EXPORT walk[0:10] FEATURES positions TO 'w.csv'")

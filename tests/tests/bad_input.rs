@@ -540,3 +540,85 @@ fn a_read_only_database_or_file_system_refuses_writes_and_keeps_its_state() {
     assert_eq!(std::fs::read(&path).unwrap(), image);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Truncated and malformed FBX and glTF files: each an error that names the problem, never a
+/// panic, and an import of them writes nothing.
+#[test]
+fn malformed_fbx_and_gltf_files_are_errors() {
+    let d = dir("scene-formats");
+    let corpus = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz/corpus");
+    let glb = std::fs::read(corpus.join("gltf/synthetic.glb")).unwrap();
+    let fbx = std::fs::read(corpus.join("fbx/tiny-ascii.fbx")).unwrap();
+    let gltf_text = std::fs::read_to_string(corpus.join("gltf/synthetic-embedded.gltf")).unwrap();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("truncated.glb", glb[..glb.len() / 2].to_vec(), "GLB"),
+        ("header-only.glb", glb[..12].to_vec(), "GLB"),
+        ("empty.glb", Vec::new(), "glTF"),
+        ("text.glb", b"hello".to_vec(), "glTF"),
+        ("truncated.fbx", fbx[..fbx.len() / 3].to_vec(), "FBX"),
+        (
+            "binary-garbage.fbx",
+            b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00garbage".to_vec(),
+            "FBX",
+        ),
+        ("empty.fbx", Vec::new(), "FBX"),
+        (
+            "escape.gltf",
+            gltf_text
+                .replacen(
+                    "data:application/octet-stream;base64,",
+                    "../../etc/passwd#",
+                    1,
+                )
+                .into_bytes(),
+            "not a file beside",
+        ),
+        (
+            "bad-base64.gltf",
+            gltf_text
+                .replacen(";base64,", ";base64,!!!", 1)
+                .into_bytes(),
+            "does not decode",
+        ),
+        (
+            // Found by cargo-fuzz: a channel's target node past the node list.
+            "bad-target.gltf",
+            gltf_text
+                .replacen("\"target\": {\"node\": ", "\"target\": {\"node\": 9999", 1)
+                .into_bytes(),
+            "does not exist",
+        ),
+        (
+            // Found by cargo-fuzz: a rest pose beyond f32's range.
+            "huge-offset.fbx",
+            String::from_utf8(fbx.clone())
+                .unwrap()
+                .replacen("\"A\",0,-0.5,0", "\"A\",0,-1e300,0", 1)
+                .into_bytes(),
+            "beyond any body",
+        ),
+        (
+            "short-buffer.gltf",
+            gltf_text
+                .replacen("\"byteLength\":", "\"byteLength\":9", 1)
+                .into_bytes(),
+            "",
+        ),
+    ];
+    let db = MotionDb::in_memory().unwrap();
+    for (name, bytes, says) in &cases {
+        let p = d.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = formats::load_motions(&p, &formats::LoadOptions::default())
+            .err()
+            .unwrap_or_else(|| panic!("{name} was accepted"));
+        let text = e.to_string();
+        assert!(text.contains(says), "{name}: {text}");
+        assert!(
+            db.execute_text(&format!("IMPORT '{}'", p.display()))
+                .is_err(),
+            "{name}"
+        );
+    }
+    assert!(db.names().unwrap().is_empty());
+}

@@ -73,8 +73,14 @@ fn mutate(rng: &mut SimRng, input: &[u8]) -> Vec<u8> {
 }
 
 fn replay(target: &str, body: fn(&[u8])) {
+    replay_with(target, body, Vec::new());
+}
+
+/// [`replay`] with extra seeds (the shared sample files, read by path, never copied).
+fn replay_with(target: &str, body: fn(&[u8]), extra: Vec<Vec<u8>>) {
     let rounds = mocapdb_tests::knob("MOCAPDB_FUZZ_REPLAY", 2000);
-    let corpus = seeds(target);
+    let mut corpus = seeds(target);
+    corpus.extend(extra);
     for s in &corpus {
         body(s);
     }
@@ -117,4 +123,29 @@ fn query() {
 #[test]
 fn differential() {
     replay("differential", mocapdb_tests::fuzz::differential);
+}
+
+/// The shared FBX or glTF samples (`../shared/formats`) as seeds, when present.
+fn shared_seeds(exts: &[&str]) -> Vec<Vec<u8>> {
+    let Some(dir) = mocapdb_tests::shared_dir("formats") else {
+        return Vec::new();
+    };
+    exts.iter()
+        .flat_map(|e| mocapdb_tests::files_with_ext(&dir, e))
+        .map(|p| std::fs::read(p).unwrap())
+        .collect()
+}
+
+#[test]
+fn fbx() {
+    replay_with("fbx", mocapdb_tests::fuzz::fbx, shared_seeds(&["fbx"]));
+}
+
+#[test]
+fn gltf() {
+    replay_with(
+        "gltf",
+        mocapdb_tests::fuzz::gltf,
+        shared_seeds(&["glb", "gltf"]),
+    );
 }

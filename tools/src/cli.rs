@@ -34,11 +34,12 @@ pub enum Command {
         #[command(flatten)]
         read: ReadArgs,
     },
-    /// Convert a BVH or AMC file to BVH (a BVH input is rewritten in normalised form).
+    /// Convert a motion file (BVH, AMC, FBX, glTF/GLB) to BVH (one motion) or GLB (every take of
+    /// the input, one animation each; opens in Blender as an armature)
     Convert {
-        /// Input file (.bvh or .amc).
+        /// Input file (.bvh, .amc, .fbx, .gltf or .glb).
         input: PathBuf,
-        /// Output BVH file.
+        /// Output file: .bvh or .glb.
         output: PathBuf,
         #[command(flatten)]
         read: ReadArgs,
@@ -76,18 +77,20 @@ pub enum Command {
         #[arg(long)]
         keep: Option<PathBuf>,
     },
-    /// Import BVH or AMC files into a database (created if missing), named after their file
-    /// stems: names checked first, then files parsed, derived and written in parallel
+    /// Import BVH, AMC, FBX or glTF/GLB files into a database (created if missing), named after
+    /// their file stems (`stem/take` for each take of an FBX or glTF file holding several):
+    /// names checked first, then files parsed, derived and written in parallel
     /// batches. All or nothing: a file that fails to read, an error, Ctrl-C or a crash leaves
     /// none of them in the database
     Import {
         /// The database file.
         db: PathBuf,
-        /// Motion files, or directories searched recursively for .bvh and .amc files; each
-        /// file becomes a motion named after its file stem.
+        /// Motion files, or directories searched recursively for .bvh, .amc, .fbx, .gltf and
+        /// .glb files; each file becomes a motion named after its file stem (each take of a
+        /// scene file `stem/take`).
         #[arg(required = true)]
         files: Vec<PathBuf>,
-        /// Name the motion this (one file only).
+        /// Name the motion this (one file only; a scene file's takes become `NAME/take`).
         #[arg(long = "as")]
         name: Option<String>,
         /// Skip files that fail to read: report each, import the others, and exit with 1.

@@ -120,8 +120,9 @@ pub struct FilePlan {
 impl MotionDb {
     /// Checks an import's names before anything is read, so a clash found at the last of a
     /// thousand files writes nothing: each file is named after its stem (or `name`, which
-    /// needs exactly one file); none may repeat among the files; one already stored is
-    /// treated as `on_existing` says.
+    /// needs exactly one file); none may repeat among the files; one already stored (for an
+    /// FBX or glTF file, the stem or any `stem/take`) is treated as `on_existing` says. The
+    /// takes of a scene file are checked again once read, before the first write.
     pub fn plan_files(
         &self,
         files: &[std::path::PathBuf],
@@ -151,7 +152,13 @@ impl MotionDb {
                     f.display()
                 )));
             }
-            match (existing.contains(&n), on_existing) {
+            // A scene file's motions are `stem/take`: any of those stored takes the stem.
+            let taken = existing.contains(&n)
+                || (crate::formats::is_scene_file(f)
+                    && existing
+                        .iter()
+                        .any(|e| e.strip_prefix(&n).is_some_and(|r| r.starts_with('/'))));
+            match (taken, on_existing) {
                 (true, OnExisting::Skip) => plan.skipped.push(n),
                 (true, OnExisting::Refuse) => return Err(Error::MotionExists(n)),
                 _ => plan.files.push(f.clone()),

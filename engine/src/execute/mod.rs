@@ -208,6 +208,7 @@ impl MotionDb {
             q::Statement::Export { clip, features, to } => {
                 self.export(session, clip, *features, to)
             }
+            q::Statement::ExportSet { set, to } => self.export_set(session, *set, to),
             q::Statement::Delete(name) => {
                 self.delete(&name.text).map_err(|e| at(&name.span, e))?;
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))
@@ -701,13 +702,18 @@ impl MotionDb {
         }
         let mut motions = Vec::with_capacity(paths.len());
         let mut lines = Vec::new();
+        let each: Result<Vec<_>> = crate::formats::load_each(&paths, &Default::default())
+            .into_iter()
+            .collect();
         for (p, loaded) in paths
             .iter()
-            .zip(crate::formats::load_all(&paths, &Default::default())?)
+            .zip(each?)
+            .flat_map(|(p, all)| all.into_iter().map(move |l| (p, l)))
         {
             let mut m = loaded.motion;
-            if let Some(n) = name {
-                m.set_name(n.text.clone());
+            if let (Some(n), Some(stem)) = (name, p.file_stem()) {
+                let renamed = crate::formats::renamed(m.name(), &stem.to_string_lossy(), &n.text);
+                m.set_name(renamed);
             }
             lines.extend(
                 loaded
@@ -724,6 +730,51 @@ impl MotionDb {
         let frames = self.import(motions, crate::database::IMPORT_BATCH_FRAMES, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));
         Ok(Output::Text(lines))
+    }
+
+    /// `EXPORT $n TO 'dir/'`: each match its own GLB (`<rank>-<motion>-<start>-<end>.glb`,
+    /// the name's `/` as `_`); `TO 'x.glb'`: one file, an animation per match (all of one
+    /// skeleton).
+    fn export_set(&self, session: &Session, set: q::ResultSet, to: &str) -> Result<Output> {
+        let r = session.get(set)?;
+        if r.matches.is_empty() {
+            return Err(Error::Request(format!(
+                "result set {set} has no match to export"
+            )));
+        }
+        let mut clips = Vec::with_capacity(r.matches.len());
+        for (i, m) in r.matches.iter().enumerate() {
+            let motion = self
+                .load(&m.motion)?
+                .ok_or_else(|| Error::Request(format!("{} vanished", m.motion)))?;
+            let name = format!("{}-{}-{}-{}", i + 1, m.motion, m.range.start, m.range.end);
+            clips.push(motion.slice(m.range, name.replace('/', "_"))?);
+        }
+        let dir = Path::new(to);
+        if to.ends_with('/') || dir.is_dir() {
+            std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+            for c in &clips {
+                let path = dir.join(format!("{}.glb", c.name()));
+                crate::formats::write_glb(std::slice::from_ref(c), &path)?;
+            }
+            return Ok(Output::Text(vec![format!(
+                "wrote {} file(s) into {to}",
+                clips.len()
+            )]));
+        }
+        if !to.to_ascii_lowercase().ends_with(".glb") {
+            return Err(Error::Request(format!(
+                "cannot export result set {set} to '{to}': use a folder ('matches/', one GLB per match) or a .glb file (an animation per match)"
+            )));
+        }
+        crate::formats::write_glb(&clips, dir)?;
+        Ok(Output::Text(vec![format!(
+            "wrote {to} ({} animation(s))",
+            clips.len()
+        )]))
     }
 
     fn export(
@@ -747,14 +798,15 @@ impl MotionDb {
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match (ext.as_deref(), features) {
             (Some("bvh"), None) => crate::formats::write_bvh(&part, path)?,
+            (Some("glb"), None) => crate::formats::write_glb(std::slice::from_ref(&part), path)?,
             (Some("csv"), _) => write_table(&part, features, path, Table::Csv)?,
             (Some("json"), _) => write_table(&part, features, path, Table::Json)?,
-            (Some("bvh"), Some(_)) => {
+            (Some("bvh" | "glb"), Some(_)) => {
                 return Err(Error::Request("FEATURES export writes .csv files".into()));
             }
             _ => {
                 return Err(Error::Request(format!(
-                    "cannot export to '{to}': use a .bvh, .csv or .json file"
+                    "cannot export to '{to}': use a .bvh, .glb, .csv or .json file"
                 )));
             }
         }

@@ -6,12 +6,32 @@ use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// File extensions (lower case) that a directory search picks up.
-pub const MOTION_EXTENSIONS: &[&str] = &["bvh", "amc"];
+pub const MOTION_EXTENSIONS: &[&str] = &["bvh", "amc", "fbx", "gltf", "glb"];
+
+/// Extensions of scene formats, whose files may hold several takes (motions `stem/take`).
+pub const SCENE_EXTENSIONS: &[&str] = &["fbx", "gltf", "glb"];
+
+/// Whether `path` is a scene format's (FBX, glTF), which may hold several takes.
+pub fn is_scene_file(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| SCENE_EXTENSIONS.iter().any(|m| e.eq_ignore_ascii_case(m)))
+}
 
 /// Whether `path`'s extension is one of [`MOTION_EXTENSIONS`] (in any case).
 pub fn is_motion_file(path: &Path) -> bool {
     path.extension()
         .is_some_and(|e| MOTION_EXTENSIONS.iter().any(|m| e.eq_ignore_ascii_case(m)))
+}
+
+/// The name of a motion read from a file whose stem is `stem`, imported under `new`
+/// instead (`--as`): `stem` becomes `new`, and a scene file's `stem/take` becomes
+/// `new/take`.
+pub fn renamed(motion: &str, stem: &str, new: &str) -> String {
+    match motion.strip_prefix(stem) {
+        Some("") => new.to_string(),
+        Some(rest) if rest.starts_with('/') => format!("{new}{rest}"),
+        _ => new.to_string(),
+    }
 }
 
 /// The files of `inputs`: each file as given, and each directory's motion files,

@@ -1,19 +1,26 @@
-//! Motion file formats: BVH (read and write) and ASF/AMC (read).
+//! Motion file formats: BVH (read and write), ASF/AMC, FBX and glTF/GLB (read).
 
 pub mod amc;
 pub mod asf;
 mod bvh_reader;
 mod bvh_writer;
+pub mod fbx;
+mod glb_writer;
+pub mod gltf;
 mod inputs;
 mod number;
 mod scanner;
+pub mod scene;
 pub mod source;
 
 pub use amc::{parse_amc, read_amc};
 pub use asf::{AsfSkeleton, parse_asf, read_asf};
 pub use bvh_reader::{BvhFile, BvhOptions, MAX_DEPTH, MAX_JOINTS, parse_bvh, read_bvh};
 pub use bvh_writer::{to_bvh_string, write_bvh};
-pub use inputs::{MOTION_EXTENSIONS, is_motion_file, motion_files};
+pub use glb_writer::{to_glb, write_glb};
+pub use inputs::{
+    MOTION_EXTENSIONS, SCENE_EXTENSIONS, is_motion_file, is_scene_file, motion_files, renamed,
+};
 pub use number::parse_f32;
 pub use source::{MAX_FILE_BYTES, read_file};
 
@@ -95,13 +102,50 @@ pub struct LoadOptions {
     pub fps: Option<f64>,
 }
 
-/// Loads a BVH or AMC file by extension.
+/// Loads a file holding one motion (BVH, AMC, or an FBX or glTF file with one take); a
+/// file with several takes is an error that names them (see [`load_motions`]).
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Loaded> {
+    let mut all = load_motions(path, options)?;
+    if all.len() == 1 {
+        return Ok(all.remove(0));
+    }
+    let names: Vec<&str> = all.iter().map(|l| l.motion.name()).collect();
+    Err(Error::Request(format!(
+        "{} holds {} takes ({}): import it to store each as its own motion",
+        path.display(),
+        all.len(),
+        names.join(", ")
+    )))
+}
+
+/// Loads every motion of a file, by extension: BVH and AMC hold one; FBX one per take
+/// (animation stack), glTF/GLB one per animation and skin, named `stem/take` when a file
+/// holds several (docs/design.md, "FBX and glTF").
+pub fn load_motions(path: &Path, options: &LoadOptions) -> Result<Vec<Loaded>> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    let mut loaded = match ext.as_str() {
+    let scene = |motions: Vec<Motion>| {
+        motions
+            .into_iter()
+            .map(|motion| Loaded {
+                motion,
+                asf: None,
+                warnings: Vec::new(),
+            })
+            .collect()
+    };
+    match ext.as_str() {
+        "fbx" => Ok(scene(fbx::read_fbx(path, options.fps)?)),
+        "gltf" | "glb" => Ok(scene(gltf::read_gltf(path, options.fps)?)),
+        _ => load_one(path, options, &ext).map(|l| vec![l]),
+    }
+}
+
+/// Loads a BVH or AMC file.
+fn load_one(path: &Path, options: &LoadOptions, ext: &str) -> Result<Loaded> {
+    let mut loaded = match ext {
         "amc" => {
             let asf_path = match &options.asf {
                 Some(p) => p.clone(),
@@ -131,22 +175,23 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Loaded> {
             }
         }
     };
-    if let (Some(fps), "bvh") = (options.fps, ext.as_str()) {
+    if let (Some(fps), "bvh") = (options.fps, ext) {
         loaded.motion.set_frame_time(1.0 / fps)?;
     }
     Ok(loaded)
 }
 
-/// [`load`] for many files, read in parallel. The answers keep the order of `paths`; on
-/// failure the error is that of the first failing file in that order, as a serial loop would
-/// report it.
+/// [`load_motions`] for many files, read in parallel, flattened: the motions keep the
+/// order of `paths`; on failure the error is that of the first failing file in that order,
+/// as a serial loop would report it.
 pub fn load_all(paths: &[PathBuf], options: &LoadOptions) -> Result<Vec<Loaded>> {
-    load_each(paths, options).into_iter().collect()
+    let each: Result<Vec<Vec<Loaded>>> = load_each(paths, options).into_iter().collect();
+    Ok(each?.into_iter().flatten().collect())
 }
 
-/// Reads every file in parallel, each to its motion or its error, in `paths`' order (what an
-/// import that skips bad files needs).
-pub fn load_each(paths: &[PathBuf], options: &LoadOptions) -> Vec<Result<Loaded>> {
+/// Reads every file in parallel, each to its motions or its error, in `paths`' order (what
+/// an import that skips bad files needs).
+pub fn load_each(paths: &[PathBuf], options: &LoadOptions) -> Vec<Result<Vec<Loaded>>> {
     use rayon::prelude::*;
-    paths.par_iter().map(|p| load(p, options)).collect()
+    paths.par_iter().map(|p| load_motions(p, options)).collect()
 }

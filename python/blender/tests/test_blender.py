@@ -224,3 +224,23 @@ assert bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo="user
 assert "bl_ext.user_default.mocapdb" in sys.modules and hasattr(bpy.types.Scene, "mocapdb")
 print("installed")
 """
+
+
+def test_a_glb_written_by_mocapdb_opens_as_an_armature_with_its_action(tmp_path):
+    """EXPORT ... TO 'x.glb' (docs/design.md, "FBX and glTF"): Blender's own glTF importer
+    makes an armature of every joint, a mesh skinned to it, and one action per clip."""
+    db = mocapdb.in_memory()
+    db.import_files(walks()[:1])
+    path = tmp_path / "clip.glb"
+    db.execute(f"EXPORT \"07_01\"[100:220] TO '{path}'")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    assert len(armatures) == 1
+    assert {b.name for b in armatures[0].data.bones} == set(db.motion("07_01").joints)
+    actions = list(bpy.data.actions)
+    assert len(actions) == 1
+    start, end = actions[0].frame_range
+    # 120 frames at 120 fps, imported on Blender's scene rate (24 fps): one second.
+    assert abs((end - start) / bpy.context.scene.render.fps - 119 / 120) < 0.05
+    assert any(o.type == "MESH" and o.find_armature() == armatures[0] for o in bpy.data.objects)

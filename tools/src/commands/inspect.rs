@@ -50,10 +50,42 @@ fn inspect_one(file: &Path, tree: bool, options: &formats::LoadOptions) -> Resul
         print_skeleton(&asf.skeleton, None, tree);
         return Ok(());
     }
-    let loaded = formats::load(file, options)?;
+    let all = formats::load_motions(file, options)?;
+    let kind = match file
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .as_deref()
+    {
+        Some("fbx") => "FBX",
+        Some("gltf") | Some("glb") => "glTF",
+        Some("amc") => "AMC",
+        _ => "BVH",
+    };
+    if all.len() > 1 {
+        println!(
+            "{}  ({kind} file, {} takes, each imported as its own motion)",
+            file.display(),
+            all.len()
+        );
+    }
+    for (i, loaded) in all.iter().enumerate() {
+        if all.len() > 1 {
+            println!();
+        }
+        // The skeleton is the same for every take of a file: printed once.
+        inspect_motion(file, kind, loaded, tree && i == 0)?;
+    }
+    Ok(())
+}
+
+fn inspect_motion(
+    file: &Path,
+    kind: &str,
+    loaded: &formats::Loaded,
+    tree: bool,
+) -> Result<(), CliError> {
     let m = &loaded.motion;
     let s = m.skeleton();
-    let kind = if loaded.asf.is_some() { "AMC" } else { "BVH" };
     println!("{}  ({kind} motion '{}')", file.display(), m.name());
     if let Some(asf) = &loaded.asf {
         println!("  skeleton     from {}", asf.display());

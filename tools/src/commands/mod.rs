@@ -222,26 +222,47 @@ fn load_options(read: &ReadArgs) -> Result<LoadOptions, CliError> {
     })
 }
 
+/// `convert IN OUT`: BVH out (one motion), or GLB out (every take of IN, one clip each).
 fn convert(input: &Path, output: &Path, read: &ReadArgs) -> Result<(), CliError> {
-    if output
+    let ext = output
         .extension()
-        .is_none_or(|e| !e.eq_ignore_ascii_case("bvh"))
-    {
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let options = load_options(read)?;
+    let motions: Vec<mocapdb::Motion> = match ext.as_deref() {
+        Some("bvh") => vec![formats::load(input, &options)?],
+        Some("glb") => formats::load_motions(input, &options)?,
+        _ => {
+            return Err(CliError::Message(format!(
+                "{}: the output must be a .bvh or .glb file",
+                output.display()
+            )));
+        }
+    }
+    .into_iter()
+    .map(|loaded| {
+        for w in &loaded.warnings {
+            eprintln!("warning: {}: {w}", input.display());
+        }
+        loaded.motion
+    })
+    .collect();
+    let Some(first) = motions.first() else {
         return Err(CliError::Message(format!(
-            "{}: the output must be a .bvh file",
-            output.display()
+            "{}: no motion to write",
+            input.display()
         )));
+    };
+    if ext.as_deref() == Some("glb") {
+        formats::write_glb(&motions, output)?;
+    } else {
+        formats::write_bvh(first, output)?;
     }
-    let loaded = formats::load(input, &load_options(read)?)?;
-    for w in &loaded.warnings {
-        eprintln!("warning: {}: {w}", input.display());
-    }
-    formats::write_bvh(&loaded.motion, output)?;
+    let frames: usize = motions.iter().map(mocapdb::Motion::frame_count).sum();
     println!(
-        "wrote {} ({} frames, {} channels)",
+        "wrote {} ({} motion(s), {frames} frames, {} channels)",
         output.display(),
-        loaded.motion.frame_count(),
-        loaded.motion.skeleton().channel_count()
+        motions.len(),
+        first.skeleton().channel_count()
     );
     Ok(())
 }

@@ -144,14 +144,18 @@ fn load_batch(
             }
             Err(e) => return Err(e),
         };
-        for w in &l.warnings {
-            eprintln!("warning: {}: {w}", f.display());
+        let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned());
+        for l in l {
+            for w in &l.warnings {
+                eprintln!("warning: {}: {w}", f.display());
+            }
+            let mut m = l.motion;
+            if let (Some(n), Some(stem)) = (how.name, &stem) {
+                let name = mocapdb::formats::renamed(m.name(), stem, n);
+                m.set_name(name);
+            }
+            motions.push(m);
         }
-        let mut m = l.motion;
-        if let Some(n) = how.name {
-            m.set_name(n);
-        }
-        motions.push(m);
     }
     Ok(motions)
 }
