@@ -202,3 +202,30 @@ pub fn differential(data: &[u8]) {
         assert!((g.distance - w.distance).abs() <= 1e-5 * w.distance.abs().max(1e-9));
     }
 }
+
+/// The FBX reader (ufbx, C) never panics or crashes, and whatever it accepts is a valid
+/// motion that survives a GLB write and re-read with its frame counts.
+pub fn fbx(data: &[u8]) {
+    if let Ok(motions) = mocapdb::formats::fbx::parse_fbx(data, "fuzz", None) {
+        round_trip_glb(&motions);
+    }
+}
+
+/// The glTF/GLB reader never panics; what it accepts survives a GLB write and re-read.
+pub fn gltf(data: &[u8]) {
+    if let Ok(motions) = mocapdb::formats::gltf::parse_gltf(data, "fuzz", None, None) {
+        round_trip_glb(&motions);
+    }
+}
+
+fn round_trip_glb(motions: &[mocapdb::Motion]) {
+    // One GLB holds one skeleton; every take of a file shares it.
+    let glb = mocapdb::formats::to_glb(motions).expect("an accepted file's takes export");
+    let again = mocapdb::formats::gltf::parse_gltf(&glb, "re", None, None)
+        .expect("a GLB written by mocapdb reads back");
+    assert_eq!(again.len(), motions.len());
+    for (a, b) in motions.iter().zip(&again) {
+        assert_eq!(a.frame_count(), b.frame_count());
+        assert_eq!(a.skeleton().channel_count(), b.skeleton().channel_count());
+    }
+}
