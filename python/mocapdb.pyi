@@ -14,6 +14,11 @@ class Error(Exception):
 class QueryError(Error):
     """A statement that does not parse or cannot run: the message points at the column."""
 
+    line: int
+    """1-based line of the offending text in the statements given."""
+    column: int
+    """1-based column (in characters)."""
+
 class DatabaseError(Error):
     """A database that cannot be opened, read or written (missing, damaged, busy, read-only)."""
 

@@ -97,6 +97,8 @@ pub enum Error {
     Query {
         /// The rendered message (see `mocapdb_query::ParseError::render`).
         message: String,
+        /// The 1-based line and column of the offending text in the statements given.
+        position: (usize, usize),
     },
     /// An error about the part of a statement's text between bytes `start` and `end`.
     At {
@@ -149,7 +151,7 @@ impl fmt::Display for Error {
                 }
                 Ok(())
             }
-            Error::Query { message } => f.write_str(message.trim_start_matches("error: ")),
+            Error::Query { message, .. } => f.write_str(message.trim_start_matches("error: ")),
             Error::At { error, .. } => write!(f, "{error}"),
         }
     }

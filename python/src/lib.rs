@@ -44,7 +44,16 @@ create_exception!(
 /// An engine error as the Python exception that says what kind it is.
 fn py_err(e: EngineError) -> PyErr {
     match e {
-        EngineError::Query { message } => QueryError::new_err(message),
+        EngineError::Query { message, position } => {
+            let err = QueryError::new_err(message);
+            Python::attach(|py| {
+                let value = err.value(py);
+                // Attributes on the exception object; setting them cannot fail on a fresh one.
+                let _ = value.setattr("line", position.0);
+                let _ = value.setattr("column", position.1);
+            });
+            err
+        }
         EngineError::Cancelled => PyKeyboardInterrupt::new_err("cancelled"),
         e @ (EngineError::Io { .. } | EngineError::Storage(_)) => {
             DatabaseError::new_err(e.to_string())

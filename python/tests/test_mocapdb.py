@@ -101,6 +101,10 @@ def test_errors_are_exceptions(db, tmp_path):
     with pytest.raises(mocapdb.QueryError) as e:
         db.query("MATCH 07_01[0:10]")
     assert "^^" in str(e.value) and "07" in str(e.value)
+    assert (e.value.line, e.value.column) == (1, 7)
+    with pytest.raises(mocapdb.QueryError) as e:
+        db.execute('SHOW MOTIONS;\nMATCH "nope"[0:10]')
+    assert (e.value.line, e.value.column) == (2, 7), str(e.value)
     with pytest.raises(mocapdb.QueryError, match="LIMIT"):
         db.query('MATCH "07_01"[0:60] LIMIT 0')
     with pytest.raises(mocapdb.Error, match="no motion"):

@@ -550,7 +550,18 @@ fn malformed_fbx_and_gltf_files_are_errors() {
     let glb = std::fs::read(corpus.join("gltf/synthetic.glb")).unwrap();
     let fbx = std::fs::read(corpus.join("fbx/tiny-ascii.fbx")).unwrap();
     let gltf_text = std::fs::read_to_string(corpus.join("gltf/synthetic-embedded.gltf")).unwrap();
+    // Found by cargo-fuzz: rotation keys of unsigned 32-bit integers.
+    let mut u32_rotations: serde_json::Value = serde_json::from_str(&gltf_text).unwrap();
+    let output = u32_rotations["animations"][0]["samplers"][0]["output"]
+        .as_u64()
+        .unwrap() as usize;
+    u32_rotations["accessors"][output]["componentType"] = 5125.into();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        (
+            "u32-rotations.gltf",
+            u32_rotations.to_string().into_bytes(),
+            "of the wrong type",
+        ),
         ("truncated.glb", glb[..glb.len() / 2].to_vec(), "GLB"),
         ("header-only.glb", glb[..12].to_vec(), "GLB"),
         ("empty.glb", Vec::new(), "glTF"),

@@ -425,3 +425,21 @@ fn export_of_a_result_set_writes_a_glb_per_match_or_one_with_a_clip_each() {
     assert!(e.to_string().contains("a folder"), "{e}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// KayKit's clips run from a 2-key T-pose to 71 frames: a query window longer than a clip
+/// leaves that clip out (it cannot hold a match), and the others answer.
+#[test]
+fn clips_shorter_than_the_query_window_are_left_out() {
+    let Some(dir) = formats_dir() else { return };
+    let db = db_of(&[dir.join("gltf/kaykit-sketchpunklabs/Med_MovementBasic.glb")]);
+    let tpose = db.load("Med_MovementBasic/T-Pose").unwrap().unwrap();
+    assert!(tpose.frame_count() < 10, "{}", tpose.frame_count());
+    let q = "MATCH \"Med_MovementBasic/Jump_Full_Long\"[0:30] ON body LIMIT 5";
+    match db.execute_text(q).unwrap().pop() {
+        Some(Output::Matches { result, .. }) => {
+            assert!(!result.matches.is_empty());
+            assert!(result.matches.iter().all(|m| !m.motion.ends_with("T-Pose")));
+        }
+        _ => panic!("no result set"),
+    }
+}

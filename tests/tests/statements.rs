@@ -122,7 +122,7 @@ fn scope_exclusions_and_clusters() {
 fn errors_point_at_the_statement_text() {
     let db = db();
     let msg = |src: &str| match db.execute_text(src) {
-        Err(Error::Query { message }) => message,
+        Err(Error::Query { message, .. }) => message,
         other => panic!("{other:?}"),
     };
     assert_eq!(

@@ -129,6 +129,7 @@ impl MotionDb {
     ) -> Result<()> {
         let statements = q::parse_script(src).map_err(|e| Error::Query {
             message: e.render(src),
+            position: e.span.line_col(src),
         })?;
         for s in &statements {
             let out = self.execute_in(session, s).map_err(|e| match e {
@@ -137,6 +138,7 @@ impl MotionDb {
                         "error: {error}\n{}",
                         q::span::caret(src, q::Span::new(start, end), None)
                     ),
+                    position: q::Span::new(start, end).line_col(src),
                 },
                 e => e,
             })?;

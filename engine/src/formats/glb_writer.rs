@@ -32,7 +32,10 @@ pub fn to_glb(motions: &[Motion]) -> Result<Vec<u8>> {
         )));
     }
     // glTF holds f32: an offset beyond its range would be written as an infinity.
-    let too_far = |v: &[f64; 3]| v.iter().any(|x| !x.is_finite() || x.abs() >= f64::from(f32::MAX));
+    let too_far = |v: &[f64; 3]| {
+        v.iter()
+            .any(|x| !x.is_finite() || x.abs() >= f64::from(f32::MAX))
+    };
     if let Some(j) = skeleton
         .joints()
         .iter()

@@ -156,7 +156,49 @@ fn check_indices(root: &gltf::json::Root) -> Result<()> {
     if let Some(s) = root.scene {
         fits("scene", s.value(), root.scenes.len())?;
     }
+    for (i, a) in root.animations.iter().enumerate() {
+        for c in &a.channels {
+            check_sampler(root, i, c, &a.samplers[c.sampler.value()])?;
+        }
+    }
     Ok(())
+}
+
+/// A channel's key times are float scalars and its values what its path needs: float VEC3
+/// for translation and scale, VEC4 float or normalised integers for rotation. The gltf
+/// crate reads other combinations as the wrong type or reaches `unreachable!` (found by
+/// cargo-fuzz: a rotation of unsigned 32-bit integers).
+fn check_sampler(
+    root: &gltf::json::Root,
+    animation: usize,
+    channel: &gltf::json::animation::Channel,
+    sampler: &gltf::json::animation::Sampler,
+) -> Result<()> {
+    use gltf::animation::Property;
+    use gltf::json::accessor::{ComponentType as C, GenericComponentType, Type};
+    use gltf::json::validation::Checked::Valid;
+    let kind = |i: usize| {
+        let a = &root.accessors[i];
+        match (&a.component_type, &a.type_) {
+            (Valid(GenericComponentType(c)), Valid(t)) => Some((*c, *t)),
+            _ => None,
+        }
+    };
+    let input_ok = kind(sampler.input.value()) == Some((C::F32, Type::Scalar));
+    let output_ok = match (&channel.target.path, kind(sampler.output.value())) {
+        (Valid(Property::Translation | Property::Scale), k) => k == Some((C::F32, Type::Vec3)),
+        (Valid(Property::Rotation), Some((c, Type::Vec4))) => c != C::U32,
+        (Valid(Property::Rotation), _) => false,
+        // Weights and unknown paths are skipped, never read.
+        _ => true,
+    };
+    if input_ok && output_ok {
+        Ok(())
+    } else {
+        Err(Error::InvalidMotion(format!(
+            "not a valid glTF file: animation {animation} has a channel whose key times or values are of the wrong type"
+        )))
+    }
 }
 
 /// Every buffer's bytes: the GLB chunk, a `data:` URI, or a file beside the glTF.
@@ -224,8 +266,14 @@ fn buffer_at(uri: &str, dir: Option<&Path>, total: &mut u64) -> Result<Vec<u8>> 
 /// Refuses accessors that the readers would index past their buffer's end, or that are
 /// empty (the gltf crate computes `count - 1`).
 fn check_accessors(doc: &gltf::Document, buffers: &[Vec<u8>]) -> Result<()> {
+    use gltf::json::validation::Checked::Valid;
     for a in doc.accessors() {
         let bad = |m: &str| Error::InvalidMotion(format!("accessor {}: {m}", a.index()));
+        // `size()` below unwraps these.
+        let raw = &doc.as_json().accessors[a.index()];
+        if !(matches!(raw.component_type, Valid(_)) && matches!(raw.type_, Valid(_))) {
+            return Err(bad("its component type or type is not one glTF defines"));
+        }
         if a.count() == 0 {
             return Err(bad("it holds no element"));
         }
