@@ -219,13 +219,23 @@ pub fn gltf(data: &[u8]) {
 }
 
 fn round_trip_glb(motions: &[mocapdb::Motion]) {
-    // One GLB holds one skeleton; every take of a file shares it.
-    let glb = mocapdb::formats::to_glb(motions).expect("an accepted file's takes export");
-    let again = mocapdb::formats::gltf::parse_gltf(&glb, "re", None, None)
-        .expect("a GLB written by mocapdb reads back");
-    assert_eq!(again.len(), motions.len());
-    for (a, b) in motions.iter().zip(&again) {
-        assert_eq!(a.frame_count(), b.frame_count());
-        assert_eq!(a.skeleton().channel_count(), b.skeleton().channel_count());
+    // One GLB holds one skeleton: the takes of each skeleton (a glTF file may hold several
+    // skins) go to their own file.
+    let mut groups: Vec<Vec<mocapdb::Motion>> = Vec::new();
+    for m in motions {
+        match groups.iter_mut().find(|g| g[0].skeleton() == m.skeleton()) {
+            Some(g) => g.push(m.clone()),
+            None => groups.push(vec![m.clone()]),
+        }
+    }
+    for group in groups {
+        let glb = mocapdb::formats::to_glb(&group).expect("an accepted file's takes export");
+        let again = mocapdb::formats::gltf::parse_gltf(&glb, "re", None, None)
+            .expect("a GLB written by mocapdb reads back");
+        assert_eq!(again.len(), group.len());
+        for (a, b) in group.iter().zip(&again) {
+            assert_eq!(a.frame_count(), b.frame_count());
+            assert_eq!(a.skeleton().channel_count(), b.skeleton().channel_count());
+        }
     }
 }

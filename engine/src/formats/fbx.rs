@@ -34,16 +34,8 @@ pub fn read_fbx(path: &Path, fps: Option<f64>) -> Result<Vec<Motion>> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "fbx".into());
     parse_fbx(&bytes, &stem, fps)
-        .map(|motions| with_source(motions, path, &bytes))
-        .map_err(|e| in_file(path, e))
-}
-
-fn in_file(path: &Path, e: Error) -> Error {
-    match e {
-        Error::InvalidMotion(m) => Error::InvalidMotion(format!("{}: {m}", path.display())),
-        Error::InvalidSkeleton(m) => Error::InvalidSkeleton(format!("{}: {m}", path.display())),
-        e => e,
-    }
+        .map(|motions| scene::sourced(motions, path, &bytes))
+        .map_err(|e| scene::in_file(path, e))
 }
 
 /// [`read_fbx`] on bytes already in memory; `stem` names the motions.
@@ -216,13 +208,4 @@ pub(crate) fn frame_count(seconds: f64, rate: f64) -> Result<usize> {
         )));
     }
     Ok(n as usize)
-}
-
-/// The motions, each recording the file it was read from.
-fn with_source(mut motions: Vec<Motion>, path: &Path, bytes: &[u8]) -> Vec<Motion> {
-    let source = super::source::source_of(path, bytes);
-    for m in &mut motions {
-        m.set_source(Some(source.clone()));
-    }
-    motions
 }

@@ -27,12 +27,8 @@ pub fn read_gltf(path: &Path, fps: Option<f64>) -> Result<Vec<Motion>> {
         .unwrap_or_else(|| "gltf".into());
     let dir = path.parent().unwrap_or(Path::new("."));
     parse_gltf(&bytes, &stem, fps, Some(dir))
-        .map(|motions| with_source(motions, path, &bytes))
-        .map_err(|e| match e {
-            Error::InvalidMotion(m) => Error::InvalidMotion(format!("{}: {m}", path.display())),
-            Error::InvalidSkeleton(m) => Error::InvalidSkeleton(format!("{}: {m}", path.display())),
-            e => e,
-        })
+        .map(|motions| scene::sourced(motions, path, &bytes))
+        .map_err(|e| scene::in_file(path, e))
 }
 
 /// [`read_gltf`] on bytes in memory; external buffers are read from `dir` (refused without).
@@ -735,13 +731,4 @@ fn sample(c: &Channel, t: f64, width: usize) -> Vec<f64> {
             }
         }
     }
-}
-
-/// The motions, each recording the file it was read from.
-fn with_source(mut motions: Vec<Motion>, path: &Path, bytes: &[u8]) -> Vec<Motion> {
-    let source = super::source::source_of(path, bytes);
-    for m in &mut motions {
-        m.set_source(Some(source.clone()));
-    }
-    motions
 }

@@ -202,6 +202,28 @@ fn unique_names(joints: &[SceneJoint]) -> Vec<String> {
         .collect()
 }
 
+/// The motions of a scene file, each recording the file it was read from.
+pub(crate) fn sourced(
+    mut motions: Vec<Motion>,
+    path: &std::path::Path,
+    bytes: &[u8],
+) -> Vec<Motion> {
+    let source = super::source::source_of(path, bytes);
+    for m in &mut motions {
+        m.set_source(Some(source.clone()));
+    }
+    motions
+}
+
+/// A reader's error about a file's content, prefixed with the file's path.
+pub(crate) fn in_file(path: &std::path::Path, e: Error) -> Error {
+    match e {
+        Error::InvalidMotion(m) => Error::InvalidMotion(format!("{}: {m}", path.display())),
+        Error::InvalidSkeleton(m) => Error::InvalidSkeleton(format!("{}: {m}", path.display())),
+        e => e,
+    }
+}
+
 /// The motion names of a file's takes or clips: the stem for one; `stem/take` for several,
 /// with a prefix that every take shares up to a `|` (Blender's `Armature|`) left out, and
 /// an empty or repeated take name replaced by its number.
