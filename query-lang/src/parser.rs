@@ -372,11 +372,49 @@ impl<'a> Parser<'a> {
                     )
                     .with_note(format!("quote it to use it as a name: \"{w}\"")));
                 }
+                // `dataset-1_walk`: a word glued to a '-' is a name that needed quotes.
+                let glued_dash = matches!(
+                    self.toks.get(self.pos + 1),
+                    Some(Token { tok: Tok::Punct('-'), span: next }) if next.start == span.end
+                );
+                if glued_dash {
+                    return Err(self.needs_quotes(what, span.start));
+                }
                 self.pos += 1;
                 Ok(Name { text: w, span })
             }
+            Some(Token { span, .. }) if self.quotable(span.start).is_some() => {
+                Err(self.needs_quotes(what, span.start))
+            }
             _ => Err(self.unexpected(what)),
         }
+    }
+
+    /// The text from byte `start` to the next space or delimiter, when it looks like a name
+    /// that the lexer split (it starts with a digit or holds characters a bare name cannot):
+    /// `07_01` of `07_01[0:100]`, `dataset-1_bow_normal_001`.
+    fn quotable(&self, start: usize) -> Option<&str> {
+        let rest = self.src.get(start..)?;
+        let end = rest
+            .find(|c: char| c.is_whitespace() || "[];,()'\"=".contains(c))
+            .unwrap_or(rest.len());
+        let text = &rest[..end];
+        let bare = text.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+            && text.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let namelike = text.chars().any(|c| c.is_alphabetic() || c == '_');
+        (namelike && !bare).then_some(text)
+    }
+
+    /// "expected a name" at the text from `start`, with its quoted form as the hint.
+    fn needs_quotes(&self, what: &str, start: usize) -> ParseError {
+        let text = self.quotable(start).unwrap_or_default();
+        ParseError::new(
+            format!("expected {what}, found {text}, which needs quotes to be a name"),
+            Span::new(start, start + text.len()),
+        )
+        .with_note(format!(
+            "did you mean \"{text}\"? (a name that starts with a digit or holds '-' is quoted)"
+        ))
     }
 
     fn string(&mut self, what: &str) -> Result<String, ParseError> {

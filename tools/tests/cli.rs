@@ -350,6 +350,20 @@ fn the_shell_runs_a_piped_script() {
     let o = shell(&db, &d, ".bogus\n");
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).1.contains("unknown shell command '.bogus'"));
+    // `exit` and `quit` (with or without ';') leave; a line without ';' before a
+    // dot-command is dropped with a warning instead of swallowing it.
+    for leave in ["exit", "quit;", "EXIT;"] {
+        let o = shell(&db, &d, &format!("{leave}\nSHOW MOTIONS;\n"));
+        assert!(
+            o.status.success() && !text(&o).0.contains("take"),
+            "{leave}: {:?}",
+            text(&o)
+        );
+    }
+    let o = shell(&db, &d, "SHOW MOTIONS\n.mode json\nSHOW MOTIONS;\n");
+    let (out, err) = text(&o);
+    assert!(err.contains("'SHOW MOTIONS' has no ';'"), "{err}");
+    assert!(out.contains(r#"{"motions":"#), ".mode json ran: {out}");
     // -c runs one statement; the motion survived the aborted script.
     let o = mocapdb(&["shell", &s(&db), "-c", "DESCRIBE take"]);
     assert!(

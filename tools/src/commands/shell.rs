@@ -27,7 +27,8 @@ Statements end with ';' and may span lines. For example:
   SHOW MOTIONS;
   MATCH walk_02[120:240] ON rotations WITH dtw(window = 10%) WEIGHTS (arms = 0) LIMIT 5;
   EXPLAIN ANALYZE MATCH walk_02[120:240] EXCLUDE arms WITHIN 0.1;
-  IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';
+  IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';  EXPORT $last TO 'matches/';
+Names that start with a digit or hold - are quoted: MATCH \"07_01\"[0:100];
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
   EDIT walk_02[120:240] SET smooth(arms, sigma = 3), displace(legs, keys = (150: 8))
     REPLICATE TO $last[1,3] STRENGTH BY SIMILARITY;  HISTORY;  UNDO;
@@ -36,7 +37,8 @@ Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cub
 The grammar is in docs/query-language.md.
   RENDER $last TO 'matches.png' FRAMES 5 CHANNELS legs;  RENDER EDIT;
 Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB
-  .render [what] (RENDER what, $last by default: writes the picture, prints its path)  .quit";
+  .render [what] (RENDER what, $last by default: writes the picture, prints its path)
+  .quit .exit exit quit (or Ctrl-D) leave; a line without ';' before a dot-command is dropped";
 
 /// Tab completion: keywords, dot commands, feature spaces, measures and motion names.
 struct Completion {
@@ -302,6 +304,20 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
             Err(e) => return Err(CliError::Message(format!("reading input: {e}"))),
         };
         let trimmed = line.trim();
+        let word = trimmed.trim_end_matches(';').trim();
+        if buffer.is_empty()
+            && (word.eq_ignore_ascii_case("exit") || word.eq_ignore_ascii_case("quit"))
+        {
+            break;
+        }
+        if !buffer.trim().is_empty() && trimmed.starts_with('.') {
+            // `clear` then `.help`: the unfinished line would otherwise swallow the command.
+            eprintln!(
+                "warning: '{}' has no ';', so it was not run and is dropped; {trimmed} runs now",
+                buffer.trim()
+            );
+            buffer.clear();
+        }
         if buffer.is_empty() && trimmed.starts_with('.') {
             let _ = rl.add_history_entry(trimmed);
             match session.dot(trimmed) {
