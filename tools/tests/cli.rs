@@ -125,7 +125,7 @@ fn errors_are_friendly_and_exit_non_zero() {
         bad.to_str().unwrap(),
         d.join("out.txt").to_str().unwrap(),
     ]);
-    assert!(text(&o).1.contains("must be a .bvh file"));
+    assert!(text(&o).1.contains("must be a .bvh or .glb file"));
     let _ = std::fs::remove_dir_all(d);
 }
 

@@ -121,13 +121,17 @@ fn parse_stream(
     let left = len.saturating_sub(header.len() as u64) as usize + p.s.rest().len();
     let mut curves = Curves::new(channels, declared.min(left / (2 * channels) + 1));
     let first = p.s.line();
+    let mut feed = FrameFeed {
+        lenient: options.lenient_frame_count,
+        short: None,
+    };
     if at_end {
         // The whole input is in the header buffer (a file with lone-CR line ends, or a short
         // one): its rest holds the frame lines.
         let rest = p.s.rest();
         let sep = if rest.contains(&b'\n') { b'\n' } else { b'\r' };
         for (line, raw) in (first..).zip(rest.split(|&b| b == sep)) {
-            p.frame_line(raw, line, &mut curves)?;
+            feed.feed(&p, raw, line, &mut curves)?;
         }
     } else {
         let mut line = first;
@@ -136,7 +140,7 @@ fn parse_stream(
             let done = input.read_until(b'\n', &mut rest).map_err(&io)? == 0;
             if rest.last() == Some(&b'\n') || done {
                 let raw = rest.strip_suffix(b"\n").unwrap_or(&rest);
-                p.frame_line(raw, line, &mut curves)?;
+                feed.feed(&p, raw, line, &mut curves)?;
                 line += 1;
                 rest.clear();
             }
@@ -146,7 +150,7 @@ fn parse_stream(
         }
     }
     let found = curves.frames;
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = feed.warning(channels).into_iter().collect();
     if found != declared {
         let msg = format!(
             "the header (line {frames_line}) declares {declared} frames but the file holds {found}"
@@ -503,8 +507,8 @@ impl<'a> Parser<'a> {
     }
 
     /// Reads one frame line into `curves`: a blank line adds nothing, any other must hold
-    /// exactly one number per channel.
-    fn frame_line(&self, raw: &[u8], line: usize, curves: &mut Curves) -> Result<()> {
+    /// exactly one number per channel; one with fewer is returned, not stored.
+    fn frame_line(&self, raw: &[u8], line: usize, curves: &mut Curves) -> Result<Option<Short>> {
         let channels = curves.channels;
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
         let mut row: Vec<f32> = Vec::with_capacity(channels);
@@ -564,20 +568,70 @@ impl<'a> Parser<'a> {
             }
         }
         if row.is_empty() {
-            return Ok(());
+            return Ok(None);
         }
         if row.len() != channels {
-            return Err(self.err(
+            return Ok(Some(Short {
                 line,
-                i + 1,
-                format!(
-                    "frame line holds {} values, the hierarchy declares {channels} channels",
-                    row.len()
-                ),
-            ));
+                column: i + 1,
+                values: row.len(),
+            }));
         }
         curves.push(&row);
+        Ok(None)
+    }
+
+    /// The error of a frame line with too few values.
+    fn short_error(&self, short: Short, channels: usize) -> Error {
+        self.err(
+            short.line,
+            short.column,
+            format!(
+                "frame line holds {} values, the hierarchy declares {channels} channels",
+                short.values
+            ),
+        )
+    }
+}
+
+/// A frame line with fewer values than channels (not stored).
+#[derive(Debug, Clone, Copy)]
+struct Short {
+    line: usize,
+    column: usize,
+    values: usize,
+}
+
+/// Frame lines as they come: a short line is an error, except under
+/// [`BvhOptions::lenient_frame_count`] when it is the last line with values (a file cut off
+/// in the middle of its last frame), which is dropped with a warning.
+struct FrameFeed {
+    lenient: bool,
+    short: Option<Short>,
+}
+
+impl FrameFeed {
+    fn feed(&mut self, p: &Parser<'_>, raw: &[u8], line: usize, curves: &mut Curves) -> Result<()> {
+        let blank = raw.iter().all(u8::is_ascii_whitespace);
+        if let (Some(s), false) = (self.short, blank) {
+            return Err(p.short_error(s, curves.channels));
+        }
+        match p.frame_line(raw, line, curves)? {
+            Some(s) if self.lenient => self.short = Some(s),
+            Some(s) => return Err(p.short_error(s, curves.channels)),
+            None => {}
+        }
         Ok(())
+    }
+
+    /// The warning for a dropped last line, if there was one.
+    fn warning(&self, channels: usize) -> Option<String> {
+        self.short.map(|s| {
+            format!(
+                "line {} holds {} of the {channels} values of a frame (a truncated last frame): dropped",
+                s.line, s.values
+            )
+        })
     }
 }
 
@@ -694,6 +748,27 @@ mod tests {
         .unwrap();
         assert_eq!(b.motion.frame_count(), 2);
         assert_eq!(b.warnings.len(), 1);
+    }
+
+    #[test]
+    fn lenient_frames_drop_a_truncated_last_line_only() {
+        let lenient = BvhOptions {
+            lenient_frame_count: true,
+        };
+        let cut = SMALL.replace("1 1 2 3 4 5 6 7 8\n", "1 1 2 3\n");
+        let (line, _, msg) = err_of(&cut);
+        assert_eq!(line, 20, "{msg}");
+        assert!(msg.contains("holds 4 values"), "{msg}");
+        let b = parse_bvh(cut.as_bytes(), "t", "t", lenient).unwrap();
+        assert_eq!(b.motion.frame_count(), 1);
+        assert!(
+            b.warnings[0].contains("line 20 holds 4 of the 9 values"),
+            "{:?}",
+            b.warnings
+        );
+        // A short line with frames after it is damage, not truncation.
+        let middle = SMALL.replace("0 1 2 3 4 5 6 7 8\n", "0 1 2\n");
+        assert!(parse_bvh(middle.as_bytes(), "t", "t", lenient).is_err());
     }
 
     #[test]
