@@ -51,6 +51,8 @@ pub fn query_keywords() -> &'static [&'static str] {
 }
 pub use error::{Error, Format, Result};
 pub use features::{FeatureMatrix, FeatureSpace, MotionFeatures, default_weights};
+/// The query language crate, for parsing statements (the shell checks a script before it runs).
+pub use mocapdb_query as query;
 /// The storage crate, for its error and statistics types.
 pub use mocapdb_storage as storage;
 pub use model::motion::{FrameRange, Motion};

@@ -52,6 +52,8 @@ pub enum Statement {
     },
     /// `DELETE MOTION name`
     Delete(Name),
+    /// `DELETE MOTION 'glob'`: every motion whose name the glob matches (`*`, `?`).
+    DeleteMatching(String),
     /// `RENAME MOTION a TO b`
     Rename {
         /// The current name.

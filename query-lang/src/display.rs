@@ -183,6 +183,10 @@ impl Display for Statement {
                 quoted(f, to, '\'')
             }
             Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
+            Statement::DeleteMatching(glob) => {
+                write!(f, "DELETE MOTION ")?;
+                quoted(f, glob, '\'')
+            }
             Statement::Rename { from, to } => write!(f, "RENAME MOTION {from} TO {to}"),
             Statement::MapJoint {
                 joint,

@@ -305,7 +305,16 @@ impl<'a> Parser<'a> {
         }
         if self.eat_word("DELETE") {
             self.expect_word("MOTION")?;
-            return Ok(Statement::Delete(self.name("a motion name")?));
+            if let Some(Token {
+                tok: Tok::Str(_), ..
+            }) = self.peek()
+            {
+                let glob = self.string("a quoted glob ('07_*')")?;
+                return Ok(Statement::DeleteMatching(glob));
+            }
+            return Ok(Statement::Delete(
+                self.name("a motion name, or a quoted glob ('07_*')")?,
+            ));
         }
         if self.eat_word("MAP") {
             self.expect_word("JOINT")?;

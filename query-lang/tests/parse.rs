@@ -112,6 +112,10 @@ fn every_statement_form() {
             },
         ),
         (
+            "DELETE MOTION '07_*'",
+            Statement::DeleteMatching("07_*".into()),
+        ),
+        (
             "EXPORT $2 TO 'matches/'",
             Statement::ExportSet {
                 set: ResultSet::Number(2),

@@ -250,6 +250,14 @@ fn import_export_show_describe_rename_delete() {
         db.names().unwrap(),
         ["take0", "take1", "take2", "third one", "z"]
     );
+    // A quoted glob deletes every motion it matches, in one transaction, and says which.
+    let Some(Output::Text(t)) = db.execute_text("DELETE MOTION 'take*'").unwrap().pop() else {
+        panic!()
+    };
+    assert_eq!(t, ["deleted 3 motion(s): take0, take1, take2"]);
+    assert_eq!(db.names().unwrap(), ["third one", "z"]);
+    let e = db.execute_text("DELETE MOTION 'take*'").unwrap_err();
+    assert!(e.to_string().contains("no motion matches 'take*'"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -554,6 +554,32 @@ impl MotionDb {
         Ok(())
     }
 
+    /// The stored motions whose names `glob` matches (`*`, `?`), sorted.
+    pub fn names_matching(&self, glob: &str) -> Result<Vec<String>> {
+        let mut names = self.names()?;
+        names.retain(|n| crate::model::glob::matches(glob, n));
+        Ok(names)
+    }
+
+    /// Deletes every motion whose name `glob` matches, in one transaction (all or none), and
+    /// returns their names; a glob that matches nothing is an error (a typo should not look
+    /// like success).
+    pub fn delete_matching(&self, glob: &str) -> Result<Vec<String>> {
+        let names = self.names_matching(glob)?;
+        if names.is_empty() {
+            return Err(Error::Request(format!("no motion matches '{glob}'")));
+        }
+        let mut w = self.begin_write()?;
+        for n in &names {
+            motion_index::delete(&mut w, n).map_err(|e| match e {
+                Error::Storage(e) => not_found(e, n),
+                e => e,
+            })?;
+        }
+        w.commit()?;
+        Ok(names)
+    }
+
     /// Renames a motion.
     pub fn rename(&self, from: &str, to: &str) -> Result<()> {
         reserved(from)?;

@@ -211,6 +211,14 @@ impl MotionDb {
                 self.export(session, clip, *features, to)
             }
             q::Statement::ExportSet { set, to } => self.export_set(session, *set, to),
+            q::Statement::DeleteMatching(glob) => {
+                let names = self.delete_matching(glob)?;
+                Ok(Output::Text(vec![format!(
+                    "deleted {} motion(s): {}",
+                    names.len(),
+                    names.join(", ")
+                )]))
+            }
             q::Statement::Delete(name) => {
                 self.delete(&name.text).map_err(|e| at(&name.span, e))?;
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))

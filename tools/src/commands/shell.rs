@@ -30,6 +30,7 @@ Statements end with ';' and may span lines. For example:
   IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';  EXPORT $last TO 'matches/';
 Names that start with a digit or hold - are quoted: MATCH \"07_01\"[0:100];
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
+  DELETE MOTION '07_*';  (a quoted glob: lists the motions and asks first)
   EDIT walk_02[120:240] SET smooth(arms, sigma = 3), displace(legs, keys = (150: 8))
     REPLICATE TO $last[1,3] STRENGTH BY SIMILARITY;  HISTORY;  UNDO;
 Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cubic|curve)
@@ -345,6 +346,11 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
         if let Some(h) = &history {
             let _ = rl.save_history(h);
         }
+        if !script && !confirm_deletes(&mut rl, &session.db, &buffer) {
+            println!("nothing deleted");
+            buffer.clear();
+            continue;
+        }
         let r = session.statements(&buffer);
         // Statements may have imported, renamed or deleted motions.
         rl.set_helper(Some(Completion::new(&session.db)));
@@ -399,4 +405,40 @@ mod tests {
         assert!(!complete("MATCH a[0:9] -- done;"));
         assert!(!complete("SHOW MOTIONS; MATCH a[0:9]"));
     }
+}
+
+/// At the prompt, `DELETE MOTION '07_*'` asks first: "delete 12 motion(s) matching '07_*'?
+/// [y/N]". True when the statements may run (no such delete, or every one confirmed).
+fn confirm_deletes(
+    rl: &mut rustyline::Editor<Completion, rustyline::history::DefaultHistory>,
+    db: &MotionDb,
+    text: &str,
+) -> bool {
+    let Ok(statements) = mocapdb::query::parse_script(text) else {
+        return true; // the parse error is reported when the statements run
+    };
+    for s in statements {
+        let mocapdb::query::Statement::DeleteMatching(glob) = s else {
+            continue;
+        };
+        let names = db.names_matching(&glob).unwrap_or_default();
+        if names.is_empty() {
+            continue; // the statement reports that nothing matches
+        }
+        let shown: Vec<&str> = names.iter().take(8).map(String::as_str).collect();
+        let more = if names.len() > 8 { ", ..." } else { "" };
+        println!(
+            "'{glob}' matches {}: {}{more}",
+            names.len(),
+            shown.join(", ")
+        );
+        let prompt = format!("delete {} motion(s) matching '{glob}'? [y/N] ", names.len());
+        let yes = rl
+            .readline(&prompt)
+            .is_ok_and(|a| matches!(a.trim().to_ascii_lowercase().as_str(), "y" | "yes"));
+        if !yes {
+            return false;
+        }
+    }
+    true
 }
