@@ -141,9 +141,9 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                     .chain(m.joints.last().map(|(j, v)| format!("joint {j} {v:.3}")))
                     .collect();
                 s.push_str(&format!(
-                    "\n{:>3}  {:<30} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster:<11} {}",
+                    "\n{:>3}  {} [{:>6}:{:<6}) {:>9.4} {:>12.4}  {cluster:<11} {}",
                     i + 1,
-                    m.motion,
+                    padded(&m.motion, 30),
                     m.range.start,
                     m.range.end,
                     m.score,
@@ -167,7 +167,10 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
         (Output::Motions(v), Format::Table) => {
             let mut s = format!("{} motion(s)", v.len());
             for (name, frames, fps, sk) in v {
-                s.push_str(&format!("\n  {name:<30} {frames:>8} frames at {fps:.3} fps  skeleton {sk}"));
+                s.push_str(&format!(
+                    "\n  {} {frames:>8} frames at {fps:.3} fps  skeleton {sk}",
+                    padded(name, 30)
+                ));
             }
             s
         }
@@ -181,5 +184,29 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             s
         }
         (Output::Explain(lines) | Output::Text(lines), Format::Table) => lines.join("\n"),
+    }
+}
+
+/// `text` padded with spaces to `width` terminal columns, by display width (a CJK character
+/// takes two columns, a combining mark none), so table columns line up whatever the names.
+pub fn padded(text: &str, width: usize) -> String {
+    let shown = unicode_width::UnicodeWidthStr::width(text);
+    format!("{text}{}", " ".repeat(width.saturating_sub(shown)))
+}
+
+#[cfg(test)]
+mod width_tests {
+    use super::padded;
+
+    #[test]
+    fn padding_counts_display_columns() {
+        assert_eq!(padded("walk", 6), "walk  ");
+        assert_eq!(
+            padded("歩行", 6),
+            "歩行  ",
+            "two wide characters take four columns"
+        );
+        assert_eq!(padded("café", 6), "café  ");
+        assert_eq!(padded("a-very-long-name", 4), "a-very-long-name");
     }
 }
