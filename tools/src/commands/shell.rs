@@ -371,42 +371,6 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::complete;
-
-    #[test]
-    fn completion_offers_keywords_in_the_users_case_and_motion_names() {
-        let db = mocapdb::database::MotionDb::in_memory().unwrap();
-        let c = super::Completion::new(&db);
-        assert_eq!(
-            c.candidates("MATCH walk[0:9] LIM", 19),
-            (16, vec!["LIMIT".to_string()])
-        );
-        assert_eq!(
-            c.candidates("match walk[0:9] on rot", 22),
-            (19, vec!["rotations".to_string()])
-        );
-        assert_eq!(c.candidates("ma", 2).1, ["map", "match"]);
-        assert_eq!(c.candidates("mat", 3).1, ["match"]);
-        assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
-        assert!(c.candidates("MATCH ", 6).1.is_empty());
-        // A multi-byte separator before the word must not split a character.
-        assert_eq!(c.candidates("—lim", "—lim".len()).1, ["limit"]);
-    }
-
-    #[test]
-    fn a_statement_is_complete_at_a_semicolon_outside_quotes_and_comments() {
-        assert!(complete("SHOW MOTIONS;"));
-        assert!(complete("MATCH a[0:9]\n  LIMIT 3;  \n"));
-        assert!(!complete("MATCH a[0:9]"));
-        assert!(!complete("IMPORT 'a;b"));
-        assert!(complete("IMPORT 'a;b';"));
-        assert!(!complete("MATCH a[0:9] -- done;"));
-        assert!(!complete("SHOW MOTIONS; MATCH a[0:9]"));
-    }
-}
-
 /// At the prompt, `DELETE MOTION '07_*'` asks first: "delete 12 motion(s) matching '07_*'?
 /// [y/N]". True when the statements may run (no such delete, or every one confirmed).
 fn confirm_deletes(
@@ -441,4 +405,40 @@ fn confirm_deletes(
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::complete;
+
+    #[test]
+    fn completion_offers_keywords_in_the_users_case_and_motion_names() {
+        let db = mocapdb::database::MotionDb::in_memory().unwrap();
+        let c = super::Completion::new(&db);
+        assert_eq!(
+            c.candidates("MATCH walk[0:9] LIM", 19),
+            (16, vec!["LIMIT".to_string()])
+        );
+        assert_eq!(
+            c.candidates("match walk[0:9] on rot", 22),
+            (19, vec!["rotations".to_string()])
+        );
+        assert_eq!(c.candidates("ma", 2).1, ["map", "match"]);
+        assert_eq!(c.candidates("mat", 3).1, ["match"]);
+        assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
+        assert!(c.candidates("MATCH ", 6).1.is_empty());
+        // A multi-byte separator before the word must not split a character.
+        assert_eq!(c.candidates("—lim", "—lim".len()).1, ["limit"]);
+    }
+
+    #[test]
+    fn a_statement_is_complete_at_a_semicolon_outside_quotes_and_comments() {
+        assert!(complete("SHOW MOTIONS;"));
+        assert!(complete("MATCH a[0:9]\n  LIMIT 3;  \n"));
+        assert!(!complete("MATCH a[0:9]"));
+        assert!(!complete("IMPORT 'a;b"));
+        assert!(complete("IMPORT 'a;b';"));
+        assert!(!complete("MATCH a[0:9] -- done;"));
+        assert!(!complete("SHOW MOTIONS; MATCH a[0:9]"));
+    }
 }
