@@ -28,11 +28,7 @@ const UNIT_METERS: f64 = 1.0;
 /// Reads an FBX file: one motion per take with keyframes, named after the file's stem (or
 /// `stem/take` when the file holds several takes). `fps` overrides the take's frame rate.
 pub fn read_fbx(path: &Path, fps: Option<f64>) -> Result<Vec<Motion>> {
-    let bytes = super::read_file(path)?;
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "fbx".into());
+    let (bytes, stem) = scene::read_scene(path, "fbx")?;
     parse_fbx(&bytes, &stem, fps)
         .map(|motions| scene::sourced(motions, path, &bytes))
         .map_err(|e| scene::in_file(path, e))

@@ -20,11 +20,7 @@ const MAX_BUFFER_BYTES: u64 = 1 << 30;
 /// stem alone for a file with one clip). External buffers are read from the file's folder.
 /// `fps` overrides the sampling rate.
 pub fn read_gltf(path: &Path, fps: Option<f64>) -> Result<Vec<Motion>> {
-    let bytes = super::read_file(path)?;
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "gltf".into());
+    let (bytes, stem) = scene::read_scene(path, "gltf")?;
     let dir = path.parent().unwrap_or(Path::new("."));
     parse_gltf(&bytes, &stem, fps, Some(dir))
         .map(|motions| scene::sourced(motions, path, &bytes))

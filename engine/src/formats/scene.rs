@@ -202,6 +202,17 @@ fn unique_names(joints: &[SceneJoint]) -> Vec<String> {
         .collect()
 }
 
+/// A scene file's bytes (bounded like every motion file) and the stem its motions are named
+/// after (`fallback` for a path without one).
+pub(crate) fn read_scene(path: &std::path::Path, fallback: &str) -> Result<(Vec<u8>, String)> {
+    let bytes = super::read_file(path)?;
+    let stem = path.file_stem().map_or_else(
+        || fallback.to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    );
+    Ok((bytes, stem))
+}
+
 /// The motions of a scene file, each recording the file it was read from.
 pub(crate) fn sourced(
     mut motions: Vec<Motion>,

@@ -117,12 +117,18 @@ def test_write_back_inverts_the_exporter(scene, tmp_path):
             assert np.array_equal(now[k], v), k
 
 
-def test_search_jump_edit_and_undo(scene, tmp_path):
+def searched(scene, limit):
+    """Every take added, then the panel's search for 07_01's scene frames 101-220."""
     assert bpy.ops.mocapdb.add_takes(active_only=False) == {"FINISHED"}
     activate("07_01")
     settings = scene.mocapdb
-    settings.clip_start, settings.clip_end, settings.limit = 101, 220, 5
+    settings.clip_start, settings.clip_end, settings.limit = 101, 220, limit
     assert bpy.ops.mocapdb.search() == {"FINISHED"}
+    return settings
+
+
+def test_search_jump_edit_and_undo(scene, tmp_path):
+    settings = searched(scene, 5)
     assert settings.clip == '"07_01"[100:220]'
     found = [(m.motion, m.start, m.end) for m in settings.matches]
     assert len(found) == 5 and {m for m, _, _ in found} - {"07_01"}
@@ -160,11 +166,7 @@ def test_search_jump_edit_and_undo(scene, tmp_path):
 
 
 def test_a_timewarp_changes_the_actions_length(scene, tmp_path):
-    assert bpy.ops.mocapdb.add_takes(active_only=False) == {"FINISHED"}
-    activate("07_01")
-    settings = scene.mocapdb
-    settings.clip_start, settings.clip_end, settings.limit = 101, 220, 2
-    assert bpy.ops.mocapdb.search() == {"FINISHED"}
+    settings = searched(scene, 2)
     settings.operation, settings.amount = "timewarp", 1.5
     assert bpy.ops.mocapdb.apply_edit() == {"FINISHED"}
     db = mocapdb_blender.database(settings)
