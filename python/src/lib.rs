@@ -7,7 +7,7 @@
 use mocapdb_engine::database::import::OnExisting;
 use mocapdb_engine::database::{ImportOptions, MotionDb};
 use mocapdb_engine::execute::{Output, Session};
-use mocapdb_engine::formats::{BvhOptions, LoadOptions, load_each};
+use mocapdb_engine::formats::{BvhOptions, LoadOptions, load_named};
 use mocapdb_engine::search::Found;
 use mocapdb_engine::{Error as EngineError, FeatureSpace};
 use numpy::{PyArray1, PyArrayMethods};
@@ -196,22 +196,14 @@ impl Database {
         let (names, failures) = cancellable(py, &self.db, || {
             let files = mocapdb_engine::formats::motion_files(&paths)?;
             let plan = self.db.plan_files(&files, name.as_deref(), on_existing)?;
-            let mut failures = Vec::new();
-            let mut motions = Vec::new();
-            for (f, l) in plan.files.iter().zip(load_each(&plan.files, &options)) {
-                match l {
-                    Ok(l) => motions.extend(l.into_iter().map(|l| l.motion)),
-                    Err(e) if keep_going => failures.push(format!("{}: {e}", f.display())),
-                    Err(e) => return Err(e),
-                }
-            }
-            if let (Some(n), Some(stem)) = (&name, plan.files.first().and_then(|f| f.file_stem())) {
-                let stem = stem.to_string_lossy();
-                for m in &mut motions {
-                    let renamed = mocapdb_engine::formats::renamed(m.name(), &stem, n);
-                    m.set_name(renamed);
-                }
-            }
+            // The readers' warnings (AMC's assumed rate) are not raised here, as before.
+            let read = load_named(&plan.files, &options, name.as_deref(), keep_going)?;
+            let failures: Vec<String> = read
+                .failed
+                .iter()
+                .map(|(f, e)| format!("{}: {e}", f.display()))
+                .collect();
+            let motions = read.motions;
             if store_positions {
                 self.db.store_space(FeatureSpace::Positions)?;
             }

@@ -710,29 +710,14 @@ impl MotionDb {
                 paths.len()
             )));
         }
-        let mut motions = Vec::with_capacity(paths.len());
-        let mut lines = Vec::new();
-        let each: Result<Vec<_>> = crate::formats::load_each(&paths, &Default::default())
-            .into_iter()
-            .collect();
-        for (p, loaded) in paths
+        let name = name.map(|n| n.text.as_str());
+        let read = crate::formats::load_named(&paths, &Default::default(), name, false)?;
+        let motions = read.motions;
+        let mut lines: Vec<String> = read
+            .warnings
             .iter()
-            .zip(each?)
-            .flat_map(|(p, all)| all.into_iter().map(move |l| (p, l)))
-        {
-            let mut m = loaded.motion;
-            if let (Some(n), Some(stem)) = (name, p.file_stem()) {
-                let renamed = crate::formats::renamed(m.name(), &stem.to_string_lossy(), &n.text);
-                m.set_name(renamed);
-            }
-            lines.extend(
-                loaded
-                    .warnings
-                    .into_iter()
-                    .map(|w| format!("warning: {}: {w}", p.display())),
-            );
-            motions.push(m);
-        }
+            .map(|w| format!("warning: {w}"))
+            .collect();
         let count = motions.len();
         // Every file read and every name checked before the first write (`mocapdb import`
         // streams instead, for imports larger than memory, staged so that it is all or nothing too).

@@ -16,10 +16,6 @@ const MEMORY_LIMIT: usize = 1 << 30;
 /// Deepest node tree accepted (ufbx refuses deeper files).
 const NODE_DEPTH_LIMIT: u32 = 256;
 
-/// Most frames one take may bake to (a day at 120 fps is 10 M frames; a hostile time span
-/// or frame rate should not allocate without bound).
-pub const MAX_BAKED_FRAMES: usize = 10_000_000;
-
 /// The unit FBX scenes are converted to: metres, glTF's, so a take reads the same from both
 /// (the CMU FBX files were made from the BVH takes with one BVH unit as one metre, so they
 /// read back in the BVH's numbers).
@@ -71,7 +67,7 @@ pub fn parse_fbx(bytes: &[u8], stem: &str, fps: Option<f64>) -> Result<Vec<Motio
             let (begin, anim) = (stack.time_begin, &stack.anim);
             Ok(scene::Take {
                 name,
-                frames: frame_count(span, rate)?,
+                frames: scene::frame_count(span, rate)?,
                 frame_time: 1.0 / rate,
                 world: Box::new(move |f| {
                     let t = begin + f as f64 / rate;
@@ -192,16 +188,4 @@ fn take_rate(fps: Option<f64>, file: f64) -> Result<f64> {
         None if file.is_finite() && file > 0.0 && file <= 10_000.0 => Ok(file),
         None => Ok(30.0),
     }
-}
-
-/// Frames of a span of `seconds` at `rate`: both ends included (a key time stored as
-/// float32 may fall a hair short of its frame, so a thousandth of a frame counts as whole).
-pub(crate) fn frame_count(seconds: f64, rate: f64) -> Result<usize> {
-    let n = (seconds * rate + 1e-3).floor() + 1.0;
-    if !(n.is_finite() && n >= 1.0 && n <= MAX_BAKED_FRAMES as f64) {
-        return Err(Error::InvalidMotion(format!(
-            "a take of {seconds} s at {rate} fps would bake to more than {MAX_BAKED_FRAMES} frames"
-        )));
-    }
-    Ok(n as usize)
 }

@@ -157,7 +157,8 @@ fn check_indices(root: &gltf::json::Root) -> Result<()> {
 }
 
 /// A channel's key times are float scalars and its values what its path needs: float VEC3
-/// for translation and scale, VEC4 float or normalised integers for rotation. The gltf
+/// for translation and scale, VEC4 float or normalised integers for rotation; a channel that
+/// is read has an interpolation glTF defines. The gltf
 /// crate reads other combinations as the wrong type or reaches `unreachable!` (found by
 /// cargo-fuzz: a rotation of unsigned 32-bit integers).
 fn check_sampler(
@@ -184,13 +185,23 @@ fn check_sampler(
         // Weights and unknown paths are skipped, never read.
         _ => true,
     };
-    if input_ok && output_ok {
-        Ok(())
-    } else {
-        Err(Error::InvalidMotion(format!(
+    if !(input_ok && output_ok) {
+        return Err(Error::InvalidMotion(format!(
             "not a valid glTF file: animation {animation} has a channel whose key times or values are of the wrong type"
-        )))
+        )));
     }
+    // The crate unwraps the interpolation of a channel it reads, and lets an unknown one
+    // through validation.
+    let read = matches!(
+        channel.target.path,
+        Valid(Property::Translation | Property::Rotation | Property::Scale)
+    );
+    if read && !matches!(sampler.interpolation, Valid(_)) {
+        return Err(Error::InvalidMotion(format!(
+            "animation {animation}: a channel's interpolation is not LINEAR, STEP or CUBICSPLINE"
+        )));
+    }
+    Ok(())
 }
 
 /// Every buffer's bytes: the GLB chunk, a `data:` URI, or a file beside the glTF.
@@ -440,7 +451,7 @@ impl Scene {
                     (None, Some(t)) => 1.0 / t,
                     (None, None) => clip.key_rate(),
                 };
-                let frames = super::fbx::frame_count(end - begin, rate)?;
+                let frames = scene::frame_count(end - begin, rate)?;
                 let chains = &chains;
                 Ok(scene::Take {
                     name,
@@ -533,19 +544,13 @@ fn clip_of(
     let raw = &doc.as_json().animations[a.index()];
     for (ch, raw_channel) in a.channels().zip(&raw.channels) {
         use gltf::json::validation::Checked;
-        // The gltf crate's accessors unwrap these, and its validation lets an unknown path
-        // or interpolation through: read them checked, skip a channel whose path this
-        // reader does not know (an extension's), refuse an unknown interpolation.
+        // The crate's `property()` unwraps the path, which its validation lets through
+        // unknown: read it checked and skip a channel whose path this reader does not know
+        // (an extension's). Samplers were checked with the document (`check_sampler`).
         let property = match raw_channel.target.path {
             Checked::Valid(p) if p != Property::MorphTargetWeights => p,
             _ => continue,
         };
-        let sampler = raw.samplers.get(raw_channel.sampler.value());
-        if sampler.is_none_or(|s| matches!(s.interpolation, Checked::Invalid)) {
-            return Err(Error::InvalidMotion(format!(
-                "animation {index}: a channel's sampler is missing or its interpolation is not LINEAR, STEP or CUBICSPLINE"
-            )));
-        }
         let reader = ch.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
         let times: Vec<f32> = reader
             .read_inputs()

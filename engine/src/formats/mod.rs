@@ -195,3 +195,49 @@ pub fn load_each(paths: &[PathBuf], options: &LoadOptions) -> Vec<Result<Vec<Loa
     use rayon::prelude::*;
     paths.par_iter().map(|p| load_motions(p, options)).collect()
 }
+
+/// What [`load_named`] read of a list of files.
+#[derive(Debug, Default)]
+pub struct LoadedFiles {
+    /// Every motion of every file read, in file order.
+    pub motions: Vec<Motion>,
+    /// The readers' warnings, each as `path: warning`.
+    pub warnings: Vec<String>,
+    /// The files that failed to read (only with `keep_going`), with their errors.
+    pub failed: Vec<(PathBuf, Error)>,
+}
+
+/// Reads `files` in parallel for an import: every motion of each, in file order, named after
+/// its file's stem or, with `name`, [`renamed`] to it. With `keep_going` a file that fails is
+/// recorded and left out; otherwise the first failure in file order is the error. The one
+/// loop behind `mocapdb import`, the `IMPORT` statement and the Python package.
+pub fn load_named(
+    files: &[PathBuf],
+    options: &LoadOptions,
+    name: Option<&str>,
+    keep_going: bool,
+) -> Result<LoadedFiles> {
+    let mut out = LoadedFiles::default();
+    for (f, all) in files.iter().zip(load_each(files, options)) {
+        let all = match all {
+            Ok(all) => all,
+            Err(e) if keep_going => {
+                out.failed.push((f.clone(), e));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned());
+        for l in all {
+            out.warnings
+                .extend(l.warnings.iter().map(|w| format!("{}: {w}", f.display())));
+            let mut m = l.motion;
+            if let (Some(n), Some(stem)) = (name, &stem) {
+                let new = renamed(m.name(), stem, n);
+                m.set_name(new);
+            }
+            out.motions.push(m);
+        }
+    }
+    Ok(out)
+}

@@ -277,6 +277,22 @@ pub const MAX_JOINT_FRAMES: usize = 100_000_000;
 /// glTF's): far beyond any body or stage, far inside `f32`'s range.
 pub const MAX_LENGTH: f64 = 1e12;
 
+/// Most frames one take may bake to (a day at 120 fps is 10 M frames; a hostile time span
+/// or frame rate should not allocate without bound).
+pub const MAX_BAKED_FRAMES: usize = 10_000_000;
+
+/// Frames of a span of `seconds` at `rate`: both ends included (a key time stored as
+/// float32 may fall a hair short of its frame, so a thousandth of a frame counts as whole).
+pub(crate) fn frame_count(seconds: f64, rate: f64) -> Result<usize> {
+    let n = (seconds * rate + 1e-3).floor() + 1.0;
+    if !(n.is_finite() && n >= 1.0 && n <= MAX_BAKED_FRAMES as f64) {
+        return Err(Error::InvalidMotion(format!(
+            "a take of {seconds} s at {rate} fps would bake to more than {MAX_BAKED_FRAMES} frames"
+        )));
+    }
+    Ok(n as usize)
+}
+
 /// One take of a scene skeleton: every joint's world matrix at each frame, evaluated on
 /// demand (so a long take is never held as matrices).
 pub struct Take<'a> {

@@ -132,32 +132,15 @@ fn load_batch(
     how: &ImportArgs<'_>,
     failed: &mut usize,
 ) -> mocapdb::Result<Vec<mocapdb::Motion>> {
-    let loaded = mocapdb::formats::load_each(files, options);
-    let mut motions = Vec::with_capacity(loaded.len());
-    for (f, l) in files.iter().zip(loaded) {
-        let l = match l {
-            Ok(l) => l,
-            Err(e) if how.keep_going => {
-                eprintln!("error: {e} (skipped)");
-                *failed += 1;
-                continue;
-            }
-            Err(e) => return Err(e),
-        };
-        let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned());
-        for l in l {
-            for w in &l.warnings {
-                eprintln!("warning: {}: {w}", f.display());
-            }
-            let mut m = l.motion;
-            if let (Some(n), Some(stem)) = (how.name, &stem) {
-                let name = mocapdb::formats::renamed(m.name(), stem, n);
-                m.set_name(name);
-            }
-            motions.push(m);
-        }
+    let read = mocapdb::formats::load_named(files, options, how.name, how.keep_going)?;
+    for (_, e) in &read.failed {
+        eprintln!("error: {e} (skipped)");
     }
-    Ok(motions)
+    *failed += read.failed.len();
+    for w in &read.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(read.motions)
 }
 
 /// Consecutive file ranges of about [`IMPORT_BATCH_BYTES`] each.
