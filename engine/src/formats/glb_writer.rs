@@ -13,7 +13,7 @@
 use crate::error::{Error, Result};
 use crate::model::motion::Motion;
 use crate::model::rotation::{self, Quat};
-use crate::model::skeleton::{ChannelKind, Skeleton};
+use crate::model::skeleton::Skeleton;
 use serde_json::{Value, json};
 use std::path::Path;
 
@@ -278,8 +278,7 @@ impl Builder {
         let (mut samplers, mut channels) = (Vec::new(), Vec::new());
         let s = m.skeleton();
         for j in 0..s.joint_count() {
-            let first = s.first_channel(j);
-            let (rotations, translations) = joint_keys(m, j, first);
+            let (rotations, translations) = joint_keys(m, j);
             let mut add = |values: Vec<f32>, width: usize, kind: &str, path: &str, b: &mut Self| {
                 let output = b.floats(&values, width, kind, false, None);
                 samplers.push(json!({"input": input, "output": output, "interpolation": "LINEAR"}));
@@ -305,7 +304,7 @@ impl Builder {
 
 /// A joint's keys: quaternions `[x, y, z, w]` (continuous in sign) if it has rotation
 /// channels, translations if it has position channels.
-fn joint_keys(m: &Motion, j: usize, first: usize) -> (Option<Vec<f32>>, Option<Vec<f32>>) {
+fn joint_keys(m: &Motion, j: usize) -> (Option<Vec<f32>>, Option<Vec<f32>>) {
     let joint = m.skeleton().joint(j);
     let has_rotation = joint.channels.iter().any(|c| c.is_rotation());
     let has_position = joint.channels.iter().any(|c| !c.is_rotation());
@@ -314,15 +313,8 @@ fn joint_keys(m: &Motion, j: usize, first: usize) -> (Option<Vec<f32>>, Option<V
     let mut pos = has_position.then(|| Vec::with_capacity(3 * n));
     let mut prev: Option<Quat> = None;
     for f in 0..n {
-        let mut r = rotation::IDENTITY;
-        let mut t = joint.offset;
-        for (i, kind) in joint.channels.iter().enumerate() {
-            let v = f64::from(m.value(f, first + i));
-            match kind {
-                ChannelKind::Position(a) => t[a.index()] = v,
-                ChannelKind::Rotation(a) => rotation::rotate_axis(&mut r, *a, v),
-            }
-        }
+        // The joint's local transform exactly as forward kinematics composes it.
+        let (r, t) = crate::model::kinematics::local_transform(m, j, f);
         if let Some(rot) = &mut rot {
             let mut q = rotation::to_quat(&r);
             if prev.is_some_and(|p| p.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>() < 0.0) {
