@@ -820,7 +820,12 @@ impl<'a> Parser<'a> {
             seen.push(kw);
             self.pos += 1;
             match kw {
-                "TO" => r.to = Some(self.string("a quoted file name ('sheet.png', 'sheet.svg')")?),
+                "TO" => {
+                    r.to =
+                        Some(self.string(
+                            "a quoted file name ('sheet.png', 'sheet.svg', 'matches.gif')",
+                        )?)
+                }
                 "FRAMES" => {
                     let at = self.here();
                     let k = self.integer("a whole number of figures per row")?;

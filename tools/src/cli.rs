@@ -140,7 +140,7 @@ pub enum Command {
         /// MATCH clauses: search for the clip's matches and draw them too, e.g. "LIMIT 4".
         #[arg(long = "match")]
         matches: Option<String>,
-        /// Output file (.png or .svg).
+        /// Output file: a contact sheet (.png or .svg) or the clips playing in step (.gif or .apng).
         #[arg(short, long, default_value = "render.png")]
         output: PathBuf,
         /// Figures per row.

@@ -609,7 +609,22 @@ fn render_writes_pictures_from_the_command_line_and_the_shell() {
     assert!(out.contains("wrote render-1.png"), "{out}");
     assert!(out.contains("wrote one.svg"), "{out}");
     assert!(d.join("render-1.png").is_file() && d.join("one.svg").is_file());
-    let o = mocapdb(&["render", &s(&db), "take[0:20]", "-o", &s(&d.join("x.gif"))]);
+    // `-o x.gif` plays the clip and its matches.
+    let gif = d.join("x.gif");
+    let o = mocapdb(&[
+        "render",
+        &s(&db),
+        "take[0:20]",
+        "--match",
+        "LIMIT 2",
+        "-o",
+        &s(&gif),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("20 frame(s)") && out.contains("3 clip(s)"), "{out}");
+    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    let o = mocapdb(&["render", &s(&db), "take[0:20]", "-o", &s(&d.join("x.bmp"))]);
     assert!(!o.status.success() && text(&o).1.contains(".png or .svg"));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -3,7 +3,7 @@
 use super::{Output, Session, at};
 use crate::database::MotionDb;
 use crate::error::Result;
-use crate::render::{Row, SheetOptions, sheet, write};
+use crate::render::{Row, SheetOptions, sheet, write, write_animation};
 use crate::search::ClipSource;
 use mocapdb_query as q;
 use std::path::Path;
@@ -40,7 +40,7 @@ impl MotionDb {
                                 range,
                                 label,
                                 times,
-                                ghost: false,
+                                before: None,
                             }],
                             format!("render-{name}.png"),
                         )
@@ -64,8 +64,25 @@ impl MotionDb {
                 .map(|c| c.iter().map(|n| n.text.clone()).collect())
                 .unwrap_or_default(),
         };
-        let s = sheet(&rows, &options)?;
         let path = r.to.clone().unwrap_or(default);
+        if is_animation(&path) {
+            let a = write_animation(&rows, Path::new(&path))?;
+            let size = a.frames.first().map_or((0, 0), |c| (c.width, c.height));
+            return Ok(Output::Text(vec![format!(
+                "wrote {path} ({} x {} px, {} frame(s) of {:.3} s{}, {} clip(s))",
+                size.0,
+                size.1,
+                a.frames.len(),
+                a.delay,
+                if a.stride > 1 {
+                    format!(", every {} query frames", a.stride)
+                } else {
+                    String::new()
+                },
+                rows.len()
+            )]));
+        }
+        let s = sheet(&rows, &options)?;
         write(&s.canvas, Path::new(&path))?;
         Ok(Output::Text(vec![format!(
             "wrote {path} ({} x {} px, {} row(s), curves of {})",
@@ -75,4 +92,12 @@ impl MotionDb {
             s.channels.join(", ")
         )]))
     }
+}
+
+/// True for the extensions an animation is written as.
+fn is_animation(path: &str) -> bool {
+    let ext = Path::new(path)
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    matches!(ext.as_deref(), Some("gif" | "apng"))
 }

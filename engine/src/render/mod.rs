@@ -1,5 +1,6 @@
 //! Pictures of motion: a contact sheet of a query beside its matches, and before/after
-//! pictures of an edit, as PNG or SVG.
+//! pictures of an edit, as PNG or SVG; the same rows playing in step as GIF or APNG
+//! ([`animation`]).
 //!
 //! A sheet has one row per clip (the query first). Each row is a strip of stick figures at
 //! aligned frames, and a label (motion, range, score, cluster). Below the rows, one plot per
@@ -9,12 +10,15 @@
 //! each motion. [`canvas`] is the display list; [`png`] rasterises it with tiny-skia and
 //! [`svg`] writes it as text, so both formats hold the same shapes at the same pixels.
 
+pub mod animation;
 pub mod canvas;
+pub mod curves;
 pub mod png;
 pub mod rows;
 pub mod sheet;
 pub mod svg;
 
+pub use animation::{Animation, animation, write_animation};
 pub use canvas::{Canvas, Rgb, Shape};
 pub use sheet::{Row, Sheet, SheetOptions, project, sheet};
 
@@ -32,7 +36,7 @@ pub fn write(canvas: &Canvas, path: &Path) -> Result<()> {
         "svg" => svg::encode(canvas).into_bytes(),
         _ => {
             return Err(Error::Request(format!(
-                "{}: a picture is written as .png or .svg",
+                "{}: a picture is written as .png or .svg (or played as .gif or .apng)",
                 path.display()
             )));
         }

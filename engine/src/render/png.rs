@@ -13,6 +13,13 @@ fn paint(c: Rgb) -> Paint<'static> {
 
 /// The canvas as PNG bytes.
 pub fn encode(canvas: &Canvas) -> Result<Vec<u8>> {
+    rasterise(canvas)?
+        .encode_png()
+        .map_err(|e| Error::Request(format!("cannot encode the PNG: {e}")))
+}
+
+/// The canvas drawn into a pixmap (opaque: every pixel's alpha is 255).
+pub fn rasterise(canvas: &Canvas) -> Result<Pixmap> {
     let mut pm = Pixmap::new(canvas.width.max(1), canvas.height.max(1))
         .ok_or_else(|| Error::Request("a picture of zero or enormous size".into()))?;
     pm.fill(Color::WHITE);
@@ -48,8 +55,7 @@ pub fn encode(canvas: &Canvas) -> Result<Vec<u8>> {
             Shape::Text { at, text, color } => glyphs(&mut pm, *at, text, *color),
         }
     }
-    pm.encode_png()
-        .map_err(|e| Error::Request(format!("cannot encode the PNG: {e}")))
+    Ok(pm)
 }
 
 fn polyline(pm: &mut Pixmap, points: &[(f32, f32)], color: Rgb, width: f32) {

@@ -84,7 +84,7 @@ impl MotionDb {
                 format!("{}, {}", req.space.name(), measure_text(req.spec.measure)),
             ],
             times: identity(req.range),
-            ghost: false,
+            before: None,
         }];
         for (k, m) in result.matches.iter().enumerate() {
             if !motions.contains_key(&m.motion) {
@@ -112,7 +112,7 @@ impl MotionDb {
                 range: m.range,
                 label,
                 times: along(&path, req.range.len(), m.range.start),
-                ghost: false,
+                before: None,
             });
         }
         Ok(rows)
@@ -127,12 +127,13 @@ impl MotionDb {
             range,
             label: vec![name.to_string(), format!("[{}:{})", range.start, range.end)],
             times: identity(range),
-            ghost: false,
+            before: None,
         }])
     }
 
-    /// An edit's clips before (grey, from the records `UNDO` would restore) and after (now),
-    /// the newest edit if `id` is `None`.
+    /// An edit's clips, one row each: the clip now, over its state before the edit (from the
+    /// records `UNDO` would restore) as the row's grey `before`; the newest edit if `id` is
+    /// `None`.
     pub fn edit_rows(&self, id: Option<u64>) -> Result<Vec<Row>> {
         let history = self.history()?;
         let entry = match id {
@@ -154,26 +155,27 @@ impl MotionDb {
             let after = self.stored_motion(&c.motion)?;
             let b = FrameRange::new(c.before.0, c.before.1, before.frame_count())?;
             let a = FrameRange::new(c.after.0, c.after.1, after.frame_count())?;
-            rows.push(Row {
+            let ghost = Row {
                 motion: before,
                 range: b,
-                label: vec![
-                    format!("before {}", c.motion),
-                    format!("[{}:{})", b.start, b.end),
-                ],
+                label: Vec::new(),
                 times: spread(b, n),
-                ghost: true,
-            });
+                before: None,
+            };
             rows.push(Row {
                 motion: after,
                 range: a,
                 label: vec![
-                    format!("after edit {}", entry.id),
-                    format!("[{}:{})", a.start, a.end),
+                    format!("{} edit {}", c.motion, entry.id),
+                    if (a.start, a.end) == (b.start, b.end) {
+                        format!("[{}:{})", a.start, a.end)
+                    } else {
+                        format!("[{}:{}) was [{}:{})", a.start, a.end, b.start, b.end)
+                    },
                     format!("strength {:.2}", c.strength),
                 ],
                 times: spread(a, n),
-                ghost: false,
+                before: Some(Box::new(ghost)),
             });
         }
         Ok(rows)

@@ -13,6 +13,7 @@
 //! `y = cy + CELL_H - FOOT - s * (p.y - floor)`.
 
 use super::canvas::{Canvas, Rgb, Shape};
+use super::curves::{self, Curve};
 use crate::error::{Error, Result};
 use crate::features::MotionFeatures;
 use crate::model::kinematics::pose;
@@ -60,8 +61,8 @@ pub struct Row {
     /// For each step `i` of the reference (query) time axis, the row's (fractional, absolute)
     /// frame at that moment; its length is the reference length.
     pub times: Vec<f64>,
-    /// Drawn in grey (the "before" of an edit).
-    pub ghost: bool,
+    /// A row drawn beneath this one in grey, on the same time axis: an edit's "before".
+    pub before: Option<Box<Row>>,
 }
 
 /// What a sheet shows.
@@ -69,8 +70,9 @@ pub struct Row {
 pub struct SheetOptions {
     /// Figures per row (columns), at least 1.
     pub frames: usize,
-    /// Channel plots: the channels of these groups or globs (the most varied few), or the
-    /// query's three most varied rotation channels if empty.
+    /// Channel plots: the channels of these groups or globs (the most varied few). If empty:
+    /// the channels an edit changed most when rows carry a `before`, else the three joints
+    /// of the reference that move most (see [`super::curves`]).
     pub channels: Vec<String>,
 }
 
@@ -90,8 +92,75 @@ pub struct Sheet {
     pub canvas: Canvas,
     /// For each row, the frames drawn (one per column).
     pub frames: Vec<Vec<usize>>,
-    /// The channels plotted (names).
+    /// The curves plotted (their labels).
     pub channels: Vec<String>,
+}
+
+/// The colour of row `r` (the reference is black): a fixed palette for the first eight
+/// matches, then hues a golden angle apart, so no two rows of a sheet share a colour.
+pub fn row_color(r: usize) -> Rgb {
+    if r == 0 {
+        return Rgb::BLACK;
+    }
+    if let Some(&c) = PALETTE.get(r - 1) {
+        return c;
+    }
+    let hue = ((r - 1) as f64 * 137.507_764).rem_euclid(360.0) / 60.0;
+    let (s, v) = (0.7, 0.8);
+    let c = v * s;
+    let x = c * (1.0 - (hue.rem_euclid(2.0) - 1.0).abs());
+    let (r1, g1, b1) = match hue as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    let byte = |f: f64| ((f + m) * 255.0).round() as u8;
+    Rgb(byte(r1), byte(g1), byte(b1))
+}
+
+/// The colour of a right limb in a figure drawn in `c`: `c` halfway to white.
+pub fn right_tint(c: Rgb) -> Rgb {
+    let mix = |v: u8| ((u16::from(v) + 255) / 2) as u8;
+    Rgb(mix(c.0), mix(c.1), mix(c.2))
+}
+
+/// Which side each joint of a skeleton is on (from its body-part groups), and which joints
+/// are static nodes above the pelvis (not drawn: a Bandai `joint_Root` sits at the origin).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limbs {
+    /// `Some(true)` for a right-side joint, `Some(false)` left, `None` centre.
+    pub right: Vec<Option<bool>>,
+    /// Joints above the pelvis.
+    pub hidden: Vec<bool>,
+}
+
+impl Limbs {
+    /// The sides and hidden joints of `skeleton`.
+    pub fn of(skeleton: &crate::model::skeleton::Skeleton) -> Limbs {
+        let parts = crate::features::body_parts::BodyParts::resolve(skeleton);
+        let n = skeleton.joint_count();
+        let mut right = vec![None; n];
+        for (group, side) in [
+            ("left_arm", false),
+            ("left_leg", false),
+            ("right_arm", true),
+            ("right_leg", true),
+        ] {
+            for &j in parts.group(group).unwrap_or(&[]) {
+                right[j] = Some(side);
+            }
+        }
+        let mut hidden = vec![false; n];
+        let chain = skeleton.root_chain();
+        for &j in &chain[..chain.len().saturating_sub(1)] {
+            hidden[j] = true;
+        }
+        Limbs { right, hidden }
+    }
 }
 
 /// The screen position of every joint of `motion` at `frame`, in the cell whose top-left
@@ -102,16 +171,28 @@ pub fn project(
     frame: usize,
     cell: (f32, f32),
 ) -> Vec<(f32, f32)> {
+    project_in(motion, body, frame, cell, (CELL_W, CELL_H))
+}
+
+/// [`project`] into a cell of `size` instead of `CELL_W` x `CELL_H` (both replaced in the
+/// formula).
+pub fn project_in(
+    motion: &Motion,
+    body: &crate::features::BodyFrame,
+    frame: usize,
+    cell: (f32, f32),
+    size: (f32, f32),
+) -> Vec<(f32, f32)> {
     let p = pose(motion, frame).positions;
     let forward = forward(&p, body);
     let pelvis = p[body.pelvis];
-    let s = 0.75 * f64::from(CELL_H) / body.height.max(1e-9);
+    let s = 0.75 * f64::from(size.1) / body.height.max(1e-9);
     p.iter()
         .map(|q| {
             let along = (q[0] - pelvis[0]) * forward[0] + (q[2] - pelvis[2]) * forward[2];
             (
-                cell.0 + CELL_W / 2.0 + (s * along) as f32,
-                cell.1 + CELL_H - FOOT - (s * (q[1] - body.floor)) as f32,
+                cell.0 + size.0 / 2.0 + (s * along) as f32,
+                cell.1 + size.1 - FOOT - (s * (q[1] - body.floor)) as f32,
             )
         })
         .collect()
@@ -150,10 +231,16 @@ pub fn sheet(rows: &[Row], options: &SheetOptions) -> Result<Sheet> {
         ));
     }
     let cols = options.frames.clamp(1, 24);
-    let channels = plotted_channels(reference, &options.channels)?;
+    let curves = if !options.channels.is_empty() {
+        curves::selected_channels(reference, &options.channels)?
+    } else if rows.iter().any(|r| r.before.is_some()) {
+        curves::edited_channels(rows)
+    } else {
+        curves::moving_joints(reference, 3)
+    };
     let width = 2.0 * MARGIN + LABEL_W + cols as f32 * CELL_W;
     let plots_top = MARGIN + rows.len() as f32 * CELL_H;
-    let height = plots_top + channels.len() as f32 * (PLOT_GAP + PLOT_H) + MARGIN;
+    let height = plots_top + curves.len() as f32 * (PLOT_GAP + PLOT_H) + MARGIN;
     let mut shapes = Vec::new();
     let mut drawn = Vec::new();
     let steps: Vec<usize> = (0..cols)
@@ -166,33 +253,38 @@ pub fn sheet(rows: &[Row], options: &SheetOptions) -> Result<Sheet> {
         })
         .collect();
     for (r, row) in rows.iter().enumerate() {
-        let color = if row.ghost {
-            Rgb::GREY
-        } else if r == 0 {
-            Rgb::BLACK
-        } else {
-            PALETTE[(r - 1) % PALETTE.len()]
-        };
+        let color = row_color(r);
         let top = MARGIN + r as f32 * CELL_H;
         for (l, line) in row.label.iter().enumerate() {
             shapes.push(Shape::Text {
                 at: (MARGIN, top + 14.0 + 12.0 * l as f32),
-                text: line.clone(),
-                color: if row.ghost { Rgb(120, 120, 120) } else { color },
+                text: fit(line, (LABEL_W / 8.0) as usize - 1),
+                color,
             });
         }
-        let body = body_of(row)?;
+        if r == 0 {
+            legend(
+                &mut shapes,
+                (MARGIN, top + CELL_H - 24.0),
+                rows.iter().any(|r| r.before.is_some()),
+            );
+        }
+        let figures = Figures::of(row)?;
+        let ghost = row.before.as_deref().map(Figures::of).transpose()?;
         let mut frames = Vec::new();
         for (k, &i) in steps.iter().enumerate() {
-            let frame = (row.times[i].round().max(0.0) as usize).min(row.motion.frame_count() - 1);
-            frames.push(frame);
             let cell = (MARGIN + LABEL_W + k as f32 * CELL_W, top);
             shapes.push(Shape::Frame {
                 at: (cell.0 + 1.0, cell.1 + 1.0),
                 size: (CELL_W - 2.0, CELL_H - 2.0),
                 color: Rgb(230, 230, 230),
             });
-            figure(&mut shapes, &row.motion, &body, frame, cell, color);
+            if let (Some(g), Some(before)) = (&ghost, row.before.as_deref()) {
+                g.draw(&mut shapes, frame_at(before, i), cell, Rgb::GREY);
+            }
+            let frame = frame_at(row, i);
+            frames.push(frame);
+            figures.draw(&mut shapes, frame, cell, color);
             shapes.push(Shape::Text {
                 at: (cell.0 + 4.0, cell.1 + 4.0),
                 text: format!("{frame}"),
@@ -201,10 +293,11 @@ pub fn sheet(rows: &[Row], options: &SheetOptions) -> Result<Sheet> {
         }
         drawn.push(frames);
     }
-    for (c, name) in channels.iter().enumerate() {
+    for (c, curve) in curves.iter().enumerate() {
         let top = plots_top + PLOT_GAP + c as f32 * (PLOT_GAP + PLOT_H);
-        plot(&mut shapes, rows, name, top, cols, &steps);
+        plot(&mut shapes, rows, curve, top, cols, &steps);
     }
+    let channels = curves.iter().map(Curve::label).collect();
     Ok(Sheet {
         canvas: Canvas {
             width: width.ceil() as u32,
@@ -222,101 +315,171 @@ pub fn body_of(row: &Row) -> Result<crate::features::BodyFrame> {
     Ok(MotionFeatures::compute(&clip).body)
 }
 
-fn figure(
-    shapes: &mut Vec<Shape>,
-    motion: &Motion,
-    body: &crate::features::BodyFrame,
-    frame: usize,
-    cell: (f32, f32),
-    color: Rgb,
-) {
-    let pts = project(motion, body, frame, cell);
-    let s = motion.skeleton();
-    for (j, joint) in s.joints().iter().enumerate() {
-        if let Some(parent) = joint.parent {
+/// `text` cut to at most `chars` characters, the middle replaced by `..` (motion names
+/// differ at both ends: `dataset-1_walk_normal_001`).
+pub fn fit(text: &str, chars: usize) -> String {
+    let n = text.chars().count();
+    if n <= chars || chars < 5 {
+        return text.to_string();
+    }
+    let head = (chars - 2) / 2;
+    let tail = chars - 2 - head;
+    let start: String = text.chars().take(head).collect();
+    let end: String = text.chars().skip(n - tail).collect();
+    format!("{start}..{end}")
+}
+
+/// The frame of `row` at step `i` of the reference time axis.
+pub fn frame_at(row: &Row, i: usize) -> usize {
+    (row.times[i].round().max(0.0) as usize).min(row.motion.frame_count() - 1)
+}
+
+/// What drawing a row's figures needs: its motion, body frame and limbs.
+pub struct Figures<'a> {
+    motion: &'a Motion,
+    body: crate::features::BodyFrame,
+    limbs: Limbs,
+}
+
+impl<'a> Figures<'a> {
+    /// The figures of `row`.
+    pub fn of(row: &'a Row) -> Result<Figures<'a>> {
+        Ok(Figures {
+            motion: &row.motion,
+            body: body_of(row)?,
+            limbs: Limbs::of(row.motion.skeleton()),
+        })
+    }
+
+    /// The figure at `frame` in the cell whose top-left corner is `cell`, left limbs in
+    /// `color` and right ones in its [`right_tint`].
+    pub fn draw(&self, shapes: &mut Vec<Shape>, frame: usize, cell: (f32, f32), color: Rgb) {
+        self.draw_in(shapes, frame, cell, (CELL_W, CELL_H), color);
+    }
+
+    /// [`Figures::draw`] into a cell of `size` (see [`project_in`]).
+    pub fn draw_in(
+        &self,
+        shapes: &mut Vec<Shape>,
+        frame: usize,
+        cell: (f32, f32),
+        size: (f32, f32),
+        color: Rgb,
+    ) {
+        let pts = project_in(self.motion, &self.body, frame, cell, size);
+        let right = |j: usize| self.limbs.right[j] == Some(true);
+        // The right limbs first, lighter, so the left and centre ones are drawn over them.
+        for far in [true, false] {
+            let color = if far { right_tint(color) } else { color };
+            for (j, joint) in self.motion.skeleton().joints().iter().enumerate() {
+                if right(j) != far {
+                    continue;
+                }
+                if let Some(parent) = joint.parent
+                    && !self.limbs.hidden[parent]
+                {
+                    shapes.push(Shape::Line {
+                        from: pts[parent],
+                        to: pts[j],
+                        color,
+                        width: 2.0,
+                    });
+                }
+            }
+            for (j, &p) in pts.iter().enumerate() {
+                if right(j) == far && !self.limbs.hidden[j] {
+                    shapes.push(Shape::Dot {
+                        at: p,
+                        radius: 2.0,
+                        color,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// The key to a sheet's colours, at `at` in the reference row's label column.
+fn legend(shapes: &mut Vec<Shape>, at: (f32, f32), edit: bool) {
+    let mut item = |k: usize, color: Rgb, text: &str| {
+        let x = at.0 + 90.0 * k as f32;
+        shapes.push(Shape::Line {
+            from: (x, at.1 + 4.0),
+            to: (x + 16.0, at.1 + 4.0),
+            color,
+            width: 2.0,
+        });
+        shapes.push(Shape::Text {
+            at: (x + 20.0, at.1),
+            text: text.to_string(),
+            color: Rgb(90, 90, 90),
+        });
+    };
+    item(0, Rgb::BLACK, "left");
+    item(1, right_tint(Rgb::BLACK), "right");
+    if edit {
+        let mut item = |color: Rgb, text: &str| {
             shapes.push(Shape::Line {
-                from: pts[parent],
-                to: pts[j],
+                from: (at.0, at.1 + 16.0),
+                to: (at.0 + 16.0, at.1 + 16.0),
                 color,
                 width: 2.0,
             });
+            shapes.push(Shape::Text {
+                at: (at.0 + 20.0, at.1 + 12.0),
+                text: text.to_string(),
+                color: Rgb(90, 90, 90),
+            });
+        };
+        item(Rgb::GREY, "before the edit");
+    }
+}
+
+/// `values` as polylines, broken where a rotation jumps by more than half a turn (a wrapped
+/// curve crossing the edge of its turn).
+fn segments(values: &[f64], rotation: bool) -> Vec<Vec<(usize, f64)>> {
+    let mut out: Vec<Vec<(usize, f64)>> = vec![Vec::new()];
+    for (i, &v) in values.iter().enumerate() {
+        if let Some(last) = out.last_mut()
+            && let Some(&(_, prev)) = last.last()
+            && rotation
+            && (v - prev).abs() > 180.0
+        {
+            out.push(Vec::new());
+        }
+        if let Some(last) = out.last_mut() {
+            last.push((i, v));
         }
     }
-    for &p in &pts {
-        shapes.push(Shape::Dot {
-            at: p,
-            radius: 2.0,
-            color,
-        });
-    }
+    out
 }
 
-/// The channels to plot: the most varied (over the reference clip) of those `targets` select,
-/// at most 6, leaving out any under 1% of the top one's variance; by default the 3 most
-/// varied rotation channels of non-root joints.
-fn plotted_channels(reference: &Row, targets: &[String]) -> Result<Vec<String>> {
-    let m = &reference.motion;
-    let s = m.skeleton();
-    let (candidates, keep): (Vec<usize>, usize) = if targets.is_empty() {
-        let c = (0..s.channel_count())
-            .filter(|&c| {
-                s.channels()[c].kind.is_rotation()
-                    && s.joint(s.channels()[c].joint).parent.is_some()
-            })
-            .collect();
-        (c, 3)
-    } else {
-        (crate::edit::channels(m, targets)?, 6)
-    };
-    let r = reference.range;
-    let mut scored: Vec<(f64, usize)> = candidates
-        .into_iter()
-        .map(|c| {
-            let v = &m.curve(c)[r.start..r.end];
-            let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64;
-            let var = v
-                .iter()
-                .map(|&x| (f64::from(x) - mean).powi(2))
-                .sum::<f64>();
-            (var, c)
-        })
-        .collect();
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    // Curves that barely move (under 1% of the most varied one's variance) say nothing.
-    let floor = scored.first().map_or(0.0, |f| f.0 * 0.01);
-    Ok(scored
-        .into_iter()
-        .take(keep)
-        .filter(|(v, _)| *v >= floor)
-        .map(|(_, c)| s.channel_name(c))
-        .collect())
-}
-
-fn value_at(curve: &[f32], t: f64) -> f64 {
-    let last = curve.len() - 1;
-    let i = (t.floor().max(0.0) as usize).min(last);
-    let j = (i + 1).min(last);
-    let a = (t - i as f64).clamp(0.0, 1.0);
-    f64::from(curve[i]) * (1.0 - a) + f64::from(curve[j]) * a
-}
-
-fn plot(shapes: &mut Vec<Shape>, rows: &[Row], name: &str, top: f32, cols: usize, steps: &[usize]) {
+fn plot(
+    shapes: &mut Vec<Shape>,
+    rows: &[Row],
+    curve: &Curve,
+    top: f32,
+    cols: usize,
+    steps: &[usize],
+) {
     let left = MARGIN + LABEL_W;
     let width = cols as f32 * CELL_W;
     let n = rows[0].times.len();
-    let series: Vec<(usize, Vec<f64>)> = rows
-        .iter()
-        .enumerate()
-        .filter_map(|(r, row)| {
-            let s = row.motion.skeleton();
-            let c = (0..s.channel_count()).find(|&c| s.channel_name(c) == name)?;
-            let curve = row.motion.curve(c);
-            Some((r, row.times.iter().map(|&t| value_at(curve, t)).collect()))
-        })
-        .collect();
+    // Back to front: the ghosts, then the matches, the reference on top.
+    let mut series: Vec<(Rgb, f32, Vec<f64>)> = Vec::new();
+    for row in rows {
+        if let Some(v) = row.before.as_deref().and_then(|b| curve.sample(b)) {
+            series.push((Rgb::GREY, 1.5, v));
+        }
+    }
+    for (r, row) in rows.iter().enumerate().rev() {
+        if let Some(v) = curve.sample(row) {
+            series.push((row_color(r), if r == 0 { 2.0 } else { 1.0 }, v));
+        }
+    }
     let (lo, hi) = series
         .iter()
-        .flat_map(|(_, v)| v.iter())
+        .flat_map(|(_, _, v)| v.iter())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
             (a.min(v), b.max(v))
         });
@@ -328,12 +491,16 @@ fn plot(shapes: &mut Vec<Shape>, rows: &[Row], name: &str, top: f32, cols: usize
     });
     shapes.push(Shape::Text {
         at: (MARGIN, top + 4.0),
-        text: name.to_string(),
+        text: curve.label(),
         color: Rgb::BLACK,
     });
+    let unit = match curve {
+        Curve::Channel { centre: None, .. } => "",
+        _ => " deg",
+    };
     shapes.push(Shape::Text {
         at: (MARGIN, top + 18.0),
-        text: format!("{hi:.1} .. {lo:.1}"),
+        text: format!("{hi:.1} .. {lo:.1}{unit}"),
         color: Rgb(120, 120, 120),
     });
     // The time axis runs from the first column's centre to the last one's, so each tick
@@ -355,29 +522,23 @@ fn plot(shapes: &mut Vec<Shape>, rows: &[Row], name: &str, top: f32, cols: usize
             width: 1.0,
         });
     }
-    // Matches first, the query on top.
-    for (r, v) in series.iter().rev() {
-        let color = if rows[*r].ghost {
-            Rgb::GREY
-        } else if *r == 0 {
-            Rgb::BLACK
-        } else {
-            PALETTE[(r - 1) % PALETTE.len()]
-        };
-        let points = v
-            .iter()
-            .enumerate()
-            .map(|(i, &y)| {
-                (
-                    x_of(i),
-                    top + PLOT_H - 4.0 - (PLOT_H - 8.0) * ((y - lo) / span) as f32,
-                )
-            })
-            .collect();
-        shapes.push(Shape::Polyline {
-            points,
-            color,
-            width: if *r == 0 { 2.0 } else { 1.0 },
-        });
+    let rotation = !matches!(curve, Curve::Channel { centre: None, .. });
+    for (color, width, v) in series {
+        for segment in segments(&v, rotation) {
+            let points = segment
+                .iter()
+                .map(|&(i, y)| {
+                    (
+                        x_of(i),
+                        top + PLOT_H - 4.0 - (PLOT_H - 8.0) * ((y - lo) / span) as f32,
+                    )
+                })
+                .collect();
+            shapes.push(Shape::Polyline {
+                points,
+                color,
+                width,
+            });
+        }
     }
 }

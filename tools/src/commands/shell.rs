@@ -36,7 +36,7 @@ Names that start with a digit or hold - are quoted: MATCH \"07_01\"[0:100];
 Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cubic|curve)
   displace(keys) timewarp(scale|keys) blend(clip, weight) effort(bands, timing) exaggerate(amount)
 The grammar is in docs/query-language.md.
-  RENDER $last TO 'matches.png' FRAMES 5 CHANNELS legs;  RENDER EDIT;
+  RENDER $last TO 'matches.png' FRAMES 5 CHANNELS legs;  RENDER $last TO 'matches.gif';  RENDER EDIT;
 Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB
   .render [what] (RENDER what, $last by default: writes the picture, prints its path)
   .quit .exit exit quit (or Ctrl-D) leave; a line without ';' before a dot-command is dropped";
