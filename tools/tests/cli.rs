@@ -622,7 +622,10 @@ fn render_writes_pictures_from_the_command_line_and_the_shell() {
     ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
-    assert!(out.contains("20 frame(s)") && out.contains("3 clip(s)"), "{out}");
+    assert!(
+        out.contains("20 frame(s)") && out.contains("3 clip(s)"),
+        "{out}"
+    );
     assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
     let o = mocapdb(&["render", &s(&db), "take[0:20]", "-o", &s(&d.join("x.bmp"))]);
     assert!(!o.status.success() && text(&o).1.contains(".png or .svg"));

@@ -4,6 +4,7 @@ pub use output::Format;
 
 mod check;
 mod compact;
+mod completion;
 mod demo;
 mod generate;
 mod inspect;

@@ -7,17 +7,14 @@
 //! no prompts, and the first error ends it with exit code 1. `-c "stmt"` runs one.
 
 use super::CliError;
+use super::completion::Completion;
 use super::output::Format;
 use super::query::run_on;
 use mocapdb::database::MotionDb;
 use mocapdb::execute::Session;
-use rustyline::completion::Completer;
+use rustyline::Editor;
 use rustyline::error::ReadlineError;
-use rustyline::highlight::Highlighter;
-use rustyline::hint::Hinter;
 use rustyline::history::DefaultHistory;
-use rustyline::validate::Validator;
-use rustyline::{Context, Editor, Helper};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -40,118 +37,6 @@ The grammar is in docs/query-language.md.
 Shell commands: .help  .mode table|json|csv  .timer on|off  .read FILE  .open DB
   .render [what] (RENDER what, $last by default: writes the picture, prints its path)
   .quit .exit exit quit (or Ctrl-D) leave; a line without ';' before a dot-command is dropped";
-
-/// Tab completion: keywords, dot commands, feature spaces, measures and motion names.
-struct Completion {
-    words: Vec<String>,
-}
-
-impl Completion {
-    fn new(db: &MotionDb) -> Completion {
-        let mut words: Vec<String> = mocapdb::query_keywords()
-            .iter()
-            .map(|k| k.to_string())
-            .collect();
-        words.extend(
-            [
-                "angles",
-                "rotations",
-                "positions",
-                "body",
-                "euclid",
-                "dtw",
-                "lcss",
-                "window",
-                "epsilon",
-                "smooth",
-                "filter",
-                "waveshape",
-                "displace",
-                "timewarp",
-                "blend",
-                "effort",
-                "exaggerate",
-                "sigma",
-                "median",
-                "average",
-                "lowpass",
-                "gain",
-                "cubic",
-                "curve",
-                "keys",
-                "scale",
-                "clip",
-                "weight",
-                "bands",
-                "timing",
-                "amount",
-            ]
-            .iter()
-            .map(|w| w.to_string()),
-        );
-        words.extend(
-            [
-                ".help", ".mode", ".timer", ".read", ".open", ".render", ".quit",
-            ]
-            .iter()
-            .map(|w| w.to_string()),
-        );
-        words.extend(db.names().unwrap_or_default());
-        Completion { words }
-    }
-
-    /// Candidates for the word before `pos`, matched case-insensitively; keywords keep the
-    /// case the user started typing in.
-    fn candidates(&self, line: &str, pos: usize) -> (usize, Vec<String>) {
-        let pos = pos.min(line.len());
-        let start = line[..pos]
-            .char_indices()
-            .rev()
-            .find(|&(_, c)| !(c.is_alphanumeric() || c == '_' || c == '.'))
-            .map_or(0, |(i, c)| i + c.len_utf8());
-        let word = &line[start..pos];
-        if word.is_empty() {
-            return (start, Vec::new());
-        }
-        let lower = word.chars().next().is_some_and(char::is_lowercase);
-        let mut out: Vec<String> = self
-            .words
-            .iter()
-            .filter(|w| w.len() > word.len() && w.to_lowercase().starts_with(&word.to_lowercase()))
-            .map(|w| {
-                let keyword = w.chars().all(|c| c.is_ascii_uppercase() || c == '_');
-                if keyword && lower {
-                    w.to_lowercase()
-                } else {
-                    w.clone()
-                }
-            })
-            .collect();
-        out.sort();
-        out.dedup();
-        (start, out)
-    }
-}
-
-impl Completer for Completion {
-    type Candidate = String;
-
-    fn complete(
-        &self,
-        line: &str,
-        pos: usize,
-        _: &Context<'_>,
-    ) -> rustyline::Result<(usize, Vec<String>)> {
-        Ok(self.candidates(line, pos))
-    }
-}
-
-impl Hinter for Completion {
-    type Hint = String;
-}
-impl Highlighter for Completion {}
-impl Validator for Completion {}
-impl Helper for Completion {}
 
 fn history_path() -> Option<PathBuf> {
     std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".mocapdb_history"))
@@ -410,26 +295,6 @@ fn confirm_deletes(
 #[cfg(test)]
 mod tests {
     use super::complete;
-
-    #[test]
-    fn completion_offers_keywords_in_the_users_case_and_motion_names() {
-        let db = mocapdb::database::MotionDb::in_memory().unwrap();
-        let c = super::Completion::new(&db);
-        assert_eq!(
-            c.candidates("MATCH walk[0:9] LIM", 19),
-            (16, vec!["LIMIT".to_string()])
-        );
-        assert_eq!(
-            c.candidates("match walk[0:9] on rot", 22),
-            (19, vec!["rotations".to_string()])
-        );
-        assert_eq!(c.candidates("ma", 2).1, ["map", "match"]);
-        assert_eq!(c.candidates("mat", 3).1, ["match"]);
-        assert!(c.candidates(".ti", 3).1.contains(&".timer".to_string()));
-        assert!(c.candidates("MATCH ", 6).1.is_empty());
-        // A multi-byte separator before the word must not split a character.
-        assert_eq!(c.candidates("—lim", "—lim".len()).1, ["limit"]);
-    }
 
     #[test]
     fn a_statement_is_complete_at_a_semicolon_outside_quotes_and_comments() {
