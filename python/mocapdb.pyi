@@ -51,6 +51,9 @@ class ResultSet:
     """The answer of a MATCH: its matches, best first, and what the plan did."""
 
     set: int
+    score_unit: str
+    """What a score is, with its unit: the space's (degrees, body heights, ...), or for LCSS
+    the share of the clip's frames left unmatched."""
     @property
     def matches(self) -> List[Match]: ...
     @property

@@ -282,12 +282,13 @@ fn output(py: Python<'_>, o: Output) -> PyResult<Py<PyAny>> {
         Output::Matches { set, result } => Py::new(py, ResultSet::of(set, &result))?.into_any(),
         Output::Motions(rows) => {
             let list = PyList::empty(py);
-            for (name, frames, fps, skeleton) in rows {
+            for m in rows {
                 let d = PyDict::new(py);
-                d.set_item("name", name)?;
-                d.set_item("frames", frames)?;
-                d.set_item("fps", fps)?;
-                d.set_item("skeleton", skeleton)?;
+                d.set_item("name", m.name)?;
+                d.set_item("frames", m.frames)?;
+                d.set_item("fps", m.fps)?;
+                d.set_item("skeleton", m.skeleton)?;
+                d.set_item("tags", m.tags)?;
                 list.append(d)?;
             }
             list.into_any().unbind()
@@ -363,6 +364,9 @@ struct ResultSet {
     /// The session's number of this set (`$n`).
     #[pyo3(get)]
     set: usize,
+    /// What a score is, with its unit (the space's; LCSS: a share of frames).
+    #[pyo3(get)]
+    score_unit: String,
     matches: Vec<Match>,
     stats: Vec<(&'static str, f64)>,
     skipped: String,
@@ -372,6 +376,7 @@ impl ResultSet {
     fn of(set: usize, r: &mocapdb_engine::search::SearchResult) -> ResultSet {
         ResultSet {
             set,
+            score_unit: r.score_unit(),
             matches: r.matches.iter().map(Match::of).collect(),
             stats: vec![
                 ("motions", r.searched as f64),

@@ -116,6 +116,20 @@ def test_errors_are_exceptions(db, tmp_path):
     assert issubclass(mocapdb.QueryError, mocapdb.Error)
 
 
+def test_tags_are_listed_and_narrow_a_search(db):
+    db.execute("TAG '07_0*' 'walk'; TAG \"07_03\" 'slow'; UNTAG \"07_06\"")
+    rows = db.execute("SHOW MOTIONS")[0]
+    tags = {r["name"]: r["tags"] for r in rows}
+    assert tags["07_03"] == ["slow", "walk"] and tags["07_06"] == []
+    assert tags["07_01"] == ["walk"]
+    hits = db.query("MATCH \"07_01\"[100:220] IN TAG 'walk' NOT IN TAG 'slow' LIMIT 5").matches
+    assert hits and all(m.motion not in ("07_03", "07_06") for m in hits)
+    r = db.query('MATCH "07_01"[100:220] ON angles IN OTHER MOTIONS LIMIT 5')
+    assert "degrees" in r.score_unit
+    others = r.matches
+    assert all(m.motion != "07_01" for m in others)
+
+
 def test_threads_search_alongside(db):
     statement = 'MATCH "07_03"[60:180] LIMIT 3'
     want = [(m.motion, m.start) for m in db.query(statement).matches]

@@ -50,6 +50,20 @@ pub enum Statement {
         /// A folder (ending in `/`) or a `.glb` file.
         to: String,
     },
+    /// `TAG motion 'a', 'b'` (or a quoted glob for the motion): adds tags.
+    Tag {
+        /// The motions.
+        motion: MotionTarget,
+        /// The tags.
+        tags: Vec<String>,
+    },
+    /// `UNTAG motion ['a', ...]`: removes those tags, or every tag.
+    Untag {
+        /// The motions.
+        motion: MotionTarget,
+        /// The tags, or `None` for all.
+        tags: Option<Vec<String>>,
+    },
     /// `DELETE MOTION name`
     Delete(Name),
     /// `DELETE MOTION 'glob'`: every motion whose name the glob matches (`*`, `?`).
@@ -316,8 +330,9 @@ pub enum Measure {
     Euclid,
     /// DTW; the engine's default window if absent.
     Dtw(Option<Window>),
-    /// LCSS: window (default if absent) and the spatial threshold.
-    Lcss(Option<Window>, f64),
+    /// LCSS: window and spatial threshold `epsilon`, each the engine's default if absent
+    /// (`epsilon`: the space's `lcss_epsilon`).
+    Lcss(Option<Window>, Option<f64>),
 }
 
 /// `WEIGHTS [ONLY] (target = value, ...)`.
@@ -350,12 +365,23 @@ pub enum Exclude {
     },
 }
 
-/// One entry of `IN`: a name or a quoted glob.
+/// One entry of `IN` or `NOT IN`: a name, a quoted glob or a tag.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Scope {
     /// A motion name.
     Name(Name),
     /// A glob over motion names (`'walk*'`).
+    Glob(String),
+    /// `TAG 'walk'`: the motions tagged so.
+    Tag(String),
+}
+
+/// The motions a `TAG` or `UNTAG` statement changes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MotionTarget {
+    /// One motion.
+    Name(Name),
+    /// Every motion whose name the glob matches.
     Glob(String),
 }
 
@@ -386,8 +412,12 @@ pub struct Match {
     pub stretch: Option<f64>,
     /// `WITHIN x`
     pub within: Option<f64>,
-    /// `IN a, 'b*'`
+    /// `IN a, 'b*', TAG 'walk'`
     pub scope: Option<Vec<Scope>>,
+    /// `NOT IN a, 'b*', TAG 'walk'`
+    pub not_in: Option<Vec<Scope>>,
+    /// `IN OTHER MOTIONS`: every motion but the query clip's.
+    pub other_motions: bool,
     /// `LIMIT k`
     pub limit: Option<u64>,
     /// `CLUSTER c`
@@ -408,6 +438,8 @@ impl Match {
             stretch: None,
             within: None,
             scope: None,
+            not_in: None,
+            other_motions: false,
             limit: None,
             cluster: None,
             plan: None,

@@ -68,8 +68,10 @@ impl Display for Measure {
             Measure::Euclid => write!(f, "euclid"),
             Measure::Dtw(None) => write!(f, "dtw"),
             Measure::Dtw(Some(w)) => write!(f, "dtw(window = {w})"),
-            Measure::Lcss(None, e) => write!(f, "lcss(epsilon = {e})"),
-            Measure::Lcss(Some(w), e) => write!(f, "lcss(window = {w}, epsilon = {e})"),
+            Measure::Lcss(None, None) => write!(f, "lcss"),
+            Measure::Lcss(Some(w), None) => write!(f, "lcss(window = {w})"),
+            Measure::Lcss(None, Some(e)) => write!(f, "lcss(epsilon = {e})"),
+            Measure::Lcss(Some(w), Some(e)) => write!(f, "lcss(window = {w}, epsilon = {e})"),
         }
     }
 }
@@ -119,17 +121,16 @@ impl Display for Match {
         if let Some(x) = self.within {
             write!(f, " WITHIN {x}")?;
         }
+        if self.other_motions {
+            write!(f, " IN OTHER MOTIONS")?;
+        }
         if let Some(scope) = &self.scope {
             write!(f, " IN ")?;
-            for (i, s) in scope.iter().enumerate() {
-                if i > 0 {
-                    write!(f, ", ")?;
-                }
-                match s {
-                    Scope::Name(n) => write!(f, "{n}")?,
-                    Scope::Glob(g) => quoted(f, g, '\'')?,
-                }
-            }
+            scopes(f, scope)?;
+        }
+        if let Some(scope) = &self.not_in {
+            write!(f, " NOT IN ")?;
+            scopes(f, scope)?;
         }
         if let Some(k) = self.limit {
             write!(f, " LIMIT {k}")?;
@@ -143,6 +144,38 @@ impl Display for Match {
             None => Ok(()),
         }
     }
+}
+
+fn scopes(f: &mut Formatter<'_>, scope: &[Scope]) -> fmt::Result {
+    for (i, s) in scope.iter().enumerate() {
+        if i > 0 {
+            write!(f, ", ")?;
+        }
+        match s {
+            Scope::Name(n) => write!(f, "{n}")?,
+            Scope::Glob(g) => quoted(f, g, '\'')?,
+            Scope::Tag(t) => {
+                write!(f, "TAG ")?;
+                quoted(f, t, '\'')?
+            }
+        }
+    }
+    Ok(())
+}
+
+fn target(f: &mut Formatter<'_>, m: &MotionTarget) -> fmt::Result {
+    match m {
+        MotionTarget::Name(n) => write!(f, "{n}"),
+        MotionTarget::Glob(g) => quoted(f, g, '\''),
+    }
+}
+
+fn strings(f: &mut Formatter<'_>, list: &[String]) -> fmt::Result {
+    for (i, s) in list.iter().enumerate() {
+        write!(f, "{}", if i > 0 { ", " } else { " " })?;
+        quoted(f, s, '\'')?;
+    }
+    Ok(())
 }
 
 impl Display for Statement {
@@ -181,6 +214,16 @@ impl Display for Statement {
             Statement::ExportSet { set, to } => {
                 write!(f, "EXPORT {set} TO ")?;
                 quoted(f, to, '\'')
+            }
+            Statement::Tag { motion, tags } => {
+                write!(f, "TAG ")?;
+                target(f, motion)?;
+                strings(f, tags)
+            }
+            Statement::Untag { motion, tags } => {
+                write!(f, "UNTAG ")?;
+                target(f, motion)?;
+                strings(f, tags.as_deref().unwrap_or_default())
             }
             Statement::Delete(n) => write!(f, "DELETE MOTION {n}"),
             Statement::DeleteMatching(glob) => {

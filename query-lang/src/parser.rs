@@ -60,11 +60,15 @@ pub const KEYWORDS: &[&str] = &[
     "RENDER",
     "FRAMES",
     "CHANNELS",
+    "NOT",
+    "OTHER",
+    "TAG",
+    "UNTAG",
 ];
 
 const STATEMENTS: &[&str] = &[
-    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "EDIT",
-    "HISTORY", "UNDO", "RENDER",
+    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "TAG",
+    "UNTAG", "EDIT", "HISTORY", "UNDO", "RENDER",
 ];
 
 /// Edit operations and the parameters each takes.
@@ -80,7 +84,8 @@ const OPS: &[(&str, &[&str])] = &[
 ];
 
 const CLAUSES: &[&str] = &[
-    "ON", "WITH", "WEIGHTS", "EXCLUDE", "STRETCH", "WITHIN", "IN", "LIMIT", "CLUSTER", "USING",
+    "ON", "WITH", "WEIGHTS", "EXCLUDE", "STRETCH", "WITHIN", "IN", "NOT", "LIMIT", "CLUSTER",
+    "USING",
 ];
 
 /// Parses a script: statements separated by `;` (empty statements are skipped).
@@ -315,6 +320,20 @@ impl<'a> Parser<'a> {
             return Ok(Statement::Delete(
                 self.name("a motion name, or a quoted glob ('07_*')")?,
             ));
+        }
+        if self.eat_word("TAG") {
+            let motion = self.motion_target()?;
+            let tags = self.strings("a quoted tag ('walk')")?;
+            return Ok(Statement::Tag { motion, tags });
+        }
+        if self.eat_word("UNTAG") {
+            let motion = self.motion_target()?;
+            let tags = if matches!(self.peek().map(|t| &t.tok), Some(Tok::Str(_))) {
+                Some(self.strings("a quoted tag ('walk')")?)
+            } else {
+                None
+            };
+            return Ok(Statement::Untag { motion, tags });
         }
         if self.eat_word("MAP") {
             self.expect_word("JOINT")?;
@@ -585,7 +604,6 @@ impl<'a> Parser<'a> {
                 self.unexpected_word("a measure (euclid, dtw, lcss)", &["euclid", "dtw", "lcss"])
             );
         }
-        let at = self.here();
         self.pos += 1;
         let (mut window, mut epsilon) = (None, None);
         if self.eat_punct('(') {
@@ -608,7 +626,7 @@ impl<'a> Parser<'a> {
                     if dtw && self.is_word("epsilon") {
                         return Err(self
                             .unexpected("'window'")
-                            .with_note("epsilon is a parameter of lcss: WITH lcss(epsilon = 5)"));
+                            .with_note("epsilon is a parameter of lcss: WITH lcss(window = 10%)"));
                     }
                     let keys: &[&str] = if dtw {
                         &["window"]
@@ -631,11 +649,7 @@ impl<'a> Parser<'a> {
         if dtw {
             return Ok(Measure::Dtw(window));
         }
-        let eps = epsilon.ok_or_else(|| {
-            ParseError::new("lcss needs a spatial threshold", at)
-                .with_note("write lcss(epsilon = 5) or lcss(window = 10%, epsilon = 5)")
-        })?;
-        Ok(Measure::Lcss(window, eps))
+        Ok(Measure::Lcss(window, epsilon))
     }
 
     fn weights(&mut self) -> Result<Weights, ParseError> {
@@ -686,13 +700,36 @@ impl<'a> Parser<'a> {
         Ok(Exclude::Area { area, within })
     }
 
+    /// A motion name, or a quoted glob over motion names.
+    fn motion_target(&mut self) -> Result<MotionTarget, ParseError> {
+        if matches!(self.peek().map(|t| &t.tok), Some(Tok::Str(_))) {
+            return Ok(MotionTarget::Glob(self.string("a quoted glob ('07_*')")?));
+        }
+        Ok(MotionTarget::Name(
+            self.name("a motion name, or a quoted glob ('07_*')")?,
+        ))
+    }
+
+    /// One or more quoted strings, separated by commas.
+    fn strings(&mut self, what: &str) -> Result<Vec<String>, ParseError> {
+        let mut out = vec![self.string(what)?];
+        while self.eat_punct(',') {
+            out.push(self.string(what)?);
+        }
+        Ok(out)
+    }
+
     fn scope(&mut self) -> Result<Vec<Scope>, ParseError> {
         let mut out = Vec::new();
         loop {
-            out.push(match self.peek().map(|t| &t.tok) {
-                Some(Tok::Str(_)) => Scope::Glob(self.string("a glob")?),
-                _ => Scope::Name(self.name("a motion name or a quoted glob ('walk*')")?),
-            });
+            let entry = if matches!(self.peek().map(|t| &t.tok), Some(Tok::Str(_))) {
+                Scope::Glob(self.string("a glob")?)
+            } else if self.eat_word("TAG") {
+                Scope::Tag(self.string("a quoted tag ('walk')")?)
+            } else {
+                Scope::Name(self.name("a motion name, a quoted glob ('walk*') or TAG 'walk'")?)
+            };
+            out.push(entry);
             if !self.eat_punct(',') {
                 return Ok(out);
             }
@@ -706,7 +743,7 @@ impl<'a> Parser<'a> {
             let at = self.here();
             let Some(kw) = CLAUSES.iter().copied().find(|k| self.is_word(k)) else {
                 return Err(self.unexpected_word(
-                    "a clause (ON, WITH, WEIGHTS, EXCLUDE, STRETCH, WITHIN, IN, LIMIT, CLUSTER, USING) or ';'",
+                    "a clause (ON, WITH, WEIGHTS, EXCLUDE, STRETCH, WITHIN, IN, NOT IN, LIMIT, CLUSTER, USING) or ';'",
                     CLAUSES,
                 ));
             };
@@ -748,7 +785,18 @@ impl<'a> Parser<'a> {
                     }
                 }
                 "WITHIN" => m.within = Some(self.number("a score threshold")?),
-                "IN" => m.scope = Some(self.scope()?),
+                "IN" => {
+                    if self.eat_word("OTHER") {
+                        self.expect_word("MOTIONS")?;
+                        m.other_motions = true;
+                    } else {
+                        m.scope = Some(self.scope()?);
+                    }
+                }
+                "NOT" => {
+                    self.expect_word("IN")?;
+                    m.not_in = Some(self.scope()?);
+                }
                 "LIMIT" => {
                     m.limit = Some(self.integer_in("a whole number of matches", 1, MAX_LIMIT)?)
                 }

@@ -66,6 +66,29 @@ fn the_issue_example_parses_clause_by_clause() {
 }
 
 #[test]
+fn scopes_take_globs_tags_exclusions_and_the_other_motions() {
+    let Statement::Match(m) =
+        one("MATCH walk[0:9] IN '07_*', TAG 'walk' NOT IN \"07_01\", TAG 'slow'")
+    else {
+        panic!()
+    };
+    assert_eq!(
+        m.scope.unwrap(),
+        vec![Scope::Glob("07_*".into()), Scope::Tag("walk".into())]
+    );
+    assert_eq!(
+        m.not_in.unwrap(),
+        vec![Scope::Name(Name::new("07_01")), Scope::Tag("slow".into())]
+    );
+    assert!(!m.other_motions);
+    let Statement::Match(m) = one("MATCH walk[0:9] IN OTHER MOTIONS NOT IN TAG 'x' LIMIT 3") else {
+        panic!()
+    };
+    assert!(m.other_motions && m.scope.is_none());
+    assert_eq!(m.not_in.unwrap(), vec![Scope::Tag("x".into())]);
+}
+
+#[test]
 fn every_statement_form() {
     let cases: &[(&str, Statement)] = &[
         ("show motions", Statement::ShowMotions),
@@ -116,6 +139,34 @@ fn every_statement_form() {
             Statement::DeleteMatching("07_*".into()),
         ),
         (
+            "TAG \"07_01\" 'walk', 'cmu'",
+            Statement::Tag {
+                motion: MotionTarget::Name(Name::new("07_01")),
+                tags: vec!["walk".into(), "cmu".into()],
+            },
+        ),
+        (
+            "tag '07_*' 'walk'",
+            Statement::Tag {
+                motion: MotionTarget::Glob("07_*".into()),
+                tags: vec!["walk".into()],
+            },
+        ),
+        (
+            "UNTAG walk 'slow'",
+            Statement::Untag {
+                motion: MotionTarget::Name(Name::new("walk")),
+                tags: Some(vec!["slow".into()]),
+            },
+        ),
+        (
+            "UNTAG '*'",
+            Statement::Untag {
+                motion: MotionTarget::Glob("*".into()),
+                tags: None,
+            },
+        ),
+        (
             "EXPORT $2 TO 'matches/'",
             Statement::ExportSet {
                 set: ResultSet::Number(2),
@@ -158,7 +209,10 @@ fn every_statement_form() {
     else {
         panic!()
     };
-    assert_eq!(m.measure, Some(Measure::Lcss(Some(Window::Frames(3)), 5.0)));
+    assert_eq!(
+        m.measure,
+        Some(Measure::Lcss(Some(Window::Frames(3)), Some(5.0)))
+    );
     assert!(m.weights.unwrap().only);
     let script = parse_script("SHOW MOTIONS;; DESCRIBE a; -- trailing comment\n").unwrap();
     assert_eq!(script.len(), 2);
@@ -318,7 +372,8 @@ fn query() -> impl Strategy<Value = Match> {
     let measure = prop_oneof![
         Just(Measure::Euclid),
         prop::option::of(window()).prop_map(Measure::Dtw),
-        (prop::option::of(window()), num()).prop_map(|(w, e)| Measure::Lcss(w, e)),
+        (prop::option::of(window()), prop::option::of(num()))
+            .prop_map(|(w, e)| Measure::Lcss(w, e)),
     ];
     let exclude = prop_oneof![
         (name(), num()).prop_map(|(area, within)| Exclude::Area { area, within }),
@@ -334,10 +389,12 @@ fn query() -> impl Strategy<Value = Match> {
     let scope = prop::collection::vec(
         prop_oneof![
             name().prop_map(Scope::Name),
-            "[ -~]{1,8}".prop_map(Scope::Glob)
+            "[ -~]{1,8}".prop_map(Scope::Glob),
+            "[ -~]{1,8}".prop_map(Scope::Tag)
         ],
         1..4,
     );
+    let not_in = prop::option::of(scope.clone());
     (
         clip(),
         prop::option::of(prop_oneof![
@@ -356,6 +413,8 @@ fn query() -> impl Strategy<Value = Match> {
             ]),
             prop::option::of(num()),
             prop::option::of(scope),
+            not_in,
+            any::<bool>(),
         ),
         (
             prop::option::of(1u64..100),
@@ -370,7 +429,7 @@ fn query() -> impl Strategy<Value = Match> {
                 measure,
                 weights,
                 excludes,
-                (stretch, within, scope),
+                (stretch, within, scope, not_in, other_motions),
                 (limit, cluster, plan),
             )| Match {
                 clip,
@@ -380,7 +439,9 @@ fn query() -> impl Strategy<Value = Match> {
                 excludes,
                 stretch,
                 within,
+                other_motions: other_motions && scope.is_none(),
                 scope,
+                not_in,
                 limit,
                 cluster,
                 plan,

@@ -441,7 +441,7 @@ fn show_skeletons_and_describe_say_which_group_and_mapping() {
     let Some(Output::Motions(rows)) = db.execute_text("SHOW MOTIONS").unwrap().pop() else {
         panic!("SHOW MOTIONS")
     };
-    let groups: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.3).collect();
+    let groups: std::collections::BTreeSet<usize> = rows.iter().map(|r| r.skeleton).collect();
     assert_eq!(groups.len(), 3, "{rows:?}");
 }
 

@@ -402,7 +402,7 @@ fn export_of_a_result_set_writes_a_glb_per_match_or_one_with_a_clip_each() {
     let db = db_of(&walks);
     let out = std::env::temp_dir().join(format!("mocapdb-set-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let dir = format!("{}/", out.display());
+    let dir = format!("{}/*.glb", out.display());
     db.execute_text(&format!(
         "MATCH \"07_01\"[100:220] LIMIT 3; EXPORT $1 TO '{dir}'"
     ))
@@ -417,7 +417,16 @@ fn export_of_a_result_set_writes_a_glb_per_match_or_one_with_a_clip_each() {
     .unwrap();
     let back = motions(&one).unwrap();
     assert_eq!(back.len(), 3);
-    assert!(back[0].name().starts_with("all/1-"), "{}", back[0].name());
+    // Each animation is named motion_start_end, in rank order.
+    let first = db.execute_text("MATCH \"07_01\"[100:220] LIMIT 1").unwrap();
+    let mocapdb::execute::Output::Matches { result, .. } = &first[0] else {
+        panic!()
+    };
+    let m = &result.matches[0];
+    assert_eq!(
+        back[0].name(),
+        format!("all/{}_{}_{}", m.motion, m.range.start, m.range.end)
+    );
     validate(&out);
     let e = db
         .execute_text("MATCH \"07_01\"[100:220] LIMIT 3; EXPORT $1 TO 'x.bvh'")

@@ -118,6 +118,128 @@ fn scope_exclusions_and_clusters() {
     assert_eq!(ids.iter().filter(|(_, medoid)| *medoid).count(), 3);
 }
 
+fn text_of(db: &MotionDb, src: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for o in db
+        .execute_text(src)
+        .unwrap_or_else(|e| panic!("{src}: {e}"))
+    {
+        match o {
+            Output::Text(t) => out.extend(t),
+            Output::Motions(m) => {
+                out.extend(m.into_iter().map(|m| format!("{} {:?}", m.name, m.tags)))
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn not_in_other_motions_and_tags_narrow_the_scope() {
+    let db = db();
+    let all = matches(&db, "MATCH take0[40:100] LIMIT 30");
+    assert!(all.matches.iter().any(|m| m.motion == "take0"));
+    let others = matches(&db, "MATCH take0[40:100] IN OTHER MOTIONS LIMIT 30");
+    assert!(others.matches.iter().all(|m| m.motion != "take0"));
+    assert_eq!(others.searched, 2);
+    // The same as NOT IN the query's motion, and the matches are those of the whole
+    // search minus take0's, in order, as far as the shorter list goes.
+    let not_in = matches(&db, "MATCH take0[40:100] NOT IN take0 LIMIT 30");
+    assert_eq!(key(&not_in), key(&others));
+    let rest: Vec<_> = key(&all)
+        .into_iter()
+        .filter(|(m, _)| m != "take0")
+        .collect();
+    assert_eq!(key(&others)[..rest.len()], rest[..]);
+    let glob = matches(&db, "MATCH take0[40:100] NOT IN 'take*' LIMIT 30");
+    assert!(
+        glob.matches.is_empty(),
+        "every motion left out: no match, no error"
+    );
+    // Tags: stored, listed, searchable, moved by RENAME and gone with DELETE.
+    assert_eq!(
+        text_of(&db, "TAG take1 'walk', 'cmu'"),
+        ["tagged 1 motion(s) 'walk', 'cmu': take1"]
+    );
+    text_of(&db, "TAG 'take2*' 'walk'");
+    let listed = text_of(&db, "SHOW MOTIONS");
+    assert_eq!(
+        listed,
+        ["take0 []", "take1 [\"cmu\", \"walk\"]", "take2 [\"walk\"]"]
+    );
+    let walks = matches(&db, "MATCH take0[40:100] IN TAG 'walk' LIMIT 30");
+    assert_eq!(walks.searched, 2);
+    assert!(walks.matches.iter().all(|m| m.motion != "take0"));
+    let not_cmu = matches(
+        &db,
+        "MATCH take0[40:100] IN TAG 'walk' NOT IN TAG 'cmu' LIMIT 30",
+    );
+    assert!(not_cmu.matches.iter().all(|m| m.motion == "take2"));
+    let e = db
+        .execute_text("MATCH take0[40:100] IN TAG 'run'")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no motion is tagged 'run'"), "{e}");
+    for (bad, want) in [
+        ("TAG take1 ''", "is not a tag"),
+        ("TAG nosuch 'x'", "nosuch"),
+        ("TAG 'zz*' 'x'", "no motion matches 'zz*'"),
+    ] {
+        let e = db.execute_text(bad).unwrap_err().to_string();
+        assert!(e.contains(want), "{bad}: {e}");
+    }
+    text_of(&db, "UNTAG take1 'cmu'; RENAME MOTION take2 TO walker");
+    assert_eq!(db.tagged("walk").unwrap(), ["take1", "walker"]);
+    text_of(&db, "DELETE MOTION walker; UNTAG take1");
+    assert!(db.tags().unwrap().is_empty());
+}
+
+#[test]
+fn a_result_set_exports_as_a_bvh_per_match_named_motion_start_end() {
+    let db = db();
+    let dir = std::env::temp_dir().join(format!("mocapdb-export-set-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let r = matches(&db, "MATCH take0[40:100] LIMIT 3");
+    let lines = text_of(
+        &db,
+        &format!(
+            "MATCH take0[40:100] LIMIT 3; EXPORT $1 TO '{}/'",
+            dir.display()
+        ),
+    );
+    assert!(lines[0].starts_with("wrote 3 BVH file(s)"), "{lines:?}");
+    for m in &r.matches {
+        let path = dir.join(format!(
+            "{}_{}_{}.bvh",
+            m.motion, m.range.start, m.range.end
+        ));
+        let back = mocapdb::formats::read_bvh(&path, Default::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+            .motion;
+        let original = db.load(&m.motion).unwrap().unwrap();
+        assert_eq!(back.frame_count(), m.range.len());
+        for c in 0..original.skeleton().channel_count() {
+            let want = &original.curve(c)[m.range.start..m.range.end];
+            for (a, b) in back.curve(c).iter().zip(want) {
+                assert!((a - b).abs() < 1e-3, "{}: channel {c}", path.display());
+            }
+        }
+    }
+    text_of(
+        &db,
+        &format!(
+            "MATCH take0[40:100] LIMIT 2; EXPORT $1 TO '{}/glb/*.glb'",
+            dir.display()
+        ),
+    );
+    assert_eq!(
+        mocapdb_tests::files_with_ext(&dir.join("glb"), "glb").len(),
+        2
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn errors_point_at_the_statement_text() {
     let db = db();
@@ -165,7 +287,7 @@ fn import_export_show_describe_rename_delete() {
     let Some(Output::Motions(list)) = db.execute_text("SHOW MOTIONS").unwrap().pop() else {
         panic!()
     };
-    let names: Vec<&str> = list.iter().map(|(n, _, _, _)| n.as_str()).collect();
+    let names: Vec<&str> = list.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["a", "b", "take0", "take1", "take2", "third one"]);
     // Each remembers its file (canonical path), its length and its SHA-256.
     let a = std::fs::canonicalize(dir.join("a.bvh")).unwrap();

@@ -27,6 +27,7 @@ pub(crate) mod record;
 pub mod scratch;
 pub mod skeletons;
 pub mod summary;
+pub mod tags;
 
 use crate::error::{Error, Result};
 use crate::features::{
@@ -550,6 +551,7 @@ impl MotionDb {
             Error::Storage(e) => not_found(e, name),
             e => e,
         })?;
+        tags::forget(&mut w, name)?;
         w.commit()?;
         Ok(())
     }
@@ -575,6 +577,7 @@ impl MotionDb {
                 Error::Storage(e) => not_found(e, n),
                 e => e,
             })?;
+            tags::forget(&mut w, n)?;
         }
         w.commit()?;
         Ok(names)
@@ -590,6 +593,7 @@ impl MotionDb {
             Error::Storage(e) => not_found(e, from),
             e => e,
         })?;
+        tags::rename(&mut w, from, to)?;
         w.commit()?;
         Ok(())
     }

@@ -99,10 +99,25 @@ pub enum Output {
     },
     /// `EXPLAIN [ANALYZE]`: the plan, as lines of text.
     Explain(Vec<String>),
-    /// `SHOW MOTIONS`: name, frames, frames per second, skeleton group (`SHOW SKELETONS`).
-    Motions(Vec<(String, usize, f64, usize)>),
+    /// `SHOW MOTIONS`: one entry per motion, by name.
+    Motions(Vec<ListedMotion>),
     /// Anything else: lines to print.
     Text(Vec<String>),
+}
+
+/// One motion as `SHOW MOTIONS` lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ListedMotion {
+    /// Its name.
+    pub name: String,
+    /// Its frame count.
+    pub frames: usize,
+    /// Frames per second.
+    pub fps: f64,
+    /// Its skeleton group's number (`SHOW SKELETONS`).
+    pub skeleton: usize,
+    /// Its tags (`TAG`), sorted.
+    pub tags: Vec<String>,
 }
 
 impl MotionDb {
@@ -219,6 +234,30 @@ impl MotionDb {
                     names.join(", ")
                 )]))
             }
+            q::Statement::Tag { motion, tags } => {
+                let (name, glob) = target(motion);
+                let names = self
+                    .tag(name, glob, tags)
+                    .map_err(|e| at_target(motion, e))?;
+                Ok(Output::Text(vec![format!(
+                    "tagged {} motion(s) {}: {}",
+                    names.len(),
+                    quoted_list(tags),
+                    listed(&names)
+                )]))
+            }
+            q::Statement::Untag { motion, tags } => {
+                let (name, glob) = target(motion);
+                let names = self
+                    .untag(name, glob, tags.as_deref())
+                    .map_err(|e| at_target(motion, e))?;
+                Ok(Output::Text(vec![format!(
+                    "removed {} from {} motion(s): {}",
+                    tags.as_deref().map_or("every tag".into(), quoted_list),
+                    names.len(),
+                    listed(&names)
+                )]))
+            }
             q::Statement::Delete(name) => {
                 self.delete(&name.text).map_err(|e| at(&name.span, e))?;
                 Ok(Output::Text(vec![format!("deleted {}", name.text)]))
@@ -256,6 +295,30 @@ impl MotionDb {
         }
     }
 
+    /// The names and globs of an `IN` or `NOT IN` list, each tag replaced by the motions it
+    /// tags; under `IN` (`strict`) a tag that tags nothing is an error, since it would
+    /// silently search nothing.
+    fn scope_names(&self, scope: &[q::Scope], strict: bool) -> Result<Vec<String>> {
+        let mut out = Vec::new();
+        for s in scope {
+            match s {
+                q::Scope::Name(n) => out.push(n.text.clone()),
+                q::Scope::Glob(g) => out.push(g.clone()),
+                q::Scope::Tag(t) => {
+                    let tagged = self.tagged(t)?;
+                    if tagged.is_empty() && strict {
+                        return Err(Error::Request(format!(
+                            "no motion is tagged '{t}' (TAG \"name\" '{t}' tags one; SHOW \
+                             MOTIONS lists the tags)"
+                        )));
+                    }
+                    out.extend(tagged);
+                }
+            }
+        }
+        Ok(out)
+    }
+
     /// `SHOW MOTIONS`: each motion with its skeleton group's number.
     fn show_motions(&self) -> Result<Output> {
         let groups = self.skeleton_groups()?;
@@ -263,12 +326,19 @@ impl MotionDb {
             .iter()
             .flat_map(|g| g.motions.iter().map(move |m| (m.as_str(), g.number)))
             .collect();
+        let mut tags = self.tags()?;
         let rows = self
             .motion_overview()?
             .into_iter()
-            .map(|(n, f, fps)| {
-                let g = group_of.get(n.as_str()).copied().unwrap_or(0);
-                (n, f, fps, g)
+            .map(|(name, frames, fps)| ListedMotion {
+                skeleton: group_of.get(name.as_str()).copied().unwrap_or(0),
+                tags: tags
+                    .remove(&name)
+                    .map(|t| t.into_iter().collect())
+                    .unwrap_or_default(),
+                name,
+                frames,
+                fps,
             })
             .collect();
         Ok(Output::Motions(rows))
@@ -409,7 +479,9 @@ impl MotionDb {
             None => Measure::default(),
             Some(q::Measure::Euclid) => Measure::Euclid,
             Some(q::Measure::Dtw(w)) => Measure::Dtw(band(w)),
-            Some(q::Measure::Lcss(w, e)) => Measure::Lcss(band(w), e),
+            Some(q::Measure::Lcss(w, e)) => {
+                Measure::Lcss(band(w), e.unwrap_or_else(|| space.lcss_epsilon()))
+            }
         };
         let mut req = Request {
             clip,
@@ -427,19 +499,35 @@ impl MotionDb {
                 Some(q::Plan::Index) => Plan::Index,
                 Some(q::Plan::Scan) => Plan::Scan,
             },
-            scope: m.scope.as_ref().map(|v| {
-                v.iter()
-                    .map(|s| match s {
-                        q::Scope::Name(n) => n.text.clone(),
-                        q::Scope::Glob(g) => g.clone(),
-                    })
-                    .collect()
-            }),
+            scope: m
+                .scope
+                .as_ref()
+                .map(|v| self.scope_names(v, true))
+                .transpose()?,
+            not_in: match &m.not_in {
+                Some(v) => self.scope_names(v, false)?,
+                None => Vec::new(),
+            },
             exclude_areas: Vec::new(),
             exclude_clips: Vec::new(),
             cluster: m.cluster.map(|c| c as usize),
             tree: true,
         };
+        if m.other_motions {
+            match &req.clip {
+                ClipSource::Stored(name) => req.not_in.push(name.clone()),
+                ClipSource::External(_) => {
+                    return Err(at(
+                        &m.clip.span,
+                        Error::Request(
+                            "IN OTHER MOTIONS leaves out the query's motion: this clip is a \
+                             file, not a stored motion"
+                                .into(),
+                        ),
+                    ));
+                }
+            }
+        }
         for e in &m.excludes {
             match e {
                 q::Exclude::Area { area, within } => {
@@ -738,31 +826,54 @@ impl MotionDb {
             )));
         }
         let mut clips = Vec::with_capacity(r.matches.len());
-        for (i, m) in r.matches.iter().enumerate() {
+        for m in &r.matches {
             let motion = self
                 .load(&m.motion)?
                 .ok_or_else(|| Error::Request(format!("{} vanished", m.motion)))?;
-            let name = format!("{}-{}-{}-{}", i + 1, m.motion, m.range.start, m.range.end);
-            clips.push(motion.slice(m.range, name.replace('/', "_"))?);
+            let name = format!("{}_{}_{}", m.motion, m.range.start, m.range.end);
+            clips.push(motion.slice(m.range, name.replace(['/', '\\'], "_"))?);
         }
-        let dir = Path::new(to);
-        if to.ends_with('/') || dir.is_dir() {
+        // 'dir/' (or an existing folder): a BVH per match; 'dir/*.glb' or 'dir/*.bvh' says
+        // which format.
+        let (folder, ext) = match to.rsplit_once("/*.") {
+            Some((d, e)) if matches!(e.to_ascii_lowercase().as_str(), "bvh" | "glb") => {
+                (Some(d.to_string()), e.to_ascii_lowercase())
+            }
+            _ if to.ends_with('/') || Path::new(to).is_dir() => {
+                (Some(to.to_string()), "bvh".to_string())
+            }
+            _ => (None, String::new()),
+        };
+        if let Some(folder) = folder {
+            let dir = Path::new(&folder);
             std::fs::create_dir_all(dir).map_err(|source| Error::Io {
                 path: dir.to_path_buf(),
                 source,
             })?;
             for c in &clips {
-                let path = dir.join(format!("{}.glb", c.name()));
-                crate::formats::write_glb(std::slice::from_ref(c), &path)?;
+                let path = dir.join(format!("{}.{ext}", c.name()));
+                if ext == "glb" {
+                    crate::formats::write_glb(std::slice::from_ref(c), &path)?;
+                } else {
+                    crate::formats::write_bvh(c, &path)?;
+                }
             }
             return Ok(Output::Text(vec![format!(
-                "wrote {} file(s) into {to}",
-                clips.len()
+                "wrote {} {} file(s) into {folder} ({})",
+                clips.len(),
+                ext.to_ascii_uppercase(),
+                listed(
+                    &clips
+                        .iter()
+                        .map(|c| format!("{}.{ext}", c.name()))
+                        .collect::<Vec<_>>()
+                )
             )]));
         }
+        let dir = Path::new(to);
         if !to.to_ascii_lowercase().ends_with(".glb") {
             return Err(Error::Request(format!(
-                "cannot export result set {set} to '{to}': use a folder ('matches/', one GLB per match) or a .glb file (an animation per match)"
+                "cannot export result set {set} to '{to}': use a folder ('matches/', a BVH per match; 'matches/*.glb', a GLB per match) or a .glb file (an animation per match)"
             )));
         }
         crate::formats::write_glb(&clips, dir)?;
@@ -974,5 +1085,37 @@ fn feature_space(s: q::Space) -> FeatureSpace {
         q::Space::Rotations => FeatureSpace::Rotations,
         q::Space::Positions => FeatureSpace::Positions,
         q::Space::Body => FeatureSpace::Body,
+    }
+}
+
+/// A `TAG`/`UNTAG` target as a name or glob, and which.
+fn target(m: &q::MotionTarget) -> (&str, bool) {
+    match m {
+        q::MotionTarget::Name(n) => (&n.text, false),
+        q::MotionTarget::Glob(g) => (g, true),
+    }
+}
+
+fn at_target(m: &q::MotionTarget, e: Error) -> Error {
+    match m {
+        q::MotionTarget::Name(n) => at(&n.span, e),
+        q::MotionTarget::Glob(_) => e,
+    }
+}
+
+fn quoted_list(items: &[String]) -> String {
+    items
+        .iter()
+        .map(|t| format!("'{t}'"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Up to 8 names, then how many more.
+fn listed(names: &[String]) -> String {
+    let shown: Vec<&str> = names.iter().take(8).map(String::as_str).collect();
+    match names.len().saturating_sub(8) {
+        0 => shown.join(", "),
+        n => format!("{}, and {n} more", shown.join(", ")),
     }
 }

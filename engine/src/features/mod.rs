@@ -79,6 +79,46 @@ impl FeatureSpace {
         }
     }
 
+    /// The unit of this space's columns, which is the unit of a DTW or Euclidean score (the
+    /// RMS difference per weighted column and frame) and of LCSS's `epsilon`.
+    pub fn unit(self) -> &'static str {
+        match self {
+            FeatureSpace::Angles => "degrees",
+            FeatureSpace::Rotations => "rotation-matrix entries (about radians for small turns)",
+            FeatureSpace::Positions => "body heights",
+            FeatureSpace::Body => "unit bone-direction components (about radians)",
+        }
+    }
+
+    /// The score of a close match in this space: the median score of the 5 best matches of
+    /// walk queries over the shared takes (CMU 07_01[100:220] and 08_01[50:170] over the 56
+    /// CMU Daz takes, DTW 10%, default weights; docs/design.md 9.12). Scores of the matches
+    /// ranked 30 to 40 were 2.4 to 3.5 times these in every space, so a score means about the
+    /// same thing in any space once divided by it.
+    pub fn close_score(self) -> f64 {
+        match self {
+            FeatureSpace::Angles => 3.5,
+            FeatureSpace::Rotations => 0.043,
+            FeatureSpace::Positions => 0.016,
+            FeatureSpace::Body => 0.047,
+        }
+    }
+
+    /// LCSS's default `epsilon` in this space. A frame matches when every column is within
+    /// epsilon, so epsilon must cover a close match's largest column difference, several
+    /// times its RMS (the close score): at the close score nothing matched. These are the
+    /// values at which the best matches of the same walk queries leave 0 to 30% of their
+    /// frames unmatched and the 8th best 35 to 70%, so scores spread; `epsilon = 0.5` in
+    /// `rotations` matched every frame of every walk (all scores 0).
+    pub fn lcss_epsilon(self) -> f64 {
+        match self {
+            FeatureSpace::Angles => 15.0,
+            FeatureSpace::Rotations => 0.2,
+            FeatureSpace::Positions => 0.04,
+            FeatureSpace::Body => 0.2,
+        }
+    }
+
     /// Parses a name, case-insensitively.
     pub fn parse(s: &str) -> Option<FeatureSpace> {
         FeatureSpace::ALL

@@ -71,6 +71,8 @@ pub struct Request {
     pub plan: Plan,
     /// `IN`: motion names or globs; every motion if `None`.
     pub scope: Option<Vec<String>>,
+    /// `NOT IN` (and `IN OTHER MOTIONS`, the query's motion): motion names or globs left out.
+    pub not_in: Vec<String>,
     /// `EXCLUDE <area> WITHIN x`: group or glob, and `x`.
     pub exclude_areas: Vec<(String, f64)>,
     /// `EXCLUDE <clip> WITHIN x`.
@@ -131,11 +133,15 @@ impl Request {
 
     /// True if `IN` admits the motion `name` (by name or glob), or there is no `IN`.
     pub fn in_scope(&self, name: &str) -> bool {
-        self.scope.as_ref().is_none_or(|scope| {
-            scope
-                .iter()
-                .any(|p| p == name || crate::model::glob::matches(p, name))
-        })
+        self.scope.as_ref().is_none_or(|_| self.named_in(name))
+            && !self.not_in.iter().any(|p| names(p, name))
+    }
+
+    /// True if an `IN` entry names `name` (`NOT IN` aside); false without `IN`.
+    pub fn named_in(&self, name: &str) -> bool {
+        self.scope
+            .as_ref()
+            .is_some_and(|scope| scope.iter().any(|p| names(p, name)))
     }
 
     /// A request with the defaults: rotations, default weights, DTW 10%, k = 10, any plan.
@@ -148,6 +154,7 @@ impl Request {
             spec: Spec::default(),
             plan: Plan::Auto,
             scope: None,
+            not_in: Vec::new(),
             exclude_areas: Vec::new(),
             exclude_clips: Vec::new(),
             cluster: None,
@@ -199,9 +206,27 @@ pub struct SearchResult {
     pub plan: Plan,
     /// The space compared.
     pub space: FeatureSpace,
+    /// The measure compared with.
+    pub measure: crate::matching::Measure,
 }
 
 impl SearchResult {
+    /// What a score of this result is, in words with its unit.
+    pub fn score_unit(&self) -> String {
+        match self.measure {
+            crate::matching::Measure::Lcss(_, eps) => format!(
+                "the share of the clip's frames left unmatched within epsilon {eps} {}",
+                self.space.unit()
+            ),
+            _ => format!(
+                "RMS difference per weighted column and frame, in {}; close matches score \
+                 about {}",
+                self.space.unit(),
+                self.space.close_score()
+            ),
+        }
+    }
+
     /// The skips in words, e.g. "12 of 3 other skeletons: their joints differ; use ON body",
     /// joined by "; " (empty if nothing was skipped).
     pub fn skip_summary(&self) -> String {
@@ -540,6 +565,7 @@ impl MotionDb {
             searched: owned.len(),
             plan,
             space: req.space,
+            measure: req.spec.measure,
         })
     }
 
@@ -621,6 +647,7 @@ impl MotionDb {
             names: sels[0].names.clone(),
             scales: sels[0].scales.clone(),
             scope: req.scope.clone(),
+            not_in: req.not_in.clone(),
         };
         if let Some(c) = self.scratch.get::<Cached>(TARGETS).filter(|c| c.key == key) {
             return Ok(c.set.clone());
@@ -733,6 +760,11 @@ struct Cached {
     set: std::sync::Arc<TargetSet>,
 }
 
+/// True if the `IN`/`NOT IN` entry `p` (a name or a glob) names `name`.
+fn names(p: &str, name: &str) -> bool {
+    p == name || crate::model::glob::matches(p, name)
+}
+
 /// What the cached targets depend on. The transaction id changes with every commit, so
 /// an insert, delete, rename or import invalidates the cache.
 #[derive(Debug, PartialEq)]
@@ -744,6 +776,7 @@ struct CacheKey {
     names: Vec<String>,
     scales: Vec<f32>,
     scope: Option<Vec<String>>,
+    not_in: Vec<String>,
 }
 
 /// What [`MotionDb::search_cache_bytes`] measures.

@@ -335,9 +335,11 @@ impl MotionDb {
                 Err(skip) => skipped.push(skip),
             }
         }
+        // A scope that names no motion at all is a typo; one that NOT IN empties is not.
         if let Some(scope) = &req.scope
             && targets.is_empty()
             && skipped.is_empty()
+            && !listing.motions.iter().any(|l| req.named_in(&l.name))
         {
             return Err(Error::UnknownName {
                 kind: "motion or glob",

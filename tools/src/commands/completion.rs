@@ -14,8 +14,8 @@ use std::collections::HashMap;
 
 /// Statements, the words a line may start with.
 const STATEMENTS: &[&str] = &[
-    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "EDIT",
-    "HISTORY", "UNDO", "RENDER",
+    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "TAG",
+    "UNTAG", "EDIT", "HISTORY", "UNDO", "RENDER",
 ];
 const DOT_COMMANDS: &[&str] = &[
     ".help", ".mode", ".timer", ".read", ".open", ".render", ".quit", ".exit",
@@ -108,6 +108,8 @@ enum Slot {
     Measure,
     MeasureParam,
     Motion,
+    /// A motion where `IN` also takes `TAG 'x'` or `OTHER MOTIONS`.
+    Scope,
     Show,
     Operation,
     /// A body group or joint of the statement's motion (and, in an edit operation, its
@@ -115,6 +117,8 @@ enum Slot {
     Part {
         operation: bool,
     },
+    /// These keywords only.
+    Fixed(&'static [&'static str]),
     Keyword,
 }
 
@@ -137,13 +141,20 @@ fn slot(before: &[Piece], line_start: bool) -> Slot {
         Slot::Measure
     } else if is("SHOW") {
         Slot::Show
+    } else if is("IN") {
+        Slot::Scope
+    } else if is("OTHER") {
+        Slot::Fixed(&["MOTIONS"])
+    } else if is("NOT") {
+        Slot::Fixed(&["IN"])
     } else if is("SET") || (matches!(prev, Piece::Punct(',')) && after_set(before)) {
         Slot::Operation
-    } else if ["MATCH", "DESCRIBE", "RENDER", "EDIT", "EXPORT", "OF"]
-        .iter()
-        .any(|w| is(w))
+    } else if [
+        "MATCH", "DESCRIBE", "RENDER", "EDIT", "EXPORT", "OF", "TAG", "UNTAG",
+    ]
+    .iter()
+    .any(|w| is(w))
         || (is("MOTION") && statement.is_some_and(|s| s.is_word("DELETE") || s.is_word("RENAME")))
-        || is("IN")
         || (matches!(prev, Piece::Punct(',')) && in_list(before))
     {
         Slot::Motion
@@ -317,6 +328,12 @@ impl Completion {
                 v
             }
             Slot::Motion => self.names.iter().map(|n| as_name(n)).collect(),
+            Slot::Scope => {
+                let mut v: Vec<String> = self.names.iter().map(|n| as_name(n)).collect();
+                v.extend(["OTHER", "TAG"].iter().map(|w| keyword_case(w)));
+                v
+            }
+            Slot::Fixed(list) => list.iter().map(|w| keyword_case(w)).collect(),
             Slot::Keyword => mocapdb::query_keywords()
                 .iter()
                 .map(|w| keyword_case(w))

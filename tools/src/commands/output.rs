@@ -74,6 +74,7 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 "parts": m.parts.iter().map(|(p, v)| json!({"part": p, "score": v})).collect::<Vec<_>>(),
                 "joints": m.joints.iter().map(|(j, v)| json!({"joint": j, "score": v})).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
+            "score_unit": r.score_unit(),
             "stats": {
                 "plan": plan_name(r.plan),
                 "motions": r.searched,
@@ -126,6 +127,7 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 r.stats.pruned() * 100.0,
                 r.stats.candidates
             );
+            s.push_str(&format!("  scores: {}\n", r.score_unit()));
             s.push_str("  #  motion                         range            score     distance  cluster     least alike");
             for (i, m) in r.matches.iter().enumerate() {
                 let cluster = m.cluster.map_or(String::new(), |(c, medoid)| {
@@ -154,23 +156,39 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             s
         }
         (Output::Motions(v), Format::Json) => json!({
-            "motions": v.iter().map(|(n, f, fps, sk)| json!({"name": n, "frames": f, "fps": fps, "skeleton": sk})).collect::<Vec<_>>()
+            "motions": v.iter().map(|m| json!({
+                "name": m.name, "frames": m.frames, "fps": m.fps, "skeleton": m.skeleton,
+                "tags": m.tags,
+            })).collect::<Vec<_>>()
         })
         .to_string(),
         (Output::Motions(v), Format::Csv) => {
-            let mut s = String::from("name,frames,fps,skeleton");
-            for (n, f, fps, sk) in v {
-                s.push_str(&format!("\n{},{f},{fps},{sk}", csv_field(n)));
+            let mut s = String::from("name,frames,fps,skeleton,tags");
+            for m in v {
+                s.push_str(&format!(
+                    "\n{},{},{},{},{}",
+                    csv_field(&m.name),
+                    m.frames,
+                    m.fps,
+                    m.skeleton,
+                    csv_field(&m.tags.join(";"))
+                ));
             }
             s
         }
         (Output::Motions(v), Format::Table) => {
             let mut s = format!("{} motion(s)", v.len());
-            for (name, frames, fps, sk) in v {
+            for m in v {
                 s.push_str(&format!(
-                    "\n  {} {frames:>8} frames at {fps:.3} fps  skeleton {sk}",
-                    padded(name, 30)
+                    "\n  {} {:>8} frames at {:.3} fps  skeleton {}",
+                    padded(&m.name, 30),
+                    m.frames,
+                    m.fps,
+                    m.skeleton
                 ));
+                if !m.tags.is_empty() {
+                    s.push_str(&format!("  tags {}", m.tags.join(", ")));
+                }
             }
             s
         }

@@ -24,10 +24,13 @@ Statements end with ';' and may span lines. For example:
   SHOW MOTIONS;
   MATCH walk_02[120:240] ON rotations WITH dtw(window = 10%) WEIGHTS (arms = 0) LIMIT 5;
   EXPLAIN ANALYZE MATCH walk_02[120:240] EXCLUDE arms WITHIN 0.1;
-  IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';  EXPORT $last TO 'matches/';
+  MATCH walk_02[120:240] IN OTHER MOTIONS;  ... IN TAG 'walk' NOT IN 'run_*';
+  IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';
+  EXPORT $last TO 'matches/';  (a BVH per match, motion_start_end.bvh; 'matches/*.glb': GLBs)
 Names that start with a digit or hold - are quoted: MATCH \"07_01\"[0:100];
   DESCRIBE walk_02;  SHOW GROUPS walk_02;  RENAME MOTION a TO b;  DELETE MOTION b;
   DELETE MOTION '07_*';  (a quoted glob: lists the motions and asks first)
+  TAG walk_02 'walk', 'cmu';  TAG '07_*' 'walk';  UNTAG walk_02 'cmu';  (SHOW MOTIONS lists tags)
   EDIT walk_02[120:240] SET smooth(arms, sigma = 3), displace(legs, keys = (150: 8))
     REPLICATE TO $last[1,3] STRENGTH BY SIMILARITY;  HISTORY;  UNDO;
 Edit operations: smooth(sigma) filter(median|average|lowpass) waveshape(gain|cubic|curve)
