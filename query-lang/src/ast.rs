@@ -412,6 +412,8 @@ pub struct Match {
     pub stretch: Option<f64>,
     /// `WITHIN x`
     pub within: Option<f64>,
+    /// `WITHIN x CLOSE`: `x` is in units of the space's close score (the same in every space).
+    pub within_close: bool,
     /// `IN a, 'b*', TAG 'walk'`
     pub scope: Option<Vec<Scope>>,
     /// `NOT IN a, 'b*', TAG 'walk'`
@@ -437,6 +439,7 @@ impl Match {
             excludes: Vec::new(),
             stretch: None,
             within: None,
+            within_close: false,
             scope: None,
             not_in: None,
             other_motions: false,

@@ -119,7 +119,11 @@ impl Display for Match {
             write!(f, " STRETCH {k}%")?;
         }
         if let Some(x) = self.within {
-            write!(f, " WITHIN {x}")?;
+            write!(
+                f,
+                " WITHIN {x}{}",
+                if self.within_close { " CLOSE" } else { "" }
+            )?;
         }
         if self.other_motions {
             write!(f, " IN OTHER MOTIONS")?;

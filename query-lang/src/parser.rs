@@ -62,6 +62,7 @@ pub const KEYWORDS: &[&str] = &[
     "CHANNELS",
     "NOT",
     "OTHER",
+    "CLOSE",
     "TAG",
     "UNTAG",
 ];
@@ -784,7 +785,10 @@ impl<'a> Parser<'a> {
                         );
                     }
                 }
-                "WITHIN" => m.within = Some(self.number("a score threshold")?),
+                "WITHIN" => {
+                    m.within = Some(self.number("a score threshold")?);
+                    m.within_close = self.eat_word("CLOSE");
+                }
                 "IN" => {
                     if self.eat_word("OTHER") {
                         self.expect_word("MOTIONS")?;

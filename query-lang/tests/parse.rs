@@ -439,6 +439,7 @@ fn query() -> impl Strategy<Value = Match> {
                 excludes,
                 stretch,
                 within,
+                within_close: within.is_some() && other_motions,
                 other_motions: other_motions && scope.is_none(),
                 scope,
                 not_in,

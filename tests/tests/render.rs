@@ -251,13 +251,15 @@ fn segment_distance(p: (f32, f32), a: (f32, f32), b: (f32, f32)) -> f32 {
     ((p.0 - x).powi(2) + (p.1 - y).powi(2)).sqrt()
 }
 
-/// `m` with a static `joint_Root` at the origin above its hips (as Bandai's files have).
+/// `m` with a static `joint_Root` above its hips (as Bandai's files have), 400 units away
+/// on the floor: the hips' position channels move by as much, so every other joint stays put.
 fn with_static_root(m: &Motion) -> Motion {
     use mocapdb::model::skeleton::{Joint, Skeleton};
+    const AWAY: f32 = 400.0;
     let mut joints = vec![Joint {
         name: "joint_Root".into(),
         parent: None,
-        offset: [0.0; 3],
+        offset: [-f64::from(AWAY), 0.0, -f64::from(AWAY)],
         channels: Vec::new(),
         end_site: None,
     }];
@@ -267,8 +269,17 @@ fn with_static_root(m: &Motion) -> Motion {
         joints.push(j);
     }
     let skeleton = Skeleton::new(joints).unwrap();
-    let curves = (0..m.skeleton().channel_count())
-        .flat_map(|c| m.curve(c).to_vec())
+    let sk = m.skeleton();
+    let curves = (0..sk.channel_count())
+        .flat_map(|c| {
+            let name = sk.channel_name(c);
+            let shift = if name == "Hips.Xposition" || name == "Hips.Zposition" {
+                AWAY
+            } else {
+                0.0
+            };
+            m.curve(c).iter().map(move |v| v + shift)
+        })
         .collect();
     Motion::new(m.name(), skeleton, m.frame_time(), m.frame_count(), curves).unwrap()
 }
@@ -288,8 +299,8 @@ fn a_static_node_above_the_pelvis_draws_no_bone() {
     let options = SheetOptions::default();
     let plain = sheet(&rows, &options).unwrap();
     let with_root = sheet(&rooted, &options).unwrap();
-    // The root sits at the origin, far below and behind the walking hips: had its bone been
-    // drawn, the picture would differ. The curves (of moving joints) are the same too.
+    // The root sits on the floor far from the walking hips: had its bone been drawn, the
+    // picture would differ. The curves (of moving joints) are the same too.
     assert_eq!(with_root.channels, plain.channels);
     // Equal up to float noise (the floor is found over all joints, the origin included).
     let points = |sh: &Shape| -> Vec<(f32, f32)> {
@@ -317,6 +328,48 @@ fn a_static_node_above_the_pelvis_draws_no_bone() {
         }
     }
     assert!(plain.channels.iter().all(|c| c.ends_with(" swing")));
+    // And in pixels: along where the bone from the root to the pelvis would run, away from
+    // every bone drawn, the cell is white.
+    let img = tiny_skia::Pixmap::decode_png(&png::encode(&with_root.canvas).unwrap()).unwrap();
+    let mut white = 0;
+    for (col, &frame) in with_root.frames[0].iter().enumerate() {
+        let r = &rooted[0];
+        let cell = (MARGIN + LABEL_W + col as f32 * CELL_W, MARGIN);
+        let body = MotionFeatures::compute(&r.motion.slice(r.range, "c").unwrap()).body;
+        let pts = mocapdb::render::project(&r.motion, &body, frame, cell);
+        let (root, pelvis) = (pts[0], pts[body.pelvis]);
+        let len = ((root.0 - pelvis.0).powi(2) + (root.1 - pelvis.1).powi(2)).sqrt();
+        for step in 1..40 {
+            let t = step as f32 * 2.0 / len.max(1.0);
+            let p = (
+                pelvis.0 + (root.0 - pelvis.0) * t,
+                pelvis.1 + (root.1 - pelvis.1) * t,
+            );
+            let inside = p.0 > cell.0 + 3.0
+                && p.0 < cell.0 + CELL_W - 3.0
+                && p.1 > cell.1 + 16.0
+                && p.1 < cell.1 + CELL_H - 3.0;
+            let skeleton = r.motion.skeleton();
+            let clear = skeleton
+                .joints()
+                .iter()
+                .enumerate()
+                .skip(1)
+                .all(|(j, joint)| {
+                    joint
+                        .parent
+                        .is_none_or(|q| q == 0 || segment_distance(p, pts[q], pts[j]) > 4.0)
+                });
+            if t < 1.0 && inside && clear {
+                assert_eq!(pixel_of(&img, p), (255, 255, 255), "column {col} at {p:?}");
+                white += 1;
+            }
+        }
+    }
+    assert!(
+        white >= 10,
+        "only {white} pixels on the root's line were checked"
+    );
 }
 
 #[test]

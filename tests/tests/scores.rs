@@ -50,6 +50,27 @@ fn close_scores_describe_close_matches_in_every_space() {
         );
         assert!(r.score_unit().contains(space.unit()), "{}", r.score_unit());
     }
+    // WITHIN k CLOSE means the same in every space: the walks the 07_01 clip finds within
+    // 2 close scores are about as many in each.
+    let counts: Vec<usize> = FeatureSpace::ALL
+        .iter()
+        .map(|space| {
+            result(
+                &db,
+                &format!(
+                    "MATCH \"07_01\"[100:220] ON {} WITHIN 2 CLOSE LIMIT 100",
+                    space.name()
+                ),
+            )
+            .matches
+            .len()
+        })
+        .collect();
+    let (lo, hi) = (*counts.iter().min().unwrap(), *counts.iter().max().unwrap());
+    assert!(
+        lo >= 5 && hi <= 4 * lo,
+        "matches within 2 close scores: {counts:?}"
+    );
     // LCSS without epsilon takes the space's default: the best matches are other walks,
     // most of their frames matched, and the scores spread.
     let r = result(

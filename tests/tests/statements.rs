@@ -196,6 +196,35 @@ fn not_in_other_motions_and_tags_narrow_the_scope() {
 }
 
 #[test]
+fn within_close_is_a_multiple_of_the_spaces_close_score() {
+    let db = db();
+    for space in FeatureSpace::ALL {
+        let t = 1.5 * space.close_score();
+        let plain = matches(
+            &db,
+            &format!(
+                "MATCH take0[40:100] ON {} WITHIN {t} LIMIT 50",
+                space.name()
+            ),
+        );
+        let close = matches(
+            &db,
+            &format!(
+                "MATCH take0[40:100] ON {} WITHIN 1.5 CLOSE LIMIT 50",
+                space.name()
+            ),
+        );
+        assert_eq!(key(&plain), key(&close), "{space}");
+        assert!(close.matches.iter().all(|m| m.score <= t));
+    }
+    let e = db
+        .execute_text("MATCH take0[40:100] WITH lcss WITHIN 1 CLOSE")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("already a share"), "{e}");
+}
+
+#[test]
 fn a_result_set_exports_as_a_bvh_per_match_named_motion_start_end() {
     let db = db();
     let dir = std::env::temp_dir().join(format!("mocapdb-export-set-{}", std::process::id()));

@@ -483,6 +483,13 @@ impl MotionDb {
                 Measure::Lcss(band(w), e.unwrap_or_else(|| space.lcss_epsilon()))
             }
         };
+        if m.within_close && matches!(measure, Measure::Lcss(..)) {
+            return Err(Error::Request(
+                "WITHIN ... CLOSE scales a dtw or euclid score; an LCSS score is already a share \
+                 of frames (WITHIN 0.2: at most 20% unmatched)"
+                    .into(),
+            ));
+        }
         let mut req = Request {
             clip,
             range,
@@ -491,7 +498,14 @@ impl MotionDb {
             spec: Spec {
                 measure,
                 k: m.limit.map_or(10, |k| k as usize),
-                within: m.within,
+                // `WITHIN x CLOSE`: x close scores of the space.
+                within: m.within.map(|x| {
+                    if m.within_close {
+                        x * space.close_score()
+                    } else {
+                        x
+                    }
+                }),
                 stretch: m.stretch,
             },
             plan: match m.plan {

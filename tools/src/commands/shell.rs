@@ -24,7 +24,8 @@ Statements end with ';' and may span lines. For example:
   SHOW MOTIONS;
   MATCH walk_02[120:240] ON rotations WITH dtw(window = 10%) WEIGHTS (arms = 0) LIMIT 5;
   EXPLAIN ANALYZE MATCH walk_02[120:240] EXCLUDE arms WITHIN 0.1;
-  MATCH walk_02[120:240] IN OTHER MOTIONS;  ... IN TAG 'walk' NOT IN 'run_*';
+  MATCH walk_02[120:240] IN OTHER MOTIONS WITHIN 2 CLOSE;  ... IN TAG 'walk' NOT IN 'run_*';
+Scores are in the space's unit (printed with each result); WITHIN 2 CLOSE counts in close scores.
   IMPORT 'takes/*.bvh';  EXPORT walk_02[0:120] TO 'walk.bvh';
   EXPORT $last TO 'matches/';  (a BVH per match, motion_start_end.bvh; 'matches/*.glb': GLBs)
 Names that start with a digit or hold - are quoted: MATCH \"07_01\"[0:100];
