@@ -67,13 +67,14 @@ pub const KEYWORDS: &[&str] = &[
     "UNTAG",
 ];
 
-const STATEMENTS: &[&str] = &[
+/// The words a statement starts with.
+pub const STATEMENTS: &[&str] = &[
     "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "TAG",
     "UNTAG", "EDIT", "HISTORY", "UNDO", "RENDER",
 ];
 
 /// Edit operations and the parameters each takes.
-const OPS: &[(&str, &[&str])] = &[
+pub const OPS: &[(&str, &[&str])] = &[
     ("smooth", &["sigma"]),
     ("filter", &["median", "average", "lowpass"]),
     ("waveshape", &["gain", "cubic", "curve"]),

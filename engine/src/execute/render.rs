@@ -96,8 +96,8 @@ impl MotionDb {
 
 /// True for the extensions an animation is written as.
 fn is_animation(path: &str) -> bool {
-    let ext = Path::new(path)
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    matches!(ext.as_deref(), Some("gif" | "apng"))
+    matches!(
+        crate::render::extension(Path::new(path)).as_str(),
+        "gif" | "apng"
+    )
 }

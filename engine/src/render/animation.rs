@@ -165,11 +165,7 @@ fn cell(
 /// Writes the animation of `rows` to `path`, as GIF or APNG by the extension; returns it.
 pub fn write_animation(rows: &[Row], path: &Path) -> Result<Animation> {
     let a = animation(rows)?;
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let bytes = match ext.as_str() {
+    let bytes = match super::extension(path).as_str() {
         "gif" => gif(&a)?,
         "apng" => apng(&a)?,
         _ => {
@@ -179,10 +175,7 @@ pub fn write_animation(rows: &[Row], path: &Path) -> Result<Animation> {
             )));
         }
     };
-    std::fs::write(path, bytes).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    super::save(path, &bytes)?;
     Ok(a)
 }
 

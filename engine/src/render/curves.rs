@@ -181,7 +181,7 @@ pub fn moving_joints(reference: &Row, keep: usize) -> Vec<Curve> {
     let s = m.skeleton();
     let chain = s.root_chain();
     let frames: Vec<usize> = (reference.range.start..reference.range.end).collect();
-    let mut scored: Vec<(f64, Curve)> = (0..s.joint_count())
+    let scored: Vec<(f64, Curve)> = (0..s.joint_count())
         .filter(|&j| !chain.contains(&j))
         .filter(|&j| s.joint(j).channels.iter().any(|k| k.is_rotation()))
         .map(|j| {
@@ -206,12 +206,18 @@ pub fn moving_joints(reference: &Row, keep: usize) -> Vec<Curve> {
             (rms, curve)
         })
         .collect();
+    strongest(scored, keep, 0.1, true)
+}
+
+/// The `keep` curves of highest score, leaving out those under `share` of the top one's (a
+/// flat line says nothing) and, if `moving`, those that do not move at all.
+fn strongest(mut scored: Vec<(f64, Curve)>, keep: usize, share: f64, moving: bool) -> Vec<Curve> {
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let floor = scored.first().map_or(0.0, |f| f.0 * 0.1);
+    let floor = scored.first().map_or(0.0, |f| f.0 * share);
     scored
         .into_iter()
         .take(keep)
-        .filter(|(v, _)| *v > 0.0 && *v >= floor)
+        .filter(|(v, _)| (!moving || *v > 1e-9) && *v >= floor)
         .map(|(_, c)| c)
         .collect()
 }
@@ -243,7 +249,7 @@ fn channel_curve(reference: &Row, channel: usize) -> Curve {
 /// globs) select: at most 6, leaving out any under 1% of the top one's variance.
 pub fn selected_channels(reference: &Row, targets: &[String]) -> Result<Vec<Curve>> {
     let channels = crate::edit::channels(&reference.motion, targets)?;
-    let mut scored: Vec<(f64, Curve)> = channels
+    let scored: Vec<(f64, Curve)> = channels
         .into_iter()
         .map(|c| {
             let curve = channel_curve(reference, c);
@@ -251,14 +257,7 @@ pub fn selected_channels(reference: &Row, targets: &[String]) -> Result<Vec<Curv
             (spread(&values), curve)
         })
         .collect();
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let floor = scored.first().map_or(0.0, |f| f.0 * 0.01);
-    Ok(scored
-        .into_iter()
-        .take(6)
-        .filter(|(v, _)| *v >= floor)
-        .map(|(_, c)| c)
-        .collect())
+    Ok(strongest(scored, 6, 0.01, false))
 }
 
 /// The channels an edit changed most: for each channel of the rows' skeletons, the largest
@@ -269,7 +268,7 @@ pub fn edited_channels(rows: &[Row]) -> Vec<Curve> {
         return Vec::new();
     };
     let s = first.motion.skeleton();
-    let mut scored: Vec<(f64, Curve)> = (0..s.channel_count())
+    let scored: Vec<(f64, Curve)> = (0..s.channel_count())
         .map(|c| {
             let curve = channel_curve(first, c);
             let change = rows
@@ -288,14 +287,7 @@ pub fn edited_channels(rows: &[Row]) -> Vec<Curve> {
             (change, curve)
         })
         .collect();
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let floor = scored.first().map_or(0.0, |f| f.0 * 0.01);
-    scored
-        .into_iter()
-        .take(6)
-        .filter(|(v, _)| *v > 1e-6 && *v >= floor)
-        .map(|(_, c)| c)
-        .collect()
+    strongest(scored, 6, 0.01, true)
 }
 
 #[cfg(test)]

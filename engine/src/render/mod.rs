@@ -25,13 +25,24 @@ pub use sheet::{Row, Sheet, SheetOptions, project, sheet};
 use crate::error::{Error, Result};
 use std::path::Path;
 
+/// The lower-case extension of `path` (empty if none): it picks the picture's format.
+pub fn extension(path: &Path) -> String {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// Writes a picture's bytes, the path named in the error.
+pub(crate) fn save(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// Writes a canvas to `path`, as PNG or SVG by the extension.
 pub fn write(canvas: &Canvas, path: &Path) -> Result<()> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let bytes = match ext.as_str() {
+    let bytes = match extension(path).as_str() {
         "png" => png::encode(canvas)?,
         "svg" => svg::encode(canvas).into_bytes(),
         _ => {
@@ -41,8 +52,5 @@ pub fn write(canvas: &Canvas, path: &Path) -> Result<()> {
             )));
         }
     };
-    std::fs::write(path, bytes).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    save(path, &bytes)
 }

@@ -5,6 +5,7 @@
 //! dot-commands. Anywhere else, the keywords.
 
 use mocapdb::database::MotionDb;
+use mocapdb::query::parser;
 use rustyline::completion::Completer;
 use rustyline::highlight::Highlighter;
 use rustyline::hint::Hinter;
@@ -12,30 +13,11 @@ use rustyline::validate::Validator;
 use rustyline::{Context, Helper};
 use std::collections::HashMap;
 
-/// Statements, the words a line may start with.
-const STATEMENTS: &[&str] = &[
-    "MATCH", "EXPLAIN", "SHOW", "DESCRIBE", "IMPORT", "EXPORT", "DELETE", "RENAME", "MAP", "TAG",
-    "UNTAG", "EDIT", "HISTORY", "UNDO", "RENDER",
-];
 const DOT_COMMANDS: &[&str] = &[
     ".help", ".mode", ".timer", ".read", ".open", ".render", ".quit", ".exit",
 ];
 const SPACES: &[&str] = &["angles", "rotations", "positions", "body"];
 const MEASURES: &[&str] = &["euclid", "dtw", "lcss"];
-const OPERATIONS: &[&str] = &[
-    "smooth",
-    "filter",
-    "waveshape",
-    "displace",
-    "timewarp",
-    "blend",
-    "effort",
-    "exaggerate",
-];
-const OPERATION_PARAMS: &[&str] = &[
-    "sigma", "median", "average", "lowpass", "gain", "cubic", "curve", "keys", "scale", "clip",
-    "weight", "bands", "timing", "amount",
-];
 const SHOWN: &[&str] = &["MOTIONS", "SKELETONS", "GROUPS"];
 
 /// What the completer knows of the database, read once when the shell opens it.
@@ -177,7 +159,7 @@ fn paren_slot(before: &[Piece], opener: usize) -> Slot {
         Some("dtw" | "lcss") => Slot::MeasureParam,
         Some("weights") => Slot::Part { operation: false },
         Some("only") if head2.as_deref() == Some("weights") => Slot::Part { operation: false },
-        Some(op) if OPERATIONS.contains(&op) => Slot::Part { operation: true },
+        Some(op) if parser::OPS.iter().any(|(o, _)| *o == op) => Slot::Part { operation: true },
         _ => Slot::Keyword,
     }
 }
@@ -305,7 +287,8 @@ impl Completion {
         };
         let mut out: Vec<String> = match slot {
             Slot::Statement { line_start } => {
-                let mut v: Vec<String> = STATEMENTS.iter().map(|w| keyword_case(w)).collect();
+                let mut v: Vec<String> =
+                    parser::STATEMENTS.iter().map(|w| keyword_case(w)).collect();
                 if line_start {
                     v.extend(DOT_COMMANDS.iter().map(|w| w.to_string()));
                 }
@@ -315,7 +298,7 @@ impl Completion {
             Slot::Measure => words(MEASURES),
             Slot::MeasureParam => words(&["window", "epsilon"]),
             Slot::Show => SHOWN.iter().map(|w| keyword_case(w)).collect(),
-            Slot::Operation => words(OPERATIONS),
+            Slot::Operation => parser::OPS.iter().map(|(op, _)| op.to_string()).collect(),
             Slot::Part { operation } => {
                 let mut v: Vec<String> = mocapdb::features::body_parts::GROUP_NAMES
                     .iter()
@@ -323,7 +306,11 @@ impl Completion {
                     .collect();
                 v.extend(self.statement_joints(before).iter().map(|j| as_name(j)));
                 if operation {
-                    v.extend(words(OPERATION_PARAMS));
+                    v.extend(
+                        parser::OPS
+                            .iter()
+                            .flat_map(|(_, params)| params.iter().map(|p| p.to_string())),
+                    );
                 }
                 v
             }
