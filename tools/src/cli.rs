@@ -130,8 +130,9 @@ pub enum Command {
         #[arg(long)]
         quick: bool,
     },
-    /// Draw a contact sheet (PNG or SVG): a clip, or with --match the clip beside its
-    /// matches (stick figures at aligned frames, and the chosen channels' curves overlaid)
+    /// Draw a contact sheet (PNG or SVG) or play it (GIF or APNG): a clip, or with --match the
+    /// clip beside its matches (stick figures at aligned frames, and curves overlaid; an
+    /// animation plays them in step at the clip's frame rate)
     Render {
         /// The database file.
         db: PathBuf,
