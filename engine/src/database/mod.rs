@@ -547,11 +547,7 @@ impl MotionDb {
     pub fn delete(&self, name: &str) -> Result<()> {
         reserved(name)?;
         let mut w = self.begin_write()?;
-        motion_index::delete(&mut w, name).map_err(|e| match e {
-            Error::Storage(e) => not_found(e, name),
-            e => e,
-        })?;
-        tags::forget(&mut w, name)?;
+        delete_all(&mut w, &[name.to_string()])?;
         w.commit()?;
         Ok(())
     }
@@ -563,22 +559,22 @@ impl MotionDb {
         Ok(names)
     }
 
-    /// Deletes every motion whose name `glob` matches, in one transaction (all or none), and
-    /// returns their names; a glob that matches nothing is an error (a typo should not look
-    /// like success).
-    pub fn delete_matching(&self, glob: &str) -> Result<Vec<String>> {
+    /// [`MotionDb::names_matching`], an error if the glob matches nothing (a typo should not
+    /// look like success).
+    pub(crate) fn names_matching_some(&self, glob: &str) -> Result<Vec<String>> {
         let names = self.names_matching(glob)?;
         if names.is_empty() {
             return Err(Error::Request(format!("no motion matches '{glob}'")));
         }
+        Ok(names)
+    }
+
+    /// Deletes every motion whose name `glob` matches, in one transaction (all or none), and
+    /// returns their names; a glob that matches nothing is an error.
+    pub fn delete_matching(&self, glob: &str) -> Result<Vec<String>> {
+        let names = self.names_matching_some(glob)?;
         let mut w = self.begin_write()?;
-        for n in &names {
-            motion_index::delete(&mut w, n).map_err(|e| match e {
-                Error::Storage(e) => not_found(e, n),
-                e => e,
-            })?;
-            tags::forget(&mut w, n)?;
-        }
+        delete_all(&mut w, &names)?;
         w.commit()?;
         Ok(names)
     }
@@ -1298,6 +1294,18 @@ impl<'a> SpaceView<'a> {
             )
         })
     }
+}
+
+/// Deletes the motions `names` and their tags in `w` (a motion that is not there is
+/// [`Error::UnknownName`]).
+fn delete_all(w: &mut mocapdb_storage::WriteTxn, names: &[String]) -> Result<()> {
+    for n in names {
+        motion_index::delete(w, n).map_err(|e| match e {
+            Error::Storage(e) => not_found(e, n),
+            e => e,
+        })?;
+    }
+    tags::forget(w, names)
 }
 
 /// Refuses the catalog names mocapdb keeps for itself.

@@ -48,10 +48,15 @@ fn put(w: &mut WriteTxn, tags: &Tags) -> Result<()> {
     Ok(())
 }
 
-/// Forgets `name`'s tags in `w` (the motion is being deleted).
-pub(crate) fn forget(w: &mut WriteTxn, name: &str) -> Result<()> {
+/// Forgets the tags of `names` in `w` (the motions are being deleted), rewriting the record
+/// once whatever their number.
+pub(crate) fn forget(w: &mut WriteTxn, names: &[String]) -> Result<()> {
     let mut tags = tags_of(w.get_record(TAGS_RECORD)?)?;
-    if tags.remove(name).is_some() {
+    let before = tags.len();
+    for n in names {
+        tags.remove(n);
+    }
+    if tags.len() != before {
         put(w, &tags)?;
     }
     Ok(())
@@ -97,24 +102,19 @@ impl MotionDb {
     /// The motions a `TAG`/`UNTAG` target names: one motion, or every match of a glob (an
     /// error if none).
     fn tag_targets(&self, motion: &str, glob: bool) -> Result<Vec<String>> {
-        let names = if glob {
-            self.names_matching(motion)?
-        } else {
-            crate::database::reserved(motion)?;
-            let names = self.names()?;
-            if !names.iter().any(|n| n == motion) {
-                return Err(Error::UnknownName {
-                    kind: "motion",
-                    name: motion.to_string(),
-                    suggestion: crate::features::body_parts::nearest(motion, names),
-                });
-            }
-            vec![motion.to_string()]
-        };
-        if names.is_empty() {
-            return Err(Error::Request(format!("no motion matches '{motion}'")));
+        if glob {
+            return self.names_matching_some(motion);
         }
-        Ok(names)
+        crate::database::reserved(motion)?;
+        let names = self.names()?;
+        if !names.iter().any(|n| n == motion) {
+            return Err(Error::UnknownName {
+                kind: "motion",
+                name: motion.to_string(),
+                suggestion: crate::features::body_parts::nearest(motion, names),
+            });
+        }
+        Ok(vec![motion.to_string()])
     }
 
     /// Adds `tags` to `motion` (every match if `glob`), in one transaction; returns the

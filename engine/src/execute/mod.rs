@@ -840,10 +840,16 @@ impl MotionDb {
             )));
         }
         let mut clips = Vec::with_capacity(r.matches.len());
+        // Matches often share a motion: each is read once.
+        let mut loaded: std::collections::HashMap<&str, Motion> = std::collections::HashMap::new();
         for m in &r.matches {
-            let motion = self
-                .load(&m.motion)?
-                .ok_or_else(|| Error::Request(format!("{} vanished", m.motion)))?;
+            if !loaded.contains_key(m.motion.as_str()) {
+                let motion = self
+                    .load(&m.motion)?
+                    .ok_or_else(|| Error::Request(format!("{} vanished", m.motion)))?;
+                loaded.insert(&m.motion, motion);
+            }
+            let motion = &loaded[m.motion.as_str()];
             let name = format!("{}_{}_{}", m.motion, m.range.start, m.range.end);
             clips.push(motion.slice(m.range, name.replace(['/', '\\'], "_"))?);
         }

@@ -109,8 +109,12 @@ fn circular_mean(values: impl Iterator<Item = f64>) -> f64 {
 
 /// The rotation vector (axis times angle in degrees) of `reference^T R(frame)`.
 fn relative(motion: &Motion, joint: usize, frame: usize, reference: &Mat3) -> Vec3 {
-    let (r, _) = local_transform(motion, joint, frame);
-    log(&mul(&transpose(reference), &r))
+    relative_to(reference, &local_transform(motion, joint, frame).0)
+}
+
+/// The rotation vector of `reference^T r`.
+fn relative_to(reference: &Mat3, r: &Mat3) -> Vec3 {
+    log(&mul(&transpose(reference), r))
 }
 
 fn log(m: &Mat3) -> Vec3 {
@@ -187,9 +191,9 @@ pub fn moving_joints(reference: &Row, keep: usize) -> Vec<Curve> {
         .map(|j| {
             let rotations: Vec<Mat3> = frames.iter().map(|&f| local_transform(m, j, f).0).collect();
             let reference = mean_rotation(&rotations);
-            let w: Vec<Vec3> = frames
+            let w: Vec<Vec3> = rotations
                 .iter()
-                .map(|&f| relative(m, j, f, &reference))
+                .map(|r| relative_to(&reference, r))
                 .collect();
             let rms = (w
                 .iter()

@@ -401,37 +401,23 @@ impl<'a> Figures<'a> {
 
 /// The key to a sheet's colours, at `at` in the reference row's label column.
 fn legend(shapes: &mut Vec<Shape>, at: (f32, f32), edit: bool) {
-    let mut item = |k: usize, color: Rgb, text: &str| {
-        let x = at.0 + 90.0 * k as f32;
+    let mut item = |x: f32, y: f32, color: Rgb, text: &str| {
         shapes.push(Shape::Line {
-            from: (x, at.1 + 4.0),
-            to: (x + 16.0, at.1 + 4.0),
+            from: (x, y + 4.0),
+            to: (x + 16.0, y + 4.0),
             color,
             width: 2.0,
         });
         shapes.push(Shape::Text {
-            at: (x + 20.0, at.1),
+            at: (x + 20.0, y),
             text: text.to_string(),
             color: Rgb(90, 90, 90),
         });
     };
-    item(0, Rgb::BLACK, "left");
-    item(1, right_tint(Rgb::BLACK), "right");
+    item(at.0, at.1, Rgb::BLACK, "left");
+    item(at.0 + 90.0, at.1, right_tint(Rgb::BLACK), "right");
     if edit {
-        let mut item = |color: Rgb, text: &str| {
-            shapes.push(Shape::Line {
-                from: (at.0, at.1 + 16.0),
-                to: (at.0 + 16.0, at.1 + 16.0),
-                color,
-                width: 2.0,
-            });
-            shapes.push(Shape::Text {
-                at: (at.0 + 20.0, at.1 + 12.0),
-                text: text.to_string(),
-                color: Rgb(90, 90, 90),
-            });
-        };
-        item(Rgb::GREY, "before the edit");
+        item(at.0, at.1 + 12.0, Rgb::GREY, "before the edit");
     }
 }
 
