@@ -22,6 +22,8 @@ const SHOWN: &[&str] = &["MOTIONS", "SKELETONS", "GROUPS"];
 
 /// What the completer knows of the database, read once when the shell opens it.
 pub struct Completion {
+    /// The database state (commit) this was read at.
+    txn: u64,
     names: Vec<String>,
     /// For each motion, the index of its skeleton's joint names in `joints`.
     skeleton_of: HashMap<String, usize>,
@@ -225,6 +227,7 @@ pub fn as_name(name: &str) -> String {
 impl Completion {
     /// Reads the motion names and each skeleton's joints.
     pub fn new(db: &MotionDb) -> Completion {
+        let txn = current_txn(db);
         let mut skeleton_of = HashMap::new();
         let mut joints = Vec::new();
         for (k, g) in db
@@ -239,10 +242,16 @@ impl Completion {
             joints.push(g.skeleton.joints().iter().map(|j| j.name.clone()).collect());
         }
         Completion {
+            txn,
             names: db.names().unwrap_or_default(),
             skeleton_of,
             joints,
         }
+    }
+
+    /// False once a commit (of this process or another) may have changed the names.
+    pub fn is_current(&self, db: &MotionDb) -> bool {
+        self.txn == current_txn(db)
     }
 
     /// The joint names of the motion the statement is about (after MATCH or EDIT).
@@ -360,6 +369,11 @@ impl Highlighter for Completion {}
 impl Validator for Completion {}
 impl Helper for Completion {}
 
+/// The newest committed transaction of `db`.
+fn current_txn(db: &MotionDb) -> u64 {
+    db.storage().begin_read().meta().txn_id
+}
+
 fn words(list: &[&str]) -> Vec<String> {
     list.iter().map(|w| w.to_string()).collect()
 }
@@ -435,6 +449,18 @@ mod tests {
             return;
         }
         assert!(failures.is_empty(), "{}", failures.join("\n"));
+    }
+
+    #[test]
+    fn a_commit_makes_the_completer_stale_and_reading_nothing_does_not() {
+        let db = db();
+        let c = Completion::new(&db);
+        db.execute_text("SHOW MOTIONS; MATCH walk[0:30] LIMIT 1")
+            .unwrap();
+        assert!(c.is_current(&db));
+        db.execute_text("RENAME MOTION walk TO stroll").unwrap();
+        assert!(!c.is_current(&db));
+        assert!(Completion::new(&db).candidates("DESCRIBE st", 11).1 == ["stroll"]);
     }
 
     #[test]

@@ -241,8 +241,10 @@ pub fn run(db: &Path, command: Option<&str>) -> Result<(), CliError> {
             continue;
         }
         let r = session.statements(&buffer);
-        // Statements may have imported, renamed or deleted motions.
-        rl.set_helper(Some(Completion::new(&session.db)));
+        // Statements may have imported, renamed or deleted motions: read them again then.
+        if !rl.helper().is_some_and(|c| c.is_current(&session.db)) {
+            rl.set_helper(Some(Completion::new(&session.db)));
+        }
         buffer.clear();
         if script {
             r?;
