@@ -289,6 +289,16 @@ fn output(py: Python<'_>, o: Output) -> PyResult<Py<PyAny>> {
                 d.set_item("fps", m.fps)?;
                 d.set_item("skeleton", m.skeleton)?;
                 d.set_item("tags", m.tags)?;
+                match m.source {
+                    Some(src) => {
+                        let s = PyDict::new(py);
+                        s.set_item("path", src.path)?;
+                        s.set_item("sha256", src.sha256)?;
+                        s.set_item("bytes", src.bytes)?;
+                        d.set_item("source", s)?;
+                    }
+                    None => d.set_item("source", py.None())?,
+                }
                 list.append(d)?;
             }
             list.into_any().unbind()

@@ -3,6 +3,7 @@ the command line's JSON, EDIT/UNDO bit-exact through numpy, errors as exceptions
 read-only opens. Run by `.ci/run` in a fresh virtual environment (see the README)."""
 
 import glob
+import hashlib
 import json
 import os
 import subprocess
@@ -128,6 +129,19 @@ def test_tags_are_listed_and_narrow_a_search(db):
     assert "degrees" in r.score_unit
     others = r.matches
     assert all(m.motion != "07_01" for m in others)
+
+
+def test_motions_are_listed_with_their_source_files(db):
+    rows = {r["name"]: r for r in db.execute("SHOW MOTIONS")[0]}
+    src = rows["07_01"]["source"]
+    path = [p for p in WALKS if os.path.basename(p) == "07_01.bvh"][0]
+    assert os.path.samefile(src["path"], path)
+    assert src["bytes"] == os.path.getsize(path)
+    with open(path, "rb") as f:
+        assert src["sha256"] == hashlib.sha256(f.read()).hexdigest()
+    db.execute('RENAME MOTION "07_01" TO "walk"')
+    rows = {r["name"]: r for r in db.execute("SHOW MOTIONS")[0]}
+    assert "07_01" not in rows and rows["walk"]["source"] == src
 
 
 def test_threads_search_alongside(db):

@@ -248,6 +248,8 @@ impl MotionDb {
             motion_index::delete(&mut w, name)?;
             motion_index::rename(&mut w, &undo_name(last.id, name), name)?;
         }
+        let names: Vec<String> = last.motions.iter().map(|(n, _)| n.clone()).collect();
+        crate::database::sources::restored(&mut w, &names)?;
         w.delete_record(&log_name(last.id))?;
         w.commit()?;
         Ok(Some(last))

@@ -70,6 +70,7 @@ pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String], replace: boo
             e => e,
         })?;
     }
+    crate::database::sources::restored(&mut w, names)?;
     w.commit()?;
     Ok(())
 }

@@ -26,6 +26,7 @@ pub mod motion_index;
 pub(crate) mod record;
 pub mod scratch;
 pub mod skeletons;
+pub mod sources;
 pub mod summary;
 pub mod tags;
 
@@ -590,6 +591,7 @@ impl MotionDb {
             e => e,
         })?;
         tags::rename(&mut w, from, to)?;
+        sources::rename(&mut w, from, to)?;
         w.commit()?;
         Ok(())
     }
@@ -740,7 +742,8 @@ pub(crate) fn write_motions(
     if !entries.is_empty() {
         w.rtree_insert_many(entries)?;
     }
-    Ok(())
+    let visible = motions.iter().filter(|m| !m.name().starts_with('\0'));
+    sources::written(w, visible.map(|m| (m.name(), m.source())))
 }
 
 /// Every superblock's R-tree key of a stored space (see [`crate::matching::index_keys`]).
@@ -1296,7 +1299,7 @@ impl<'a> SpaceView<'a> {
     }
 }
 
-/// Deletes the motions `names` and their tags in `w` (a motion that is not there is
+/// Deletes the motions `names`, their tags and sources in `w` (a motion that is not there is
 /// [`Error::UnknownName`]).
 fn delete_all(w: &mut mocapdb_storage::WriteTxn, names: &[String]) -> Result<()> {
     for n in names {
@@ -1305,7 +1308,8 @@ fn delete_all(w: &mut mocapdb_storage::WriteTxn, names: &[String]) -> Result<()>
             e => e,
         })?;
     }
-    tags::forget(w, names)
+    tags::forget(w, names)?;
+    sources::forget(w, names)
 }
 
 /// Refuses the catalog names mocapdb keeps for itself.

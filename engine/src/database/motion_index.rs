@@ -212,6 +212,7 @@ pub(crate) fn rebuild(db: &crate::database::MotionDb, mut w: WriteTxn) -> Result
     }
     let count = all.len() as u64;
     w.rtree_bulk_load(all)?;
+    crate::database::sources::rebuild(&mut w)?;
     w.commit()?;
     Ok(count)
 }

@@ -118,6 +118,8 @@ pub struct ListedMotion {
     pub skeleton: usize,
     /// Its tags (`TAG`), sorted.
     pub tags: Vec<String>,
+    /// The file it was imported from, if any.
+    pub source: Option<crate::model::motion::Source>,
 }
 
 impl MotionDb {
@@ -319,7 +321,7 @@ impl MotionDb {
         Ok(out)
     }
 
-    /// `SHOW MOTIONS`: each motion with its skeleton group's number.
+    /// `SHOW MOTIONS`: each motion with its skeleton group's number, tags and source file.
     fn show_motions(&self) -> Result<Output> {
         let groups = self.skeleton_groups()?;
         let group_of: std::collections::HashMap<&str, usize> = groups
@@ -327,6 +329,7 @@ impl MotionDb {
             .flat_map(|g| g.motions.iter().map(move |m| (m.as_str(), g.number)))
             .collect();
         let mut tags = self.tags()?;
+        let mut sources = self.sources()?;
         let rows = self
             .motion_overview()?
             .into_iter()
@@ -336,6 +339,7 @@ impl MotionDb {
                     .remove(&name)
                     .map(|t| t.into_iter().collect())
                     .unwrap_or_default(),
+                source: sources.remove(&name),
                 name,
                 frames,
                 fps,

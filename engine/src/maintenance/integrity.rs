@@ -155,6 +155,44 @@ fn check_motions(db: &MotionDb, report: &mut CheckReport) {
         );
     }
     check_history(db, report);
+    check_sources(db, report);
+}
+
+/// The sources record `SHOW MOTIONS` reads must say what the motions' records say.
+fn check_sources(db: &MotionDb, report: &mut CheckReport) {
+    use crate::database::sources;
+    let r = db.storage().begin_read();
+    let found = sources::kept(&r).and_then(|k| Ok((k, sources::from_records(&r)?)));
+    let (kept, want) = match found {
+        Ok((Some(k), w)) => (k, w),
+        Ok((None, _)) => return,
+        Err(e) => return problem(report, "sources", e.to_string()),
+    };
+    for (name, src) in &want {
+        match kept.get(name) {
+            Some(k) if k == src => {}
+            Some(k) => problem(
+                report,
+                name,
+                format!(
+                    "the sources record says it came from '{}', its record says '{}'",
+                    k.path, src.path
+                ),
+            ),
+            None => problem(
+                report,
+                name,
+                "its source is missing from the sources record".into(),
+            ),
+        }
+    }
+    for name in kept.keys().filter(|n| !want.contains_key(*n)) {
+        problem(
+            report,
+            name,
+            "the sources record names it, but no such motion has a source".into(),
+        );
+    }
 }
 
 /// Every R-tree entry by (record blob, superblock, space), with its box's bits.

@@ -9,6 +9,11 @@
 //! "left_leg", "score": 0.01}, ...]`: its score on each body part's columns alone along the same
 //! alignment, best agreeing first (empty for LCSS), and `"joints": [{"joint": "LeftFoot",
 //! "score": 0.02}, ...]`, the same split by joint.
+//!
+//! `SHOW MOTIONS` in JSON: `{"motions":[{"name":"07_01","frames":2751,"fps":120.0,
+//! "skeleton":1,"tags":["walk"],"source":{"path":"/data/07_01.bvh","sha256":"ae0f...",
+//! "bytes":3372544}}, ...]}`, `source` null for a motion that came from no file; in CSV the
+//! columns `name,frames,fps,skeleton,tags,source,sha256`, tags joined by `;`.
 
 use mocapdb::execute::Output;
 use mocapdb::search::Plan;
@@ -159,19 +164,28 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
             "motions": v.iter().map(|m| json!({
                 "name": m.name, "frames": m.frames, "fps": m.fps, "skeleton": m.skeleton,
                 "tags": m.tags,
+                "source": m.source.as_ref().map(|s| json!({
+                    "path": s.path, "sha256": s.sha256, "bytes": s.bytes,
+                })),
             })).collect::<Vec<_>>()
         })
         .to_string(),
         (Output::Motions(v), Format::Csv) => {
-            let mut s = String::from("name,frames,fps,skeleton,tags");
+            let mut s = String::from("name,frames,fps,skeleton,tags,source,sha256");
             for m in v {
+                let (path, hash) = m
+                    .source
+                    .as_ref()
+                    .map_or(("", ""), |s| (s.path.as_str(), s.sha256.as_str()));
                 s.push_str(&format!(
-                    "\n{},{},{},{},{}",
+                    "\n{},{},{},{},{},{},{}",
                     csv_field(&m.name),
                     m.frames,
                     m.fps,
                     m.skeleton,
-                    csv_field(&m.tags.join(";"))
+                    csv_field(&m.tags.join(";")),
+                    csv_field(path),
+                    hash
                 ));
             }
             s
@@ -188,6 +202,9 @@ pub fn render(out: &Output, format: Format, elapsed_ms: f64) -> String {
                 ));
                 if !m.tags.is_empty() {
                     s.push_str(&format!("  tags {}", m.tags.join(", ")));
+                }
+                if let Some(src) = &m.source {
+                    s.push_str(&format!("  from {}", src.path));
                 }
             }
             s
