@@ -22,6 +22,10 @@ pub type BlobId = PageId;
 /// Largest blob accepted (1 GiB).
 pub const MAX_BLOB: u64 = 1 << 30;
 
+/// Blobs of at least this many data pages (128 KiB) are written to the file when they are
+/// written, not held in memory until the commit ([`WriteTxn::spill`]): the curves and feature
+/// columns of a long take are most of an import's memory otherwise.
+const SPILL_PAGES: usize = 32;
 const HEAD_CRCS: usize = (BODY_SIZE - 8) / 4;
 const PAGE_CRCS: usize = BODY_SIZE / 4;
 
@@ -57,13 +61,18 @@ impl WriteTxn {
         let k = crc_pages_for(n);
         let first = self.alloc_run((1 + k + n) as u64);
         let data_start = first + 1 + k as u64;
-        let mut crcs = Vec::with_capacity(n);
-        for (i, chunk) in data.chunks(PAGE_SIZE).enumerate() {
-            let mut p = PageBuf::zeroed();
-            p.bytes_mut()[..chunk.len()].copy_from_slice(chunk);
-            crcs.push(crc32fast::hash(p.bytes()));
-            self.put_raw(data_start + i as u64, p);
-        }
+        let crcs = if n >= SPILL_PAGES {
+            self.spill(data_start, data)?
+        } else {
+            let mut crcs = Vec::with_capacity(n);
+            for (i, chunk) in data.chunks(PAGE_SIZE).enumerate() {
+                let mut p = PageBuf::zeroed();
+                p.bytes_mut()[..chunk.len()].copy_from_slice(chunk);
+                crcs.push(crc32fast::hash(p.bytes()));
+                self.put_raw(data_start + i as u64, p);
+            }
+            crcs
+        };
         let mut head = PageBuf::zeroed();
         let body = &mut head.bytes_mut()[HEADER_SIZE..];
         body[..8].copy_from_slice(&(data.len() as u64).to_le_bytes());
@@ -391,6 +400,10 @@ pub(crate) fn read_blob(src: &impl PageRead, id: BlobId) -> Result<Cow<'_, [u8]>
 /// The bytes of the blob laid out as `l`, every committed data page's CRC verified.
 fn read_laid_out<'a>(src: &'a impl PageRead, l: &Layout) -> Result<Cow<'a, [u8]>> {
     let len = l.len as usize;
+    if let Some(mut v) = src.spilled(l.data_start(), l.data_pages)? {
+        v.truncate(len);
+        return Ok(Cow::Owned(v));
+    }
     let verified = src.verified_bits();
     for i in 0..l.data_pages {
         let pid = l.data_start() + i;

@@ -30,6 +30,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
+/// The largest single write of [`WriteTxn::spill`] (1 MiB, as the commit coalesces).
+const SPILL_WRITE: usize = 256 * PAGE_SIZE;
+
 /// How long [`Database::begin_write`] waits for another process's write transaction by
 /// default (see [`Database::set_lock_timeout`]).
 pub const DEFAULT_LOCK_TIMEOUT: Duration = Duration::from_secs(10);
@@ -485,6 +488,7 @@ impl Database {
             base,
             dirty: HashMap::new(),
             raw: HashSet::new(),
+            spilled: HashSet::new(),
             fresh: HashSet::new(),
             space,
             freed: Vec::new(),
@@ -758,6 +762,12 @@ pub trait PageRead {
     /// `pages` consecutive committed pages from `start` as one slice of the map, if they are
     /// all committed and mapped.
     fn map_range(&self, start: PageId, pages: u64) -> Option<&[u8]>;
+    /// The bytes of the `pages` pages from `start` if this transaction wrote them straight
+    /// to the file ([`WriteTxn`]'s large blobs); `None` for any other pages.
+    fn spilled(&self, start: PageId, pages: u64) -> Result<Option<Vec<u8>>> {
+        let _ = (start, pages);
+        Ok(None)
+    }
     /// The snapshot's verified-page bits, where the reader has them (read transactions).
     fn verified_bits(&self) -> Option<&Verified> {
         None
@@ -881,6 +891,9 @@ pub struct WriteTxn {
     next_page: u64,
     dirty: HashMap<PageId, PageBuf>,
     raw: HashSet<PageId>,
+    /// Raw blob pages already written to the file (at pages no snapshot can see), so a
+    /// large import does not hold its data twice in memory until the commit.
+    spilled: HashSet<PageId>,
     fresh: HashSet<PageId>,
     space: FreeSpace,
     freed: Vec<PageId>,
@@ -911,6 +924,12 @@ impl PageRead for WriteTxn {
         if let Some(p) = self.dirty.get(&id) {
             return Ok((p.bytes(), false));
         }
+        if self.spilled.contains(&id) {
+            return Err(Error::corrupted(
+                id,
+                "read of a page this transaction wrote to the file (read its blob instead)",
+            ));
+        }
         if self.fresh.contains(&id) {
             return Err(Error::corrupted(
                 id,
@@ -932,6 +951,27 @@ impl PageRead for WriteTxn {
         }
         map_slice(self.base.map.as_ref(), &self.base.meta, start, pages)
     }
+
+    fn spilled(&self, start: PageId, pages: u64) -> Result<Option<Vec<u8>>> {
+        if !self.spilled.contains(&start) {
+            return Ok(None);
+        }
+        let end = start
+            .checked_add(pages)
+            .ok_or_else(|| Error::corrupted(start, "page range past the end"))?;
+        if !(start..end).all(|p| self.spilled.contains(&p)) {
+            return Err(Error::corrupted(
+                start,
+                "a blob's pages were partly written to the file",
+            ));
+        }
+        let mut buf = vec![0u8; pages as usize * PAGE_SIZE];
+        self.inner
+            .backend
+            .read_at(start * PAGE_SIZE as u64, &mut buf)
+            .map_err(Error::io("read"))?;
+        Ok(Some(buf))
+    }
 }
 
 impl WriteTxn {
@@ -942,7 +982,7 @@ impl WriteTxn {
 
     /// Pages this transaction has written so far (a cost statistic for benchmarks and EXPLAIN).
     pub fn dirty_pages(&self) -> usize {
-        self.dirty.len()
+        self.dirty.len() + self.spilled.len()
     }
 
     /// Allocates one page (reusable pages first, lowest id first).
@@ -995,6 +1035,7 @@ impl WriteTxn {
     pub(crate) fn free(&mut self, id: PageId) {
         self.dirty.remove(&id);
         self.raw.remove(&id);
+        self.spilled.remove(&id);
         if self.fresh.remove(&id) {
             self.space.free.insert(id);
         } else {
@@ -1007,6 +1048,42 @@ impl WriteTxn {
     pub(crate) fn put(&mut self, id: PageId, page: PageBuf) {
         debug_assert!(self.fresh.contains(&id));
         self.dirty.insert(id, page);
+    }
+
+    /// Writes `data` as the raw blob pages from `start` (allocated by this transaction)
+    /// straight to the file, and returns each page's CRC (zero-padded). Safe before the
+    /// commit: the pages are free in every snapshot a reader may hold, and the commit's sync
+    /// before the meta page makes them durable with the rest. A crash leaves them unreferenced,
+    /// as it leaves a torn commit's pages.
+    pub(crate) fn spill(&mut self, start: PageId, data: &[u8]) -> Result<Vec<u32>> {
+        let full = data.len() / PAGE_SIZE * PAGE_SIZE;
+        let mut crcs: Vec<u32> = data[..full]
+            .chunks(PAGE_SIZE)
+            .map(crc32fast::hash)
+            .collect();
+        let at = start * PAGE_SIZE as u64;
+        let mut last = None;
+        if full < data.len() {
+            let mut p = PageBuf::zeroed();
+            p.bytes_mut()[..data.len() - full].copy_from_slice(&data[full..]);
+            crcs.push(crc32fast::hash(p.bytes()));
+            last = Some(p);
+        }
+        // In pieces, so a fault-injecting backend sees a realistic write size.
+        let pieces = data[..full]
+            .chunks(SPILL_WRITE)
+            .enumerate()
+            .map(|(i, piece)| (at + (i * SPILL_WRITE) as u64, piece))
+            .chain(last.as_ref().map(|p| (at + full as u64, p.bytes())));
+        for (offset, piece) in pieces {
+            if let Err(e) = self.inner.backend.write_at(offset, piece) {
+                // As a failed commit does: the disk is failing, this handle writes no more.
+                self.inner.poisoned.store(true, Ordering::SeqCst);
+                return Err(Error::io("write")(e));
+            }
+        }
+        self.spilled.extend(start..start + crcs.len() as u64);
+        Ok(crcs)
     }
 
     /// Stores raw (headerless) blob data; its CRC lives in the blob header.
@@ -1189,7 +1266,9 @@ impl WriteTxn {
         let map = backend.map(new_len).map_err(Error::io("map"))?;
         let free = std::mem::take(&mut self.new_space);
         let freelist_chain = std::mem::take(&mut self.new_chain);
-        let verified = Verified::inherit(&self.base.verified, self.meta.page_count, ids);
+        let mut written = ids.to_vec();
+        written.extend(self.spilled.iter().copied());
+        let verified = Verified::inherit(&self.base.verified, self.meta.page_count, &written);
         *lock(&self.inner.current) = Arc::new(Snapshot {
             meta: self.meta,
             map,

@@ -71,9 +71,19 @@ fn transaction(db: &Database, rng: &mut SimRng, t: u64) -> Result<(), Error> {
             w.rtree_delete(rect, p)?;
         }
     } else if r < 90 {
-        let len = rng.below(12_000) as usize;
+        // One blob in ten is large enough to be written to the file before the commit.
+        let len = if rng.below(10) == 0 {
+            131_072 + rng.below(40_000)
+        } else {
+            rng.below(12_000)
+        } as usize;
         let data: Vec<u8> = (0..len).map(|i| (i as u64 ^ t) as u8).collect();
         let b = w.write_blob(&data)?;
+        assert_eq!(
+            &*w.blob(b)?,
+            &data[..],
+            "a blob reads back in its transaction"
+        );
         w.put_record(
             &format!("rec{}", rng.below(12)),
             &Record {
