@@ -679,7 +679,8 @@ pub(crate) fn derive(motions: &[Motion], config: &Config, maps: &SkeletonMaps) -
     motions
         .par_iter()
         .map(|m| {
-            let f = Spatial::compute_with(m, &maps.overrides(m.skeleton()));
+            let positions = config.stored_spaces.contains(&FeatureSpace::Positions);
+            let f = Spatial::compute_with(m, &maps.overrides(m.skeleton()), positions);
             let segs = config
                 .stored_spaces
                 .iter()
@@ -1024,16 +1025,16 @@ pub(crate) fn features_of(
         (Some(rot), Some(pos)) => (rot, pos),
         // A space the database was not set to store: derived from the curves, as at import.
         (rot, pos) => {
-            let derived = Spatial::compute(motion);
-            (
-                rot.unwrap_or(derived.rotations),
-                pos.unwrap_or(derived.positions),
-            )
+            let derived = Spatial::compute_with(motion, &[], pos.is_none());
+            let pos = pos
+                .or(derived.positions)
+                .ok_or_else(|| bad(name, "positions were asked for and not derived".into()))?;
+            (rot.unwrap_or(derived.rotations), pos)
         }
     };
     let body_space = match take(FeatureSpace::Body, &mut spaces) {
         Some(b) => b,
-        None => Spatial::compute_with(motion, &overrides_in(r, motion)?).body_space,
+        None => Spatial::compute_with(motion, &overrides_in(r, motion)?, false).body_space,
     };
     let angles = MotionFeatures::compute_angles(motion);
     let body = BodyFrame {
@@ -1067,9 +1068,12 @@ pub(crate) fn space_of(
     if let Some(view) = SpaceView::of(name, r, rec, doc, space) {
         return view.matrix();
     }
-    let derived = Spatial::compute_with(motion, &overrides_in(r, motion)?);
+    let positions = space == FeatureSpace::Positions;
+    let derived = Spatial::compute_with(motion, &overrides_in(r, motion)?, positions);
     Ok(match space {
-        FeatureSpace::Positions => derived.positions,
+        FeatureSpace::Positions => derived
+            .positions
+            .ok_or_else(|| bad(name, "positions were asked for and not derived".into()))?,
         FeatureSpace::Body => derived.body_space,
         _ => derived.rotations,
     })

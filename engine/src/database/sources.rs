@@ -233,7 +233,10 @@ pub(crate) fn rename(w: &mut WriteTxn, from: &str, to: &str) -> Result<()> {
 /// the same (rewriting it would leave its old pages free in a file compaction just packed).
 pub(crate) fn rebuild(w: &mut WriteTxn) -> Result<()> {
     let sources = from_records(w)?;
-    let kept = w.get_record(SOURCES_RECORD)?.map(|r| decode(&r)).transpose()?;
+    let kept = w
+        .get_record(SOURCES_RECORD)?
+        .map(|r| decode(&r))
+        .transpose()?;
     if kept.as_ref() != Some(&sources) {
         put(w, &sources)?;
     }

@@ -61,7 +61,10 @@ pub fn from_body_range(range: FrameRange, frame_time: f64, frames: usize) -> Fra
 /// The canonical joints' world positions at each frame, collected during forward kinematics.
 pub(crate) struct BodyPoints {
     slots: Option<[Slot; 22]>,
-    points: Vec<Vec3>,
+    /// Each frame's 22 points, `f32` to halve the largest buffer of an import: `x` and `z`
+    /// relative to the frame's pelvis (every use takes differences within a frame or
+    /// subtracts the pelvis anyway), so a take far from the origin keeps its precision.
+    points: Vec<[f32; 3]>,
 }
 
 impl BodyPoints {
@@ -84,45 +87,55 @@ impl BodyPoints {
         let Some(slots) = &self.slots else {
             return;
         };
+        let point = |s: &Slot| match *s {
+            Slot::Joint(j) => p.positions[j],
+            Slot::EndSite(j) => p.end_site(skeleton, j).unwrap_or(p.positions[j]),
+            Slot::Between(a, b) => {
+                let (x, y) = (p.positions[a], p.positions[b]);
+                [
+                    (x[0] + y[0]) / 2.0,
+                    (x[1] + y[1]) / 2.0,
+                    (x[2] + y[2]) / 2.0,
+                ]
+            }
+        };
+        let pelvis = point(&slots[joint::PELVIS]);
         for s in slots {
-            let q = match *s {
-                Slot::Joint(j) => p.positions[j],
-                Slot::EndSite(j) => p.end_site(skeleton, j).unwrap_or(p.positions[j]),
-                Slot::Between(a, b) => {
-                    let (x, y) = (p.positions[a], p.positions[b]);
-                    [
-                        (x[0] + y[0]) / 2.0,
-                        (x[1] + y[1]) / 2.0,
-                        (x[2] + y[2]) / 2.0,
-                    ]
-                }
-            };
-            self.points.push(q);
+            let q = point(s);
+            self.points.push([
+                (q[0] - pelvis[0]) as f32,
+                q[1] as f32,
+                (q[2] - pelvis[2]) as f32,
+            ]);
         }
     }
 
     /// The `body` matrix (no columns if the skeleton lacks a canonical joint).
     pub(crate) fn matrix(&self, frames: usize, frame_time: f64) -> FeatureMatrix {
-        self.resampled(frames, frame_time, ["dx", "dy", "dz"], |p| {
-            p.directions(frames)
+        self.resampled(frames, frame_time, ["dx", "dy", "dz"], || {
+            let from = self.direction_sources(frames);
+            move |k| self.bone_directions(frames, &from, k)
         })
     }
 
     /// The measured alternative of [`joint_positions`].
     fn positions_matrix(&self, frames: usize, frame_time: f64) -> FeatureMatrix {
-        self.resampled(frames, frame_time, ["px", "py", "pz"], |p| {
-            p.positions(frames)
+        self.resampled(frames, frame_time, ["px", "py", "pz"], || {
+            let (size, floor) = (self.size(frames), self.floor(frames));
+            move |k| self.bone_positions(frames, size, floor, k)
         })
     }
 
-    /// Three columns per canonical joint but the pelvis, made at the motion's rate by `own`
-    /// (column-major), resampled to [`BODY_FPS`].
-    fn resampled(
+    /// Three columns per bone of [`BONES`], made at the motion's rate by the function
+    /// `prepare` returns (the `k`-th bone's three, column-major; `prepare` runs only if
+    /// every canonical joint has points) and resampled to [`BODY_FPS`] one bone at a time, so
+    /// a long take's columns are never all held at its own rate.
+    fn resampled<B: Fn(usize) -> Vec<f32>>(
         &self,
         frames: usize,
         frame_time: f64,
         suffixes: [&str; 3],
-        own: impl Fn(&BodyPoints) -> Vec<f32>,
+        prepare: impl FnOnce() -> B,
     ) -> FeatureMatrix {
         let out_frames = body_frames(frames, frame_time);
         let Some(slots) = self.slots.filter(|_| self.points.len() == frames * 22) else {
@@ -133,7 +146,6 @@ impl BodyPoints {
                 data: Vec::new(),
             };
         };
-        let values = own(self);
         let columns: Vec<FeatureColumn> = BONES
             .iter()
             .copied()
@@ -145,14 +157,13 @@ impl BodyPoints {
                 velocity: false,
             })
             .collect();
+        let bone = prepare();
         let mut data = Vec::with_capacity(columns.len() * out_frames);
-        for c in 0..columns.len() {
-            resample(
-                &values[c * frames..(c + 1) * frames],
-                frame_time,
-                out_frames,
-                &mut data,
-            );
+        for k in 0..BONES.len() {
+            let values = bone(k);
+            for column in values.chunks(frames.max(1)) {
+                resample(column, frame_time, out_frames, &mut data);
+            }
         }
         if suffixes[0] == "dx" {
             renormalise(&mut data, out_frames);
@@ -166,7 +177,7 @@ impl BodyPoints {
     }
 
     fn pt(&self, f: usize, c: usize) -> Vec3 {
-        self.points[f * 22 + c]
+        self.points[f * 22 + c].map(f64::from)
     }
 
     /// Each frame's heading: cosine and sine of the turn that puts the hips along +X.
@@ -203,12 +214,11 @@ impl BodyPoints {
         }
     }
 
-    /// Bone directions at the motion's rate, column-major (see the module docs).
-    fn directions(&self, frames: usize) -> Vec<f32> {
+    /// The ancestor each canonical joint's direction is measured from: its canonical
+    /// parent, or further up while the bone has (almost) no length on this rig.
+    fn direction_sources(&self, frames: usize) -> Vec<Option<usize>> {
         let size = self.size(frames);
-        // The ancestor each joint's direction is measured from: its canonical parent, or
-        // further up while the bone has (almost) no length on this rig.
-        let from: Vec<Option<usize>> = (0..22)
+        (0..22)
             .map(|j| {
                 let mut p = PARENT[j];
                 while p != j {
@@ -227,33 +237,34 @@ impl BodyPoints {
                 }
                 None
             })
-            .collect();
-        let mut out = vec![0.0f32; BONES.len() * 3 * frames];
+            .collect()
+    }
+
+    /// The `k`-th bone's direction at the motion's rate, three columns (see the module
+    /// docs); zero where the bone has no source joint or no length.
+    fn bone_directions(&self, frames: usize, from: &[Option<usize>], k: usize) -> Vec<f32> {
+        let j = BONES[k];
+        let mut out = vec![0.0f32; 3 * frames];
+        let Some(p) = from[j] else {
+            return out;
+        };
         for f in 0..frames {
             let (c, s) = self.heading(f);
-            for (k, &j) in BONES.iter().enumerate() {
-                let Some(p) = from[j] else {
-                    continue;
-                };
-                let (a, b) = (self.pt(f, p), self.pt(f, j));
-                let v = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                let v = [c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2]];
-                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                if len > 0.0 {
-                    for (i, x) in v.iter().enumerate() {
-                        out[(k * 3 + i) * frames + f] = (x / len) as f32;
-                    }
+            let (a, b) = (self.pt(f, p), self.pt(f, j));
+            let v = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let v = [c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2]];
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if len > 0.0 {
+                for (i, x) in v.iter().enumerate() {
+                    out[i * frames + f] = (x / len) as f32;
                 }
             }
         }
         out
     }
 
-    /// Joint positions at the motion's rate, column-major: the pelvis's horizontal position
-    /// subtracted, heading-aligned, heights from the floor (the median over frames of the
-    /// lowest canonical joint), all divided by the body's size.
-    fn positions(&self, frames: usize) -> Vec<f32> {
-        let size = self.size(frames);
+    /// The floor: the median over frames of the lowest canonical joint's height.
+    fn floor(&self, frames: usize) -> f64 {
         let floor = median(
             (0..frames)
                 .map(|f| {
@@ -263,18 +274,23 @@ impl BodyPoints {
                 })
                 .collect(),
         );
-        let floor = if floor.is_finite() { floor } else { 0.0 };
-        let mut out = vec![0.0f32; BONES.len() * 3 * frames];
+        if floor.is_finite() { floor } else { 0.0 }
+    }
+
+    /// The `k`-th bone's end joint's position at the motion's rate, three columns: the
+    /// pelvis's horizontal position subtracted, heading-aligned, heights from the `floor`,
+    /// all divided by the body's `size`.
+    fn bone_positions(&self, frames: usize, size: f64, floor: f64, k: usize) -> Vec<f32> {
+        let j = BONES[k];
+        let mut out = vec![0.0f32; 3 * frames];
         for f in 0..frames {
             let centre = self.pt(f, joint::PELVIS);
             let (c, s) = self.heading(f);
-            for (k, &j) in BONES.iter().enumerate() {
-                let q = self.pt(f, j);
-                let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
-                let v = [c * dx + s * dz, q[1] - floor, -s * dx + c * dz];
-                for (i, x) in v.iter().enumerate() {
-                    out[(k * 3 + i) * frames + f] = (x / size) as f32;
-                }
+            let q = self.pt(f, j);
+            let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
+            let v = [c * dx + s * dz, q[1] - floor, -s * dx + c * dz];
+            for (i, x) in v.iter().enumerate() {
+                out[i * frames + f] = (x / size) as f32;
             }
         }
         out

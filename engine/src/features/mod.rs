@@ -288,12 +288,18 @@ impl MotionFeatures {
             positions,
             body_space,
             body,
-        } = Spatial::compute_with(motion, overrides);
+        } = Spatial::compute_with(motion, overrides, true);
         MotionFeatures {
             body,
             angles: MotionFeatures::compute_angles(motion),
             rotations,
-            positions,
+            // Always made when asked for; an empty matrix only if that ever changed.
+            positions: positions.unwrap_or_else(|| FeatureMatrix {
+                space: FeatureSpace::Positions,
+                columns: Vec::new(),
+                frames: 0,
+                data: Vec::new(),
+            }),
             body_space,
         }
     }
@@ -301,135 +307,138 @@ impl MotionFeatures {
 
 /// The feature spaces a database stores with each motion, and the body frame they were
 /// measured in. `angles` is left out: it is the motion's own channels, so an import that
-/// derived it would copy every curve only to drop the copy.
+/// derived it would copy every curve only to drop the copy. `positions` is made only when
+/// asked for: most databases do not store it, and its frame-major world positions (`f64`)
+/// were the largest buffer of an import (docs/design.md 4).
 pub(crate) struct Spatial {
     pub(crate) rotations: FeatureMatrix,
-    pub(crate) positions: FeatureMatrix,
+    pub(crate) positions: Option<FeatureMatrix>,
     pub(crate) body_space: FeatureMatrix,
     pub(crate) body: BodyFrame,
 }
 
-impl Spatial {
-    /// Derives `rotations`, `positions`, `body` and the body frame of a motion.
-    pub(crate) fn compute(motion: &Motion) -> Spatial {
-        Spatial::compute_with(motion, &[])
-    }
+/// Frames transposed to frame-major at a time: a take is never copied whole.
+const SWEEP_FRAMES: usize = 1024;
 
-    /// [`Spatial::compute`] with the canonical body's overrides (`MAP JOINT`).
-    pub(crate) fn compute_with(motion: &Motion, overrides: &[(JointId, usize)]) -> Spatial {
+/// What one pass over a take's poses collects, frame by frame.
+struct Sweep {
+    rot_joints: Vec<JointId>,
+    across: Option<(JointId, JointId)>,
+    pelvis: JointId,
+    frames: usize,
+    rot: Vec<f32>,
+    /// Every joint's world position, frame-major; empty unless `positions` was asked for.
+    world: Option<Vec<Vec3>>,
+    extent: Vec<(f64, f64)>,
+    heading: Vec<(f64, f64)>,
+    canonical: body_space::BodyPoints,
+}
+
+impl Sweep {
+    fn frame(&mut self, skeleton: &Skeleton, f: usize, p: &Pose) {
+        self.canonical.push(skeleton, p);
+        for (k, &j) in self.rot_joints.iter().enumerate() {
+            let m = &p.local[j];
+            let vals = [m[0][0], m[1][0], m[2][0], m[0][1], m[1][1], m[2][1]];
+            for (i, v) in vals.iter().enumerate() {
+                self.rot[(k * 6 + i) * self.frames + f] = *v as f32;
+            }
+        }
+        let ys = p.positions.iter().map(|q| q[1]).chain(
+            (0..skeleton.joint_count()).filter_map(|j| p.end_site(skeleton, j).map(|q| q[1])),
+        );
+        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(y), hi.max(y))
+        });
+        self.extent.push((lo, hi));
+        let axis = match self.across {
+            Some((l, r)) => {
+                let (a, b) = (p.positions[l], p.positions[r]);
+                [a[0] - b[0], 0.0, a[2] - b[2]]
+            }
+            None => apply(&p.world[self.pelvis], &[1.0, 0.0, 0.0]),
+        };
+        let norm = (axis[0] * axis[0] + axis[2] * axis[2]).sqrt();
+        self.heading.push(if norm > 1e-12 {
+            (axis[0] / norm, axis[2] / norm)
+        } else {
+            (1.0, 0.0)
+        });
+        if let Some(world) = &mut self.world {
+            world.extend_from_slice(&p.positions);
+        }
+    }
+}
+
+impl Spatial {
+    /// Derives `rotations`, `body`, the body frame and (if `positions`) `positions` of a
+    /// motion, with the canonical body's overrides (`MAP JOINT`).
+    pub(crate) fn compute_with(
+        motion: &Motion,
+        overrides: &[(JointId, usize)],
+        positions: bool,
+    ) -> Spatial {
         let skeleton = motion.skeleton();
         let parts = BodyParts::resolve(skeleton);
         let frames = motion.frame_count();
-        let pelvis = skeleton.pelvis();
         let root_chain = skeleton.root_chain();
         let rot_joints: Vec<JointId> = (0..skeleton.joint_count())
             .filter(|j| !root_chain.contains(j) && !skeleton.joint(*j).rotation_order().is_empty())
             .collect();
-        let pos_joints: Vec<JointId> = (0..skeleton.joint_count())
-            .filter(|&j| skeleton.is_descendant(j, pelvis))
-            .collect();
-        let across = across_joints(skeleton, &parts);
-
-        let mut rot = vec![0.0f32; rot_joints.len() * 6 * frames];
-        let mut world: Vec<Vec3> = Vec::with_capacity(frames * skeleton.joint_count());
-        let mut extent: Vec<(f64, f64)> = Vec::with_capacity(frames);
-        let mut heading: Vec<(f64, f64)> = Vec::with_capacity(frames);
-        let rows = FrameMajor::of(motion);
+        let mut sweep = Sweep {
+            rot: vec![0.0f32; rot_joints.len() * 6 * frames],
+            rot_joints,
+            across: across_joints(skeleton, &parts),
+            pelvis: skeleton.pelvis(),
+            frames,
+            world: positions.then(|| Vec::with_capacity(frames * skeleton.joint_count())),
+            extent: Vec::with_capacity(frames),
+            heading: Vec::with_capacity(frames),
+            canonical: body_space::BodyPoints::new(skeleton, frames, overrides),
+        };
         let mut p = Pose::default();
-        let mut canonical = body_space::BodyPoints::new(skeleton, frames, overrides);
-        for f in 0..frames {
-            pose_of_frame(skeleton, rows.frame(f), &mut p);
-            canonical.push(skeleton, &p);
-            for (k, &j) in rot_joints.iter().enumerate() {
-                let m = &p.local[j];
-                let vals = [m[0][0], m[1][0], m[2][0], m[0][1], m[1][1], m[2][1]];
-                for (i, v) in vals.iter().enumerate() {
-                    rot[(k * 6 + i) * frames + f] = *v as f32;
-                }
+        for start in (0..frames).step_by(SWEEP_FRAMES) {
+            let end = (start + SWEEP_FRAMES).min(frames);
+            let rows = FrameMajor::of_range(motion, start..end);
+            for f in start..end {
+                pose_of_frame(skeleton, rows.frame(f - start), &mut p);
+                sweep.frame(skeleton, f, &p);
             }
-            let ys = p.positions.iter().map(|q| q[1]).chain(
-                (0..skeleton.joint_count()).filter_map(|j| p.end_site(skeleton, j).map(|q| q[1])),
-            );
-            let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
-                (lo.min(y), hi.max(y))
-            });
-            extent.push((lo, hi));
-            let axis = match across {
-                Some((l, r)) => {
-                    let (a, b) = (p.positions[l], p.positions[r]);
-                    [a[0] - b[0], 0.0, a[2] - b[2]]
-                }
-                None => apply(&p.world[pelvis], &[1.0, 0.0, 0.0]),
-            };
-            let norm = (axis[0] * axis[0] + axis[2] * axis[2]).sqrt();
-            heading.push(if norm > 1e-12 {
-                (axis[0] / norm, axis[2] / norm)
-            } else {
-                (1.0, 0.0)
-            });
-            world.extend_from_slice(&p.positions);
         }
-        let floor = median(extent.iter().map(|e| e.0).collect());
-        let height = median(extent.iter().map(|e| e.1 - e.0).collect());
+        let floor = median(sweep.extent.iter().map(|e| e.0).collect());
+        let height = median(sweep.extent.iter().map(|e| e.1 - e.0).collect());
         let height = if height.is_finite() && height > 1e-9 {
             height
         } else {
             1.0
         };
         let floor = if floor.is_finite() { floor } else { 0.0 };
-
-        let nj = skeleton.joint_count();
-        let mut pos = vec![0.0f32; pos_joints.len() * 3 * frames];
-        for f in 0..frames {
-            let centre = world[f * nj + pelvis];
-            let (c, s) = heading[f];
-            for (k, &j) in pos_joints.iter().enumerate() {
-                let q = world[f * nj + j];
-                let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
-                let x = c * dx + s * dz;
-                let z = -s * dx + c * dz;
-                let y = q[1] - floor;
-                for (i, v) in [x, y, z].iter().enumerate() {
-                    pos[(k * 3 + i) * frames + f] = (v / height) as f32;
-                }
-            }
-        }
-        let col = |j: JointId, suffix: &str, rotation: bool| FeatureColumn {
-            name: format!("{}.{}", skeleton.joint(j).name, suffix),
-            joint: j,
-            rotation,
-            velocity: false,
+        let body = BodyFrame {
+            pelvis: sweep.pelvis,
+            across: sweep.across,
+            floor,
+            height,
         };
+        let positions = sweep
+            .world
+            .as_deref()
+            .map(|world| positions_matrix(skeleton, &body, &sweep.heading, world, frames));
         let rotations = FeatureMatrix {
             space: FeatureSpace::Rotations,
-            columns: rot_joints
+            columns: sweep
+                .rot_joints
                 .iter()
                 .flat_map(|&j| (1..=6).map(move |i| (j, i)))
-                .map(|(j, i)| col(j, &format!("r{i}"), true))
+                .map(|(j, i)| feature_column(skeleton, j, &format!("r{i}")))
                 .collect(),
             frames,
-            data: rot,
-        };
-        let positions = FeatureMatrix {
-            space: FeatureSpace::Positions,
-            columns: pos_joints
-                .iter()
-                .flat_map(|&j| ["px", "py", "pz"].into_iter().map(move |s| (j, s)))
-                .map(|(j, s)| col(j, s, true))
-                .collect(),
-            frames,
-            data: pos,
+            data: std::mem::take(&mut sweep.rot),
         };
         Spatial {
-            body: BodyFrame {
-                pelvis,
-                across,
-                floor,
-                height,
-            },
+            body,
             rotations,
             positions,
-            body_space: canonical.matrix(frames, motion.frame_time()),
+            body_space: sweep.canonical.matrix(frames, motion.frame_time()),
         }
     }
 
@@ -439,9 +448,113 @@ impl Spatial {
         match space {
             FeatureSpace::Angles => None,
             FeatureSpace::Rotations => Some(&self.rotations),
-            FeatureSpace::Positions => Some(&self.positions),
+            FeatureSpace::Positions => self.positions.as_ref(),
             FeatureSpace::Body => Some(&self.body_space).filter(|m| !m.columns.is_empty()),
         }
+    }
+}
+
+/// What `mocapdb inspect` prints of a motion's feature spaces: the body frame and each
+/// space's column count, derived without holding `angles` or `positions` (a long take's
+/// spaces are several times its curves).
+///
+/// ```
+/// use mocapdb::{FeatureSpace, features::FeatureOverview, synthetic};
+/// let take = synthetic::generate(&synthetic::Config { seconds: 2.0, ..Default::default() });
+/// let o = FeatureOverview::of(&take.motion);
+/// assert_eq!(o.columns(FeatureSpace::Angles), take.motion.skeleton().channel_count());
+/// assert!(o.body.height > 0.0);
+/// ```
+#[derive(Debug, Clone)]
+pub struct FeatureOverview {
+    /// The body frame `positions` is measured in.
+    pub body: BodyFrame,
+    /// Rows of the `body` space (at 30 fps).
+    pub body_frames: usize,
+    columns: [usize; 4],
+}
+
+impl FeatureOverview {
+    /// Derives the overview of `motion`.
+    pub fn of(motion: &Motion) -> FeatureOverview {
+        let s = Spatial::compute_with(motion, &[], false);
+        let skeleton = motion.skeleton();
+        FeatureOverview {
+            columns: [
+                skeleton.channel_count(),
+                s.rotations.columns.len(),
+                position_joints(skeleton, s.body.pelvis).len() * 3,
+                s.body_space.columns.len(),
+            ],
+            body: s.body,
+            body_frames: s.body_space.frames,
+        }
+    }
+
+    /// The number of columns of `space` (velocity columns, made on demand, not counted).
+    pub fn columns(&self, space: FeatureSpace) -> usize {
+        match space {
+            FeatureSpace::Angles => self.columns[0],
+            FeatureSpace::Rotations => self.columns[1],
+            FeatureSpace::Positions => self.columns[2],
+            FeatureSpace::Body => self.columns[3],
+        }
+    }
+}
+
+/// The joints `positions` has columns for: every joint below the pelvis.
+fn position_joints(skeleton: &Skeleton, pelvis: JointId) -> Vec<JointId> {
+    (0..skeleton.joint_count())
+        .filter(|&j| skeleton.is_descendant(j, pelvis))
+        .collect()
+}
+
+/// A column of a derived space: joint `j`'s value `suffix`.
+fn feature_column(skeleton: &Skeleton, j: JointId, suffix: &str) -> FeatureColumn {
+    FeatureColumn {
+        name: format!("{}.{suffix}", skeleton.joint(j).name),
+        joint: j,
+        rotation: true,
+        velocity: false,
+    }
+}
+
+/// The `positions` space from every frame's world positions (frame-major): each joint below
+/// the pelvis, relative to the pelvis on the floor, turned to the frame's heading, in body
+/// heights.
+fn positions_matrix(
+    skeleton: &Skeleton,
+    body: &BodyFrame,
+    heading: &[(f64, f64)],
+    world: &[Vec3],
+    frames: usize,
+) -> FeatureMatrix {
+    let pos_joints = position_joints(skeleton, body.pelvis);
+    let nj = skeleton.joint_count();
+    let mut pos = vec![0.0f32; pos_joints.len() * 3 * frames];
+    for f in 0..frames {
+        let centre = world[f * nj + body.pelvis];
+        let (c, s) = heading[f];
+        for (k, &j) in pos_joints.iter().enumerate() {
+            let q = world[f * nj + j];
+            let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
+            let x = c * dx + s * dz;
+            let z = -s * dx + c * dz;
+            let y = q[1] - body.floor;
+            for (i, v) in [x, y, z].iter().enumerate() {
+                pos[(k * 3 + i) * frames + f] = (v / body.height) as f32;
+            }
+        }
+    }
+    FeatureMatrix {
+        space: FeatureSpace::Positions,
+        columns: pos_joints
+            .iter()
+            .flat_map(|&j| ["px", "py", "pz"].into_iter().map(move |s| (j, s)))
+            .map(|(j, s)| feature_column(skeleton, j, s))
+            .collect(),
+        frames,
+        data: pos,
     }
 }
 

@@ -108,6 +108,18 @@ impl FrameMajor {
         }
     }
 
+    /// [`FrameMajor::of`] of the frames `range` only: `frame(0)` is frame `range.start`.
+    pub fn of_range(motion: &Motion, range: std::ops::Range<usize>) -> FrameMajor {
+        let channels = motion.skeleton().channel_count();
+        let columns: Vec<(&[f32], f32)> = (0..channels)
+            .map(|c| (&motion.curve(c)[range.clone()], 1.0))
+            .collect();
+        FrameMajor {
+            values: interleave(range.len(), &columns),
+            channels,
+        }
+    }
+
     /// Every channel's value at one frame.
     pub fn frame(&self, f: usize) -> &[f32] {
         &self.values[f * self.channels..(f + 1) * self.channels]

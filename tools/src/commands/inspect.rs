@@ -2,9 +2,9 @@
 
 use super::{CliError, load_options};
 use crate::cli::ReadArgs;
-use mocapdb::features::static_joints;
+use mocapdb::features::{FeatureOverview, static_joints};
 use mocapdb::formats;
-use mocapdb::{BodyParts, MotionFeatures, Skeleton};
+use mocapdb::{BodyParts, FeatureSpace, Skeleton};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -97,7 +97,7 @@ fn inspect_motion(
         m.frame_time(),
         m.duration()
     );
-    let features = MotionFeatures::compute(m);
+    let features = FeatureOverview::of(m);
     let stat = static_joints(m);
     print_skeleton(s, Some(&stat), tree);
     let body = &features.body;
@@ -115,16 +115,16 @@ fn inspect_motion(
     }
     println!(
         "  features     angles {} columns, rotations {}, positions {} (+ .vel velocity columns on demand)",
-        features.angles.columns().len(),
-        features.rotations.columns().len(),
-        features.positions.columns().len()
+        features.columns(FeatureSpace::Angles),
+        features.columns(FeatureSpace::Rotations),
+        features.columns(FeatureSpace::Positions)
     );
     let map = mocapdb::features::canonical::CanonicalMap::resolve(s);
     match map.missing().as_slice() {
         [] => println!(
             "  body         {} columns at 30 fps ({} rows): all 22 canonical joints (SHOW SKELETONS in a database lists the mapping)",
-            features.body_space.columns().len(),
-            features.body_space.frame_count()
+            features.columns(FeatureSpace::Body),
+            features.body_frames
         ),
         missing => println!(
             "  body         none: the skeleton lacks the canonical joints {} (ON body skips it)",
