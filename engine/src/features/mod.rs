@@ -297,7 +297,7 @@ impl MotionFeatures {
             positions: positions.unwrap_or_else(|| FeatureMatrix {
                 space: FeatureSpace::Positions,
                 columns: Vec::new(),
-                frames: 0,
+                frames: motion.frame_count(),
                 data: Vec::new(),
             }),
             body_space,
