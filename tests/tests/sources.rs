@@ -100,6 +100,12 @@ fn show_motions_lists_sources_kept_in_step_by_every_write() {
     assert_eq!(listing(&db)["a"].as_ref(), Some(&sa));
     assert_clean(&db, "after the undo");
 
+    // Re-deriving a skeleton's motions under a corrected mapping keeps it.
+    db.execute_text("MAP JOINT \"LeftArm\" TO left_shoulder FOR SKELETON OF \"a\"")
+        .unwrap();
+    assert_eq!(listing(&db)["a"].as_ref(), Some(&sa));
+    assert_clean(&db, "after a MAP JOINT");
+
     // A rename carries it; a replacing import changes it; a delete forgets it.
     db.execute_text("RENAME MOTION a TO z").unwrap();
     let l = listing(&db);
