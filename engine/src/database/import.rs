@@ -53,15 +53,19 @@ pub fn dead_stages(db: &MotionDb) -> Result<usize> {
         .count())
 }
 
+/// A motion staged by an import: its name, and the file it came from (for
+/// [`crate::database::sources`], so the publish need not read its record again).
+pub(crate) type Staged = (String, Option<crate::model::motion::Source>);
+
 /// Renames every staged motion of `stage` into place in one transaction (their keys enter
 /// the R-tree), or none if a name is taken meanwhile; with `replace`, a motion of the same
 /// name is deleted in that transaction first.
-pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String], replace: bool) -> Result<()> {
+pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[Staged], replace: bool) -> Result<()> {
     if names.is_empty() {
         return Ok(());
     }
     let mut w = db.begin_write()?;
-    for n in names {
+    for (n, _) in names {
         if replace && w.get_record(n)?.is_some() {
             motion_index::delete(&mut w, n)?;
         }
@@ -70,7 +74,8 @@ pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[String], replace: boo
             e => e,
         })?;
     }
-    crate::database::sources::restored(&mut w, names)?;
+    let sources = names.iter().map(|(n, s)| (n.as_str(), s.as_ref()));
+    crate::database::sources::written(&mut w, sources)?;
     w.commit()?;
     Ok(())
 }

@@ -380,14 +380,14 @@ impl MotionDb {
     }
 
     /// Writes the batches under `stage`-prefixed names, one transaction each; `names` gets
-    /// each motion's own name.
+    /// each motion's own name and source.
     fn stage_batches(
         &self,
         stage: &str,
         batches: impl IntoIterator<Item = Result<Vec<Motion>>>,
         options: ImportOptions,
         mut progress: impl FnMut(usize) + Send,
-        names: &mut Vec<String>,
+        names: &mut Vec<import::Staged>,
     ) -> Result<usize> {
         let config = self.config()?;
         let maps = self.skeleton_maps()?;
@@ -419,7 +419,7 @@ impl MotionDb {
                         if taken || !seen.insert(m.name().to_string()) {
                             return Err(Error::MotionExists(m.name().to_string()));
                         }
-                        names.push(m.name().to_string());
+                        names.push((m.name().to_string(), m.source().cloned()));
                         m.set_name(format!("{stage}{}", m.name()));
                     }
                     let derived = derive(&batch, config, maps);
