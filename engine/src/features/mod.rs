@@ -628,12 +628,18 @@ pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
-    v.sort_by(f64::total_cmp);
+    // A selection, not a sort: an import takes a few dozen medians over every frame of a take.
     let n = v.len();
+    let (lower, &mut upper, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     if n % 2 == 1 {
-        v[n / 2]
+        upper
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let below = lower
+            .iter()
+            .copied()
+            .max_by(f64::total_cmp)
+            .unwrap_or(upper);
+        0.5 * (below + upper)
     }
 }
 
@@ -722,5 +728,20 @@ mod tests {
     fn median_even_odd() {
         assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(median(vec![f64::NAN, 5.0, 1.0, f64::INFINITY]), 3.0);
+        assert!(median(vec![f64::NAN]).is_nan());
+        // The selection agrees with sorting on many lengths.
+        for n in 1..60u32 {
+            let v: Vec<f64> = (0..n).map(|i| f64::from((i * 37) % 23) - 7.5).collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let k = sorted.len();
+            let want = if k % 2 == 1 {
+                sorted[k / 2]
+            } else {
+                0.5 * (sorted[k / 2 - 1] + sorted[k / 2])
+            };
+            assert_eq!(median(v).to_bits(), want.to_bits(), "n = {n}");
+        }
     }
 }
