@@ -134,12 +134,11 @@ impl crate::database::MotionDb {
     }
 }
 
-/// The kept sources to update in `w`, built from the records first if there are none yet.
-fn for_update(w: &WriteTxn) -> Result<Sources> {
-    match w.get_record(SOURCES_RECORD)? {
-        Some(rec) => decode(&rec),
-        None => from_records(w),
-    }
+/// The sources kept in `w`'s state, if it has the record.
+fn kept_in(w: &WriteTxn) -> Result<Option<Sources>> {
+    w.get_record(SOURCES_RECORD)?
+        .map(|rec| decode(&rec))
+        .transpose()
 }
 
 fn put(w: &mut WriteTxn, sources: &Sources) -> Result<()> {
@@ -166,13 +165,16 @@ fn put(w: &mut WriteTxn, sources: &Sources) -> Result<()> {
     Ok(())
 }
 
-/// Applies `change` to the kept sources in `w`, writing the record only if it changed.
-fn update(w: &mut WriteTxn, change: impl FnOnce(&mut Sources) -> Result<()>) -> Result<()> {
-    let existed = w.get_record(SOURCES_RECORD)?.is_some();
-    let mut sources = for_update(w)?;
-    let before = sources.clone();
-    change(&mut sources)?;
-    if !existed || sources != before {
+/// Applies `change` to the kept sources in `w` (built from the records first if there are
+/// none yet), writing the record only if it changed or was not there.
+fn update(w: &mut WriteTxn, change: impl FnOnce(&mut Sources)) -> Result<()> {
+    let kept = kept_in(w)?;
+    let mut sources = match &kept {
+        Some(k) => k.clone(),
+        None => from_records(w)?,
+    };
+    change(&mut sources);
+    if kept.as_ref() != Some(&sources) {
         put(w, &sources)?;
     }
     Ok(())
@@ -195,7 +197,6 @@ pub(crate) fn written<'a>(
                 None => s.remove(name),
             };
         }
-        Ok(())
     })
 }
 
@@ -215,7 +216,6 @@ pub(crate) fn forget(w: &mut WriteTxn, names: &[String]) -> Result<()> {
         for n in names {
             s.remove(n);
         }
-        Ok(())
     })
 }
 
@@ -225,7 +225,6 @@ pub(crate) fn rename(w: &mut WriteTxn, from: &str, to: &str) -> Result<()> {
         if let Some(src) = s.remove(from) {
             s.insert(to.to_string(), src);
         }
-        Ok(())
     })
 }
 
@@ -233,11 +232,7 @@ pub(crate) fn rename(w: &mut WriteTxn, from: &str, to: &str) -> Result<()> {
 /// the same (rewriting it would leave its old pages free in a file compaction just packed).
 pub(crate) fn rebuild(w: &mut WriteTxn) -> Result<()> {
     let sources = from_records(w)?;
-    let kept = w
-        .get_record(SOURCES_RECORD)?
-        .map(|r| decode(&r))
-        .transpose()?;
-    if kept.as_ref() != Some(&sources) {
+    if kept_in(w)?.as_ref() != Some(&sources) {
         put(w, &sources)?;
     }
     Ok(())
