@@ -220,7 +220,13 @@ fn soak() {
         let action = match kind {
             "import" => {
                 next_name += 1;
-                let seconds = 3.0 + rng.below(5) as f64;
+                // One import in twenty is a long take, whose blobs go to the file before the
+                // commit (storage's large-blob path meets the power cuts too).
+                let seconds = if rng.below(20) == 0 {
+                    45.0
+                } else {
+                    3.0 + rng.below(5) as f64
+                };
                 Some(Action::Import(
                     synthetic::generate(&synthetic::Config {
                         seconds,
