@@ -676,10 +676,10 @@ pub(crate) type Derived = (Spatial, Vec<(FeatureSpace, Segments)>);
 /// `body` with each skeleton's `maps`.
 pub(crate) fn derive(motions: &[Motion], config: &Config, maps: &SkeletonMaps) -> Vec<Derived> {
     use rayon::prelude::*;
+    let positions = config.stored_spaces.contains(&FeatureSpace::Positions);
     motions
         .par_iter()
         .map(|m| {
-            let positions = config.stored_spaces.contains(&FeatureSpace::Positions);
             let f = Spatial::compute_with(m, &maps.overrides(m.skeleton()), positions);
             let segs = config
                 .stored_spaces
@@ -736,14 +736,14 @@ pub(crate) fn write_motions(
         )?;
         // An internal record's keys stay out of the tree (a staged import's, until it is
         // renamed into place).
-        if !motion.name().starts_with('\0') {
+        if motion_index::visible(motion.name()) {
             entries.extend(motion_entries);
         }
     }
     if !entries.is_empty() {
         w.rtree_insert_many(entries)?;
     }
-    let visible = motions.iter().filter(|m| !m.name().starts_with('\0'));
+    let visible = motions.iter().filter(|m| motion_index::visible(m.name()));
     sources::written(w, visible.map(|m| (m.name(), m.source())))
 }
 
@@ -914,11 +914,7 @@ pub(crate) fn motion_of(
     doc: &StoredMotion,
 ) -> Result<Motion> {
     let mut m = stored_curves(name, r, rec, doc)?;
-    m.set_source(doc.source.as_ref().map(|s| crate::model::motion::Source {
-        path: s.path.clone(),
-        sha256: s.sha256.clone(),
-        bytes: s.bytes,
-    }));
+    m.set_source(doc.source.as_ref().map(StoredSource::to_source));
     Ok(m)
 }
 

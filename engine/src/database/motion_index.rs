@@ -139,7 +139,7 @@ fn apply(w: &mut WriteTxn, name: &str, insert: bool) -> Result<()> {
 }
 
 /// True if `name` is a motion's (its keys belong in the tree), not an internal record's.
-fn visible(name: &str) -> bool {
+pub(crate) fn visible(name: &str) -> bool {
     !name.starts_with('\0')
 }
 

@@ -81,6 +81,17 @@ pub(crate) struct StoredSource {
     pub(crate) bytes: u64,
 }
 
+impl StoredSource {
+    /// The source as the motion model has it.
+    pub(crate) fn to_source(&self) -> crate::model::motion::Source {
+        crate::model::motion::Source {
+            path: self.path.clone(),
+            sha256: self.sha256.clone(),
+            bytes: self.bytes,
+        }
+    }
+}
+
 /// A motion record's document.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct StoredMotion {

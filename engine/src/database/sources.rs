@@ -13,11 +13,12 @@
 //! first, and `mocapdb compact` builds it too, so once the record exists it lists every
 //! sourced motion. It is written even when empty, because "no record" means "not built yet".
 
+use crate::database::motion_index::visible;
+use crate::database::record::StoredSource;
 use crate::database::{bad, document};
 use crate::error::{Error, Result};
 use crate::model::motion::Source;
 use mocapdb_storage::{ReadTxn, Record, WriteTxn};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The internal record holding every visible motion's source.
@@ -26,27 +27,9 @@ pub const SOURCES_RECORD: &str = "\0sources";
 /// Each sourced motion's source, by name.
 pub type Sources = BTreeMap<String, Source>;
 
-#[derive(Serialize, Deserialize)]
-struct Entry {
-    path: String,
-    sha256: String,
-    bytes: u64,
-}
-
 fn decode(rec: &Record) -> Result<Sources> {
-    let raw: BTreeMap<String, Entry> = serde_json::from_slice(&rec.data)
-        .map_err(|e| bad(SOURCES_RECORD, format!("the sources do not decode: {e}")))?;
-    Ok(raw
-        .into_iter()
-        .map(|(name, e)| {
-            let src = Source {
-                path: e.path,
-                sha256: e.sha256,
-                bytes: e.bytes,
-            };
-            (name, src)
-        })
-        .collect())
+    serde_json::from_slice(&rec.data)
+        .map_err(|e| bad(SOURCES_RECORD, format!("the sources do not decode: {e}")))
 }
 
 /// The records of a snapshot: a read transaction's, or a write transaction's own.
@@ -76,8 +59,8 @@ impl Records for WriteTxn {
 }
 
 /// The sources as kept in the record, or `None` if this database has no such record yet.
-pub(crate) fn kept(r: &ReadTxn) -> Result<Option<Sources>> {
-    r.get_record(SOURCES_RECORD)?
+pub(crate) fn kept(r: &impl Records) -> Result<Option<Sources>> {
+    r.record(SOURCES_RECORD)?
         .map(|rec| decode(&rec))
         .transpose()
 }
@@ -86,7 +69,7 @@ pub(crate) fn kept(r: &ReadTxn) -> Result<Option<Sources>> {
 pub(crate) fn from_records(r: &impl Records) -> Result<Sources> {
     let mut out = Sources::new();
     for name in r.names()? {
-        if name.starts_with('\0') {
+        if !visible(&name) {
             continue;
         }
         if let Some(src) = source_in(r, &name)? {
@@ -101,11 +84,10 @@ fn source_in(r: &impl Records, name: &str) -> Result<Option<Source>> {
     let Some(rec) = r.record(name)? else {
         return Ok(None);
     };
-    Ok(document(name, &rec.data)?.source.map(|s| Source {
-        path: s.path,
-        sha256: s.sha256,
-        bytes: s.bytes,
-    }))
+    Ok(document(name, &rec.data)?
+        .source
+        .as_ref()
+        .map(StoredSource::to_source))
 }
 
 /// The sources of every motion: the kept record, or (a database without one) the records.
@@ -134,26 +116,8 @@ impl crate::database::MotionDb {
     }
 }
 
-/// The sources kept in `w`'s state, if it has the record.
-fn kept_in(w: &WriteTxn) -> Result<Option<Sources>> {
-    w.get_record(SOURCES_RECORD)?
-        .map(|rec| decode(&rec))
-        .transpose()
-}
-
 fn put(w: &mut WriteTxn, sources: &Sources) -> Result<()> {
-    let raw: BTreeMap<&str, Entry> = sources
-        .iter()
-        .map(|(n, s)| {
-            let e = Entry {
-                path: s.path.clone(),
-                sha256: s.sha256.clone(),
-                bytes: s.bytes,
-            };
-            (n.as_str(), e)
-        })
-        .collect();
-    let data = serde_json::to_vec(&raw)
+    let data = serde_json::to_vec(sources)
         .map_err(|e| Error::Request(format!("cannot encode the sources: {e}")))?;
     w.put_record(
         SOURCES_RECORD,
@@ -168,7 +132,7 @@ fn put(w: &mut WriteTxn, sources: &Sources) -> Result<()> {
 /// Applies `change` to the kept sources in `w` (built from the records first if there are
 /// none yet), writing the record only if it changed or was not there.
 fn update(w: &mut WriteTxn, change: impl FnOnce(&mut Sources)) -> Result<()> {
-    let kept = kept_in(w)?;
+    let kept = kept(w)?;
     let mut sources = match &kept {
         Some(k) => k.clone(),
         None => from_records(w)?,
@@ -232,7 +196,7 @@ pub(crate) fn rename(w: &mut WriteTxn, from: &str, to: &str) -> Result<()> {
 /// the same (rewriting it would leave its old pages free in a file compaction just packed).
 pub(crate) fn rebuild(w: &mut WriteTxn) -> Result<()> {
     let sources = from_records(w)?;
-    if kept_in(w)?.as_ref() != Some(&sources) {
+    if kept(w)?.as_ref() != Some(&sources) {
         put(w, &sources)?;
     }
     Ok(())

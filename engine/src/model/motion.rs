@@ -75,8 +75,9 @@ impl PartialEq for Motion {
     }
 }
 
-/// The file a motion was read from: what `DESCRIBE` says of its origin.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// The file a motion was read from: what `DESCRIBE` says of its origin (and, as JSON, what
+/// the `\0sources` record keeps per motion).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Source {
     /// The path as it was given.
     pub path: String,
