@@ -91,20 +91,17 @@ fn show_motions_lists_sources_kept_in_step_by_every_write() {
     assert_eq!(l["gen"], None, "a generated motion came from no file");
     assert_clean(&db, "after the import");
 
-    // An edit keeps the source, and so does its undo.
-    db.execute_text("EDIT a[0:30] SET smooth(sigma = 2)")
-        .unwrap();
-    assert_eq!(listing(&db)["a"].as_ref(), Some(&sa));
-    assert_clean(&db, "after an edit");
-    db.execute_text("UNDO").unwrap();
-    assert_eq!(listing(&db)["a"].as_ref(), Some(&sa));
-    assert_clean(&db, "after the undo");
-
-    // Re-deriving a skeleton's motions under a corrected mapping keeps it.
-    db.execute_text("MAP JOINT \"LeftArm\" TO left_shoulder FOR SKELETON OF \"a\"")
-        .unwrap();
-    assert_eq!(listing(&db)["a"].as_ref(), Some(&sa));
-    assert_clean(&db, "after a MAP JOINT");
+    // An edit keeps the source, and so do its undo and a re-derivation of the skeleton's
+    // motions under a corrected mapping.
+    for statement in [
+        "EDIT a[0:30] SET smooth(sigma = 2)",
+        "UNDO",
+        "MAP JOINT \"LeftArm\" TO left_shoulder FOR SKELETON OF \"a\"",
+    ] {
+        db.execute_text(statement).unwrap();
+        assert_eq!(listing(&db)["a"].as_ref(), Some(&sa), "after {statement}");
+        assert_clean(&db, statement);
+    }
 
     // A rename carries it; a replacing import changes it; a delete forgets it.
     db.execute_text("RENAME MOTION a TO z").unwrap();
