@@ -5,7 +5,7 @@
 //! users embed: motions and skeletons, BVH and ASF/AMC import and export, forward kinematics,
 //! the feature spaces matching compares, body-part groups, a synthetic motion generator
 //! with ground-truth labels, the motion database with its exact index and scan search plans
-//! ([`database`], [`search`]), replicated editing with undo ([`edit`], [`history`]), and the
+//! ([`database`], [`search`]), replicated editing with undo ([`edit`], [`database::history`]), and the
 //! query language's executor ([`execute`]).
 //!
 //! Frame ranges are half-open everywhere: `[start, end)`.

@@ -53,7 +53,7 @@ const MAX_CARETS: usize = 40;
 ///                               ^^^ did you mean 'dtw'?
 /// ```
 ///
-/// A line longer than [`MAX_LINE`] is cut to [`CONTEXT`] characters around the span (`...` marks the cuts), and
+/// A line longer than `MAX_LINE` is cut to `CONTEXT` characters around the span (`...` marks the cuts), and
 /// control characters show as `?`, so a hostile megabyte of input gives a short message.
 pub fn caret(src: &str, span: Span, note: Option<&str>) -> String {
     let start = floor_char(src, span.start);
@@ -102,7 +102,7 @@ pub fn caret(src: &str, span: Span, note: Option<&str>) -> String {
 /// Characters of a token an error message repeats.
 const MAX_TOKEN: usize = 40;
 
-/// `text` as an error message shows it: at most [`MAX_TOKEN`] characters, then `...` and
+/// `text` as an error message shows it: at most `MAX_TOKEN` characters, then `...` and
 /// the length, control characters as `?`.
 pub fn shown(text: &str) -> String {
     let n = text.chars().count();

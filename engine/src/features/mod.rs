@@ -26,6 +26,7 @@
 pub mod body_parts;
 pub mod body_space;
 pub mod canonical;
+pub mod unit_grid;
 
 use crate::features::body_parts::BodyParts;
 use crate::model::kinematics::{FrameMajor, Pose, pose_of_frame};
@@ -91,7 +92,7 @@ impl FeatureSpace {
     }
 
     /// The score of a close match in this space: the median score of the 5 best matches of
-    /// walk queries over the shared takes (CMU 07_01[100:220] and 08_01[50:170] over the 56
+    /// walk queries over the shared takes (CMU `07_01[100:220]` and `08_01[50:170]` over the 56
     /// CMU Daz takes, DTW 10%, default weights; docs/design.md 9.12). Scores of the matches
     /// ranked 30 to 40 were 2.4 to 3.5 times these in every space, so a score means about the
     /// same thing in any space once divided by it.

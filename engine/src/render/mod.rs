@@ -1,6 +1,6 @@
 //! Pictures of motion: a contact sheet of a query beside its matches, and before/after
 //! pictures of an edit, as PNG or SVG; the same rows playing in step as GIF or APNG
-//! ([`animation`]).
+//! ([`mod@animation`]).
 //!
 //! A sheet has one row per clip (the query first). Each row is a strip of stick figures at
 //! aligned frames, and a label (motion, range, score, cluster). Below the rows, one plot per

@@ -432,7 +432,8 @@ impl MotionDb {
         Ok(out)
     }
 
-    /// [`MotionDb::in_space_frames`] on a fresh snapshot: what EXPLAIN estimates with.
+    /// The request with its ranges in its space's frames (`body` frames for `ON body`), on a
+    /// fresh snapshot: what EXPLAIN estimates with.
     pub fn request_in_space_frames(&self, req: &Request) -> Result<Request> {
         let r = self.storage().begin_read();
         let listing = self.listing(&r)?;
