@@ -183,9 +183,10 @@ fn a_rig_without_a_body_is_skipped_with_its_reason() {
 }
 
 /// Storing `body` adds at most 20% to a database's bytes per frame (issue 20's budget) on the
-/// shared BVH library as a whole and on its 120 fps CMU takes (whose body rows are a quarter
-/// of their frames). The 30 fps Bandai takes alone (one body row per frame, 253 frames a
-/// take, so per-motion page overhead weighs) are printed and held to 25%.
+/// shared BVH library as a whole, on its 120 fps CMU takes (whose body rows are a quarter of
+/// their frames) and on the 30 fps Bandai takes alone, the hardest case (one body row per
+/// frame, 253 frames a take, so per-motion page overhead weighs): `body` values are stored
+/// in 16 bits (`database::values`), which is what brings Bandai from +24% to +17%.
 #[test]
 fn storing_body_costs_at_most_a_fifth_more_bytes_per_frame() {
     use mocapdb::database::Config;
@@ -230,7 +231,7 @@ fn storing_body_costs_at_most_a_fifth_more_bytes_per_frame() {
             with as f64 / frames as f64,
             (ratio - 1.0) * 100.0
         );
-        let budget = if set.contains("bandai") { 1.25 } else { 1.20 };
+        let budget = 1.20;
         assert!(
             ratio <= budget,
             "{set}: body adds {:.1}%",

@@ -29,6 +29,7 @@ pub mod skeletons;
 pub mod sources;
 pub mod summary;
 pub mod tags;
+pub mod values;
 
 use crate::error::{Error, Result};
 use crate::features::{
@@ -789,8 +790,9 @@ fn write_motion(
             blob: blobs.len(),
         };
         blobs.push(w.write_f32_blob(&bounds)?);
-        let values = blobs.len();
-        blobs.push(w.write_f32_blob(m.data())?);
+        let values_at = blobs.len();
+        let (encoding, bytes) = values::encode(m.data(), values::preferred(space));
+        blobs.push(w.write_blob(&bytes)?);
         let family = families.get(k);
         let key = match (family, keys.get(k)) {
             (Some(f), Some(kv)) => {
@@ -805,9 +807,10 @@ fn write_motion(
         spaces.push(SpaceSummary {
             space,
             family: family.map(|f| f.id),
-            values: blobs[values],
+            values: blobs[values_at],
             mbrs: Some(blobs[mbrs.blob]),
             keyed: key.is_some(),
+            encoding,
         });
         stored_features.push(StoredFeatures {
             mbrs: Some(mbrs),
@@ -822,8 +825,9 @@ fn write_motion(
                     velocity: c.velocity,
                 })
                 .collect(),
-            blob: values,
+            blob: values_at,
             keys: key,
+            encoding,
         });
     }
     let body = &features.body;
@@ -897,6 +901,7 @@ pub(crate) fn summary_of(name: &str, rec: &Record, doc: &StoredMotion) -> Result
             values: blob(f.blob)?,
             mbrs: f.mbrs.as_ref().map(|mb| blob(mb.blob)).transpose()?,
             keyed: f.keys.is_some(),
+            encoding: f.encoding,
         });
     }
     Ok(Summary {
@@ -1202,9 +1207,18 @@ impl<'a> SpaceView<'a> {
         })
     }
 
-    /// Every value, column-major, borrowed from the map (each page's checksum verified).
-    pub(crate) fn data(&self) -> Result<&'a [f32]> {
-        let data = self.r.blob_f32(self.blob()?)?;
+    /// Every value, column-major (each page's checksum verified): borrowed from the map, or
+    /// decoded for a space stored in 16 bits.
+    pub(crate) fn data(&self) -> Result<std::borrow::Cow<'a, [f32]>> {
+        let blob = self.blob()?;
+        let data = match self.f.encoding {
+            values::ValueEncoding::F32 => std::borrow::Cow::Borrowed(self.r.blob_f32(blob)?),
+            values::ValueEncoding::Unit16 => {
+                std::borrow::Cow::Owned(values::decode_unit16(self.r.blob(blob)?).ok_or_else(
+                    || bad(self.name, format!("{} values are not 16-bit", self.f.space)),
+                )?)
+            }
+        };
         self.fills(data.len())?;
         Ok(data)
     }
@@ -1267,7 +1281,7 @@ impl<'a> SpaceView<'a> {
                 velocity: c.velocity,
             })
             .collect();
-        FeatureMatrix::from_parts(self.space, columns, self.frames, self.data()?.to_vec())
+        FeatureMatrix::from_parts(self.space, columns, self.frames, self.data()?.into_owned())
             .ok_or_else(|| {
                 bad(
                     self.name,
@@ -1376,7 +1390,7 @@ mod tests {
         let view = SpaceView::of("synthetic", &r, &rec, &doc, FeatureSpace::Rotations).unwrap();
         let features = MotionFeatures::compute(&take.motion).rotations;
         assert_eq!(
-            view.data().unwrap(),
+            &*view.data().unwrap(),
             features.data(),
             "the stored values, in place"
         );
@@ -1386,6 +1400,78 @@ mod tests {
         let stored =
             Segments::select_bounds(m, take.motion.frame_count(), lo, hi, &all, &ones).unwrap();
         assert_eq!(stored.frames(), take.motion.frame_count());
+    }
+
+    #[test]
+    fn body_values_are_stored_in_16_bits_and_f32_records_of_version_5_still_read() {
+        let db = MotionDb::in_memory().unwrap();
+        let take = synthetic::generate(&synthetic::Config {
+            seconds: 4.0,
+            fps: 60.0,
+            ..Default::default()
+        });
+        db.insert(&take.motion).unwrap();
+        let derived = MotionFeatures::compute(&take.motion).body_space;
+        assert!(!derived.columns().is_empty());
+        let search = || {
+            let range = crate::FrameRange { start: 20, end: 80 };
+            let spec = Default::default();
+            db.search(
+                "synthetic",
+                range,
+                FeatureSpace::Body,
+                &Default::default(),
+                &spec,
+            )
+            .unwrap()
+            .matches
+        };
+        let before = search();
+        let r = db.storage().begin_read();
+        let (rec, doc) = record_in(&r, "synthetic").unwrap().unwrap();
+        let view = SpaceView::of("synthetic", &r, &rec, &doc, FeatureSpace::Body).unwrap();
+        let f = doc.features.iter().find(|f| f.space == "body").unwrap();
+        assert_eq!(f.encoding, values::ValueEncoding::Unit16);
+        let stored = r.blob(rec.blobs[f.blob]).unwrap();
+        assert_eq!(stored.len(), 2 * derived.data().len(), "two bytes a value");
+        let read = view.data().unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&read),
+            bits(derived.data()),
+            "what was derived, bit for bit"
+        );
+        drop(r);
+
+        // A record of version 5 keeps `body` in `f32`: rewrite this one so and read it again.
+        let mut w = db.storage().begin_write().unwrap();
+        let mut rec = w.get_record("synthetic").unwrap().unwrap();
+        let mut doc = crate::database::record::decode(&rec.data).unwrap();
+        doc.version = 5;
+        let k = doc.features.iter().position(|f| f.space == "body").unwrap();
+        doc.features[k].encoding = values::ValueEncoding::F32;
+        let at = doc.features[k].blob;
+        rec.blobs[at] = w.write_f32_blob(derived.data()).unwrap();
+        rec.data = crate::database::record::encode(&doc).unwrap();
+        let summary = summary_of("synthetic", &rec, &doc).unwrap();
+        assert_eq!(
+            summary.space(FeatureSpace::Body).unwrap().encoding,
+            values::ValueEncoding::F32
+        );
+        w.put_record_with("synthetic", &rec, &summary.encode())
+            .unwrap();
+        w.commit().unwrap();
+        assert_eq!(before, search(), "the same answer from f32 values");
+        let r = db.storage().begin_read();
+        let (rec, doc) = record_in(&r, "synthetic").unwrap().unwrap();
+        let view = SpaceView::of("synthetic", &r, &rec, &doc, FeatureSpace::Body).unwrap();
+        assert_eq!(bits(&view.data().unwrap()), bits(derived.data()));
+        // The rewrite moved the record, which its R-tree keys name: rebuild them, as
+        // compaction does, and the version 5 record is clean.
+        motion_index::rebuild(&db, db.storage().begin_write().unwrap()).unwrap();
+        let report = crate::maintenance::integrity::check_db(&db);
+        assert!(report.is_clean(), "{report:?}");
+        assert_eq!(before, search());
     }
 
     #[test]

@@ -11,14 +11,16 @@
 //! hostile record costs an error naming the byte where it went wrong, never a panic or a
 //! huge allocation.
 
+use crate::database::values::ValueEncoding;
 use serde::{Deserialize, Serialize};
 
 /// Version of the motion record layout written by this build.
-/// Version 5 adds the file the motion was read from (path, SHA-256, length). Version 4 adds each stored space's index keys (its family and the blob of its
+/// Version 6 adds each stored space's value encoding (`body` values in 16 bits,
+/// [`super::values`]). Version 5 adds the file the motion was read from (path, SHA-256, length). Version 4 adds each stored space's index keys (its family and the blob of its
 /// superblocks' R-tree keys, docs/design.md 9.10). Version 3 is the binary encoding of this
 /// module. Version 2 (JSON) keeps every channel curve in one blob (`curves`); version 1
-/// (JSON) had one blob per channel, which cost a header page per channel. All four are read.
-pub const RECORD_VERSION: u32 = 5;
+/// (JSON) had one blob per channel, which cost a header page per channel. All are read.
+pub const RECORD_VERSION: u32 = 6;
 
 /// The first bytes of a binary record.
 pub(crate) const MAGIC: [u8; 4] = *b"\0MRB";
@@ -55,6 +57,9 @@ pub(crate) struct StoredFeatures {
     /// The space's family and its superblocks' R-tree keys (version 4 and later).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) keys: Option<StoredKeys>,
+    /// How the values blob is laid out (version 6 and later; `f32` before).
+    #[serde(default)]
+    pub(crate) encoding: ValueEncoding,
 }
 
 /// Where a feature space's R-tree keys are: the family (column list and projection) they
@@ -166,6 +171,12 @@ pub(crate) fn encode(doc: &StoredMotion) -> Option<Vec<u8>> {
                 w.u32(k.family);
                 w.usize(k.blob)?;
             }
+        }
+        if doc.version >= 6 {
+            w.0.push(match f.encoding {
+                ValueEncoding::F32 => 0,
+                ValueEncoding::Unit16 => 1,
+            });
         }
     }
     w.opt_usize(doc.curves)?;
@@ -417,12 +428,25 @@ impl<'a> Reader<'a> {
         } else {
             None
         };
+        let encoding = if version >= 6 {
+            match self.u8("a value encoding")? {
+                0 => ValueEncoding::F32,
+                1 => ValueEncoding::Unit16,
+                e => {
+                    self.pos -= 1;
+                    return Err(self.error(&format!("value encoding {e} is not 0 or 1")));
+                }
+            }
+        } else {
+            ValueEncoding::F32
+        };
         Ok(StoredFeatures {
             space,
             columns,
             blob,
             mbrs,
             keys,
+            encoding,
         })
     }
 
@@ -484,6 +508,7 @@ mod tests {
                         blob: 1,
                     }),
                     keys: Some(StoredKeys { family: 7, blob: 4 }),
+                    encoding: ValueEncoding::F32,
                 },
                 StoredFeatures {
                     space: "positions".into(),
@@ -491,6 +516,7 @@ mod tests {
                     blob: 3,
                     mbrs: None,
                     keys: None,
+                    encoding: ValueEncoding::Unit16,
                 },
             ],
             curves: Some(0),
@@ -522,13 +548,30 @@ mod tests {
         };
         assert_eq!(decode(&encode(&sourced).unwrap()).unwrap(), sourced);
         // Version 3 has no keys flag (its spaces read back without keys) and, like 4, no
-        // source flag.
+        // source flag; before 6 no value encoding (every space reads back as `f32`).
         let mut v3 = sample();
         v3.version = 3;
         let bytes = encode(&v3).unwrap();
-        assert_eq!(bytes.len(), encode(&sample()).unwrap().len() - 1 - 2 - 8);
+        assert_eq!(
+            bytes.len(),
+            encode(&sample()).unwrap().len() - 1 - 2 - 8 - 2
+        );
         let back = decode(&bytes).unwrap();
         assert!(back.features.iter().all(|f| f.keys.is_none()));
+        let mut v5 = sample();
+        v5.version = 5;
+        let back = decode(&encode(&v5).unwrap()).unwrap();
+        assert!(
+            back.features
+                .iter()
+                .all(|f| f.encoding == ValueEncoding::F32)
+        );
+        let mut bad = encode(&sample()).unwrap();
+        let at = bad.len() - 1 - 1 - 4; // the positions space's encoding, before `curves`
+        assert_eq!(bad[at], 1);
+        bad[at] = 9;
+        let e = decode(&bad).unwrap_err().0;
+        assert!(e.contains("value encoding 9"), "{e}");
     }
 
     #[test]

@@ -7,13 +7,15 @@
 //!
 //! ```text
 //! version u8 (1) | spaces u8 | 0 u16 | frames u32 | frame_time f64
-//! per space: space u8 (1 rotations, 2 positions, 3 body) | flags u8 (1 MBRs, 2 keys in the R-tree)
+//! per space: space u8 (1 rotations, 2 positions, 3 body)
+//!            | flags u8 (1 MBRs, 2 keys in the R-tree, 4 values in `Unit16`)
 //!            | 0 u16 | family u32 (u32::MAX: none) | values blob u64 | MBR blob u64 (0: none)
 //! ```
 //!
 //! A record written before summaries has an empty one: a query then decodes the record
 //! itself (and `mocapdb compact` writes the summaries).
 
+use crate::database::values::ValueEncoding;
 use crate::features::FeatureSpace;
 use mocapdb_storage::BlobId;
 
@@ -41,6 +43,8 @@ pub struct SpaceSummary {
     pub mbrs: Option<BlobId>,
     /// True if its superblocks' keys are in the R-tree.
     pub keyed: bool,
+    /// How its values blob is laid out.
+    pub encoding: ValueEncoding,
 }
 
 const VERSION: u8 = 1;
@@ -70,7 +74,8 @@ impl Summary {
         v.extend_from_slice(&self.frame_time.to_le_bytes());
         for s in &self.spaces {
             v.push(space_id(s.space));
-            v.push(u8::from(s.mbrs.is_some()) | (u8::from(s.keyed) << 1));
+            let unit16 = s.encoding == ValueEncoding::Unit16;
+            v.push(u8::from(s.mbrs.is_some()) | (u8::from(s.keyed) << 1) | (u8::from(unit16) << 2));
             v.extend_from_slice(&[0, 0]);
             v.extend_from_slice(&s.family.unwrap_or(u32::MAX).to_le_bytes());
             v.extend_from_slice(&s.values.to_le_bytes());
@@ -126,7 +131,7 @@ impl Summary {
                 b => return Err(format!("summary space {b} is not stored")),
             };
             let flags = bytes[at + 1];
-            if flags & !3 != 0 {
+            if flags & !7 != 0 {
                 return Err(format!("summary flags {flags:#x}"));
             }
             let family = u32_at(at + 4);
@@ -137,6 +142,11 @@ impl Summary {
                 values: u64_at(at + 8),
                 mbrs: (flags & 1 != 0).then_some(mbrs),
                 keyed: flags & 2 != 0,
+                encoding: if flags & 4 != 0 {
+                    ValueEncoding::Unit16
+                } else {
+                    ValueEncoding::F32
+                },
             });
         }
         Ok(Some(Summary {
@@ -163,6 +173,7 @@ mod tests {
                     values: 77,
                     mbrs: Some(88),
                     keyed: true,
+                    encoding: ValueEncoding::F32,
                 },
                 SpaceSummary {
                     space: FeatureSpace::Positions,
@@ -170,6 +181,7 @@ mod tests {
                     values: 99,
                     mbrs: None,
                     keyed: false,
+                    encoding: ValueEncoding::Unit16,
                 },
             ],
         };
@@ -183,6 +195,9 @@ mod tests {
         let mut bad = bytes.clone();
         bad[16] = 9;
         assert!(Summary::decode(&bad).is_err());
+        let mut bad = bytes.clone();
+        bad[17] = 8;
+        assert!(Summary::decode(&bad).is_err(), "an unknown flag");
         let mut bad = bytes;
         bad[8..16].copy_from_slice(&(-1.0f64).to_le_bytes());
         assert!(Summary::decode(&bad).is_err());

@@ -20,7 +20,7 @@
 //! ([`to_body_range`], [`from_body_range`]).
 
 use crate::features::canonical::{CANONICAL_JOINTS, CanonicalMap, Slot, dist, joint};
-use crate::features::{FeatureColumn, FeatureMatrix, FeatureSpace, median};
+use crate::features::{FeatureColumn, FeatureMatrix, FeatureSpace, median, unit_grid};
 use crate::model::kinematics::Pose;
 use crate::model::motion::{FrameRange, Motion};
 use crate::model::rotation::Vec3;
@@ -167,6 +167,7 @@ impl BodyPoints {
         }
         if suffixes[0] == "dx" {
             renormalise(&mut data, out_frames);
+            onto_grid(&mut data);
         }
         FeatureMatrix {
             space: FeatureSpace::Body,
@@ -350,6 +351,14 @@ fn renormalise(data: &mut [f32], frames: usize) {
                 }
             }
         }
+    }
+}
+
+/// Directions are rounded onto [`unit_grid`]'s steps so the database stores them in 16 bits
+/// and every read, stored or derived, sees the same values.
+fn onto_grid(data: &mut [f32]) {
+    for v in data.iter_mut().filter(|v| v.is_finite()) {
+        *v = unit_grid::unit16_value(unit_grid::unit16_step(*v));
     }
 }
 

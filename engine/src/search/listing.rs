@@ -127,6 +127,7 @@ impl MotionDb {
                 values: blob(f.blob)?,
                 mbrs,
                 keyed: false,
+                encoding: f.encoding,
             }),
         ))
     }

@@ -6,6 +6,7 @@
 
 use crate::database::family::Family;
 use crate::database::summary::SpaceSummary;
+use crate::database::values::{ValueEncoding, decode_unit16};
 use crate::database::{MotionDb, bad, motion_of, space_of};
 use crate::error::{Error, Result};
 use crate::features::FeatureSpace;
@@ -31,7 +32,16 @@ pub(crate) struct BlobValues {
     misfit: String,
     blob: BlobId,
     len: usize,
-    open: OnceLock<std::result::Result<LazyF32, String>>,
+    encoding: ValueEncoding,
+    open: OnceLock<std::result::Result<Opened, String>>,
+}
+
+/// A values blob once opened: `f32` pages read in place as reads reach them, or 16-bit
+/// values decoded whole (a `body` space, a quarter of the take's rate, so a small copy).
+#[derive(Debug)]
+enum Opened {
+    InPlace(LazyF32),
+    Decoded(Vec<f32>),
 }
 
 impl BlobValues {
@@ -41,6 +51,7 @@ impl BlobValues {
         misfit: String,
         blob: BlobId,
         len: usize,
+        encoding: ValueEncoding,
     ) -> BlobValues {
         BlobValues {
             txn,
@@ -48,25 +59,37 @@ impl BlobValues {
             misfit,
             blob,
             len,
+            encoding,
             open: OnceLock::new(),
         }
     }
 
-    fn opened(&self) -> Result<&LazyF32> {
+    fn opened(&self) -> Result<&Opened> {
         let r = self.open.get_or_init(|| {
-            let l = self
-                .txn
-                .open_f32_lazy(self.blob)
-                .map_err(|e| e.to_string())?;
-            if l.len() != self.len {
+            let (opened, len) = match self.encoding {
+                ValueEncoding::F32 => {
+                    let l = self
+                        .txn
+                        .open_f32_lazy(self.blob)
+                        .map_err(|e| e.to_string())?;
+                    let len = l.len();
+                    (Opened::InPlace(l), len)
+                }
+                ValueEncoding::Unit16 => {
+                    let bytes = self.txn.blob(self.blob).map_err(|e| e.to_string())?;
+                    let v = decode_unit16(bytes)
+                        .ok_or_else(|| format!("{} (an odd number of bytes)", self.misfit))?;
+                    let len = v.len();
+                    (Opened::Decoded(v), len)
+                }
+            };
+            if len != self.len {
                 return Err(format!(
-                    "{} ({} values where {} were expected)",
-                    self.misfit,
-                    l.len(),
-                    self.len
+                    "{} ({len} values where {} were expected)",
+                    self.misfit, self.len
                 ));
             }
-            Ok(l)
+            Ok(opened)
         });
         r.as_ref().map_err(|m| bad(&self.motion, m.clone()))
     }
@@ -78,9 +101,19 @@ impl ColumnValues for Arc<BlobValues> {
     }
 
     fn read(&self, at: usize, n: usize) -> Result<&[f32]> {
-        self.opened()?
-            .read(at, n)
-            .map_err(|e| bad(&self.motion, e.to_string()))
+        match self.opened()? {
+            Opened::InPlace(l) => l.read(at, n).map_err(|e| bad(&self.motion, e.to_string())),
+            Opened::Decoded(v) => {
+                at.checked_add(n)
+                    .and_then(|end| v.get(at..end))
+                    .ok_or_else(|| {
+                        bad(
+                            &self.motion,
+                            format!("{} (a read past the end)", self.misfit),
+                        )
+                    })
+            }
+        }
     }
 }
 
@@ -479,6 +512,7 @@ impl Build<'_> {
             misfit,
             s.values,
             len,
+            s.encoding,
         ));
         let rows = |cols: &[usize], sel: &Selection| -> Result<CandidateRows> {
             ChunkedRows::new(
@@ -504,6 +538,7 @@ impl Build<'_> {
                 format!("{} MBRs do not fit the motion", self.space),
                 blob,
                 2 * segments * width,
+                ValueEncoding::F32,
             ))
         });
         let lazy = |cols: &[usize], sel: &Selection| {
