@@ -791,8 +791,9 @@ fn write_motion(
         };
         blobs.push(w.write_f32_blob(&bounds)?);
         let values_at = blobs.len();
-        let (encoding, bytes) = values::encode(m.data(), values::preferred(space));
-        blobs.push(w.write_blob(&bytes)?);
+        let encoded = values::encode(m.data(), values::preferred(space));
+        let encoding = encoded.encoding();
+        blobs.push(encoded.write(w)?);
         let family = families.get(k);
         let key = match (family, keys.get(k)) {
             (Some(f), Some(kv)) => {

@@ -10,6 +10,7 @@
 
 use crate::features::FeatureSpace;
 pub use crate::features::unit_grid::{UNIT16_STEPS, unit16_step, unit16_value};
+use mocapdb_storage::{BlobId, WriteTxn};
 use serde::{Deserialize, Serialize};
 
 /// The layout of a stored space's values blob.
@@ -41,22 +42,48 @@ pub fn preferred(space: FeatureSpace) -> ValueEncoding {
     }
 }
 
-/// `values` in the most compact lossless encoding of `preferred`: `Unit16` if that is
-/// preferred and every value is on its grid, otherwise `F32`.
-pub fn encode(values: &[f32], preferred: ValueEncoding) -> (ValueEncoding, Vec<u8>) {
-    if preferred == ValueEncoding::Unit16 {
-        let steps: Vec<i16> = values.iter().map(|&v| unit16_step(v)).collect();
-        let lossless = steps
-            .iter()
-            .zip(values)
-            .all(|(&k, &v)| unit16_value(k).to_bits() == v.to_bits());
-        if lossless {
-            let bytes = steps.iter().flat_map(|k| k.to_le_bytes()).collect();
-            return (ValueEncoding::Unit16, bytes);
+/// A space's values ready to be written: as they are, or as `Unit16` steps.
+#[derive(Debug)]
+pub enum Encoded<'a> {
+    /// The values themselves (an import's largest space is not copied to be written).
+    F32(&'a [f32]),
+    /// Their grid steps' little-endian bytes.
+    Unit16(Vec<u8>),
+}
+
+impl Encoded<'_> {
+    /// The encoding the blob will be in.
+    pub fn encoding(&self) -> ValueEncoding {
+        match self {
+            Encoded::F32(_) => ValueEncoding::F32,
+            Encoded::Unit16(_) => ValueEncoding::Unit16,
         }
     }
-    let bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-    (ValueEncoding::F32, bytes)
+
+    /// Writes the blob.
+    pub fn write(&self, w: &mut WriteTxn) -> mocapdb_storage::Result<BlobId> {
+        match self {
+            Encoded::F32(v) => w.write_f32_blob(v),
+            Encoded::Unit16(bytes) => w.write_blob(bytes),
+        }
+    }
+}
+
+/// `values` in the most compact lossless encoding of `preferred`: `Unit16` if that is
+/// preferred and every value is on its grid, otherwise `F32`.
+pub fn encode(values: &[f32], preferred: ValueEncoding) -> Encoded<'_> {
+    if preferred == ValueEncoding::Unit16 {
+        let mut bytes = Vec::with_capacity(2 * values.len());
+        let lossless = values.iter().all(|&v| {
+            let k = unit16_step(v);
+            bytes.extend_from_slice(&k.to_le_bytes());
+            unit16_value(k).to_bits() == v.to_bits()
+        });
+        if lossless {
+            return Encoded::Unit16(bytes);
+        }
+    }
+    Encoded::F32(values)
 }
 
 /// The values of a `Unit16` blob; `None` if its length is not a whole number of values.
@@ -83,8 +110,9 @@ mod tests {
             .map(unit16_value)
             .chain([1.0, -1.0, 0.0])
             .collect();
-        let (enc, bytes) = encode(&on_grid, ValueEncoding::Unit16);
-        assert_eq!(enc, ValueEncoding::Unit16);
+        let Encoded::Unit16(bytes) = encode(&on_grid, ValueEncoding::Unit16) else {
+            panic!("grid values stay f32");
+        };
         assert_eq!(bytes.len(), 2 * on_grid.len());
         let back = decode_unit16(&bytes).unwrap();
         assert!(
@@ -99,12 +127,15 @@ mod tests {
     fn values_off_the_grid_stay_f32() {
         for odd in [0.1f32 / 3.0, f32::NAN, 2.0, -0.0] {
             let values = [0.5, unit16_value(3), odd];
-            let (enc, bytes) = encode(&values, ValueEncoding::Unit16);
-            assert_eq!(enc, ValueEncoding::F32, "{odd}");
-            assert_eq!(bytes.len(), 12);
+            let e = encode(&values, ValueEncoding::Unit16);
+            assert_eq!(e.encoding(), ValueEncoding::F32, "{odd}");
+            assert!(matches!(e, Encoded::F32(v) if v.len() == 3));
         }
-        let (enc, _) = encode(&[unit16_value(3)], ValueEncoding::F32);
-        assert_eq!(enc, ValueEncoding::F32);
+        let grid = [unit16_value(3)];
+        assert_eq!(
+            encode(&grid, ValueEncoding::F32).encoding(),
+            ValueEncoding::F32
+        );
     }
 
     #[test]
