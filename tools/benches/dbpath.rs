@@ -31,7 +31,10 @@
 //! `MOCAPDB_BENCH_DTAI` (dtaidistance queries, default 2; 0 skips),
 //! `MOCAPDB_BENCH_REIMPORT=1` (rebuild the databases), `MOCAPDB_BENCH_IMPORT_RUNS`,
 //! `MOCAPDB_BENCH_ONLY` (comma-separated sections:
-//! `import,pass,cold,warm,variants,tree,planner,dtai`).
+//! `import,pass,cold,warm,variants,tree,planner,dtai`), `MOCAPDB_BENCH_VARIANTS` (only the
+//! variants whose name starts with one of these comma-separated prefixes, e.g. `STRETCH`),
+//! `MOCAPDB_BENCH_VERBOSE=1` (each warm query's statement and time, to find a tail's
+//! queries).
 
 use mocapdb::database::MotionDb;
 use mocapdb::search::{Plan, Request};
@@ -215,6 +218,21 @@ const VARIANTS: [Variant; 5] = [
         clauses: "ON body WITH dtw(window = 10%) LIMIT 10",
     },
 ];
+
+fn variant_wanted(v: &Variant) -> bool {
+    std::env::var("MOCAPDB_BENCH_VARIANTS")
+        .map(|w| w.split(',').any(|p| v.name.starts_with(p.trim())))
+        .unwrap_or(true)
+}
+
+/// With `MOCAPDB_BENCH_VERBOSE=1`, each statement with its time.
+fn verbose(statements: &[String], ms: &[f64]) {
+    if std::env::var("MOCAPDB_BENCH_VERBOSE").is_ok_and(|v| v == "1") {
+        for (s, t) in statements.iter().zip(ms) {
+            println!("  {t:9.1} ms  {s}");
+        }
+    }
+}
 
 fn statement(q: &(String, mocapdb::FrameRange), v: &Variant) -> String {
     format!("MATCH \"{}\"[{}:{}] {}", q.0, q.1.start, q.1.end, v.clauses)
@@ -424,6 +442,7 @@ fn run_size(
     }
     if wanted("warm") {
         let mut t = warm(&size.db, &warmup, &dtw)?;
+        verbose(&dtw, &t);
         let w = median(&mut t);
         println!(
             "warm  DTW 10%: median {w:.1} ms ({:.2} T_pass), p95 {:.1} ms",
@@ -443,9 +462,10 @@ fn run_size(
         let plain: Vec<String> = queries[..nv].iter().map(|q| statement(q, &DTW)).collect();
         let mut base = warm(&size.db, &warmup, &plain)?;
         let base_median = median(&mut base);
-        for v in &VARIANTS {
+        for v in VARIANTS.iter().filter(|v| variant_wanted(v)) {
             let s: Vec<String> = queries[..nv].iter().map(|q| statement(q, v)).collect();
             let mut t = warm(&size.db, &warmup, &s)?;
+            verbose(&s, &t);
             let (med, tail) = (median(&mut t), p95(&mut t));
             let c = cold(&size.db, &s[..nv.min(5)])?;
             let mut cw: Vec<f64> = c.iter().map(|x| x.0).collect();

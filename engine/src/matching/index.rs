@@ -31,7 +31,7 @@
 use super::exclude::Exclusion;
 use super::scan::{Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
-use crate::matching::distance::{dtw_lengths, dtw_starts, max_f32};
+use crate::matching::distance::{Cells, CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32};
 use crate::matching::lower_bound::{gap, lb_kim};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
 use crate::model::motion::FrameRange;
@@ -248,7 +248,18 @@ struct Groups<'a> {
     dropped: std::sync::atomic::AtomicU64,
     /// CPU nanoseconds spent bounding superblocks and reading the top level.
     top_nanos: std::sync::atomic::AtomicU64,
+    /// Per target, under `STRETCH`: the cell costs its group passes have computed, which
+    /// the passes of overlapping groups read back (see [`CostMatrix`]).
+    costs: Vec<std::sync::Mutex<Option<CostMatrix>>>,
+    /// Bytes the cost matrices may still take ([`COST_MATRIX_BYTES`] at first).
+    cost_budget: std::sync::atomic::AtomicUsize,
 }
+
+/// What one search's cost matrices may hold in all: past it, passes compute the costs of
+/// frames no block holds on the spot. The benchmark's slowest `STRETCH` query (n = 240,
+/// 2,706 groups opened in 123 targets) would keep about 70 MiB: with 64 it ran as fast as
+/// without a limit, with 16 MiB 1.6x slower.
+const COST_MATRIX_BYTES: usize = 64 << 20;
 
 impl Groups<'_> {
     /// `f`, its time added to the top level's.
@@ -675,8 +686,27 @@ impl Groups<'_> {
         let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - starts.start;
         let q = ctx.query.series.view();
         let (count, lens) = (starts.len(), ctx.lens.clone());
-        let ends = dtw_starts(q, x.window(starts.start, span), ctx.r, count, lens, tau)?;
+        let mut kept = self.cost_matrix(t, q.frames());
+        let matrix = kept.as_deref_mut().and_then(Option::as_mut);
+        let window = x.window(starts.start, span);
+        let mut cells = Costs::new(matrix, q, window, starts.start, &self.cost_budget);
+        let ends = dtw_starts_in(&mut cells, q.frames(), span, ctx.r, count, lens, tau)?;
         Some(ends.into_iter().map(deflate).collect())
+    }
+
+    /// Target `t`'s cost matrix for a query of `n` rows, made on first use; `None` if
+    /// another thread holds it (its caller then computes its costs on the spot, the same
+    /// values).
+    fn cost_matrix(
+        &self,
+        t: usize,
+        n: usize,
+    ) -> Option<std::sync::MutexGuard<'_, Option<CostMatrix>>> {
+        let mut kept = self.costs[t].try_lock().ok()?;
+        if kept.is_none() {
+            *kept = Some(CostMatrix::new(n, self.targets[t].series.frames()));
+        }
+        Some(kept)
     }
 
     /// Under `STRETCH`, group `it` as one item per start standing for all its lengths, bound
@@ -695,10 +725,20 @@ impl Groups<'_> {
         let t = it.target as usize;
         let first_start = it.start as usize;
         let q = ctx.query.series.view();
-        self.starts(t, first_start / self.m, *ctx.lens.start())
+        let starts = self.starts(t, first_start / self.m, *ctx.lens.start());
+        if starts.is_empty() {
+            return Vec::new();
+        }
+        let x = &self.targets[t].series;
+        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - first_start;
+        let mut kept = self.cost_matrix(t, q.frames());
+        let matrix = kept.as_deref_mut().and_then(Option::as_mut);
+        let window = x.window(first_start, span);
+        let mut cells = Costs::new(matrix, q, window, first_start, &self.cost_budget);
+        starts
             .filter_map(|s| {
                 let (kim, pass) = self.lengths_of(ctx, t, s).fold(None, |acc, l| {
-                    let kim = lb_kim(q, self.targets[t].series.window(s, l));
+                    let kim = kim(&mut cells, q.frames(), s - first_start, l);
                     let pass = ends.map_or(0.0, |e| e[s - first_start + l - 1]);
                     let (k0, p0) = acc.unwrap_or((f64::INFINITY, f64::INFINITY));
                     Some((kim.min(k0), pass.min(p0)))
@@ -727,10 +767,14 @@ impl Groups<'_> {
             return Vec::new();
         };
         let target = &self.targets[t];
-        let q = ctx.query.series.view();
+        let (q, n) = (ctx.query.series.view(), ctx.query.series.frames());
+        let mut kept = self.cost_matrix(t, n);
+        let matrix = kept.as_deref_mut().and_then(Option::as_mut);
+        let window = target.series.window(s, last);
+        let mut cells = Costs::new(matrix, q, window, s, &self.cost_budget);
         let all = match ctx.spec.measure {
             Measure::Dtw(_) => {
-                match dtw_lengths(q, target.series.window(s, last), ctx.r, first..=last, tau) {
+                match dtw_lengths_in(&mut cells, n, last, ctx.r, first..=last, tau) {
                     Some(v) => Some(v),
                     None => {
                         return vec![Item {
@@ -745,7 +789,7 @@ impl Groups<'_> {
         let wb = self.window_bound(t, s);
         lens.iter()
             .map(|&l| {
-                let kim = lb_kim(q, target.series.window(s, l));
+                let kim = kim(&mut cells, n, 0, l);
                 let pass = all.as_ref().map_or(0.0, |v| deflate(v[l - first]));
                 Item {
                     lb: deflate(kim.max(wb).sqrt()).max(pass).max(it.lb),
@@ -771,6 +815,12 @@ impl Groups<'_> {
             s + l <= frames && !target.exclude.is_some_and(|e| s < e.end && e.start < s + l)
         })
     }
+}
+
+/// [`lb_kim`] of the window of `l` frames from frame `s` of the series `cells` pass over,
+/// for a query of `n` rows: the same two costs, read where a cost matrix keeps them.
+fn kim(cells: &mut impl Cells, n: usize, s: usize, l: usize) -> f64 {
+    cells.cost(0, s) + cells.cost(n - 1, s + l - 1)
 }
 
 /// Candidate windows of length `l` in a series of `frames` frames, less those overlapping
@@ -855,6 +905,10 @@ pub(crate) fn index_plan(
             .collect(),
         dropped: std::sync::atomic::AtomicU64::new(0),
         top_nanos: std::sync::atomic::AtomicU64::new(0),
+        costs: (0..targets.len())
+            .map(|_| std::sync::Mutex::new(None))
+            .collect(),
+        cost_budget: std::sync::atomic::AtomicUsize::new(COST_MATRIX_BYTES),
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())

@@ -1,6 +1,9 @@
 //! Banded dynamic time warping (see [`super`] for the band rule), with early abandoning.
 
-use super::{View, cost, row_range};
+use super::costs::{Cells, Direct};
+use super::{View, cost, min_f64, row_range};
+use std::cell::RefCell;
+use std::sync::Arc;
 
 /// DTW distance with band radius `r`; `None` once every cell of a row, plus `suffix_lb[i + 1]`
 /// (a lower bound of what the remaining rows must add, or all zeros), exceeds `abandon^2`.
@@ -74,22 +77,112 @@ pub fn dtw_lengths(
     lens: std::ops::RangeInclusive<usize>,
     abandon: f64,
 ) -> Option<Vec<f64>> {
+    let (n, frames) = (q.frames(), x.frames());
+    dtw_lengths_in(&mut Direct { q, x }, n, frames, r, lens, abandon)
+}
+
+/// [`dtw_lengths`] for a query of `n` rows over `frames` frames, the costs from `cells`.
+pub fn dtw_lengths_in(
+    cells: &mut impl Cells,
+    n: usize,
+    frames: usize,
+    r: usize,
+    lens: std::ops::RangeInclusive<usize>,
+    abandon: f64,
+) -> Option<Vec<f64>> {
     let first = *lens.start();
     let mut out = vec![f64::INFINITY; lens.end().saturating_sub(first) + 1];
-    let ends = dtw_starts(q, x, r, 1, lens.clone(), abandon)?;
+    let ends = dtw_starts_in(cells, n, frames, r, 1, lens.clone(), abandon)?;
     for l in lens.filter(|&l| l >= 1 && l <= ends.len()) {
         out[l - first] = ends[l - 1];
     }
     Some(out)
 }
 
+/// Per query row of `n`, the frames of a series of `frames` frames that some window
+/// `x[s..s + L]`, `s < starts`, `L` in `lens`, may align with it under band radius `r`: the
+/// union of those windows' bands, shifted by their starts and cut at the last frame, over
+/// the lengths up to `frames` that have a cell in every row; `None` if no length has.
+pub fn starts_band(
+    n: usize,
+    frames: usize,
+    r: usize,
+    starts: usize,
+    lens: std::ops::RangeInclusive<usize>,
+) -> Option<Vec<(usize, usize)>> {
+    if n == 0 || *lens.start() == 0 || starts == 0 || frames == 0 {
+        return None;
+    }
+    let bands = LengthBands::of(n, r, lens);
+    let k = bands.live.partition_point(|&l| l <= frames);
+    if k == 0 {
+        return None;
+    }
+    let rows = bands.prefix.chunks_exact(bands.live.len());
+    let band = rows.map(|row| {
+        let (lo, hi) = row[k - 1];
+        (lo, (hi + starts - 1).min(frames - 1))
+    });
+    Some(band.collect())
+}
+
+/// The bands of one query length and radius over a `STRETCH` range of lengths, made once:
+/// a search passes over thousands of groups and starts with the same `n`, `r` and lengths,
+/// and remaking them per pass (every row of every length) was a sixth of its time.
+#[derive(Debug)]
+struct LengthBands {
+    /// The lengths with a cell in every row, ascending.
+    live: Vec<usize>,
+    /// Row-major `n * live.len()`: per row, over the first `k + 1` live lengths, the least
+    /// first frame and the greatest last frame of their bands (a window that is cut at a
+    /// take's end keeps the lengths that fit, a prefix).
+    prefix: Vec<(usize, usize)>,
+}
+
+impl LengthBands {
+    /// The bands of `(n, r, lens)`, kept per thread for the last such triple asked.
+    fn of(n: usize, r: usize, lens: std::ops::RangeInclusive<usize>) -> Arc<LengthBands> {
+        type Key = (usize, usize, usize, usize);
+        thread_local! {
+            static LAST: RefCell<Option<(Key, Arc<LengthBands>)>> = const { RefCell::new(None) };
+        }
+        let key = (n, r, *lens.start(), *lens.end());
+        let hit = LAST.with_borrow(|last| {
+            let (k, bands) = last.as_ref()?;
+            (*k == key).then(|| bands.clone())
+        });
+        hit.unwrap_or_else(|| {
+            let bands = Arc::new(LengthBands::make(n, r, lens));
+            LAST.with_borrow_mut(|last| *last = Some((key, bands.clone())));
+            bands
+        })
+    }
+
+    fn make(n: usize, r: usize, lens: std::ops::RangeInclusive<usize>) -> LengthBands {
+        let live: Vec<usize> = lens
+            .filter(|&l| (0..n).all(|i| row_range(i, n, l, r).is_some()))
+            .collect();
+        let mut prefix = Vec::with_capacity(n * live.len());
+        for i in 0..n {
+            let mut acc = (usize::MAX, 0);
+            for &l in &live {
+                if let Some((lo, hi)) = row_range(i, n, l, r) {
+                    acc = (acc.0.min(lo), acc.1.max(hi));
+                }
+                prefix.push(acc);
+            }
+        }
+        LengthBands { live, prefix }
+    }
+}
+
 /// A lower bound of the DTW distance of `q` to every window `x[s..s + L]`, `s < starts`,
 /// `L` in `lens` (band radius `r`, as [`dtw`] has it), from one pass: the DP over the union of
-/// those windows' bands, shifted by their starts, where a path may begin at any start of
-/// row 0. `out[e]` bounds every window ending at frame `e` (`s + L - 1 = e`): each window's
-/// paths lie in the union, and the cells' costs and their sums are the same floating-point
-/// operations as the window's own DTW, so by induction (a minimum over more predecessors
-/// is no larger, and adding the same cost keeps the order) no cell exceeds the window's.
+/// those windows' bands ([`starts_band`]), where a path may begin at any start of row 0.
+/// `out[e]` bounds every window ending at frame `e` (`s + L - 1 = e`): each window's paths
+/// lie in the union, and the cells' costs and their sums are the same floating-point
+/// operations as the window's own DTW, so by induction (a minimum over more predecessors is
+/// no larger, and adding the same cost keeps the order) no cell exceeds the window's.
 /// `STRETCH` searches many lengths at each of a group's starts; this bounds them all for
 /// about the work of two DTWs. Frames no window ends at get infinity. `None` once every cell
 /// of a row exceeds `abandon^2`: no window can come under `abandon`.
@@ -102,28 +195,24 @@ pub fn dtw_starts(
     abandon: f64,
 ) -> Option<Vec<f64>> {
     let (n, frames) = (q.frames(), x.frames());
+    dtw_starts_in(&mut Direct { q, x }, n, frames, r, starts, lens, abandon)
+}
+
+/// [`dtw_starts`] for a query of `n` rows over `frames` frames, the cells' costs taken from
+/// `cells` (a [`super::costs::CostMatrix`] shared by overlapping passes gives the same costs).
+pub fn dtw_starts_in(
+    cells: &mut impl Cells,
+    n: usize,
+    frames: usize,
+    r: usize,
+    starts: usize,
+    lens: std::ops::RangeInclusive<usize>,
+    abandon: f64,
+) -> Option<Vec<f64>> {
     let mut out = vec![f64::INFINITY; frames];
-    let (first, last) = (*lens.start(), (*lens.end()).min(frames));
-    if n == 0 || first == 0 || first > last || starts == 0 {
+    let Some(band) = starts_band(n, frames, r, starts, lens) else {
         return Some(out);
-    }
-    // Lengths with a cell in every row, and the union of their bands per row, widened by the
-    // starts and cut at the last frame.
-    let live: Vec<usize> = (first..=last)
-        .filter(|&l| (0..n).all(|i| row_range(i, n, l, r).is_some()))
-        .collect();
-    if live.is_empty() {
-        return Some(out);
-    }
-    let band: Vec<(usize, usize)> = (0..n)
-        .map(|i| {
-            let (lo, hi) = live
-                .iter()
-                .filter_map(|&l| row_range(i, n, l, r))
-                .fold((usize::MAX, 0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)));
-            (lo, (hi + starts - 1).min(frames - 1))
-        })
-        .collect();
+    };
     let limit = abandon * abandon;
     let mut prev = vec![f64::INFINITY; frames];
     let mut cur = vec![f64::INFINITY; frames];
@@ -131,7 +220,7 @@ pub fn dtw_starts(
     for (i, &(lo, hi)) in band.iter().enumerate() {
         let mut row_min = f64::INFINITY;
         for j in lo..=hi {
-            let c = cost(q.row(i), x.row(j));
+            let c = cells.cost(i, j);
             let best = if i == 0 {
                 let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
                 if j < starts { 0.0 } else { left }
@@ -139,11 +228,11 @@ pub fn dtw_starts(
                 let up = prev[j];
                 let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
                 let diag = if j > 0 { prev[j - 1] } else { f64::INFINITY };
-                up.min(left).min(diag)
+                min_f64(min_f64(up, left), diag)
             };
             let v = c + best;
             cur[j] = v;
-            row_min = row_min.min(v);
+            row_min = min_f64(row_min, v);
         }
         if row_min > limit {
             return if row_min.is_infinite() {
@@ -235,7 +324,7 @@ pub fn dtw_path(q: View<'_>, x: View<'_>, r: usize) -> Option<(f64, Vec<(usize, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::matching::distance::Series;
+    use crate::matching::distance::{CostMatrix, Series};
 
     fn series(seed: u64, frames: usize, width: usize) -> Series {
         let mut x = seed | 1;
@@ -314,6 +403,66 @@ mod tests {
                     assert_eq!(lengths[l - lmin].to_bits(), ends[l - 1].to_bits());
                 }
             }
+        }
+    }
+
+    /// The band as its definition has it, made from scratch for every length.
+    fn band_by_definition(
+        n: usize,
+        frames: usize,
+        r: usize,
+        starts: usize,
+        lens: std::ops::RangeInclusive<usize>,
+    ) -> Option<Vec<(usize, usize)>> {
+        let live: Vec<usize> = lens
+            .filter(|&l| l <= frames && (0..n).all(|i| row_range(i, n, l, r).is_some()))
+            .collect();
+        if live.is_empty() || starts == 0 {
+            return None;
+        }
+        let rows = (0..n).map(|i| {
+            let ranges = live.iter().filter_map(|&l| row_range(i, n, l, r));
+            let (lo, hi) = ranges.fold((usize::MAX, 0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)));
+            (lo, (hi + starts - 1).min(frames - 1))
+        });
+        Some(rows.collect())
+    }
+
+    #[test]
+    fn the_kept_bands_cut_at_any_end_are_the_bands_by_definition() {
+        for (n, r, starts, a, b) in [(20, 2, 16, 16, 24), (8, 0, 3, 7, 9), (30, 5, 1, 24, 36)] {
+            for frames in [1, a - 1, a, a + 3, b, b + starts - 1, b + 40] {
+                let kept = starts_band(n, frames, r, starts, a..=b);
+                assert_eq!(
+                    kept,
+                    band_by_definition(n, frames, r, starts, a..=b),
+                    "{frames}"
+                );
+            }
+        }
+        assert_eq!(
+            starts_band(5, 3, 1, 2, 9..=12),
+            None,
+            "no length fits three frames"
+        );
+    }
+
+    #[test]
+    fn passes_over_overlapping_spans_read_kept_costs_and_give_the_same_bounds() {
+        let (n, r, starts) = (24, 3, 8);
+        let (lmin, lmax) = (20, 28);
+        let q = series(21, n, 4);
+        let x = series(22, 80, 4);
+        let mut matrix = CostMatrix::new(n, x.frames());
+        let budget = std::sync::atomic::AtomicUsize::new(usize::MAX);
+        for first in [10, 14, 10, 40] {
+            let span = starts - 1 + lmax;
+            let direct = dtw_starts(q.view(), x.window(first, span), r, starts, lmin..=lmax, 9.0);
+            let mut cells = matrix.cells(q.view(), x.window(first, span), first, &budget);
+            let kept = dtw_starts_in(&mut cells, n, span, r, starts, lmin..=lmax, 9.0);
+            let bits =
+                |v: Option<Vec<f64>>| v.map(|v| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>());
+            assert_eq!(bits(kept), bits(direct), "span from {first}");
         }
     }
 }

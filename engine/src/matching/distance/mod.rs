@@ -17,11 +17,13 @@
 //! `f32` comparisons per column against intervals computed once per query, which give the
 //! `f64` test's answers exactly (`lcss::Accept`, `lcss::widen`).
 
+pub mod costs;
 pub mod dtw;
 pub mod euclid;
 pub mod lcss;
 
-pub use dtw::{dtw, dtw_lengths, dtw_path, dtw_starts};
+pub use costs::{Cells, CostMatrix, Costs, Direct};
+pub use dtw::{dtw, dtw_lengths, dtw_lengths_in, dtw_path, dtw_starts, dtw_starts_in, starts_band};
 pub use euclid::euclid;
 pub use lcss::lcss;
 
@@ -121,6 +123,14 @@ pub(crate) fn max_f32(a: f32, b: f32) -> f32 {
 /// `min(a, b)` as one `minps`; see [`max_f32`].
 #[inline(always)]
 pub(crate) fn min_f32(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+/// `min(a, b)` as one `minsd`, for the DP's sums: `f64::min`'s NaN handling cost a compare
+/// and two masks per call in the `STRETCH` pass's inner loop, and the sums are never NaN
+/// (finite costs, or infinity for cells outside the band).
+#[inline(always)]
+pub(crate) fn min_f64(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 

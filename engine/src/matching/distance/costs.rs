@@ -1,0 +1,206 @@
+//! Where a DTW's cells take their costs from: computed on the spot, or kept in a matrix per
+//! query and target that later passes over overlapping windows read back.
+//!
+//! A `STRETCH` search runs one [`super::dtw_starts`] pass per group it opens, and the groups
+//! it opens cluster: on the benchmark's slowest query (1 M frames, n = 240) 2,706 passes
+//! covered only a tenth as many distinct target frames as their spans add up to, because a
+//! near-copy opens every group around it. Each cell costs `width` subtractions and squares
+//! (hundreds of columns); the DP around it a few comparisons. Kept cells are the same `f32`
+//! sums [`cost`] returns, so a pass reads exactly what it would have computed.
+
+use super::{View, cost};
+use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::Ordering::Relaxed;
+
+/// The cost of aligning query row `i` with frame `j` of the series a pass runs over.
+pub trait Cells {
+    /// `cost(q.row(i), x.row(j))`, however it is found.
+    fn cost(&mut self, i: usize, j: usize) -> f64;
+}
+
+/// Costs computed on the spot.
+#[derive(Debug, Clone, Copy)]
+pub struct Direct<'a> {
+    /// The query's rows.
+    pub q: View<'a>,
+    /// The series the pass runs over.
+    pub x: View<'a>,
+}
+
+impl Cells for Direct<'_> {
+    #[inline]
+    fn cost(&mut self, i: usize, j: usize) -> f64 {
+        cost(self.q.row(i), self.x.row(j))
+    }
+}
+
+/// Frames per block of a [`CostMatrix`]: memory is taken a block at a time, where passes go.
+const BLOCK: usize = 64;
+
+/// Every cost of one query against one whole target, filled as passes ask for them, in
+/// blocks of [`BLOCK`] frames made on first touch: a pass over a few hundred frames of a
+/// long take takes memory for those frames only.
+#[derive(Debug, Clone)]
+pub struct CostMatrix {
+    n: usize,
+    /// Per block of frames: `n * BLOCK` costs, row-major, negative until computed (a cost
+    /// is a sum of squares).
+    blocks: Vec<Option<Box<[f32]>>>,
+}
+
+impl CostMatrix {
+    /// An empty matrix for a query of `n` rows and a target of `frames` frames.
+    pub fn new(n: usize, frames: usize) -> CostMatrix {
+        CostMatrix {
+            n,
+            blocks: vec![None; frames.div_ceil(BLOCK)],
+        }
+    }
+
+    /// The bytes one block of a matrix of `n` rows holds.
+    pub fn block_bytes(n: usize) -> usize {
+        n.saturating_mul(BLOCK * std::mem::size_of::<f32>())
+    }
+
+    /// The bytes of the blocks made so far.
+    pub fn bytes(&self) -> usize {
+        self.blocks.iter().flatten().count() * CostMatrix::block_bytes(self.n)
+    }
+
+    /// The cells of a pass over `x`, the target's frames from `offset` on, reading and
+    /// filling this matrix; each block made takes [`CostMatrix::block_bytes`] from
+    /// `budget`, and where it has run out the costs are computed on the spot.
+    pub fn cells<'a>(
+        &'a mut self,
+        q: View<'a>,
+        x: View<'a>,
+        offset: usize,
+        budget: &'a AtomicUsize,
+    ) -> Kept<'a> {
+        debug_assert!(offset + x.frames() <= self.blocks.len() * BLOCK);
+        Kept {
+            matrix: self,
+            q,
+            x,
+            offset,
+            budget,
+        }
+    }
+
+    /// Block `b`, made if the budget allows.
+    fn block(&mut self, b: usize, budget: &AtomicUsize) -> Option<&mut [f32]> {
+        if self.blocks[b].is_none() {
+            let bytes = CostMatrix::block_bytes(self.n);
+            budget
+                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
+                .ok()?;
+            self.blocks[b] = Some(vec![-1.0; self.n * BLOCK].into_boxed_slice());
+        }
+        self.blocks[b].as_deref_mut()
+    }
+}
+
+/// Costs read from, or computed into, a [`CostMatrix`].
+#[derive(Debug)]
+pub struct Kept<'a> {
+    matrix: &'a mut CostMatrix,
+    q: View<'a>,
+    x: View<'a>,
+    offset: usize,
+    budget: &'a AtomicUsize,
+}
+
+impl Cells for Kept<'_> {
+    #[inline]
+    fn cost(&mut self, i: usize, j: usize) -> f64 {
+        let frame = self.offset + j;
+        let (q, x) = (self.q, self.x);
+        let Some(block) = self.matrix.block(frame / BLOCK, self.budget) else {
+            return cost(q.row(i), x.row(j));
+        };
+        let cell = &mut block[i * BLOCK + frame % BLOCK];
+        if *cell >= 0.0 {
+            return f64::from(*cell);
+        }
+        let c = cost(q.row(i), x.row(j));
+        // `cost` sums in f32 and widens: narrowing back is exact.
+        *cell = c as f32;
+        c
+    }
+}
+
+/// A pass's cells: kept in a matrix where there is one, else computed on the spot.
+#[derive(Debug)]
+pub enum Costs<'a> {
+    /// Read from and filled into a matrix.
+    Kept(Kept<'a>),
+    /// Computed on the spot.
+    Direct(Direct<'a>),
+}
+
+impl<'a> Costs<'a> {
+    /// The cells of query `q` against `x`, the target's frames from `offset` on, in
+    /// `matrix` (the target's) if given, its blocks made while `budget` lasts.
+    pub fn new(
+        matrix: Option<&'a mut CostMatrix>,
+        q: View<'a>,
+        x: View<'a>,
+        offset: usize,
+        budget: &'a AtomicUsize,
+    ) -> Self {
+        match matrix {
+            Some(m) => Costs::Kept(m.cells(q, x, offset, budget)),
+            None => Costs::Direct(Direct { q, x }),
+        }
+    }
+}
+
+impl Cells for Costs<'_> {
+    #[inline]
+    fn cost(&mut self, i: usize, j: usize) -> f64 {
+        match self {
+            Costs::Kept(k) => k.cost(i, j),
+            Costs::Direct(d) => d.cost(i, j),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::matching::distance::Series;
+
+    #[test]
+    fn kept_costs_are_the_costs_bit_for_bit_and_blocks_come_out_of_the_budget() {
+        let row = |s: usize| (0..5).map(move |c| ((s * 7 + c * 3) % 11) as f32 * 0.37 - 1.3);
+        let q = Series::new(5, (0..4).flat_map(row).collect());
+        let x = Series::new(5, (0..200).flat_map(row).collect());
+        let one = CostMatrix::block_bytes(4);
+        // Room for two blocks: the third block touched is computed on the spot.
+        let budget = AtomicUsize::new(2 * one + 1);
+        let mut m = CostMatrix::new(4, 200);
+        for pass in 0..2 {
+            let mut kept = m.cells(q.view(), x.window(60, 140), 60, &budget);
+            for (i, j) in [(0, 0), (3, 13), (2, 5), (0, 0), (1, 130), (2, 70)] {
+                let direct = cost(q.row(i), x.row(60 + j));
+                assert_eq!(kept.cost(i, j).to_bits(), direct.to_bits(), "pass {pass}");
+            }
+        }
+        assert_eq!(
+            m.bytes(),
+            2 * one,
+            "frames 60-63 and 64-127; 190 found no room"
+        );
+        assert_eq!(budget.load(Relaxed), 1);
+        let kept: usize = m
+            .blocks
+            .iter()
+            .flatten()
+            .map(|b| b.iter().filter(|&&c| c >= 0.0).count())
+            .sum();
+        assert_eq!(
+            kept, 3,
+            "(0, 60), (3, 73) and (2, 65); not (1, 190) nor (2, 130)"
+        );
+    }
+}
