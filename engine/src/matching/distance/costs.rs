@@ -16,6 +16,13 @@ use std::sync::atomic::Ordering::Relaxed;
 pub trait Cells {
     /// `cost(q.row(i), x.row(j))`, however it is found.
     fn cost(&mut self, i: usize, j: usize) -> f64;
+
+    /// The costs of row `i` against frames `lo..lo + out.len()`, into `out`.
+    fn row(&mut self, i: usize, lo: usize, out: &mut [f64]) {
+        for (k, c) in out.iter_mut().enumerate() {
+            *c = self.cost(i, lo + k);
+        }
+    }
 }
 
 /// Costs computed on the spot.
@@ -38,7 +45,7 @@ impl Cells for Direct<'_> {
 const BLOCK: usize = 64;
 
 /// Every cost of one query against one whole target, filled as passes ask for them, in
-/// blocks of [`BLOCK`] frames made on first touch: a pass over a few hundred frames of a
+/// blocks of `BLOCK` (64) frames made on first touch: a pass over a few hundred frames of a
 /// long take takes memory for those frames only.
 #[derive(Debug, Clone)]
 pub struct CostMatrix {
@@ -127,6 +134,31 @@ impl Cells for Kept<'_> {
         *cell = c as f32;
         c
     }
+
+    fn row(&mut self, i: usize, lo: usize, out: &mut [f64]) {
+        let (q, x) = (self.q, self.x);
+        let mut k = 0;
+        while k < out.len() {
+            let frame = self.offset + lo + k;
+            let (b, at) = (frame / BLOCK, frame % BLOCK);
+            let run = (BLOCK - at).min(out.len() - k);
+            let Some(block) = self.matrix.block(b, self.budget) else {
+                for (d, c) in out[k..k + run].iter_mut().enumerate() {
+                    *c = cost(q.row(i), x.row(lo + k + d));
+                }
+                k += run;
+                continue;
+            };
+            let kept = &mut block[i * BLOCK + at..][..run];
+            for (d, (cell, c)) in kept.iter_mut().zip(&mut out[k..k + run]).enumerate() {
+                if *cell < 0.0 {
+                    *cell = cost(q.row(i), x.row(lo + k + d)) as f32;
+                }
+                *c = f64::from(*cell);
+            }
+            k += run;
+        }
+    }
 }
 
 /// A pass's cells: kept in a matrix where there is one, else computed on the spot.
@@ -161,6 +193,13 @@ impl Cells for Costs<'_> {
         match self {
             Costs::Kept(k) => k.cost(i, j),
             Costs::Direct(d) => d.cost(i, j),
+        }
+    }
+
+    fn row(&mut self, i: usize, lo: usize, out: &mut [f64]) {
+        match self {
+            Costs::Kept(k) => k.row(i, lo, out),
+            Costs::Direct(d) => d.row(i, lo, out),
         }
     }
 }
@@ -202,5 +241,30 @@ mod tests {
             kept, 3,
             "(0, 60), (3, 73) and (2, 65); not (1, 190) nor (2, 130)"
         );
+    }
+
+    #[test]
+    fn a_row_read_across_blocks_is_the_costs_whether_kept_or_not() {
+        let row = |s: usize| (0..9).map(move |c| ((s * 5 + c * 7) % 13) as f32 * 0.21 - 1.1);
+        let q = Series::new(9, (0..3).flat_map(row).collect());
+        let x = Series::new(9, (0..300).flat_map(row).collect());
+        // One block of room: the first touched (frames 0-63) is kept, the rest computed on
+        // the spot.
+        let budget = AtomicUsize::new(CostMatrix::block_bytes(3));
+        let mut m = CostMatrix::new(3, 300);
+        for (i, lo, len) in [(1, 10, 150), (1, 10, 150), (2, 0, 200), (0, 120, 9)] {
+            let mut out = vec![f64::NAN; len];
+            m.cells(q.view(), x.window(40, 260), 40, &budget)
+                .row(i, lo, &mut out);
+            let mut direct = vec![f64::NAN; len];
+            Direct {
+                q: q.view(),
+                x: x.window(40, 260),
+            }
+            .row(i, lo, &mut direct);
+            let bits = |v: &[f64]| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&direct), "row {i} from {lo}");
+        }
+        assert_eq!(m.bytes(), CostMatrix::block_bytes(3));
     }
 }

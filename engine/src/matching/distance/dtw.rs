@@ -103,7 +103,7 @@ pub fn dtw_lengths_in(
 /// `x[s..s + L]`, `s < starts`, `L` in `lens`, may align with it under band radius `r`: the
 /// union of those windows' bands, shifted by their starts and cut at the last frame, over
 /// the lengths up to `frames` that have a cell in every row; `None` if no length has.
-pub fn starts_band(
+fn starts_band(
     n: usize,
     frames: usize,
     r: usize,
@@ -178,7 +178,7 @@ impl LengthBands {
 
 /// A lower bound of the DTW distance of `q` to every window `x[s..s + L]`, `s < starts`,
 /// `L` in `lens` (band radius `r`, as [`dtw`] has it), from one pass: the DP over the union of
-/// those windows' bands ([`starts_band`]), where a path may begin at any start of row 0.
+/// those windows' bands (`starts_band`), where a path may begin at any start of row 0.
 /// `out[e]` bounds every window ending at frame `e` (`s + L - 1 = e`): each window's paths
 /// lie in the union, and the cells' costs and their sums are the same floating-point
 /// operations as the window's own DTW, so by induction (a minimum over more predecessors is
@@ -217,10 +217,12 @@ pub fn dtw_starts_in(
     let mut prev = vec![f64::INFINITY; frames];
     let mut cur = vec![f64::INFINITY; frames];
     let mut prev_range: Option<(usize, usize)> = None;
+    let mut costs = vec![0.0; frames];
     for (i, &(lo, hi)) in band.iter().enumerate() {
         let mut row_min = f64::INFINITY;
+        cells.row(i, lo, &mut costs[lo..=hi]);
         for j in lo..=hi {
-            let c = cells.cost(i, j);
+            let c = costs[j];
             let best = if i == 0 {
                 let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
                 if j < starts { 0.0 } else { left }
