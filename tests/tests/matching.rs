@@ -495,3 +495,69 @@ fn brute_all(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
     }
     all
 }
+
+/// Under STRETCH the index plan bounds each group by DTW against its segments' boxes before
+/// opening it: on near-copies (time-warped repeats of one stretch of a walk, so many groups
+/// come close) its answer is still the scan's, bit for bit, and few groups are opened.
+#[test]
+fn stretch_box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
+    let base = walk_series(7, 900, 5);
+    let copies: Vec<Series> = (0..6)
+        .map(|c| {
+            // Copy c runs at 0.85-1.15x speed, linearly interpolated, with its own drift.
+            let speed = 0.85 + 0.06 * c as f32;
+            let frames = (800.0 / speed) as usize;
+            let noise = walk_series(100 + c as u64, frames, 5);
+            let data = (0..frames)
+                .flat_map(|f| {
+                    let t = (f as f32 * speed).min(898.0);
+                    let (i, a) = (t as usize, t.fract());
+                    let (x0, x1) = (base.row(i), base.row(i + 1));
+                    let drift = noise.row(f);
+                    (0..5)
+                        .map(move |k| x0[k] * (1.0 - a) + x1[k] * a + 0.02 * drift[k])
+                        .collect::<Vec<f32>>()
+                })
+                .collect();
+            Series::new(5, data)
+        })
+        .collect();
+    let names: Vec<String> = (0..copies.len()).map(|i| format!("c{i}")).collect();
+    for (qstart, n) in [(200, 60), (410, 90), (50, 120)] {
+        let query = Query {
+            series: Series::new(5, base.window(qstart, n).data.to_vec()),
+            weight_sum: 5.0,
+        };
+        let targets: Vec<Target<'_>> = copies
+            .iter()
+            .zip(&names)
+            .map(|(s, name)| Target {
+                name,
+                series: s.into(),
+                exclude: None,
+            })
+            .collect();
+        let spec = Spec {
+            measure: Measure::Dtw(Band::Percent(10.0)),
+            k: 8,
+            stretch: Some(20.0),
+            ..Spec::default()
+        };
+        let (want, _) = scan_top_k(&query, &targets, &spec);
+        let segs: Vec<Segments> = copies.iter().map(|s| Segments::of_series(s, 16)).collect();
+        let refs: Vec<Option<&Segments>> = segs.iter().map(Some).collect();
+        let (got, stats) = index_top_k(&query, &targets, &refs, &spec);
+        let key = |v: &[Match]| {
+            v.iter()
+                .map(|g| (g.target, g.start, g.len, g.distance.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(key(&got), key(&want), "clip [{qstart}:{}]", qstart + n);
+        let groups: usize = copies.iter().map(|s| s.frames().div_ceil(16)).sum();
+        assert!(
+            (stats.expanded as usize) < groups / 4,
+            "{} of {groups} groups opened",
+            stats.expanded
+        );
+    }
+}

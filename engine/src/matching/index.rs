@@ -26,12 +26,16 @@
 //! group turns into its windows (bound: the larger of the group's and LB_Kim), which then go
 //! through the scan plan's cascade. A group is never expanded if its bound exceeds the k-th
 //! accepted distance, so its windows are never touched: that is all the pruning the index
-//! adds, and it cannot dismiss a true match.
+//! adds, and it cannot dismiss a true match. Under DTW a popped group first goes back with
+//! a second bound, DTW of the query against its segments' boxes (`Groups::box_bound`,
+//! stage `BOXED`), and is opened only if that one too is under the k-th distance.
 
 use super::exclude::Exclusion;
-use super::scan::{Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
+use super::scan::{BOXED, Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
-use crate::matching::distance::{Cells, CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32};
+use crate::matching::distance::{
+    Cells, CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
+};
 use crate::matching::lower_bound::{gap, lb_kim};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
 use crate::model::motion::FrameRange;
@@ -253,6 +257,10 @@ struct Groups<'a> {
     costs: Vec<std::sync::Mutex<Option<CostMatrix>>>,
     /// Bytes the cost matrices may still take ([`COST_MATRIX_BYTES`] at first).
     cost_budget: std::sync::atomic::AtomicUsize,
+    /// Per target, under DTW: the gaps from each query row to each segment's box that
+    /// [`Groups::box_bound`] computed (row-major, negative until computed), which the
+    /// bounds of neighbouring groups read back. Taken from the same budget.
+    box_gaps: Vec<std::sync::Mutex<Option<Vec<f64>>>>,
 }
 
 /// What one search's cost matrices may hold in all: past it, passes compute the costs of
@@ -613,6 +621,15 @@ impl Expand for Groups<'_> {
             );
             return Vec::new();
         }
+        // Under DTW a group is first bounded by DTW against its segments' boxes, and goes
+        // back into the queue with that bound: opened only if it is still live when popped.
+        if matches!(ctx.spec.measure, Measure::Dtw(_)) && it.stage == GROUP {
+            return vec![Item {
+                lb: self.box_bound(ctx, t, g).max(it.lb),
+                stage: BOXED,
+                ..*it
+            }];
+        }
         // Each start's own segment bound (squared units), shared by every length.
         let window_bound: Vec<f64> = match ctx.spec.measure {
             Measure::Lcss(..) => Vec::new(),
@@ -692,6 +709,94 @@ impl Groups<'_> {
         let mut cells = Costs::new(matrix, q, window, starts.start, &self.cost_budget);
         let ends = dtw_starts_in(&mut cells, q.frames(), span, ctx.r, count, lens, tau)?;
         Some(ends.into_iter().map(deflate).collect())
+    }
+
+    /// Under DTW, a bound of every window of group `g` of target `t` (distance units,
+    /// deflated): DTW of the query against the segments' MBRs. A window's path, read
+    /// at segment resolution, is a path from the group's segment through boxes, each step
+    /// moving on by at most one row and one segment; every cell it visits costs at least the
+    /// gap from its query row to the box of its frame, so the least such path bounds it.
+    fn box_bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
+        let x = &self.targets[t].series;
+        let starts = self.starts(t, g, *ctx.lens.start());
+        if starts.is_empty() {
+            return 0.0;
+        }
+        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - starts.start;
+        let q = ctx.query.series.view();
+        let (n, count) = (q.frames(), starts.len());
+        let Some(band) = starts_band(n, span, ctx.r, count, ctx.lens.clone()) else {
+            return 0.0;
+        };
+        let seg = self.segs(t);
+        let (first, m) = (starts.start, self.m);
+        let segments = seg.count();
+        let mut kept = self.box_gaps(t, n * segments);
+        let mut gaps = kept.as_deref_mut().and_then(Option::as_mut);
+        let mut gap_at = |i: usize, k: usize, row: &[f32]| match gaps.as_deref_mut() {
+            Some(g) if g[i * segments + k] >= 0.0 => g[i * segments + k],
+            Some(g) => {
+                g[i * segments + k] = block_gaps(seg.lo(k), seg.hi(k), row, row);
+                g[i * segments + k]
+            }
+            None => block_gaps(seg.lo(k), seg.hi(k), row, row),
+        };
+        let mut prev = vec![f64::INFINITY; segments];
+        let mut cur = vec![f64::INFINITY; segments];
+        let mut prev_range = (0, 0);
+        for (i, &(lo, hi)) in band.iter().enumerate() {
+            let (a, b) = ((first + lo) / m, ((first + hi) / m).min(segments - 1));
+            let row = q.row(i);
+            for k in a..=b {
+                let best = if i == 0 {
+                    if k == g {
+                        0.0
+                    } else if k > a {
+                        cur[k - 1]
+                    } else {
+                        f64::INFINITY
+                    }
+                } else {
+                    let left = if k > a { cur[k - 1] } else { f64::INFINITY };
+                    let diag = if k > 0 { prev[k - 1] } else { f64::INFINITY };
+                    prev[k].min(left).min(diag)
+                };
+                cur[k] = best + gap_at(i, k, row);
+            }
+            for v in &mut prev[prev_range.0..=prev_range.1] {
+                *v = f64::INFINITY;
+            }
+            std::mem::swap(&mut prev, &mut cur);
+            prev_range = (a, b);
+        }
+        let least = prev[prev_range.0..=prev_range.1]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        // The gaps are summed in f32 lanes: shave more than their rounding could add.
+        deflate((least * (1.0 - 2e-4)).sqrt())
+    }
+
+    /// Target `t`'s box gaps, `cells` of them, made on first use while the budget lasts;
+    /// `None` if another thread holds them.
+    fn box_gaps(
+        &self,
+        t: usize,
+        cells: usize,
+    ) -> Option<std::sync::MutexGuard<'_, Option<Vec<f64>>>> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let mut kept = self.box_gaps[t].try_lock().ok()?;
+        if kept.is_none() {
+            let bytes = cells.saturating_mul(std::mem::size_of::<f64>());
+            let fits = self
+                .cost_budget
+                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
+                .is_ok();
+            if fits {
+                *kept = Some(vec![-1.0; cells]);
+            }
+        }
+        Some(kept)
     }
 
     /// Target `t`'s cost matrix for a query of `n` rows, made on first use; `None` if
@@ -909,6 +1014,9 @@ pub(crate) fn index_plan(
             .map(|_| std::sync::Mutex::new(None))
             .collect(),
         cost_budget: std::sync::atomic::AtomicUsize::new(COST_MATRIX_BYTES),
+        box_gaps: (0..targets.len())
+            .map(|_| std::sync::Mutex::new(None))
+            .collect(),
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())

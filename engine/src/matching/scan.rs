@@ -453,6 +453,9 @@ pub(crate) const NODE: u8 = 7;
 /// The stage of a superblock reached through the top level, bounded by its key only: the
 /// full superblock bound is computed when it is popped.
 pub(crate) const LEAF: u8 = 8;
+/// The stage of a group (`STRETCH` DTW) whose bound is the DTW of the query against its
+/// segments' boxes: it is opened when popped again.
+pub(crate) const BOXED: u8 = 9;
 
 /// The least work, in half passes of `n x width` cell costs, that a batch must hold to run on
 /// the thread pool (see `Ctx::worth_parallel`). W-1M DTW at 2 threads, medians of 50 queries
@@ -554,7 +557,7 @@ pub(crate) fn run(
         }
         let tau = t_cur.min(within_d);
         let step = |it: &Item| match (it.stage, groups) {
-            (GROUP | SUPER | STARTS | NODE | LEAF, Some(g)) => {
+            (GROUP | SUPER | STARTS | NODE | LEAF | BOXED, Some(g)) => {
                 Step::Expanded(g.expand(ctx, it, tau))
             }
             // A window a negative clause certainly drops leaves before any bound is computed:
@@ -578,7 +581,8 @@ pub(crate) fn run(
             match step {
                 Step::Expanded(windows) => {
                     match it.stage {
-                        GROUP => stats.expanded += 1,
+                        GROUP if !windows.iter().all(|w| w.stage == BOXED) => stats.expanded += 1,
+                        BOXED => stats.expanded += 1,
                         NODE => {
                             stats.nodes += 1;
                             stats.tree_entries += windows.len() as u64;

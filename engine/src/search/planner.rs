@@ -16,7 +16,9 @@
 //!   `RHO W`. A small scope still computes some per match asked for.
 //! - The index **expands** groups near the matches (about half of a segment's worth of
 //!   neighbours per window of a match's neighbourhood), and a share of every scope's groups
-//!   that the bounds cannot close: `e = min(1, 0.004 + (k' n / F) (1 + m / n))`.
+//!   that the bounds cannot close: `e = min(1, b (0.004 + (k' n / F) (1 + m / n)))`, where
+//!   `b` = [`BOXED_OPEN_SHARE`] under DTW (a group opens only if its box bound stays live)
+//!   and 1 otherwise.
 //! - `scan  = F + W (4 + n) + c W exact`: the envelope, LB_Kim and LB_Keogh on every window,
 //!   exact distances on the competitive ones.
 //! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
@@ -47,6 +49,12 @@ pub const COMPETING_SHARE: f64 = 3e-4;
 /// Windows expected to reach the exact distance per match asked for, at least (`C` of the
 /// module docs): the floor for scopes too small for [`COMPETING_SHARE`] to hold a match.
 pub const COMPETING_PER_MATCH: f64 = 10.0;
+
+/// Under DTW, the share of the groups the segment bounds leave that the box bound (DTW of
+/// the query against the segments' MBRs, docs/design.md 9.10) leaves too: on the realistic
+/// workload at 1 M frames, 20 queries, the median ratio of expected to opened groups went
+/// from 1.01 to 3.33 when the box bound came in.
+pub const BOXED_OPEN_SHARE: f64 = 0.3;
 
 /// Catalog statistics and the two plans' estimated costs.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,7 +122,11 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
     let competitive = COMPETING_SHARE
         .max(COMPETING_PER_MATCH * k / w.max(1.0))
         .min(1.0);
-    let expanded = (0.004 + 0.5 * (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf)).min(1.0);
+    let boxed = match req.spec.measure {
+        Measure::Dtw(_) => BOXED_OPEN_SHARE,
+        _ => 1.0,
+    };
+    let expanded = (boxed * (0.004 + 0.5 * (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf))).min(1.0);
     let indexed = scope.iter().all(|s| s.1);
     let blocks = 2.0 * (nf / mf + 1.0);
     let scan_cost = f + w * (4.0 + nf) + competitive * w * exact_per_window;

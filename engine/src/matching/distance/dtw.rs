@@ -103,7 +103,7 @@ pub fn dtw_lengths_in(
 /// `x[s..s + L]`, `s < starts`, `L` in `lens`, may align with it under band radius `r`: the
 /// union of those windows' bands, shifted by their starts and cut at the last frame, over
 /// the lengths up to `frames` that have a cell in every row; `None` if no length has.
-fn starts_band(
+pub fn starts_band(
     n: usize,
     frames: usize,
     r: usize,
