@@ -17,8 +17,9 @@
 //! - The index **expands** groups near the matches (about half of a segment's worth of
 //!   neighbours per window of a match's neighbourhood), and a share of every scope's groups
 //!   that the bounds cannot close: `e = min(1, b (0.004 + (k' n / F) (1 + m / n)))`, where
-//!   `b` = [`BOXED_OPEN_SHARE`] under DTW (a group opens only if its box bound stays live)
-//!   and 1 otherwise.
+//!   `b = B + (1 - B) min(1, 2 k' n / F)` under DTW (`B` = [`BOXED_OPEN_SHARE`]: a group
+//!   opens only if its box bound stays live, but in a crowded scope every group is near a
+//!   match) and 1 otherwise.
 //! - `scan  = F + W (4 + n) + c W exact`: the envelope, LB_Kim and LB_Keogh on every window,
 //!   exact distances on the competitive ones.
 //! - `index = [F if the MBRs must be built] + 1.125 G B + e W 2n + c W exact`: superblock and
@@ -122,11 +123,14 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
     let competitive = COMPETING_SHARE
         .max(COMPETING_PER_MATCH * k / w.max(1.0))
         .min(1.0);
+    // Near-copies a crowded scope is made of open whatever their boxes say: the share
+    // goes from BOXED_OPEN_SHARE in a large scope to 1 where every window is near a match.
+    let near = (2.0 * k * nf / f).min(1.0);
     let boxed = match req.spec.measure {
-        Measure::Dtw(_) => BOXED_OPEN_SHARE,
+        Measure::Dtw(_) => BOXED_OPEN_SHARE + (1.0 - BOXED_OPEN_SHARE) * near,
         _ => 1.0,
     };
-    let expanded = (boxed * (0.004 + 0.5 * (2.0 * k * nf / f).min(1.0) * (1.0 + mf / nf))).min(1.0);
+    let expanded = (boxed * (0.004 + 0.5 * near * (1.0 + mf / nf))).min(1.0);
     let indexed = scope.iter().all(|s| s.1);
     let blocks = 2.0 * (nf / mf + 1.0);
     let scan_cost = f + w * (4.0 + nf) + competitive * w * exact_per_window;
