@@ -34,9 +34,9 @@ use super::exclude::Exclusion;
 use super::scan::{BOXED, Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::matching::distance::{
-    Cells, CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
+    CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
 };
-use crate::matching::lower_bound::{gap, lb_kim};
+use crate::matching::lower_bound::{gap, lb_kim, lb_kim_in};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
 use crate::model::motion::FrameRange;
 use rayon::prelude::*;
@@ -255,7 +255,7 @@ struct Groups<'a> {
     /// Per target, under `STRETCH`: the cell costs its group passes have computed, which
     /// the passes of overlapping groups read back (see [`CostMatrix`]).
     costs: Vec<std::sync::Mutex<Option<CostMatrix>>>,
-    /// Bytes the cost matrices may still take ([`COST_MATRIX_BYTES`] at first).
+    /// Bytes the cost matrices and box gaps may still take ([`COST_MATRIX_BYTES`] at first).
     cost_budget: std::sync::atomic::AtomicUsize,
     /// Per target, under DTW: the gaps from each query row to each segment's box that
     /// [`Groups::box_bound`] computed (row-major, negative until computed), which the
@@ -263,8 +263,8 @@ struct Groups<'a> {
     box_gaps: Vec<std::sync::Mutex<Option<Vec<f64>>>>,
 }
 
-/// What one search's cost matrices may hold in all: past it, passes compute the costs of
-/// frames no block holds on the spot. The benchmark's slowest `STRETCH` query (n = 240,
+/// What one search's cost matrices and box gaps may hold in all: past it, passes compute
+/// the costs of frames no block holds, and box bounds their gaps, on the spot. The benchmark's slowest `STRETCH` query (n = 240,
 /// 2,706 groups opened in 123 targets) would keep about 70 MiB: with 64 it ran as fast as
 /// without a limit, with 16 MiB 1.6x slower.
 const COST_MATRIX_BYTES: usize = 64 << 20;
@@ -700,7 +700,7 @@ impl Groups<'_> {
         if starts.is_empty() {
             return Some(Vec::new());
         }
-        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - starts.start;
+        let span = self.span(ctx, t, &starts);
         let q = ctx.query.series.view();
         let (count, lens) = (starts.len(), ctx.lens.clone());
         let mut kept = self.cost_matrix(t, q.frames());
@@ -711,18 +711,24 @@ impl Groups<'_> {
         Some(ends.into_iter().map(deflate).collect())
     }
 
+    /// The frames of target `t` from the first of `starts` (not empty) that some window
+    /// starting there, of any searched length, covers: what a group's passes run over.
+    fn span(&self, ctx: &Ctx<'_>, t: usize, starts: &std::ops::Range<usize>) -> usize {
+        let frames = self.targets[t].series.frames();
+        (starts.end - 1 + *ctx.lens.end()).min(frames) - starts.start
+    }
+
     /// Under DTW, a bound of every window of group `g` of target `t` (distance units,
     /// deflated): DTW of the query against the segments' MBRs. A window's path, read
     /// at segment resolution, is a path from the group's segment through boxes, each step
     /// moving on by at most one row and one segment; every cell it visits costs at least the
     /// gap from its query row to the box of its frame, so the least such path bounds it.
     fn box_bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
-        let x = &self.targets[t].series;
         let starts = self.starts(t, g, *ctx.lens.start());
         if starts.is_empty() {
             return 0.0;
         }
-        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - starts.start;
+        let span = self.span(ctx, t, &starts);
         let q = ctx.query.series.view();
         let (n, count) = (q.frames(), starts.len());
         let Some(band) = starts_band(n, span, ctx.r, count, ctx.lens.clone()) else {
@@ -835,7 +841,7 @@ impl Groups<'_> {
             return Vec::new();
         }
         let x = &self.targets[t].series;
-        let span = (starts.end - 1 + *ctx.lens.end()).min(x.frames()) - first_start;
+        let span = self.span(ctx, t, &starts);
         let mut kept = self.cost_matrix(t, q.frames());
         let matrix = kept.as_deref_mut().and_then(Option::as_mut);
         let window = x.window(first_start, span);
@@ -843,7 +849,7 @@ impl Groups<'_> {
         starts
             .filter_map(|s| {
                 let (kim, pass) = self.lengths_of(ctx, t, s).fold(None, |acc, l| {
-                    let kim = kim(&mut cells, q.frames(), s - first_start, l);
+                    let kim = lb_kim_in(&mut cells, q.frames(), s - first_start, l);
                     let pass = ends.map_or(0.0, |e| e[s - first_start + l - 1]);
                     let (k0, p0) = acc.unwrap_or((f64::INFINITY, f64::INFINITY));
                     Some((kim.min(k0), pass.min(p0)))
@@ -894,7 +900,7 @@ impl Groups<'_> {
         let wb = self.window_bound(t, s);
         lens.iter()
             .map(|&l| {
-                let kim = kim(&mut cells, n, 0, l);
+                let kim = lb_kim_in(&mut cells, n, 0, l);
                 let pass = all.as_ref().map_or(0.0, |v| deflate(v[l - first]));
                 Item {
                     lb: deflate(kim.max(wb).sqrt()).max(pass).max(it.lb),
@@ -920,12 +926,6 @@ impl Groups<'_> {
             s + l <= frames && !target.exclude.is_some_and(|e| s < e.end && e.start < s + l)
         })
     }
-}
-
-/// [`lb_kim`] of the window of `l` frames from frame `s` of the series `cells` pass over,
-/// for a query of `n` rows: the same two costs, read where a cost matrix keeps them.
-fn kim(cells: &mut impl Cells, n: usize, s: usize, l: usize) -> f64 {
-    cells.cost(0, s) + cells.cost(n - 1, s + l - 1)
 }
 
 /// Candidate windows of length `l` in a series of `frames` frames, less those overlapping

@@ -16,12 +16,18 @@
 //!   above, so `1 - min(count, n, L) / max(n, L) <= D_LCSS`.
 
 use crate::matching::distance::lcss::Accept;
-use crate::matching::distance::{Series, View, col_range, cost, max_f32, min_f32};
+use crate::matching::distance::{Cells, Direct, Series, View, col_range, max_f32, min_f32};
 
 /// `cost(q[0], x[0]) + cost(q[n-1], x[L-1])`.
 pub fn lb_kim(q: View<'_>, x: View<'_>) -> f64 {
     let (n, l) = (q.frames(), x.frames());
-    cost(q.row(0), x.row(0)) + cost(q.row(n - 1), x.row(l - 1))
+    lb_kim_in(&mut Direct { q, x }, n, 0, l)
+}
+
+/// [`lb_kim`] of the window of `l` frames from frame `s` of the series `cells` pass over,
+/// for a query of `n` rows: the same two costs, read where a cost matrix keeps them.
+pub fn lb_kim_in(cells: &mut impl Cells, n: usize, s: usize, l: usize) -> f64 {
+    cells.cost(0, s) + cells.cost(n - 1, s + l - 1)
 }
 
 /// Distance from the interval `[a, b]` to `[lo, hi]` (0 if they meet), in `f64` like every
@@ -38,7 +44,7 @@ pub(crate) fn gap(a: f32, b: f32, lo: f32, hi: f32) -> f64 {
 }
 
 /// `sum_c outside(v_c, [lo_c, hi_c])^2`, the cost of one frame against an envelope, in `f32`
-/// lanes like [`cost`] so it vectorises (the cascade's bounds are deflated for this rounding).
+/// lanes like [`cost`](crate::matching::distance::cost) so it vectorises (the cascade's bounds are deflated for this rounding).
 #[inline]
 pub fn envelope_cost(v: &[f32], lo: &[f32], hi: &[f32]) -> f64 {
     let mut lanes = [0.0f32; 8];
