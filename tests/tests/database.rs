@@ -437,6 +437,28 @@ fn import_commits_in_batches_and_stops_at_a_bad_one() {
         "one progress call per batch"
     );
     assert_eq!(db.names().unwrap().len(), 5);
+    // The publish put every staged motion's keys into the tree at once: exactly the keys
+    // the checker derives from the features, no more.
+    let tree_has_the_keys = |db: &MotionDb, motions: usize| {
+        let report = mocapdb::maintenance::integrity::check_db(db);
+        assert!(report.is_clean(), "{:?}", report.storage.problems);
+        assert_eq!(report.motions, motions);
+        assert!(report.keys > 0);
+        let entries = db.storage().begin_read().rtree_len();
+        assert_eq!(
+            entries, report.keys,
+            "every entry in the tree is a motion's key"
+        );
+    };
+    tree_has_the_keys(&db, 5);
+    // A second import publishes into a tree that already holds entries.
+    let more = db.import((10..12).map(take), frames * 2, |_| {}).unwrap();
+    assert_eq!(more, frames * 2);
+    tree_has_the_keys(&db, 7);
+    for n in ["m10", "m11"] {
+        db.delete(n).unwrap();
+    }
+    tree_has_the_keys(&db, 5);
     // Batches of two: [m5, m6] is staged, [m7, m0] fails (m0 exists), m8 is never reached;
     // the staged batch is deleted again, so the import left nothing.
     let err = db.import([5, 6, 7, 0, 8].map(take), frames * 2, |_| {});

@@ -57,25 +57,49 @@ pub fn dead_stages(db: &MotionDb) -> Result<usize> {
 /// [`crate::database::sources`], so the publish need not read its record again).
 pub(crate) type Staged = (String, Option<crate::model::motion::Source>);
 
-/// Renames every staged motion of `stage` into place in one transaction (their keys enter
-/// the R-tree), or none if a name is taken meanwhile; with `replace`, a motion of the same
-/// name is deleted in that transaction first.
-pub(crate) fn publish(db: &MotionDb, stage: &str, names: &[Staged], replace: bool) -> Result<()> {
+/// Renames every staged motion of `stage` into place in one transaction, or none if a name
+/// is taken meanwhile; with `replace`, a motion of the same name is deleted in that
+/// transaction first. `entries[i]` are the R-tree entries `names[i]`'s record was written
+/// with: they enter the tree together, by one [`WriteTxn::rtree_insert_many`] (which packs a
+/// batch large next to the tree by bulk load), rather than read back from every record and
+/// inserted box by box, which took a tenth of a 1 M-frame import.
+///
+/// [`WriteTxn::rtree_insert_many`]: mocapdb_storage::WriteTxn::rtree_insert_many
+pub(crate) fn publish(
+    db: &MotionDb,
+    stage: &str,
+    names: &[Staged],
+    entries: Vec<motion_index::Entries>,
+    replace: bool,
+) -> Result<()> {
     if names.is_empty() {
         return Ok(());
+    }
+    if entries.len() != names.len() {
+        return Err(Error::Request(format!(
+            "an import staged {} motions but wrote the index entries of {}",
+            names.len(),
+            entries.len()
+        )));
     }
     let mut w = db.begin_write()?;
     for (n, _) in names {
         if replace && w.get_record(n)?.is_some() {
             motion_index::delete(&mut w, n)?;
         }
-        motion_index::rename(&mut w, &format!("{stage}{n}"), n).map_err(|e| match e {
-            Error::Storage(mocapdb_storage::Error::NameExists(_)) => Error::MotionExists(n.clone()),
-            e => e,
-        })?;
     }
+    // Before the renames: a database without a sources record builds it from the visible
+    // records, which the staged ones are not yet (so it reads only those stored before).
     let sources = names.iter().map(|(n, s)| (n.as_str(), s.as_ref()));
     crate::database::sources::written(&mut w, sources)?;
+    for (n, _) in names {
+        w.rename_record(&format!("{stage}{n}"), n)
+            .map_err(|e| match e {
+                mocapdb_storage::Error::NameExists(_) => Error::MotionExists(n.clone()),
+                e => e.into(),
+            })?;
+    }
+    w.rtree_insert_many(entries.into_iter().flatten().collect())?;
     w.commit()?;
     Ok(())
 }

@@ -308,7 +308,9 @@ impl MotionDb {
         let config = self.config()?;
         let maps = self.skeleton_maps()?;
         let derived = derive(motions, &config, &maps);
-        self.write_batch(motions, derived, &config, &maps)
+        // Names are checked to be motions' own, so no entries wait for a rename.
+        self.write_batch(motions, derived, &config, &maps)?;
+        Ok(())
     }
 
     /// Every skeleton's `MAP JOINT` corrections (see [`MAPS_RECORD`]).
@@ -370,8 +372,9 @@ impl MotionDb {
         let stage = import::stage_prefix(self);
         let mut names = Vec::new();
         let staged = self.stage_batches(&stage, batches, options, progress, &mut names);
-        let published = staged
-            .and_then(|done| import::publish(self, &stage, &names, options.replace).map(|()| done));
+        let published = staged.and_then(|(done, entries)| {
+            import::publish(self, &stage, &names, entries, options.replace).map(|()| done)
+        });
         if published.is_err() {
             // What did not go in is taken out again; if that fails too, the next import
             // or compaction removes it.
@@ -381,7 +384,8 @@ impl MotionDb {
     }
 
     /// Writes the batches under `stage`-prefixed names, one transaction each; `names` gets
-    /// each motion's own name and source.
+    /// each motion's own name and source. Returns the frames written and each motion's
+    /// R-tree entries, in the order of `names`.
     fn stage_batches(
         &self,
         stage: &str,
@@ -389,7 +393,7 @@ impl MotionDb {
         options: ImportOptions,
         mut progress: impl FnMut(usize) + Send,
         names: &mut Vec<import::Staged>,
-    ) -> Result<usize> {
+    ) -> Result<(usize, Vec<motion_index::Entries>)> {
         let config = self.config()?;
         let maps = self.skeleton_maps()?;
         let (config, maps) = (&config, &maps);
@@ -398,14 +402,14 @@ impl MotionDb {
             // writer's time per batch varies with the disk's writeback, and a deeper queue
             // keeps it busy through the slow ones.
             let (tx, rx) = std::sync::mpsc::sync_channel::<(Vec<Motion>, Vec<Derived>)>(2);
-            let writer = scope.spawn(move || -> Result<usize> {
-                let mut done = 0;
+            let writer = scope.spawn(move || -> Result<(usize, Vec<_>)> {
+                let (mut done, mut entries) = (0, Vec::new());
                 for (batch, derived) in rx {
-                    self.write_batch(&batch, derived, config, maps)?;
+                    entries.extend(self.write_batch(&batch, derived, config, maps)?);
                     done += batch.iter().map(Motion::frame_count).sum::<usize>();
                     progress(done);
                 }
-                Ok(done)
+                Ok((done, entries))
             });
             let produced = (|| {
                 let r = self.db.try_begin_read()?;
@@ -455,19 +459,20 @@ impl MotionDb {
     }
 
     /// Writes motions and what [`derive`] made of them under `maps` in one transaction (see
-    /// [`derived_under`]).
+    /// [`derived_under`]); returns the R-tree entries of those under internal names (see
+    /// [`write_motions`]).
     fn write_batch(
         &self,
         motions: &[Motion],
         derived: Vec<Derived>,
         config: &Config,
         maps: &SkeletonMaps,
-    ) -> Result<()> {
+    ) -> Result<Vec<motion_index::Entries>> {
         let mut w = self.begin_write()?;
         let derived = derived_under(&w, motions, config, maps, derived)?;
-        write_motions(&mut w, motions, &derived, config.segment_frames)?;
+        let staged = write_motions(&mut w, motions, &derived, config.segment_frames)?;
         w.commit()?;
-        Ok(())
+        Ok(staged)
     }
 
     /// Every motion name, sorted.
@@ -699,13 +704,15 @@ pub(crate) fn derive(motions: &[Motion], config: &Config, maps: &SkeletonMaps) -
 /// Writes motions and what [`derive`] made of them into `w`: each motion's record, curves,
 /// features, MBRs and index keys, its summary beside its name, and its keys into the R-tree.
 /// The families of new column lists are created first (their projections fitted on this
-/// batch), then every motion's keys are computed in parallel.
+/// batch), then every motion's keys are computed in parallel. An internal record's keys stay
+/// out of the tree: they are returned instead, one list per such motion in order, for the
+/// rename that will make it visible (an import's publish).
 pub(crate) fn write_motions(
     w: &mut mocapdb_storage::WriteTxn,
     motions: &[Motion],
     derived: &[Derived],
     segment_frames: usize,
-) -> Result<()> {
+) -> Result<Vec<motion_index::Entries>> {
     use rayon::prelude::*;
     let matrices: Vec<Vec<&FeatureMatrix>> = derived
         .iter()
@@ -724,6 +731,7 @@ pub(crate) fn write_motions(
         })
         .collect();
     let mut entries = Vec::new();
+    let mut staged = Vec::new();
     for (i, motion) in motions.iter().enumerate() {
         let (features, segs) = &derived[i];
         let motion_entries = write_motion(
@@ -739,13 +747,16 @@ pub(crate) fn write_motions(
         // renamed into place).
         if motion_index::visible(motion.name()) {
             entries.extend(motion_entries);
+        } else {
+            staged.push(motion_entries);
         }
     }
     if !entries.is_empty() {
         w.rtree_insert_many(entries)?;
     }
     let visible = motions.iter().filter(|m| motion_index::visible(m.name()));
-    sources::written(w, visible.map(|m| (m.name(), m.source())))
+    sources::written(w, visible.map(|m| (m.name(), m.source())))?;
+    Ok(staged)
 }
 
 /// Every superblock's R-tree key of a stored space (see [`crate::matching::index_keys`]).

@@ -28,6 +28,9 @@ use crate::matching::index_keys::key_dims;
 use crate::matching::projection::DIRECTIONS;
 use mocapdb_storage::{Payload, Record, Rect, WriteTxn};
 
+/// One motion's R-tree entries: a box and its payload per superblock of each keyed space.
+pub(crate) type Entries = Vec<(Rect, Payload)>;
+
 /// Projected dimensions of every family: the R-tree's boxes have [`key_dims`] of them.
 pub fn projected_dims() -> usize {
     DIRECTIONS.iter().map(|d| d.1).sum()
@@ -70,7 +73,7 @@ pub(crate) fn entries(
     record: u64,
     space: FeatureSpace,
     keys: &[f32],
-) -> Result<Vec<(Rect, Payload)>> {
+) -> Result<Entries> {
     let per = 2 * tree_dims();
     if !keys.len().is_multiple_of(per) {
         return Err(bad(
@@ -96,7 +99,7 @@ fn record_entries(
     record: u64,
     rec: &Record,
     doc: &StoredMotion,
-) -> Result<Vec<(Rect, Payload)>> {
+) -> Result<Entries> {
     let mut out = Vec::new();
     for f in &doc.features {
         let Some(k) = &f.keys else { continue };
@@ -224,7 +227,7 @@ fn add_keys_to(
     r: &mocapdb_storage::ReadTxn,
     name: &str,
     m: usize,
-) -> Result<Vec<(Rect, Payload)>> {
+) -> Result<Entries> {
     let Some((rec, mut doc)) = crate::database::record_in(r, name)? else {
         return Ok(Vec::new());
     };
