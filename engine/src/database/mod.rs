@@ -713,14 +713,16 @@ pub(crate) fn write_motions(
     derived: &[Derived],
     segment_frames: usize,
 ) -> Result<Vec<motion_index::Entries>> {
-    use rayon::prelude::*;
     let matrices: Vec<Vec<&FeatureMatrix>> = derived
         .iter()
         .map(|(f, segs)| segs.iter().filter_map(|(s, _)| f.get(*s)).collect())
         .collect();
     let families = family::assign(w, motions, &matrices)?;
+    // On this thread, not the rayon pool: an import's writer calls this while the pool
+    // parses and derives the next batch, and a parallel step here waited behind all of that
+    // (100-440 ms a batch for 20 ms of work), which made the writer the import's bottleneck.
     let keys: Vec<Vec<Vec<f32>>> = matrices
-        .par_iter()
+        .iter()
         .zip(&families)
         .map(|(spaces, fams)| {
             spaces

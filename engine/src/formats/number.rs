@@ -1,13 +1,14 @@
 //! Fast, exact decimal parsing for the MOTION section.
 //!
 //! Most mocap values have at most fifteen significant digits and a decimal exponent within
-//! ±22; for those the mantissa and the power of ten are both exact `f64`s, so one IEEE
-//! multiply or divide gives the correctly rounded `f64` (Clinger's fast path). Rounding that
-//! `f64` to `f32` gives the correctly rounded `f32` unless the `f64` sits exactly on a point
-//! halfway between two `f32`s: if the true value and its nearest `f64` lay on opposite sides of
-//! such a midpoint, the midpoint (which is itself an `f64`) would be nearer. That one case,
-//! values outside the `f32` normal range, and everything else fall back to the standard
-//! library's correctly rounded parser, so the result is always the same as
+//! ±22; for those the mantissa is an exact `f64`, and so is `10^e` for `e >= 0`: one IEEE
+//! multiply gives the correctly rounded `f64` (Clinger's fast path). For `e < 0` it multiplies
+//! by the nearest `f64` to `10^e` instead of dividing by `10^-e` (a divide's latency was a
+//! quarter of the parse), which lands within two units in the last place of the true value.
+//! Rounding that `f64` to `f32` gives the correctly rounded `f32` unless an `f32` midpoint
+//! (itself an `f64`) lies between it and the true value, so an `f64` within a few units of
+//! a midpoint, values outside the `f32` normal range, and everything else fall back to the
+//! standard library's correctly rounded parser: the result is always the same as
 //! `str::parse::<f32>`. (CMU's exported takes write rest channels as `7.72273e-14`, which an
 //! `f32`-only fast path, exact only to ±10, sent to the slow parser.)
 
@@ -16,9 +17,19 @@ const POW10: [f64; 23] = [
     1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 ];
 
+/// The nearest `f64`s to `10^-k`.
+const POW10_INV: [f64; 23] = [
+    1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14,
+    1e-15, 1e-16, 1e-17, 1e-18, 1e-19, 1e-20, 1e-21, 1e-22,
+];
+
 /// The `f64` bits an `f32` drops, and the pattern of a point halfway between two `f32`s.
 const DROPPED: u64 = (1 << 29) - 1;
 const HALFWAY: u64 = 1 << 28;
+
+/// Units in the last place of an `f64` within which a value is sent to the exact parser
+/// for being near an `f32` midpoint: twice the error of [`finish`]'s product.
+const MIDPOINT_WINDOW: u64 = 4;
 
 /// Parses one token as `f32`, or `None` if it is not a number.
 pub fn parse_f32(tok: &[u8]) -> Option<f32> {
@@ -32,7 +43,86 @@ pub fn parse_f32(tok: &[u8]) -> Option<f32> {
 /// scanning a line can use to parse and tokenise in one pass. `None` means "not decided here"
 /// (no number, or one the fast path cannot round exactly): take the token and call
 /// [`parse_f32`]. The caller must check that the number ends the token.
+///
+/// A mocap value is nearly always `-12.3456`: a sign, then an integer and a fraction part
+/// of at most seven digits each. Those two runs are read eight bytes at a time (SWAR: find
+/// the first non-digit byte, then combine the digits with three multiplies), so the length
+/// of a number costs no branch; anything else (an exponent, a longer run) goes digit by
+/// digit, to the same result.
 pub fn fast_prefix(tok: &[u8]) -> Option<(f32, usize)> {
+    let start = usize::from(matches!(tok.first()?, b'-' | b'+'));
+    let neg = tok[0] == b'-';
+    let (int_digits, int_value) = leading_digits(load8(tok, start));
+    if int_digits == 8 {
+        return fast_prefix_by_digit(tok);
+    }
+    let mut i = start + int_digits;
+    let (mut mantissa, mut frac) = (int_value, 0);
+    if tok.get(i) == Some(&b'.') {
+        let (frac_digits, frac_value) = leading_digits(load8(tok, i + 1));
+        if frac_digits == 8 {
+            return fast_prefix_by_digit(tok);
+        }
+        mantissa = mantissa * POW10_INT[frac_digits] + frac_value;
+        frac = frac_digits;
+        i += 1 + frac_digits;
+    }
+    if int_digits + frac == 0 {
+        return None;
+    }
+    if matches!(tok.get(i), Some(b'e' | b'E')) {
+        return fast_prefix_by_digit(tok);
+    }
+    // At most 14 digits: the mantissa is below 2^53, so exact as an f64.
+    finish(neg, mantissa, -(frac as i32), i)
+}
+
+/// Powers of ten below 10^8, as integers.
+const POW10_INT: [u64; 8] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000];
+
+/// The eight bytes of `tok` from `i`, little-endian, zeros past its end (a zero byte is not a
+/// digit, so a number ends there).
+#[inline(always)]
+fn load8(tok: &[u8], i: usize) -> u64 {
+    let mut bytes = [0u8; 8];
+    match tok.get(i..i + 8) {
+        Some(b) => bytes.copy_from_slice(b),
+        None => {
+            let rest = tok.get(i..).unwrap_or_default();
+            bytes[..rest.len()].copy_from_slice(rest);
+        }
+    }
+    u64::from_le_bytes(bytes)
+}
+
+/// How many of `chunk`'s bytes, from its first (lowest), are ASCII digits before the first
+/// that is not (8 if all are), and the value of those digits.
+#[inline(always)]
+fn leading_digits(chunk: u64) -> (usize, u64) {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    // A digit byte becomes 0-9; any other byte 10 or more.
+    let x = chunk ^ (0x30 * ONES);
+    // A byte's high bit is set where it is 10 or more (x + 0x76 carries into bit 7 from
+    // 10 up; a byte of 0x80 or more has it set already). A carry out of such a byte may
+    // spoil the flags above it, but never those below the first non-digit.
+    let non_digit = (x.wrapping_add(0x76 * ONES) | x) & (0x80 * ONES);
+    let n = (non_digit.trailing_zeros() / 8) as usize;
+    if n == 0 {
+        return (0, 0);
+    }
+    // The digits moved to the top bytes, zeros below them: the same value with leading
+    // zeros, read as eight digits (first byte most significant).
+    let v = x << (64 - 8 * n);
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32)))
+        .wrapping_add(((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
+        >> 32;
+    (n, v & 0xFFFF_FFFF)
+}
+
+/// [`fast_prefix`] one digit at a time, for the forms its SWAR path leaves: an exponent, or
+/// a run of eight digits or more.
+fn fast_prefix_by_digit(tok: &[u8]) -> Option<(f32, usize)> {
     let mut i = 0;
     let neg = match tok.first()? {
         b'-' => {
@@ -97,19 +187,32 @@ pub fn fast_prefix(tok: &[u8]) -> Option<(f32, usize)> {
             exp = -exp;
         }
     }
-    let e = exp - frac;
+    finish(neg, mantissa, exp - frac, i)
+}
+
+/// The `f32` nearest `±mantissa × 10^e` by one exact `f64` operation, or `None` where that
+/// could round differently from the exact parser (see the module's documentation); `used`
+/// is passed through.
+#[inline(always)]
+fn finish(neg: bool, mantissa: u64, e: i32, used: usize) -> Option<(f32, usize)> {
     let m = mantissa as f64;
     let q = if e >= 0 {
         m * *POW10.get(e as usize)?
     } else {
-        m / *POW10.get((-e) as usize)?
+        // A multiply by the nearest f64 to 10^-k, not a divide by 10^k: the divide's latency
+        // was a quarter of the parse. The product is within 2 units in the last place of
+        // the true quotient (two roundings of at most half a unit relative each), so it
+        // rounds to the same f32 unless an f32 midpoint lies within that distance, which
+        // the window below sends to the exact parser.
+        m * *POW10_INV.get((-e) as usize)?
     };
     let normal = q == 0.0 || (f64::from(f32::MIN_POSITIVE)..f64::from(f32::MAX)).contains(&q);
-    if !normal || q.to_bits() & DROPPED == HALFWAY {
+    let off_midpoint = (q.to_bits() & DROPPED).abs_diff(HALFWAY);
+    if !normal || off_midpoint <= MIDPOINT_WINDOW {
         return None;
     }
     let v = q as f32;
-    Some((if neg { -v } else { v }, i))
+    Some((if neg { -v } else { v }, used))
 }
 
 #[cfg(test)]
@@ -168,7 +271,59 @@ mod tests {
         }
     }
 
+    /// `fast_prefix` as bits, to compare NaN-free results exactly.
+    fn bits(r: Option<(f32, usize)>) -> Option<(u32, usize)> {
+        r.map(|(v, n)| (v.to_bits(), n))
+    }
+
+    #[test]
+    fn the_eight_byte_path_agrees_with_the_digit_path_at_its_edges() {
+        for s in [
+            "1234567",
+            "12345678",
+            "123456789",
+            "-1234567.1234567",
+            "-1234567.12345678",
+            "0.1234567",
+            "0.12345678",
+            "7.",
+            ".0000001",
+            "-.",
+            "1.e5",
+            "12a",
+            "-0",
+            "+7.25",
+            "9999999.9999999",
+            "55.2597 83.6",
+            "-0.0665214\t",
+            "1\u{80}2",
+            "3.\u{ff}",
+        ] {
+            let t = s.as_bytes();
+            assert_eq!(bits(fast_prefix(t)), bits(fast_prefix_by_digit(t)), "{s:?}");
+        }
+        assert_eq!(
+            leading_digits(u64::from_le_bytes(*b"0123456x")),
+            (7, 123_456)
+        );
+        assert_eq!(
+            leading_digits(u64::from_le_bytes(*b"98765432")),
+            (8, 98_765_432)
+        );
+        assert_eq!(leading_digits(u64::from_le_bytes(*b"x1234567")), (0, 0));
+    }
+
     proptest! {
+        #[test]
+        fn the_eight_byte_path_agrees_with_the_digit_path(
+            tok in proptest::collection::vec(
+                proptest::sample::select(b"0123456789.-+eE \t\x80/:".to_vec()),
+                0..24,
+            ),
+        ) {
+            prop_assert_eq!(bits(fast_prefix(&tok)), bits(fast_prefix_by_digit(&tok)));
+        }
+
         #[test]
         fn agrees_with_std_on_mantissa_and_exponent(
             m in 0u64..(1 << 53),

@@ -7,8 +7,9 @@
 //! the root: `W_j = W_parent * T(t_j) * R_j`.
 
 use crate::model::motion::{Motion, interleave};
-use crate::model::rotation::{IDENTITY, Mat3, Vec3, apply, mul, rotate_axis};
+use crate::model::rotation::{IDENTITY, Mat3, Vec3, apply, mul, turn};
 use crate::model::skeleton::{ChannelKind, JointId, Skeleton};
+use crate::model::trig::{SinCos, sin_cos_degrees};
 
 /// Every joint's world orientation and position at one frame.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -34,23 +35,38 @@ impl Pose {
 /// The local rotation and translation of `joint` at `frame`.
 pub fn local_transform(motion: &Motion, joint: JointId, frame: usize) -> (Mat3, Vec3) {
     let first = motion.skeleton().first_channel(joint);
-    local_from(motion.skeleton(), joint, |i| motion.value(frame, first + i))
+    let value = |i| motion.value(frame, first + i);
+    local_from(motion.skeleton(), joint, value, |i| {
+        sin_cos_degrees(f64::from(value(i)))
+    })
 }
 
-/// A joint's local transform from its `i`-th channel values.
+/// A joint's local transform from its `i`-th channel values, and their sines and cosines.
 #[inline(always)]
-fn local_from(skeleton: &Skeleton, joint: JointId, value: impl Fn(usize) -> f32) -> (Mat3, Vec3) {
+fn local_from(
+    skeleton: &Skeleton,
+    joint: JointId,
+    value: impl Fn(usize) -> f32,
+    trig: impl Fn(usize) -> (f64, f64),
+) -> (Mat3, Vec3) {
     let j = skeleton.joint(joint);
     let mut r = IDENTITY;
     let mut t = j.offset;
     for (i, kind) in j.channels.iter().enumerate() {
-        let v = f64::from(value(i));
         match kind {
-            ChannelKind::Position(a) => t[a.index()] = v,
-            ChannelKind::Rotation(a) => rotate_axis(&mut r, *a, v),
+            ChannelKind::Position(a) => t[a.index()] = f64::from(value(i)),
+            ChannelKind::Rotation(a) => {
+                let (s, c) = trig(i);
+                turn(&mut r, *a, s, c);
+            }
         }
     }
     (r, t)
+}
+
+thread_local! {
+    /// [`pose_of_frame`]'s sines and cosines, kept from frame to frame.
+    static TRIG: std::cell::RefCell<SinCos> = std::cell::RefCell::default();
 }
 
 /// The pose of the whole skeleton at one frame.
@@ -66,13 +82,26 @@ pub fn pose(motion: &Motion, frame: usize) -> Pose {
 /// A pass over a whole take should use [`FrameMajor`]: the motion stores its curves channel
 /// by channel, and reading one frame across them misses the cache once per channel.
 pub fn pose_of_frame(skeleton: &Skeleton, values: &[f32], out: &mut Pose) {
+    TRIG.with_borrow_mut(|trig| {
+        trig.fill(values);
+        pose_with(skeleton, values, trig, out);
+    });
+}
+
+/// [`pose_of_frame`] with the values' sines and cosines computed.
+fn pose_with(skeleton: &Skeleton, values: &[f32], trig: &SinCos, out: &mut Pose) {
     out.local.clear();
     out.world.clear();
     out.positions.clear();
     for id in 0..skeleton.joint_count() {
         let first = skeleton.first_channel(id);
-        let (r, t) = local_from(skeleton, id, |i| {
-            values.get(first + i).copied().unwrap_or(0.0)
+        let value = |i| values.get(first + i).copied().unwrap_or(0.0);
+        let (r, t) = local_from(skeleton, id, value, |i| {
+            match (trig.sin.get(first + i), trig.cos.get(first + i)) {
+                (Some(&s), Some(&c)) => (s, c),
+                // A value past the end reads as 0.
+                _ => (0.0, 1.0),
+            }
         });
         let (w, p) = match skeleton.joint(id).parent {
             None => (r, t),

@@ -7,4 +7,5 @@ pub mod kinematics;
 pub mod motion;
 pub mod rotation;
 pub mod skeleton;
+pub mod trig;
 pub mod unwrap;

@@ -17,7 +17,7 @@ pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 /// Rotation by `degrees` about one axis.
 pub fn axis_rotation(axis: Axis, degrees: f64) -> Mat3 {
-    let (s, c) = degrees.to_radians().sin_cos();
+    let (s, c) = crate::model::trig::sin_cos_degrees(degrees);
     match axis {
         Axis::X => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
         Axis::Y => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
@@ -29,11 +29,18 @@ pub fn axis_rotation(axis: Axis, degrees: f64) -> Mat3 {
 /// rotation moves.
 ///
 /// Forward kinematics composes three of these per joint and frame; the full product spends
-/// two thirds of its multiplications on the rotation's zeros and ones. The result equals
+/// two thirds of its multiplications on the rotation's zeros and ones, and the library's
+/// `sincos` its time on arguments no channel has ([`crate::model::trig`]). The result equals
 /// `mul(m, &axis_rotation(axis, degrees))` exactly (up to the sign of a zero).
 #[inline]
 pub fn rotate_axis(m: &mut Mat3, axis: Axis, degrees: f64) {
-    let (s, c) = degrees.to_radians().sin_cos();
+    let (s, c) = crate::model::trig::sin_cos_degrees(degrees);
+    turn(m, axis, s, c);
+}
+
+/// [`rotate_axis`] by the angle whose sine and cosine are `s` and `c`.
+#[inline(always)]
+pub fn turn(m: &mut Mat3, axis: Axis, s: f64, c: f64) {
     // Constant column indices per axis keep the matrix in registers once inlined.
     match axis {
         Axis::X => turn_columns::<1, 2>(m, s, c),
