@@ -114,7 +114,8 @@ impl BodyPoints {
     pub(crate) fn matrix(&self, frames: usize, frame_time: f64) -> FeatureMatrix {
         self.resampled(frames, frame_time, ["dx", "dy", "dz"], || {
             let from = self.direction_sources(frames);
-            move |k| self.bone_directions(frames, &from, k)
+            let headings = self.headings(frames);
+            move |k| self.bone_directions(frames, &from, &headings, k)
         })
     }
 
@@ -122,7 +123,8 @@ impl BodyPoints {
     fn positions_matrix(&self, frames: usize, frame_time: f64) -> FeatureMatrix {
         self.resampled(frames, frame_time, ["px", "py", "pz"], || {
             let (size, floor) = (self.size(frames), self.floor(frames));
-            move |k| self.bone_positions(frames, size, floor, k)
+            let headings = self.headings(frames);
+            move |k| self.bone_positions(frames, size, floor, &headings, k)
         })
     }
 
@@ -179,6 +181,12 @@ impl BodyPoints {
 
     fn pt(&self, f: usize, c: usize) -> Vec3 {
         self.points[f * 22 + c].map(f64::from)
+    }
+
+    /// Every frame's [`BodyPoints::heading`], made once for the 16 bones that turn by it
+    /// (each bone recomputing it was a square root and two divides per bone and frame).
+    fn headings(&self, frames: usize) -> Vec<(f64, f64)> {
+        (0..frames).map(|f| self.heading(f)).collect()
     }
 
     /// Each frame's heading: cosine and sine of the turn that puts the hips along +X.
@@ -243,14 +251,19 @@ impl BodyPoints {
 
     /// The `k`-th bone's direction at the motion's rate, three columns (see the module
     /// docs); zero where the bone has no source joint or no length.
-    fn bone_directions(&self, frames: usize, from: &[Option<usize>], k: usize) -> Vec<f32> {
+    fn bone_directions(
+        &self,
+        frames: usize,
+        from: &[Option<usize>],
+        headings: &[(f64, f64)],
+        k: usize,
+    ) -> Vec<f32> {
         let j = BONES[k];
         let mut out = vec![0.0f32; 3 * frames];
         let Some(p) = from[j] else {
             return out;
         };
-        for f in 0..frames {
-            let (c, s) = self.heading(f);
+        for (f, &(c, s)) in headings.iter().enumerate().take(frames) {
             let (a, b) = (self.pt(f, p), self.pt(f, j));
             let v = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
             let v = [c * v[0] + s * v[2], v[1], -s * v[0] + c * v[2]];
@@ -281,12 +294,18 @@ impl BodyPoints {
     /// The `k`-th bone's end joint's position at the motion's rate, three columns: the
     /// pelvis's horizontal position subtracted, heading-aligned, heights from the `floor`,
     /// all divided by the body's `size`.
-    fn bone_positions(&self, frames: usize, size: f64, floor: f64, k: usize) -> Vec<f32> {
+    fn bone_positions(
+        &self,
+        frames: usize,
+        size: f64,
+        floor: f64,
+        headings: &[(f64, f64)],
+        k: usize,
+    ) -> Vec<f32> {
         let j = BONES[k];
         let mut out = vec![0.0f32; 3 * frames];
-        for f in 0..frames {
+        for (f, &(c, s)) in headings.iter().enumerate().take(frames) {
             let centre = self.pt(f, joint::PELVIS);
-            let (c, s) = self.heading(f);
             let q = self.pt(f, j);
             let (dx, dz) = (q[0] - centre[0], q[2] - centre[2]);
             let v = [c * dx + s * dz, q[1] - floor, -s * dx + c * dz];
