@@ -201,6 +201,8 @@ struct Curves {
     channels: usize,
     cap: usize,
     frames: usize,
+    /// The line being read, kept from line to line (an allocation per frame was measurable).
+    row: Vec<f32>,
 }
 
 impl Curves {
@@ -210,6 +212,7 @@ impl Curves {
             channels,
             cap: cap.max(1),
             frames: 0,
+            row: Vec::with_capacity(channels),
         }
     }
 
@@ -511,7 +514,8 @@ impl<'a> Parser<'a> {
     fn frame_line(&self, raw: &[u8], line: usize, curves: &mut Curves) -> Result<Option<Short>> {
         let channels = curves.channels;
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
-        let mut row: Vec<f32> = Vec::with_capacity(channels);
+        let mut row = std::mem::take(&mut curves.row);
+        row.clear();
         let mut i = 0;
         while i < raw.len() {
             while i < raw.len() && raw[i].is_ascii_whitespace() {
@@ -567,18 +571,18 @@ impl<'a> Parser<'a> {
                 }
             }
         }
-        if row.is_empty() {
-            return Ok(None);
+        let values = row.len();
+        let short = (values != 0 && values != channels).then_some(Short {
+            line,
+            column: i + 1,
+            values,
+        });
+        // A blank line adds nothing, even to a hierarchy without channels.
+        if values != 0 && values == channels {
+            curves.push(&row);
         }
-        if row.len() != channels {
-            return Ok(Some(Short {
-                line,
-                column: i + 1,
-                values: row.len(),
-            }));
-        }
-        curves.push(&row);
-        Ok(None)
+        curves.row = row;
+        Ok(short)
     }
 
     /// The error of a frame line with too few values.

@@ -195,7 +195,9 @@ fn fast_prefix_by_digit(tok: &[u8]) -> Option<(f32, usize)> {
 /// is passed through.
 #[inline(always)]
 fn finish(neg: bool, mantissa: u64, e: i32, used: usize) -> Option<(f32, usize)> {
-    let m = mantissa as f64;
+    // Both callers keep the mantissa below 2^53: through `i64`, one conversion instruction
+    // (an unsigned one takes five without AVX-512), and exact.
+    let m = mantissa as i64 as f64;
     let q = if e >= 0 {
         m * *POW10.get(e as usize)?
     } else {
