@@ -1,6 +1,7 @@
 //! The motion model: skeletons and their channels, motions (channel curves over frames),
-//! rotations, Euler unwrapping, forward kinematics, and the name globs every layer above
-//! matches joints and motions with.
+//! rotations and the sines and cosines of channel angles they are built from, Euler
+//! unwrapping, forward kinematics, and the name globs every layer above matches joints and
+//! motions with.
 
 pub mod glob;
 pub mod kinematics;
