@@ -453,7 +453,7 @@ pub(crate) const NODE: u8 = 7;
 /// The stage of a superblock reached through the top level, bounded by its key only: the
 /// full superblock bound is computed when it is popped.
 pub(crate) const LEAF: u8 = 8;
-/// The stage of a group (`STRETCH` DTW) whose bound is the DTW of the query against its
+/// The stage of a group (under DTW) whose bound is the DTW of the query against its
 /// segments' boxes: it is opened when popped again.
 pub(crate) const BOXED: u8 = 9;
 
@@ -581,7 +581,10 @@ pub(crate) fn run(
             match step {
                 Step::Expanded(windows) => {
                     match it.stage {
-                        GROUP if !windows.iter().all(|w| w.stage == BOXED) => stats.expanded += 1,
+                        // A group only re-queued with its box bound is not opened yet.
+                        GROUP if !matches!(windows.as_slice(), [w] if w.stage == BOXED) => {
+                            stats.expanded += 1
+                        }
                         BOXED => stats.expanded += 1,
                         NODE => {
                             stats.nodes += 1;
