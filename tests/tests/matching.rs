@@ -496,11 +496,13 @@ fn brute_all(query: &Query, targets: &[Target<'_>], spec: &Spec) -> Vec<Match> {
     all
 }
 
-/// Under STRETCH the index plan bounds each group by DTW against its segments' boxes before
-/// opening it: on near-copies (time-warped repeats of one stretch of a walk, so many groups
-/// come close) its answer is still the scan's, bit for bit, and few groups are opened.
+/// Under DTW the index plan bounds each group by DTW against its segments' boxes before
+/// opening it, set down after 32 query rows while no k-th distance exists and picked up
+/// again when the group is popped: on near-copies (time-warped repeats of one stretch of a
+/// walk, so many groups come close) its answer is still the scan's, bit for bit, with and
+/// without STRETCH, and few groups are opened.
 #[test]
-fn stretch_box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
+fn box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
     let base = walk_series(7, 900, 5);
     let copies: Vec<Series> = (0..6)
         .map(|c| {
@@ -523,7 +525,8 @@ fn stretch_box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
         })
         .collect();
     let names: Vec<String> = (0..copies.len()).map(|i| format!("c{i}")).collect();
-    for (qstart, n) in [(200, 60), (410, 90), (50, 120)] {
+    let clips = [(200, 60), (410, 90), (50, 120)];
+    for ((qstart, n), stretch) in clips.into_iter().flat_map(|c| [(c, Some(20.0)), (c, None)]) {
         let query = Query {
             series: Series::new(5, base.window(qstart, n).data.to_vec()),
             weight_sum: 5.0,
@@ -540,7 +543,7 @@ fn stretch_box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
         let spec = Spec {
             measure: Measure::Dtw(Band::Percent(10.0)),
             k: 8,
-            stretch: Some(20.0),
+            stretch,
             ..Spec::default()
         };
         let (want, _) = scan_top_k(&query, &targets, &spec);
@@ -552,11 +555,17 @@ fn stretch_box_bounds_keep_the_index_plan_equal_to_the_scan_on_near_copies() {
                 .map(|g| (g.target, g.start, g.len, g.distance.to_bits()))
                 .collect::<Vec<_>>()
         };
-        assert_eq!(key(&got), key(&want), "clip [{qstart}:{}]", qstart + n);
+        assert_eq!(
+            key(&got),
+            key(&want),
+            "clip [{qstart}:{}], STRETCH {stretch:?}",
+            qstart + n
+        );
         let groups: usize = copies.iter().map(|s| s.frames().div_ceil(16)).sum();
         assert!(
             (stats.expanded as usize) < groups / 4,
-            "{} of {groups} groups opened",
+            "clip [{qstart}:{}], STRETCH {stretch:?}: {} of {groups} groups opened",
+            qstart + n,
             stats.expanded
         );
     }

@@ -427,6 +427,7 @@ fn run_size(
     if wanted("cold") {
         let c = cold(&size.db, &dtw)?;
         let (mut walls, mut peaks): (Vec<f64>, Vec<f64>) = c.into_iter().unzip();
+        verbose(&dtw, &walls);
         let (w, p) = (median(&mut walls), median(&mut peaks));
         let peak_share = p * 1024.0 * 1024.0 / file_bytes as f64 * 100.0;
         println!(

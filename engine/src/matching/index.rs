@@ -258,10 +258,63 @@ struct Groups<'a> {
     /// Bytes the cost matrices and box gaps may still take ([`COST_MATRIX_BYTES`] at first).
     cost_budget: std::sync::atomic::AtomicUsize,
     /// Per target, under DTW: the gaps from each query row to each segment's box that
-    /// [`Groups::box_bound`] computed (row-major, negative until computed), which the
-    /// bounds of neighbouring groups read back. Taken from the same budget.
-    box_gaps: Vec<std::sync::Mutex<Option<Vec<f64>>>>,
+    /// [`Groups::box_bound`] computed, which the bounds of neighbouring groups read back.
+    /// Taken from the same budget.
+    box_gaps: Vec<std::sync::Mutex<Option<BoxGaps>>>,
+    /// Box bounds set down part-way while no k-th distance existed yet, by (target,
+    /// group): picked up at their next row when the group is popped again.
+    box_rows: std::sync::Mutex<std::collections::HashMap<(u32, u32), BoxRows>>,
 }
+
+/// A box bound's dynamic program stopped after some query rows (see [`Groups::box_bound`]).
+struct BoxRows {
+    /// The next query row.
+    row: usize,
+    /// The first segment of the last row computed.
+    first: usize,
+    /// The last row's costs, per segment from `first`.
+    costs: Vec<f64>,
+}
+
+/// One target's box gaps, made a segment at a time: a group's bound reads the 15-20
+/// segments its band crosses, so a whole target's `n x segments` gaps (364 KiB for a
+/// 3,000-frame take at n = 240), filled up front, cost a query 64 MiB of fresh pages
+/// and most of its system time (W-1M, cold: 18 k page faults a query).
+struct BoxGaps {
+    n: usize,
+    /// Per segment: its gap from each query row, negative until computed.
+    segments: Vec<Option<Box<[f64]>>>,
+}
+
+impl BoxGaps {
+    /// Segment `k`'s gaps, made on first use while `budget` lasts.
+    fn segment(&mut self, k: usize, budget: &std::sync::atomic::AtomicUsize) -> Option<&mut [f64]> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let slot = self.segments.get_mut(k)?;
+        if slot.is_none() {
+            let bytes = self.n.saturating_mul(std::mem::size_of::<f64>());
+            budget
+                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
+                .ok()?;
+            *slot = Some(vec![-1.0; self.n].into_boxed_slice());
+        }
+        slot.as_deref_mut()
+    }
+}
+
+/// What one call of [`Groups::box_bound`] found.
+enum BoxBound {
+    /// The bound (distance units, deflated), all rows computed or past `tau`.
+    Done(f64),
+    /// Set down with no k-th distance yet: the bound of the rows so far.
+    Partial(f64),
+}
+
+/// Query rows a box bound computes per pop while there is no k-th distance: with none to
+/// abandon against, a bound finished then computes every row, where most bounds finished
+/// later are past the k-th distance after about a seventh of them (W-1M, n = 240: 33 rows
+/// a bound once a k-th distance exists, against 240 before it).
+const BOX_ROWS_BEFORE_TAU: usize = 32;
 
 /// What one search's cost matrices and box gaps may hold in all: past it, passes compute
 /// the costs of frames no block holds, and box bounds their gaps, on the spot. The benchmark's slowest `STRETCH` query (n = 240,
@@ -624,9 +677,13 @@ impl Expand for Groups<'_> {
         // Under DTW a group is first bounded by DTW against its segments' boxes, and goes
         // back into the queue with that bound: opened only if it is still live when popped.
         if matches!(ctx.spec.measure, Measure::Dtw(_)) && it.stage == GROUP {
+            let (lb, stage) = match self.box_bound(ctx, t, g, tau) {
+                BoxBound::Done(lb) => (lb, BOXED),
+                BoxBound::Partial(lb) => (lb, GROUP),
+            };
             return vec![Item {
-                lb: self.box_bound(ctx, t, g).max(it.lb),
-                stage: BOXED,
+                lb: lb.max(it.lb),
+                stage,
                 ..*it
             }];
         }
@@ -723,34 +780,51 @@ impl Groups<'_> {
     /// at segment resolution, is a path from the group's segment through boxes, each step
     /// moving on by at most one row and one segment; every cell it visits costs at least the
     /// gap from its query row to the box of its frame, so the least such path bounds it.
-    fn box_bound(&self, ctx: &Ctx<'_>, t: usize, g: usize) -> f64 {
+    /// Every path crosses every query row and no gap is negative, so the least cost of any
+    /// row bounds it too: once that is past `tau` it is the bound (the group is pruned all
+    /// the same, without the rows below), and with no `tau` yet the program stops after
+    /// [`BOX_ROWS_BEFORE_TAU`] rows with that partial bound, to go on from there if the
+    /// group is popped again.
+    fn box_bound(&self, ctx: &Ctx<'_>, t: usize, g: usize, tau: f64) -> BoxBound {
         let starts = self.starts(t, g, *ctx.lens.start());
         if starts.is_empty() {
-            return 0.0;
+            return BoxBound::Done(0.0);
         }
         let span = self.span(ctx, t, &starts);
         let q = ctx.query.series.view();
         let (n, count) = (q.frames(), starts.len());
         let Some(band) = starts_band(n, span, ctx.r, count, ctx.lens.clone()) else {
-            return 0.0;
+            return BoxBound::Done(0.0);
         };
         let seg = self.segs(t);
         let (first, m) = (starts.start, self.m);
         let segments = seg.count();
-        let mut kept = self.box_gaps(t, n * segments);
+        let mut kept = self.box_gaps(t, n, segments);
         let mut gaps = kept.as_deref_mut().and_then(Option::as_mut);
-        let mut gap_at = |i: usize, k: usize, row: &[f32]| match gaps.as_deref_mut() {
-            Some(g) if g[i * segments + k] >= 0.0 => g[i * segments + k],
+        let budget = &self.cost_budget;
+        let mut gap_at = |i: usize, k: usize, row: &[f32]| match gaps
+            .as_mut()
+            .and_then(|g| g.segment(k, budget))
+        {
+            Some(g) if g[i] >= 0.0 => g[i],
             Some(g) => {
-                g[i * segments + k] = block_gaps(seg.lo(k), seg.hi(k), row, row);
-                g[i * segments + k]
+                g[i] = block_gaps(seg.lo(k), seg.hi(k), row, row);
+                g[i]
             }
             None => block_gaps(seg.lo(k), seg.hi(k), row, row),
         };
+        let key = (t as u32, g as u32);
+        let saved = self.box_rows.lock().ok().and_then(|mut m| m.remove(&key));
         let mut prev = vec![f64::INFINITY; segments];
         let mut cur = vec![f64::INFINITY; segments];
-        let mut prev_range = (0, 0);
-        for (i, &(lo, hi)) in band.iter().enumerate() {
+        let (mut prev_range, from) = match saved {
+            Some(r) if r.row < n && !r.costs.is_empty() && r.first + r.costs.len() <= segments => {
+                prev[r.first..][..r.costs.len()].copy_from_slice(&r.costs);
+                ((r.first, r.first + r.costs.len() - 1), r.row)
+            }
+            _ => ((0, 0), 0),
+        };
+        for (i, &(lo, hi)) in band.iter().enumerate().skip(from) {
             let (a, b) = ((first + lo) / m, ((first + hi) / m).min(segments - 1));
             let row = q.row(i);
             for k in a..=b {
@@ -769,6 +843,26 @@ impl Groups<'_> {
                 };
                 cur[k] = best + gap_at(i, k, row);
             }
+            let row_least = (a..=b).map(|k| cur[k]).fold(f64::INFINITY, f64::min);
+            // The gaps are summed in f32 lanes: shave more than their rounding could add.
+            let bound = deflate((row_least * (1.0 - 2e-4)).sqrt());
+            if bound > tau {
+                return BoxBound::Done(bound);
+            }
+            if tau.is_infinite() && i + 1 - from >= BOX_ROWS_BEFORE_TAU && i + 1 < n {
+                let costs = cur[a..=b].to_vec();
+                if let Ok(mut m) = self.box_rows.lock() {
+                    m.insert(
+                        key,
+                        BoxRows {
+                            row: i + 1,
+                            first: a,
+                            costs,
+                        },
+                    );
+                }
+                return BoxBound::Partial(bound);
+            }
             for v in &mut prev[prev_range.0..=prev_range.1] {
                 *v = f64::INFINITY;
             }
@@ -779,28 +873,24 @@ impl Groups<'_> {
             .iter()
             .copied()
             .fold(f64::INFINITY, f64::min);
-        // The gaps are summed in f32 lanes: shave more than their rounding could add.
-        deflate((least * (1.0 - 2e-4)).sqrt())
+        BoxBound::Done(deflate((least * (1.0 - 2e-4)).sqrt()))
     }
 
-    /// Target `t`'s box gaps, `cells` of them, made on first use while the budget lasts;
-    /// `None` if another thread holds them.
+    /// Target `t`'s box gaps for `n` query rows and `segments` segments, made on first use
+    /// (empty: each segment's are made as the budget lasts); `None` if another thread holds
+    /// them.
     fn box_gaps(
         &self,
         t: usize,
-        cells: usize,
-    ) -> Option<std::sync::MutexGuard<'_, Option<Vec<f64>>>> {
-        use std::sync::atomic::Ordering::Relaxed;
+        n: usize,
+        segments: usize,
+    ) -> Option<std::sync::MutexGuard<'_, Option<BoxGaps>>> {
         let mut kept = self.box_gaps[t].try_lock().ok()?;
         if kept.is_none() {
-            let bytes = cells.saturating_mul(std::mem::size_of::<f64>());
-            let fits = self
-                .cost_budget
-                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
-                .is_ok();
-            if fits {
-                *kept = Some(vec![-1.0; cells]);
-            }
+            *kept = Some(BoxGaps {
+                n,
+                segments: vec![None; segments],
+            });
         }
         Some(kept)
     }
@@ -1017,6 +1107,7 @@ pub(crate) fn index_plan(
         box_gaps: (0..targets.len())
             .map(|_| std::sync::Mutex::new(None))
             .collect(),
+        box_rows: std::sync::Mutex::new(std::collections::HashMap::new()),
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())

@@ -581,8 +581,12 @@ pub(crate) fn run(
             match step {
                 Step::Expanded(windows) => {
                     match it.stage {
-                        // A group only re-queued with its box bound is not opened yet.
-                        GROUP if !matches!(windows.as_slice(), [w] if w.stage == BOXED) => {
+                        // A group only re-queued with its box bound (or part of it) is not
+                        // opened yet.
+                        GROUP
+                            if !matches!(windows.as_slice(),
+                                [w] if w.stage == BOXED || w.stage == GROUP) =>
+                        {
                             stats.expanded += 1
                         }
                         BOXED => stats.expanded += 1,
