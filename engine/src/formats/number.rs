@@ -49,6 +49,7 @@ pub fn parse_f32(tok: &[u8]) -> Option<f32> {
 /// the first non-digit byte, then combine the digits with three multiplies), so the length
 /// of a number costs no branch; anything else (an exponent, a longer run) goes digit by
 /// digit, to the same result.
+#[inline]
 pub fn fast_prefix(tok: &[u8]) -> Option<(f32, usize)> {
     let start = usize::from(matches!(tok.first()?, b'-' | b'+'));
     let neg = tok[0] == b'-';
