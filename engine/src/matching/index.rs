@@ -276,10 +276,10 @@ struct BoxRows {
     costs: Vec<f64>,
 }
 
-/// One target's box gaps, made a segment at a time: a group's bound reads the 15-20
-/// segments its band crosses, so a whole target's `n x segments` gaps (364 KiB for a
-/// 3,000-frame take at n = 240), filled up front, cost a query 64 MiB of fresh pages
-/// and most of its system time (W-1M, cold: 18 k page faults a query).
+/// One target's box gaps, made a segment at a time: a group's bound reads only the
+/// segments its band crosses (about 17 at n = 240), where a whole target's `n x segments`
+/// gaps (364 KiB for a 3,000-frame take), made and filled up front, took the shared budget
+/// for segments no bound reads.
 struct BoxGaps {
     n: usize,
     /// Per segment: its gap from each query row, negative until computed.
