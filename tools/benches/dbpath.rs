@@ -5,8 +5,9 @@
 //! imported with `mocapdb import`), beside the cost of touching the whole file once:
 //!
 //! - **T_pass**: map the file and read one byte of every 4 KiB page (median of 5);
-//! - **import**: `mocapdb import` of the BVH files, end to end (parsing included), frames/s,
-//!   median of `MOCAPDB_BENCH_IMPORT_RUNS` runs (default 3; 1 at 10 M frames);
+//! - **import**: one `mocapdb import` of a directory holding the BVH files, end to end
+//!   (parsing included), frames/s, median of `MOCAPDB_BENCH_IMPORT_RUNS` runs (default 3; 1
+//!   at 10 M frames);
 //! - **cold**: one `mocapdb query DB "MATCH ..." --stats` process per query: wall time and
 //!   peak resident set;
 //! - **warm**: the same queries, each new, in one open `mocapdb shell DB` (`.timer on`);
@@ -30,11 +31,12 @@
 //! `MOCAPDB_BENCH_QUERIES` (default 20), `MOCAPDB_BENCH_VARIANT_QUERIES` (default 10),
 //! `MOCAPDB_BENCH_DTAI` (dtaidistance queries, default 2; 0 skips),
 //! `MOCAPDB_BENCH_REIMPORT=1` (rebuild the databases), `MOCAPDB_BENCH_IMPORT_RUNS`,
+//! `MOCAPDB_BENCH_IMPORT_SPLIT=1` (import in processes of 2,000 paths each, as before),
 //! `MOCAPDB_BENCH_ONLY` (comma-separated sections:
 //! `import,pass,cold,warm,variants,tree,planner,dtai`), `MOCAPDB_BENCH_VARIANTS` (only the
 //! variants whose name starts with one of these comma-separated prefixes, e.g. `STRETCH`),
-//! `MOCAPDB_BENCH_VERBOSE=1` (each warm query's statement and time, to find a tail's
-//! queries).
+//! `MOCAPDB_BENCH_VERBOSE=1` (each cold and warm query's statement and time, to find a
+//! tail's queries).
 
 use mocapdb::database::MotionDb;
 use mocapdb::search::{Plan, Request};
@@ -146,16 +148,36 @@ fn declared_frames(p: &Path) -> Result<usize, Error> {
     Ok(line.trim().parse()?)
 }
 
-/// Imports `files` into a new database at `db` with `mocapdb import` (in runs of at most
-/// 2,000 files, to stay inside the command line's length); returns the wall time.
+/// Imports `files` into a new database at `db` with one `mocapdb import` of a directory
+/// holding them (hard links, made before the clock starts: a directory is how a library is
+/// imported, and a command line of 22 k paths would not fit); returns the wall time. With
+/// `MOCAPDB_BENCH_IMPORT_SPLIT=1`, in runs of at most 2,000 paths on the command line
+/// instead, as this benchmark did before: the second process's start, last write and
+/// publish are then spread over its few files.
 fn import(db: &Path, files: &[(PathBuf, usize)]) -> Result<f64, Error> {
     let _ = std::fs::remove_file(db);
+    let split = std::env::var("MOCAPDB_BENCH_IMPORT_SPLIT").is_ok_and(|v| v == "1");
+    let linked = db.with_extension("files");
+    let inputs: Vec<Vec<PathBuf>> = if split {
+        files
+            .chunks(2000)
+            .map(|c| c.iter().map(|f| f.0.clone()).collect())
+            .collect()
+    } else {
+        let _ = std::fs::remove_dir_all(&linked);
+        std::fs::create_dir_all(&linked)?;
+        for (f, _) in files {
+            let name = f.file_name().ok_or("a workload file without a name")?;
+            std::fs::hard_link(f, linked.join(name))?;
+        }
+        vec![vec![linked.clone()]]
+    };
     let clock = Instant::now();
-    for chunk in files.chunks(2000) {
+    for args in &inputs {
         let out = Command::new(BIN)
             .arg("import")
             .arg(db)
-            .args(chunk.iter().map(|f| &f.0))
+            .args(args)
             .stderr(Stdio::inherit())
             .output()?;
         if !out.status.success() {
@@ -166,7 +188,9 @@ fn import(db: &Path, files: &[(PathBuf, usize)]) -> Result<f64, Error> {
             .into());
         }
     }
-    Ok(clock.elapsed().as_secs_f64())
+    let secs = clock.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&linked);
+    Ok(secs)
 }
 
 /// Maps the file and reads one byte of each 4 KiB page; returns the seconds taken.
