@@ -5,7 +5,7 @@
 //! errors become `mocapdb.Error` subclasses, never a crash.
 
 use mocapdb_engine::database::import::OnExisting;
-use mocapdb_engine::database::{ImportOptions, MotionDb};
+use mocapdb_engine::database::{ImportOptions, MotionDb, import_order};
 use mocapdb_engine::execute::{Output, Session};
 use mocapdb_engine::formats::{BvhOptions, LoadOptions, load_named};
 use mocapdb_engine::search::Found;
@@ -208,12 +208,13 @@ impl Database {
                 self.db.store_space(FeatureSpace::Positions)?;
             }
             let import = ImportOptions { replace };
-            let batches = motions.chunks(IMPORT_BATCH_MOTIONS).map(|c| Ok(c.to_vec()));
+            let names = motions.iter().map(|m| m.name().to_string()).collect();
+            // A first batch spread over all the motions: a new family's projection is
+            // fitted on it (mocapdb::database::import_order).
+            let ordered = import_order::for_import(motions, |_| 1, IMPORT_BATCH_MOTIONS as u64);
+            let batches = ordered.chunks(IMPORT_BATCH_MOTIONS).map(|c| Ok(c.to_vec()));
             self.db.import_batches_with(batches, import, |_| {})?;
-            Ok((
-                motions.iter().map(|m| m.name().to_string()).collect(),
-                failures,
-            ))
+            Ok((names, failures))
         })?;
         if !failures.is_empty() {
             let warn = py.import("warnings")?;

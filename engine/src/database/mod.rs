@@ -22,6 +22,7 @@ pub mod family;
 pub mod files;
 pub mod history;
 pub mod import;
+pub mod import_order;
 pub mod motion_index;
 pub(crate) mod record;
 pub mod scratch;

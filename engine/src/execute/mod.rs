@@ -828,7 +828,13 @@ impl MotionDb {
         // Every file read and every name checked before the first write (`mocapdb import`
         // streams instead, for imports larger than memory, staged so that it is all or nothing too).
         self.check_new(&motions)?;
-        let frames = self.import(motions, crate::database::IMPORT_BATCH_FRAMES, |_| {})?;
+        let batch = crate::database::IMPORT_BATCH_FRAMES;
+        let motions = crate::database::import_order::for_import(
+            motions,
+            |m| m.frame_count() as u64,
+            batch as u64,
+        );
+        let frames = self.import(motions, batch, |_| {})?;
         lines.push(format!("imported {count} motion(s), {frames} frames"));
         Ok(Output::Text(lines))
     }

@@ -66,18 +66,27 @@ pub fn import(
             plan.skipped.len()
         );
     }
-    let files = plan.files;
-    if files.is_empty() {
+    if plan.files.is_empty() {
         println!("nothing to import into {}", path.display());
         return Ok(());
     }
     if how.store_positions {
         db.store_space(mocapdb::FeatureSpace::Positions)?;
     }
-    let bytes: Vec<u64> = files
-        .iter()
-        .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+    let sized: Vec<(PathBuf, u64)> = plan
+        .files
+        .into_iter()
+        .map(|f| {
+            let len = std::fs::metadata(&f).map_or(0, |m| m.len());
+            (f, len)
+        })
         .collect();
+    // A first batch spread over all the files, so a new family's projection is fitted on
+    // a sample of the whole import, not on the first few takes by name.
+    let (files, bytes): (Vec<PathBuf>, Vec<u64>) =
+        mocapdb::database::import_order::for_import(sized, |f| f.1, import_batch_bytes())
+            .into_iter()
+            .unzip();
     // A progress bar on a terminal, in bytes read (frames are known only once parsed).
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(bytes.iter().sum());
