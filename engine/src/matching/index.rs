@@ -34,7 +34,7 @@ use super::exclude::Exclusion;
 use super::scan::{BOXED, Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::matching::distance::{
-    CostMatrix, Costs, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
+    CostMatrix, Costs, dtw_in, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
 };
 use crate::matching::lower_bound::{gap, lb_kim, lb_kim_in};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
@@ -252,8 +252,9 @@ struct Groups<'a> {
     dropped: std::sync::atomic::AtomicU64,
     /// CPU nanoseconds spent bounding superblocks and reading the top level.
     top_nanos: std::sync::atomic::AtomicU64,
-    /// Per target, under `STRETCH`: the cell costs its group passes have computed, which
-    /// the passes of overlapping groups read back (see [`CostMatrix`]).
+    /// Per target: the cell costs its group passes (`STRETCH`) and exact DTWs have
+    /// computed, which the passes of overlapping groups and the exact DTWs of neighbouring
+    /// windows read back (see [`CostMatrix`]).
     costs: Vec<std::sync::Mutex<Option<CostMatrix>>>,
     /// Bytes the cost matrices and box gaps may still take ([`COST_MATRIX_BYTES`] at first).
     cost_budget: std::sync::atomic::AtomicUsize,
@@ -632,6 +633,16 @@ impl Groups<'_> {
 }
 
 impl Expand for Groups<'_> {
+    fn exact_dtw(&self, ctx: &Ctx<'_>, it: &Item, tau: f64, suffix: Option<&[f64]>) -> Option<f64> {
+        let (t, s, l) = (it.target as usize, it.start as usize, it.len as usize);
+        let q = ctx.query.series.view();
+        let window = self.targets[t].series.window(s, l);
+        let mut kept = self.cost_matrix(t, q.frames());
+        let matrix = kept.as_deref_mut().and_then(Option::as_mut);
+        let mut cells = Costs::new(matrix, q, window, s, &self.cost_budget);
+        dtw_in(&mut cells, q.frames(), l, ctx.r, tau, suffix)
+    }
+
     fn expand(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item> {
         let t = it.target as usize;
         match (it.stage, self.top) {

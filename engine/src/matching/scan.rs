@@ -239,9 +239,15 @@ impl<'a> Ctx<'a> {
 
     /// Index plan, DTW: the candidate-envelope bound of a window that passed LB_Keogh, and
     /// straight on to the exact distance (abandoning with those rows) if it stays below `tau`.
-    fn reverse_or_exact(&self, it: &Item, tau: f64, exclusions: &[Exclusion<'_>]) -> Step {
+    fn reverse_or_exact(
+        &self,
+        it: &Item,
+        tau: f64,
+        exclusions: &[Exclusion<'_>],
+        groups: Option<&dyn Expand>,
+    ) -> Step {
         let Some(rows) = self.row_bounds(it) else {
-            return self.exact_unless_dropped(it, tau, exclusions);
+            return self.exact_unless_dropped(it, tau, exclusions, groups);
         };
         let lb = deflate(rows.iter().sum::<f64>().sqrt()).max(it.lb);
         if lb > tau {
@@ -250,10 +256,26 @@ impl<'a> Ctx<'a> {
         if self.dropped(it, exclusions) {
             return Step::Dropped;
         }
+        let suffix = suffix_sums(&rows);
+        Step::Exact(self.exact_dtw(it, tau, Some(&suffix), groups))
+    }
+
+    /// The window's exact DTW, abandoning above `tau` with the rows' `suffix` bounds: its
+    /// costs from the index plan's matrix of the target where there is one (the same
+    /// values), else computed on the spot.
+    fn exact_dtw(
+        &self,
+        it: &Item,
+        tau: f64,
+        suffix: Option<&[f64]>,
+        groups: Option<&dyn Expand>,
+    ) -> Option<f64> {
+        if let Some(g) = groups {
+            return g.exact_dtw(self, it, tau, suffix);
+        }
         let t = &self.targets[it.target as usize];
         let x = t.series.window(it.start as usize, it.len as usize);
-        let suffix = suffix_sums(&rows);
-        Step::Exact(dtw(self.query.series.view(), x, self.r, tau, Some(&suffix)))
+        dtw(self.query.series.view(), x, self.r, tau, suffix)
     }
 
     /// A stronger lower bound (stage 0 -> 1).
@@ -321,17 +343,23 @@ impl<'a> Ctx<'a> {
     /// query that a clause drops are the very windows that pass every bound, so asking first
     /// saves their exact distances (a small share of an `EXCLUDE` search as measured,
     /// docs/design.md 9.6).
-    fn exact_unless_dropped(&self, it: &Item, tau: f64, exclusions: &[Exclusion<'_>]) -> Step {
+    fn exact_unless_dropped(
+        &self,
+        it: &Item,
+        tau: f64,
+        exclusions: &[Exclusion<'_>],
+        groups: Option<&dyn Expand>,
+    ) -> Step {
         // An abandoned window comes back at stage `ABANDONED`, already asked.
         if it.stage != ABANDONED && self.dropped(it, exclusions) {
             Step::Dropped
         } else {
-            Step::Exact(self.exact(it, tau))
+            Step::Exact(self.exact(it, tau, groups))
         }
     }
 
     /// The exact distance, or `None` if abandoned above `tau`.
-    fn exact(&self, it: &Item, tau: f64) -> Option<f64> {
+    fn exact(&self, it: &Item, tau: f64, groups: Option<&dyn Expand>) -> Option<f64> {
         let t = &self.targets[it.target as usize];
         let (s, l) = (it.start as usize, it.len as usize);
         let x = t.series.window(s, l);
@@ -340,7 +368,7 @@ impl<'a> Ctx<'a> {
             Measure::Euclid => euclid(q, x, tau),
             Measure::Dtw(_) => {
                 let suffix = self.row_bounds(it).map(|rows| suffix_sums(&rows));
-                dtw(q, x, self.r, tau, suffix.as_deref())
+                self.exact_dtw(it, tau, suffix.as_deref(), groups)
             }
             Measure::Lcss(..) => self
                 .lcss
@@ -432,6 +460,11 @@ pub(crate) trait Expand: Sync {
     /// search's current threshold: an expansion may abandon above it, handing back the item
     /// itself with its bound raised past it (requeued, not final: see the module docs).
     fn expand(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item>;
+
+    /// The exact DTW of window `it` as [`dtw`] gives it (`None` if abandoned above `tau`,
+    /// `suffix` the rows' bounds to abandon with), its costs read from and kept in the
+    /// target's cost matrix where the plan has one.
+    fn exact_dtw(&self, ctx: &Ctx<'_>, it: &Item, tau: f64, suffix: Option<&[f64]>) -> Option<f64>;
 }
 
 /// The stage of a window whose exact distance was abandoned above an earlier `tau`.
@@ -567,9 +600,9 @@ pub(crate) fn run(
                 Step::Refined(ctx.refine(it, tau), 1)
             }
             (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
-                ctx.reverse_or_exact(it, tau, exclusions)
+                ctx.reverse_or_exact(it, tau, exclusions, groups)
             }
-            _ => ctx.exact_unless_dropped(it, tau, exclusions),
+            _ => ctx.exact_unless_dropped(it, tau, exclusions, groups),
         };
         let work: Vec<Step> = if ctx.worth_parallel(&batch) {
             batch.par_iter().map(step).collect()

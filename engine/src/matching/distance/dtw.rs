@@ -16,20 +16,38 @@ pub fn dtw(
     suffix_lb: Option<&[f64]>,
 ) -> Option<f64> {
     let (n, l) = (q.frames(), x.frames());
+    dtw_in(&mut Direct { q, x }, n, l, r, abandon, suffix_lb)
+}
+
+/// [`dtw`] of a query of `n` rows against a window of `l` frames, the costs from `cells`: a
+/// [`super::costs::CostMatrix`] shared by the overlapping windows of one target gives the
+/// same costs, each computed once (neighbouring starts share all but one diagonal of their
+/// bands).
+pub fn dtw_in(
+    cells: &mut impl Cells,
+    n: usize,
+    l: usize,
+    r: usize,
+    abandon: f64,
+    suffix_lb: Option<&[f64]>,
+) -> Option<f64> {
     if n == 0 || l == 0 {
         return Some(f64::INFINITY);
     }
     let limit = abandon * abandon;
     let mut prev = vec![f64::INFINITY; l];
     let mut cur = vec![f64::INFINITY; l];
+    let mut costs = vec![0.0; l];
     let mut prev_range: Option<(usize, usize)> = None;
     for i in 0..n {
         let Some((lo, hi)) = row_range(i, n, l, r) else {
             return Some(f64::INFINITY);
         };
+        let row = &mut costs[..=hi - lo];
+        cells.row(i, lo, row);
         let mut row_min = f64::INFINITY;
-        for j in lo..=hi {
-            let c = cost(q.row(i), x.row(j));
+        for (k, &c) in row.iter().enumerate() {
+            let j = lo + k;
             let best = if i == 0 && j == 0 {
                 0.0
             } else {
@@ -466,5 +484,33 @@ mod tests {
                 |v: Option<Vec<f64>>| v.map(|v| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>());
             assert_eq!(bits(kept), bits(direct), "span from {first}");
         }
+    }
+
+    #[test]
+    fn overlapping_windows_read_kept_costs_and_give_the_same_distances() {
+        let (n, r) = (24, 3);
+        let q = series(23, n, 4);
+        let x = series(24, 90, 4);
+        let mut matrix = CostMatrix::new(n, x.frames());
+        let budget = std::sync::atomic::AtomicUsize::new(usize::MAX);
+        let mut abandoned = 0;
+        // Neighbouring and repeated starts, several lengths, with and without abandoning.
+        for (s, l, abandon) in [
+            (10, 24, f64::INFINITY),
+            (11, 24, f64::INFINITY),
+            (10, 24, 1.0),
+            (12, 20, 2.0),
+            (40, 30, f64::INFINITY),
+            (41, 28, 0.5),
+            (60, 24, f64::INFINITY),
+        ] {
+            let window = x.window(s, l);
+            let direct = dtw(q.view(), window, r, abandon, None);
+            let mut cells = matrix.cells(q.view(), window, s, &budget);
+            let kept = dtw_in(&mut cells, n, l, r, abandon, None);
+            assert_eq!(kept.map(f64::to_bits), direct.map(f64::to_bits), "{s} {l}");
+            abandoned += usize::from(direct.is_none());
+        }
+        assert!(abandoned > 0, "some window abandons");
     }
 }

@@ -23,7 +23,9 @@ pub mod euclid;
 pub mod lcss;
 
 pub use costs::{Cells, CostMatrix, Costs, Direct};
-pub use dtw::{dtw, dtw_lengths, dtw_lengths_in, dtw_path, dtw_starts, dtw_starts_in, starts_band};
+pub use dtw::{
+    dtw, dtw_in, dtw_lengths, dtw_lengths_in, dtw_path, dtw_starts, dtw_starts_in, starts_band,
+};
 pub use euclid::euclid;
 pub use lcss::lcss;
 
