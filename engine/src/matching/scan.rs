@@ -239,25 +239,19 @@ impl<'a> Ctx<'a> {
 
     /// Index plan, DTW: the candidate-envelope bound of a window that passed LB_Keogh, and
     /// straight on to the exact distance (abandoning with those rows) if it stays below `tau`.
-    fn reverse_or_exact(
-        &self,
-        it: &Item,
-        tau: f64,
-        exclusions: &[Exclusion<'_>],
-        groups: Option<&dyn Expand>,
-    ) -> Step {
+    fn reverse_or_exact(&self, it: &Item, tau: f64, by: Exacting<'_>) -> Step {
         let Some(rows) = self.row_bounds(it) else {
-            return self.exact_unless_dropped(it, tau, exclusions, groups);
+            return self.exact_unless_dropped(it, tau, by);
         };
         let lb = deflate(rows.iter().sum::<f64>().sqrt()).max(it.lb);
         if lb > tau {
             return Step::Refined(lb, REVERSED);
         }
-        if self.dropped(it, exclusions) {
+        if self.dropped(it, by.exclusions) {
             return Step::Dropped;
         }
         let suffix = suffix_sums(&rows);
-        Step::Exact(self.exact_dtw(it, tau, Some(&suffix), groups))
+        Step::Exact(self.exact_dtw(it, tau, Some(&suffix), by.groups))
     }
 
     /// The window's exact DTW, abandoning above `tau` with the rows' `suffix` bounds: its
@@ -343,18 +337,12 @@ impl<'a> Ctx<'a> {
     /// query that a clause drops are the very windows that pass every bound, so asking first
     /// saves their exact distances (a small share of an `EXCLUDE` search as measured,
     /// docs/design.md 9.6).
-    fn exact_unless_dropped(
-        &self,
-        it: &Item,
-        tau: f64,
-        exclusions: &[Exclusion<'_>],
-        groups: Option<&dyn Expand>,
-    ) -> Step {
+    fn exact_unless_dropped(&self, it: &Item, tau: f64, by: Exacting<'_>) -> Step {
         // An abandoned window comes back at stage `ABANDONED`, already asked.
-        if it.stage != ABANDONED && self.dropped(it, exclusions) {
+        if it.stage != ABANDONED && self.dropped(it, by.exclusions) {
             Step::Dropped
         } else {
-            Step::Exact(self.exact(it, tau, groups))
+            Step::Exact(self.exact(it, tau, by.groups))
         }
     }
 
@@ -465,6 +453,15 @@ pub(crate) trait Expand: Sync {
     /// `suffix` the rows' bounds to abandon with), its costs read from and kept in the
     /// target's cost matrix where the plan has one.
     fn exact_dtw(&self, ctx: &Ctx<'_>, it: &Item, tau: f64, suffix: Option<&[f64]>) -> Option<f64>;
+}
+
+/// What a window's exact distance is asked with: the negative clauses, which may drop it
+/// first, and the index plan's hook, whose cost matrices its exact DTW reads (the scan plan
+/// has none and computes its costs on the spot).
+#[derive(Clone, Copy)]
+struct Exacting<'a> {
+    exclusions: &'a [Exclusion<'a>],
+    groups: Option<&'a dyn Expand>,
 }
 
 /// The stage of a window whose exact distance was abandoned above an earlier `tau`.
@@ -589,6 +586,7 @@ pub(crate) fn run(
             }
         }
         let tau = t_cur.min(within_d);
+        let by = Exacting { exclusions, groups };
         let step = |it: &Item| match (it.stage, groups) {
             (GROUP | SUPER | STARTS | NODE | LEAF | BOXED, Some(g)) => {
                 Step::Expanded(g.expand(ctx, it, tau))
@@ -600,9 +598,9 @@ pub(crate) fn run(
                 Step::Refined(ctx.refine(it, tau), 1)
             }
             (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
-                ctx.reverse_or_exact(it, tau, exclusions, groups)
+                ctx.reverse_or_exact(it, tau, by)
             }
-            _ => ctx.exact_unless_dropped(it, tau, exclusions, groups),
+            _ => ctx.exact_unless_dropped(it, tau, by),
         };
         let work: Vec<Step> = if ctx.worth_parallel(&batch) {
             batch.par_iter().map(step).collect()
