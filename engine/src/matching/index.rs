@@ -835,6 +835,9 @@ impl Groups<'_> {
             }
             _ => ((0, 0), 0),
         };
+        // Every query row is in `band`, and a saved program stops short of the last: at least
+        // one row is computed here.
+        let mut bound = 0.0;
         for (i, &(lo, hi)) in band.iter().enumerate().skip(from) {
             let (a, b) = ((first + lo) / m, ((first + hi) / m).min(segments - 1));
             let row = q.row(i);
@@ -856,7 +859,7 @@ impl Groups<'_> {
             }
             let row_least = (a..=b).map(|k| cur[k]).fold(f64::INFINITY, f64::min);
             // The gaps are summed in f32 lanes: shave more than their rounding could add.
-            let bound = deflate((row_least * (1.0 - 2e-4)).sqrt());
+            bound = deflate((row_least * (1.0 - 2e-4)).sqrt());
             if bound > tau {
                 return BoxBound::Done(bound);
             }
@@ -880,11 +883,8 @@ impl Groups<'_> {
             std::mem::swap(&mut prev, &mut cur);
             prev_range = (a, b);
         }
-        let least = prev[prev_range.0..=prev_range.1]
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        BoxBound::Done(deflate((least * (1.0 - 2e-4)).sqrt()))
+        // The last row's least cost: every path ends in it.
+        BoxBound::Done(bound)
     }
 
     /// Target `t`'s box gaps for `n` query rows and `segments` segments, made on first use
