@@ -34,7 +34,7 @@ use super::exclude::Exclusion;
 use super::scan::{BOXED, Ctx, Expand, GROUP, Item, LEAF, NODE, STARTS, SUPER, deflate, run};
 use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::matching::distance::{
-    CostMatrix, Costs, dtw_in, dtw_lengths_in, dtw_starts_in, max_f32, starts_band,
+    CostMatrix, Costs, dtw_in, dtw_lengths_in, dtw_starts_in, kept_slot, max_f32, starts_band,
 };
 use crate::matching::lower_bound::{gap, lb_kim, lb_kim_in};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
@@ -290,16 +290,7 @@ struct BoxGaps {
 impl BoxGaps {
     /// Segment `k`'s gaps, made on first use while `budget` lasts.
     fn segment(&mut self, k: usize, budget: &std::sync::atomic::AtomicUsize) -> Option<&mut [f64]> {
-        use std::sync::atomic::Ordering::Relaxed;
-        let slot = self.segments.get_mut(k)?;
-        if slot.is_none() {
-            let bytes = self.n.saturating_mul(std::mem::size_of::<f64>());
-            budget
-                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
-                .ok()?;
-            *slot = Some(vec![-1.0; self.n].into_boxed_slice());
-        }
-        slot.as_deref_mut()
+        kept_slot(self.segments.get_mut(k)?, self.n, budget)
     }
 }
 

@@ -96,15 +96,27 @@ impl CostMatrix {
 
     /// Block `b`, made if the budget allows.
     fn block(&mut self, b: usize, budget: &AtomicUsize) -> Option<&mut [f32]> {
-        if self.blocks[b].is_none() {
-            let bytes = CostMatrix::block_bytes(self.n);
-            budget
-                .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
-                .ok()?;
-            self.blocks[b] = Some(vec![-1.0; self.n * BLOCK].into_boxed_slice());
-        }
-        self.blocks[b].as_deref_mut()
+        kept_slot(&mut self.blocks[b], self.n * BLOCK, budget)
     }
+}
+
+/// The values kept in `slot`: on first use made as `len` values of -1 (none computed yet,
+/// every kept value being a sum of squares or a gap), if `budget` still holds their bytes,
+/// which it then loses; `None` once it does not. The one place the cost matrices and the
+/// index plan's box gaps take memory from a search's shared budget.
+pub fn kept_slot<'s, T: Copy + From<i8>>(
+    slot: &'s mut Option<Box<[T]>>,
+    len: usize,
+    budget: &AtomicUsize,
+) -> Option<&'s mut [T]> {
+    if slot.is_none() {
+        let bytes = len.saturating_mul(std::mem::size_of::<T>());
+        budget
+            .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(bytes))
+            .ok()?;
+        *slot = Some(vec![T::from(-1); len].into_boxed_slice());
+    }
+    slot.as_deref_mut()
 }
 
 /// Costs read from, or computed into, a [`CostMatrix`].

@@ -22,7 +22,7 @@ pub mod dtw;
 pub mod euclid;
 pub mod lcss;
 
-pub use costs::{Cells, CostMatrix, Costs, Direct};
+pub use costs::{Cells, CostMatrix, Costs, Direct, kept_slot};
 pub use dtw::{
     dtw, dtw_in, dtw_lengths, dtw_lengths_in, dtw_path, dtw_starts, dtw_starts_in, starts_band,
 };
