@@ -18,6 +18,7 @@ use crate::model::motion::{FrameRange, Motion};
 use crate::search::listing::Listing;
 pub use crate::search::targets::SkipReason;
 use crate::search::targets::TargetSet;
+use rayon::prelude::*;
 
 /// Which plan runs a search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -534,13 +535,25 @@ impl MotionDb {
             .cluster
             .filter(|_| !found.is_empty())
             .map(|c| cluster_matches(q, &targets, &found, req.spec.measure, c));
-        let split = |m: &Match, groups: &[(String, Vec<usize>)]| {
-            split_by_part(q, &targets[m.target], m, &req.spec, groups, &sels[0].scales)
-        };
+        // One alignment per match serves both splits; the matches align in parallel (a
+        // 240-frame DTW path over every column is a few milliseconds each).
+        let splits: Vec<_> = found
+            .par_iter()
+            .map(|m| {
+                let path = match_path(q, &targets[m.target], m, &req.spec);
+                let split = |groups| {
+                    path.as_deref().map_or_else(Vec::new, |path| {
+                        split_by_part(q, &targets[m.target], m, path, groups, &sels[0].scales)
+                    })
+                };
+                (split(&parts_of), split(&joints_of))
+            })
+            .collect();
         let matches = found
             .iter()
+            .zip(splits)
             .enumerate()
-            .map(|(i, m)| Found {
+            .map(|(i, (m, (parts, joints)))| Found {
                 motion: owned[m.target].name.clone(),
                 range: own_frames(
                     req.space,
@@ -554,8 +567,8 @@ impl MotionDb {
                 distance: m.distance,
                 score: m.score,
                 cluster: clusters.as_ref().map(|c| (c.cluster[i], c.medoid[i])),
-                parts: split(m, &parts_of),
-                joints: split(m, &joints_of),
+                parts,
+                joints,
             })
             .collect();
         Ok(SearchResult {
@@ -851,32 +864,41 @@ fn joint_columns(sel: &Selection) -> Vec<(String, Vec<usize>)> {
     out
 }
 
-fn split_by_part(
+/// The alignment of the query with match `m` that its distance was measured along (`None`
+/// where none is drawn: LCSS, no admissible path, or past the alignment limit).
+fn match_path(
     q: &Query,
     target: &Target<'_>,
     m: &Match,
     spec: &Spec,
-    parts: &[(String, Vec<usize>)],
-    scales: &[f32],
-) -> Vec<(String, f64)> {
+) -> Option<Vec<(usize, usize)>> {
     use crate::matching::Measure;
     let x = target.series.window(m.start, m.len);
     let n = q.series.frames();
     // The path needs the full n x L matrix: past the alignment limit the split is left out
     // rather than allocating it (the match itself is exact either way).
     if n.saturating_mul(m.len) > crate::edit::blend::MAX_ALIGNMENT_CELLS {
-        return Vec::new();
+        return None;
     }
-    let path: Vec<(usize, usize)> = match spec.measure {
-        Measure::Lcss(..) => return Vec::new(),
-        Measure::Euclid => (0..n).map(|i| (i, i)).collect(),
+    match spec.measure {
+        Measure::Lcss(..) => None,
+        Measure::Euclid => Some((0..n).map(|i| (i, i)).collect()),
         Measure::Dtw(b) => {
-            match crate::matching::distance::dtw_path(q.series.view(), x, b.radius(n)) {
-                Some((_, p)) => p,
-                None => return Vec::new(),
-            }
+            crate::matching::distance::dtw_path(q.series.view(), x, b.radius(n)).map(|(_, p)| p)
         }
-    };
+    }
+}
+
+/// Match `m`'s distance along `path` per group of columns, nearest first.
+fn split_by_part(
+    q: &Query,
+    target: &Target<'_>,
+    m: &Match,
+    path: &[(usize, usize)],
+    parts: &[(String, Vec<usize>)],
+    scales: &[f32],
+) -> Vec<(String, f64)> {
+    let x = target.series.window(m.start, m.len);
     let mut out: Vec<(String, f64)> = parts
         .iter()
         .map(|(name, cols)| {
@@ -885,7 +907,7 @@ fn split_by_part(
             let mut sum = 0.0;
             let mut weight = 0.0;
             for &c in cols {
-                for &(i, j) in &path {
+                for &(i, j) in path {
                     let d = f64::from(q.series.row(i)[c] - x.row(j)[c]);
                     sum += d * d;
                 }
