@@ -36,8 +36,9 @@ use super::{Match, Measure, Query, Spec, Stats, Target};
 use crate::matching::distance::{
     CostMatrix, Costs, dtw_in, dtw_lengths_in, dtw_starts_in, kept_slot, max_f32, starts_band,
 };
-use crate::matching::lower_bound::{gap, lb_kim, lb_kim_in};
+use crate::matching::lower_bound::{RowBands, gap, lb_kim, lb_kim_in};
 use crate::matching::segment::{SUPER_SEGMENTS, Segments};
+use crate::matching::sliding_envelope::SlidingEnvelope;
 use crate::model::motion::FrameRange;
 use rayon::prelude::*;
 
@@ -265,6 +266,10 @@ struct Groups<'a> {
     /// Box bounds set down part-way while no k-th distance existed yet, by (target,
     /// group): picked up at their next row when the group is popped again.
     box_rows: std::sync::Mutex<std::collections::HashMap<(u32, u32), BoxRows>>,
+    /// Per target, under DTW: its sliding envelope at each band half-width asked, kept in blocks
+    /// where the candidate envelope bounds of its windows read it (see
+    /// [`SlidingEnvelope`]). Taken from the same budget.
+    envelopes: Vec<std::sync::Mutex<Vec<SlidingEnvelope>>>,
 }
 
 /// A box bound's dynamic program stopped after some query rows (see [`Groups::box_bound`]).
@@ -632,6 +637,39 @@ impl Expand for Groups<'_> {
         let matrix = kept.as_deref_mut().and_then(Option::as_mut);
         let mut cells = Costs::new(matrix, q, window, s, &self.cost_budget);
         dtw_in(&mut cells, q.frames(), l, ctx.r, tau, suffix)
+    }
+
+    fn window_rows(
+        &self,
+        ctx: &Ctx<'_>,
+        it: &Item,
+        bands: &RowBands,
+        rows: &mut [f64],
+    ) -> Option<f64> {
+        let (t, s, l) = (it.target as usize, it.start as usize, it.len as usize);
+        // Another thread on this target: its caller builds the window's own envelope.
+        let mut kept = self.envelopes[t].try_lock().ok()?;
+        let series = &self.targets[t].series;
+        // One envelope per half-width: under `STRETCH` each length has its own.
+        let at = match kept.iter().position(|e| e.half() == bands.half) {
+            Some(at) => at,
+            None => {
+                let new = SlidingEnvelope::new(bands.half, series.width(), series.frames())?;
+                kept.push(new);
+                kept.len() - 1
+            }
+        };
+        let envelope = &mut kept[at];
+        let q = ctx.query.series.view();
+        envelope.window_rows(
+            |a, n| series.window(a, n),
+            q,
+            s,
+            l,
+            bands,
+            rows,
+            &self.cost_budget,
+        )
     }
 
     fn expand(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item> {
@@ -1110,6 +1148,9 @@ pub(crate) fn index_plan(
             .map(|_| std::sync::Mutex::new(None))
             .collect(),
         box_rows: std::sync::Mutex::new(std::collections::HashMap::new()),
+        envelopes: (0..targets.len())
+            .map(|_| std::sync::Mutex::new(Vec::new()))
+            .collect(),
     };
     let first = *ctx.lens.start();
     let live: Vec<usize> = (0..targets.len())

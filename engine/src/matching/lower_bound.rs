@@ -292,6 +292,31 @@ impl SeriesEnvelope {
         if !bands.centres.is_sorted() {
             return SeriesEnvelope::of_window(x, bands.half).lb_rows_banded(q, 0, bands, rows);
         }
+        let mut sum = 0.0;
+        let centres = bands
+            .centres
+            .iter()
+            .copied()
+            .take(q.frames().min(rows.len()));
+        SeriesEnvelope::extremes_at(x, bands.half, centres, |i, lo, hi| {
+            let s = envelope_cost(q.row(i), lo, hi);
+            rows[i] = s;
+            sum += s;
+        });
+        sum
+    }
+
+    /// For each frame `f` of `centres` (sorted), the `k`-th of them, calls `each(k, lo,
+    /// hi)` with the extremes of `x`'s frames `[f - r, f + r]` clipped to `x`: the values
+    /// [`SeriesEnvelope::of_window`]`(x, r)` holds at `f`, without building it. A per-thread
+    /// scratch holds the block suffix extremes, the prefix extremes run along in one row,
+    /// and each row is formed only where it is asked for.
+    pub fn extremes_at(
+        x: View<'_>,
+        r: usize,
+        centres: impl Iterator<Item = usize>,
+        mut each: impl FnMut(usize, &[f32], &[f32]),
+    ) {
         thread_local! {
             static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
         }
@@ -307,12 +332,10 @@ impl SeriesEnvelope {
             let (ghi, rest) = rest.split_at_mut(w);
             let (lo, rest) = rest.split_at_mut(w);
             let hi = &mut rest[..w];
-            let k = 2 * bands.half + 1;
+            let k = 2 * r + 1;
             block_suffix(x, k, hlo, hhi);
-            let (r, mut g_at) = (bands.half, usize::MAX);
-            let mut sum = 0.0;
-            for (i, out) in rows.iter_mut().enumerate().take(q.frames()) {
-                let f = bands.centres[i];
+            let mut g_at = usize::MAX;
+            for (i, f) in centres.enumerate() {
                 let (a, b) = (f.saturating_sub(r), (f + r).min(t - 1));
                 // The prefix extremes of frame b's block, advanced one frame at a time.
                 while g_at != b {
@@ -340,11 +363,8 @@ impl SeriesEnvelope {
                 } else {
                     (ha, hb)
                 };
-                let s = envelope_cost(q.row(i), lo, hi);
-                *out = s;
-                sum += s;
+                each(i, lo, hi);
             }
-            sum
         })
     }
 

@@ -33,6 +33,7 @@ pub mod projection;
 pub mod rows;
 pub mod scan;
 pub mod segment;
+pub mod sliding_envelope;
 
 use crate::matching::distance::Series;
 use crate::model::motion::FrameRange;

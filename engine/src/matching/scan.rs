@@ -218,11 +218,14 @@ impl<'a> Ctx<'a> {
     }
 
     /// The candidate-envelope per-row bound terms of a window (DTW, any length).
-    fn row_bounds(&self, it: &Item) -> Option<Vec<f64>> {
+    fn row_bounds(&self, it: &Item, groups: Option<&dyn Expand>) -> Option<Vec<f64>> {
         let first = self.envelopes[0].len;
         let bands = self.bands.get(it.len as usize - first)?.as_ref()?;
         let mut rows = vec![0.0; self.n];
         let q = self.query.series.view();
+        if groups.is_some_and(|g| g.window_rows(self, it, bands, &mut rows).is_some()) {
+            return Some(rows);
+        }
         if self.local_rows {
             // The index plan has no whole-target envelopes: build the window's own, which
             // is at least as tight (it sees only the window's frames).
@@ -240,7 +243,7 @@ impl<'a> Ctx<'a> {
     /// Index plan, DTW: the candidate-envelope bound of a window that passed LB_Keogh, and
     /// straight on to the exact distance (abandoning with those rows) if it stays below `tau`.
     fn reverse_or_exact(&self, it: &Item, tau: f64, by: Exacting<'_>) -> Step {
-        let Some(rows) = self.row_bounds(it) else {
+        let Some(rows) = self.row_bounds(it, by.groups) else {
             return self.exact_unless_dropped(it, tau, by);
         };
         let lb = deflate(rows.iter().sum::<f64>().sqrt()).max(it.lb);
@@ -288,7 +291,7 @@ impl<'a> Ctx<'a> {
                 };
                 let mut lb = self.env(it.len as usize).lb(x, stop);
                 if !self.local_rows
-                    && let Some(rows) = self.row_bounds(it)
+                    && let Some(rows) = self.row_bounds(it, None)
                 {
                     lb = lb.max(rows.iter().sum());
                 }
@@ -355,7 +358,7 @@ impl<'a> Ctx<'a> {
         match self.spec.measure {
             Measure::Euclid => euclid(q, x, tau),
             Measure::Dtw(_) => {
-                let suffix = self.row_bounds(it).map(|rows| suffix_sums(&rows));
+                let suffix = self.row_bounds(it, groups).map(|rows| suffix_sums(&rows));
                 self.exact_dtw(it, tau, suffix.as_deref(), groups)
             }
             Measure::Lcss(..) => self
@@ -453,6 +456,17 @@ pub(crate) trait Expand: Sync {
     /// `suffix` the rows' bounds to abandon with), its costs read from and kept in the
     /// target's cost matrix where the plan has one.
     fn exact_dtw(&self, ctx: &Ctx<'_>, it: &Item, tau: f64, suffix: Option<&[f64]>) -> Option<f64>;
+
+    /// The candidate envelope bound's per-row terms of window `it` (the same values as the
+    /// window's own envelope gives) into `rows`, and their sum; `None` (rows unspecified)
+    /// where the plan keeps no envelope to read them from.
+    fn window_rows(
+        &self,
+        ctx: &Ctx<'_>,
+        it: &Item,
+        bands: &RowBands,
+        rows: &mut [f64],
+    ) -> Option<f64>;
 }
 
 /// What a window's exact distance is asked with: the negative clauses, which may drop it
