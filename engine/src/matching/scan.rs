@@ -600,6 +600,19 @@ pub(crate) fn run(
             }
         }
         let tau = t_cur.min(within_d);
+        // A window within the trivial-match radius of an accepted match matters only if it
+        // comes under that match's distance: above it, it sorts after the match and is
+        // suppressed while the match stays accepted (and waits, parked, as above). So its
+        // bounds and its exact distance may stop there; an abandoned window goes back into
+        // the queue just above it, a true bound, and parks under the match when popped.
+        let tau_of = |it: &Item| {
+            accepted
+                .iter()
+                .filter(|a| {
+                    a.target == it.target as usize && a.start.abs_diff(it.start as usize) <= radius
+                })
+                .fold(tau, |t, a| t.min(a.distance))
+        };
         let by = Exacting { exclusions, groups };
         let step = |it: &Item| match (it.stage, groups) {
             (GROUP | SUPER | STARTS | NODE | LEAF | BOXED, Some(g)) => {
@@ -609,12 +622,12 @@ pub(crate) fn run(
             // under EXCLUDE the best candidates are mostly those it drops.
             (0, _) if ctx.surely_dropped(it, exclusions) => Step::Dropped,
             (0, _) if !matches!(spec.measure, Measure::Euclid) => {
-                Step::Refined(ctx.refine(it, tau), 1)
+                Step::Refined(ctx.refine(it, tau_of(it)), 1)
             }
             (1, _) if ctx.local_rows && matches!(spec.measure, Measure::Dtw(_)) => {
-                ctx.reverse_or_exact(it, tau, by)
+                ctx.reverse_or_exact(it, tau_of(it), by)
             }
-            _ => ctx.exact_unless_dropped(it, tau, by),
+            _ => ctx.exact_unless_dropped(it, tau_of(it), by),
         };
         let work: Vec<Step> = if ctx.worth_parallel(&batch) {
             batch.par_iter().map(step).collect()
@@ -666,7 +679,7 @@ pub(crate) fn run(
                     // Abandoned: D > tau strictly. Not final (see the module docs): requeue
                     // just above tau, so the stopping rule (bound > T) can pass it when T
                     // stays put.
-                    it.lb = it.lb.max(tau.next_up());
+                    it.lb = it.lb.max(tau_of(&it).next_up());
                     it.stage = ABANDONED;
                     if it.lb <= within_d {
                         heap.push(it);
