@@ -140,6 +140,65 @@ impl Blocks {
 /// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
 /// this loop is most of the index plan's fixed cost.
 #[inline]
+/// Per block `b < nb`, the hull of the `held` boxes (`w` columns each, frame-major) from
+/// `b` to `b + SUPER_SEGMENTS`, both clamped to the last: what a superblock's blocks of
+/// frames lie in. Van Herk / Gil-Werman over runs of `SUPER_SEGMENTS + 1` boxes (the
+/// extremes from each box to its run's end and from its run's start), so each hull is one
+/// merge of two instead of nine; extremes do not depend on order, so the hulls are the
+/// same values as box by box.
+fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (Vec<f32>, Vec<f32>) {
+    use crate::matching::distance::min_f32;
+    let k = SUPER_SEGMENTS + 1;
+    // to_end: extremes from box g to the end of its run; from_start: from its run's start.
+    let (mut end_lo, mut end_hi) = (lo[..held * w].to_vec(), hi[..held * w].to_vec());
+    for g in (0..held.saturating_sub(1)).rev() {
+        if (g + 1) % k != 0 {
+            let (cur, next) = end_lo.split_at_mut((g + 1) * w);
+            let (cur_h, next_h) = end_hi.split_at_mut((g + 1) * w);
+            let (cur, cur_h) = (&mut cur[g * w..], &mut cur_h[g * w..]);
+            for c in 0..w {
+                cur[c] = min_f32(cur[c], next[c]);
+                cur_h[c] = max_f32(cur_h[c], next_h[c]);
+            }
+        }
+    }
+    let (mut start_lo, mut start_hi) = (lo[..held * w].to_vec(), hi[..held * w].to_vec());
+    for g in 1..held {
+        if g % k != 0 {
+            let (prev, cur) = start_lo.split_at_mut(g * w);
+            let (prev_h, cur_h) = start_hi.split_at_mut(g * w);
+            let (p, ph) = (&prev[(g - 1) * w..], &prev_h[(g - 1) * w..]);
+            for c in 0..w {
+                cur[c] = min_f32(cur[c], p[c]);
+                cur_h[c] = max_f32(cur_h[c], ph[c]);
+            }
+        }
+    }
+    let mut out_lo = vec![0.0f32; nb * w];
+    let mut out_hi = vec![0.0f32; nb * w];
+    for b in 0..nb {
+        let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
+        let (dl, dh) = (&mut out_lo[b * w..][..w], &mut out_hi[b * w..][..w]);
+        if a / k == e / k {
+            // One run: from a to e is from a to the run's end only if e ends it or is the
+            // last box; otherwise a starts the run.
+            if a % k == 0 {
+                dl.copy_from_slice(&start_lo[e * w..][..w]);
+                dh.copy_from_slice(&start_hi[e * w..][..w]);
+            } else {
+                dl.copy_from_slice(&end_lo[a * w..][..w]);
+                dh.copy_from_slice(&end_hi[a * w..][..w]);
+            }
+        } else {
+            for c in 0..w {
+                dl[c] = min_f32(end_lo[a * w + c], start_lo[e * w + c]);
+                dh[c] = max_f32(end_hi[a * w + c], start_hi[e * w + c]);
+            }
+        }
+    }
+    (out_lo, out_hi)
+}
+
 fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
     let mut lanes = [0.0f32; 8];
     let chunks = hl
@@ -508,9 +567,19 @@ impl Groups<'_> {
         let mut sel_lo = vec![0.0f32; held * w];
         let mut sel_hi = vec![0.0f32; held * w];
         let mut ordered = true;
+        // The default selection reads every stored column in order: copy runs, not gathers.
+        let in_order = rows.cols.iter().enumerate().all(|(k, &c)| k == c) && w <= rows.stride;
         for g in 0..held {
             let (sl, sh) = (&rows.lo[g * rows.stride..], &rows.hi[g * rows.stride..]);
             let (dl, dh) = (&mut sel_lo[g * w..][..w], &mut sel_hi[g * w..][..w]);
+            if in_order {
+                for (k, &sc) in rows.scales.iter().enumerate() {
+                    ordered &= sl[k] <= sh[k];
+                    dl[k] = sl[k] * sc;
+                    dh[k] = sh[k] * sc;
+                }
+                continue;
+            }
             for (k, (&c, &sc)) in rows.cols.iter().zip(rows.scales).enumerate() {
                 ordered &= sl[c] <= sh[c];
                 dl[k] = sl[c] * sc;
@@ -522,21 +591,7 @@ impl Groups<'_> {
             // an error naming the motion.
             return None;
         }
-        let mut lo = vec![0.0f32; nb * w];
-        let mut hi = vec![0.0f32; nb * w];
-        for b in 0..nb {
-            let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
-            let (dl, dh) = (&mut lo[b * w..][..w], &mut hi[b * w..][..w]);
-            dl.copy_from_slice(&sel_lo[a * w..][..w]);
-            dh.copy_from_slice(&sel_hi[a * w..][..w]);
-            for g in a + 1..=e {
-                let (sl, sh) = (&sel_lo[g * w..][..w], &sel_hi[g * w..][..w]);
-                for k in 0..w {
-                    dl[k] = crate::matching::distance::min_f32(dl[k], sl[k]);
-                    dh[k] = max_f32(dh[k], sh[k]);
-                }
-            }
-        }
+        let (lo, hi) = sliding_hulls(&sel_lo, &sel_hi, w, held, nb);
         Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
     }
 
@@ -1211,6 +1266,35 @@ pub(crate) fn index_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sliding_hulls_equal_the_boxes_hulled_one_by_one() {
+        let w = 5;
+        for held in 1..40 {
+            let lo: Vec<f32> = (0..held * w)
+                .map(|i| ((i * 37 % 23) as f32) - 11.0)
+                .collect();
+            let hi: Vec<f32> = lo
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v + (i % 7) as f32)
+                .collect();
+            for nb in [1, held, held + 3] {
+                let (got_lo, got_hi) = sliding_hulls(&lo, &hi, w, held, nb);
+                for b in 0..nb {
+                    let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
+                    for c in 0..w {
+                        let want_lo = (a..=e).map(|g| lo[g * w + c]).fold(f32::INFINITY, f32::min);
+                        let want_hi = (a..=e)
+                            .map(|g| hi[g * w + c])
+                            .fold(f32::NEG_INFINITY, f32::max);
+                        assert_eq!(got_lo[b * w + c], want_lo, "held {held} nb {nb} b {b}");
+                        assert_eq!(got_hi[b * w + c], want_hi, "held {held} nb {nb} b {b}");
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn window_count_matches_enumeration() {
