@@ -266,11 +266,9 @@ fn measure(p: &Prepared<'_>, v: &Variant, threads: usize, scan_n: usize) {
             let ex: Vec<Exclusion<'_>> = p
                 .exclude
                 .iter()
-                .map(|(arms, qs, x)| Exclusion::Area {
-                    query: qs[k].clone(),
-                    targets: scope.iter().map(|&i| Some((&arms[i]).into())).collect(),
-                    within: *x,
-                    mbrs: None,
+                .map(|(arms, qs, x)| {
+                    let targets = scope.iter().map(|&i| Some((&arms[i]).into())).collect();
+                    Exclusion::area(qs[k].clone(), targets, *x, None)
                 })
                 .collect();
             let clock = Instant::now();

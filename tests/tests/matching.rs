@@ -429,7 +429,7 @@ proptest! {
         let arm_refs: Vec<Option<&Segments>> = arm_mbrs.iter().map(Some).collect();
         let arm_source = mocapdb::matching::index::SliceSegments::new(m, &arm_refs);
         let exclusions = vec![
-            Exclusion::Area { query: area_q.clone(), targets: arms.iter().map(|a| Some(a.into())).collect(), within: area_x, mbrs: Some(&arm_source) },
+            Exclusion::area(area_q.clone(), arms.iter().map(|a| Some(a.into())).collect(), area_x, Some(&arm_source)),
             Exclusion::Clip(ClipExclusion::new(neg.clone(), neg_targets.iter().map(|t| Some(t.series)).collect(), spec.measure, clip_x)),
         ];
         // The literal rules.

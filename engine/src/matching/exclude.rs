@@ -13,10 +13,16 @@
 
 use super::rows::Rows;
 use super::{Measure, Query, Target, score_scale};
+use crate::matching::distance::costs::KeptCosts;
+use crate::matching::distance::dtw::dtw_in;
 use crate::matching::distance::lcss::{Accept, lcss_admitted};
 use crate::matching::distance::{dtw, euclid, lcss};
+use crate::matching::lower_bound::lb_kim_in;
 use crate::matching::lower_bound::{QueryEnvelope, lb_kim};
 use std::sync::OnceLock;
+
+/// Bytes a negative area clause's kept costs may take in one search.
+const AREA_COST_BYTES: usize = 64 << 20;
 
 /// One negative clause, prepared for the targets of a search (same order as the targets).
 /// Both read a target's rows only when a candidate of that target is asked about, so a
@@ -35,6 +41,10 @@ pub enum Exclusion<'a> {
         /// plan then drops whole groups and superblocks whose every window is certainly
         /// excluded (an upper bound of their area score is within the threshold), unread.
         mbrs: Option<&'a dyn super::index::SegmentSource>,
+        /// The costs its DTWs computed, per target: neighbouring windows share all but one
+        /// diagonal of their bands, and under a deep `EXCLUDE` most of a run of starts is
+        /// asked about.
+        kept: KeptCosts,
     },
     /// Drop candidates overlapping a window that matches the negative clip.
     Clip(ClipExclusion<'a>),
@@ -162,6 +172,27 @@ fn area_window<'a>(
     (start + len <= series.frames()).then(|| series.window(start, len))
 }
 
+impl<'a> Exclusion<'a> {
+    /// The area clause "drop candidates scoring `<= within` on `query`'s columns alone",
+    /// over each target's rows on those columns (`None`: nothing of it is dropped), with the
+    /// targets' MBRs on them if the index plan may read them.
+    pub fn area(
+        query: Query,
+        targets: Vec<Option<Rows<'a>>>,
+        within: f64,
+        mbrs: Option<&'a dyn super::index::SegmentSource>,
+    ) -> Exclusion<'a> {
+        let kept = KeptCosts::new(targets.len(), AREA_COST_BYTES);
+        Exclusion::Area {
+            query,
+            targets,
+            within,
+            mbrs,
+            kept,
+        }
+    }
+}
+
 impl Exclusion<'_> {
     /// True if the candidate is certainly dropped by a cheap test: for an area, its distance
     /// along the diagonal (an upper bound of DTW's, for a window of the clip's length) within
@@ -197,6 +228,7 @@ impl Exclusion<'_> {
                 query,
                 targets,
                 within,
+                kept,
                 ..
             } => {
                 let Some(window) = area_window(targets, t, start, len) else {
@@ -207,7 +239,24 @@ impl Exclusion<'_> {
                 // Above this the score is certainly above `within`, whatever the rounding of
                 // the division below: abandoning there decides the same as the full distance.
                 let limit = within * scale * (1.0 + 1e-9);
-                let d = distance(query, window, measure, radius(measure, n), limit, None);
+                let r = radius(measure, n);
+                let d = match measure {
+                    // `distance`'s DTW, its costs kept per target. Its diagonal shortcut is
+                    // left out: where the diagonal is within the limit so is the DTW (no
+                    // larger), so the decision is the same, and `surely_drops` has already
+                    // asked the diagonal of most windows that come here.
+                    Measure::Dtw(_) => {
+                        let frames = targets.get(t).copied().flatten().map_or(0, |s| s.frames());
+                        let q = query.series.view();
+                        kept.with_cells(t, frames, q, window, start, |cells| {
+                            if lb_kim_in(cells, n, 0, len) > limit * limit {
+                                return f64::INFINITY;
+                            }
+                            dtw_in(cells, n, len, r, limit, None).unwrap_or(f64::INFINITY)
+                        })
+                    }
+                    _ => distance(query, window, measure, r, limit, None),
+                };
                 d / scale <= *within
             }
             Exclusion::Clip(clip) => {

@@ -486,12 +486,12 @@ impl MotionDb {
             .collect();
         let mut exclusions = Vec::new();
         for (k, (aq, within)) in area_queries.into_iter().enumerate() {
-            exclusions.push(Exclusion::Area {
-                query: aq,
-                targets: extra(k),
+            exclusions.push(Exclusion::area(
+                aq,
+                extra(k),
                 within,
-                mbrs: Some(&extra_mbrs[k] as &dyn crate::matching::index::SegmentSource),
-            });
+                Some(&extra_mbrs[k] as &dyn crate::matching::index::SegmentSource),
+            ));
         }
         let first_neg = req.exclude_areas.len();
         for (k, (nq, within)) in negatives.into_iter().enumerate() {

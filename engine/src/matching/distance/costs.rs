@@ -9,6 +9,7 @@
 //! sums [`cost`] returns, so a pass reads exactly what it would have computed.
 
 use super::{View, cost};
+use std::sync::Mutex;
 use std::sync::atomic::AtomicUsize;
 use std::sync::atomic::Ordering::Relaxed;
 
@@ -278,5 +279,44 @@ mod tests {
             assert_eq!(bits(&out), bits(&direct), "row {i} from {lo}");
         }
         assert_eq!(m.bytes(), CostMatrix::block_bytes(3));
+    }
+}
+
+/// One cost matrix per target of a search, each made on first use, their blocks within one
+/// budget: what the DTWs of overlapping windows of a target share when nothing else keeps
+/// their costs (a negative area clause's distances, whose columns are not the query's).
+#[derive(Debug)]
+pub struct KeptCosts {
+    matrices: Vec<Mutex<Option<CostMatrix>>>,
+    budget: AtomicUsize,
+}
+
+impl KeptCosts {
+    /// No matrices yet for `targets` targets, whose blocks may take `bytes` in all.
+    pub fn new(targets: usize, bytes: usize) -> KeptCosts {
+        KeptCosts {
+            matrices: (0..targets).map(|_| Mutex::new(None)).collect(),
+            budget: AtomicUsize::new(bytes),
+        }
+    }
+
+    /// `f` of the cells of query `q` against `x`, target `t`'s frames from `offset` (of
+    /// `frames` in all), kept in that target's matrix; computed on the spot where another
+    /// thread holds it, the budget is spent, or `t` is past the targets.
+    pub fn with_cells<R>(
+        &self,
+        t: usize,
+        frames: usize,
+        q: View<'_>,
+        x: View<'_>,
+        offset: usize,
+        f: impl FnOnce(&mut Costs<'_>) -> R,
+    ) -> R {
+        let mut guard = self.matrices.get(t).and_then(|m| m.try_lock().ok());
+        let matrix = guard
+            .as_deref_mut()
+            .map(|m| m.get_or_insert_with(|| CostMatrix::new(q.frames(), frames)));
+        let mut cells = Costs::new(matrix, q, x, offset, &self.budget);
+        f(&mut cells)
     }
 }
