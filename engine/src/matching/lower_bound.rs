@@ -421,11 +421,11 @@ pub fn suffix_sums(rows: &[f64]) -> Vec<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Deterministic values in [-1, 1) with ties, so equal extremes occur.
-    fn values(seed: u64, n: usize) -> Vec<f32> {
+    pub(crate) fn values(seed: u64, n: usize) -> Vec<f32> {
         let mut x = seed | 1;
         (0..n)
             .map(|_| {

@@ -214,19 +214,16 @@ mod tests {
     use super::*;
     use crate::matching::distance::Series;
 
-    /// Deterministic values in [-1, 1) with ties and signed zeros, so equal extremes occur.
+    /// [`crate::matching::lower_bound::tests::values`] with signed zeros mixed in, so that
+    /// ties of `0.0` and `-0.0` occur too.
     fn values(seed: u64, n: usize) -> Vec<f32> {
-        let mut x = seed | 1;
-        (0..n)
-            .map(|_| {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                match x % 11 {
-                    0 => 0.0,
-                    1 => -0.0,
-                    k => (k as f32 - 6.0) / 4.0 + ((x >> 20) % 7) as f32 / 64.0,
-                }
+        let v = crate::matching::lower_bound::tests::values(seed, n);
+        v.into_iter()
+            .enumerate()
+            .map(|(i, x)| match i % 11 {
+                3 => 0.0,
+                7 => -0.0,
+                _ => x,
             })
             .collect()
     }
