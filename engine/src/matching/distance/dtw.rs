@@ -45,25 +45,7 @@ pub fn dtw_in(
         };
         let row = &mut costs[..=hi - lo];
         cells.row(i, lo, row);
-        let mut row_min = f64::INFINITY;
-        for (k, &c) in row.iter().enumerate() {
-            let j = lo + k;
-            let best = if i == 0 && j == 0 {
-                0.0
-            } else {
-                let up = if i > 0 { prev[j] } else { f64::INFINITY };
-                let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
-                let diag = if i > 0 && j > 0 {
-                    prev[j - 1]
-                } else {
-                    f64::INFINITY
-                };
-                up.min(left).min(diag)
-            };
-            let v = c + best;
-            cur[j] = v;
-            row_min = row_min.min(v);
-        }
+        let row_min = dtw_row(i, lo, row, &prev, &mut cur[lo..=hi]);
         let rest = suffix_lb.and_then(|s| s.get(i + 1)).copied().unwrap_or(0.0);
         if row_min + rest > limit {
             return if row_min.is_infinite() {
@@ -82,6 +64,37 @@ pub fn dtw_in(
         prev_range = Some((lo, hi));
     }
     Some(prev[l - 1].sqrt())
+}
+
+/// One row of [`dtw_in`]'s program: `cur[k]`, the cell at column `lo + k`, is its cost plus
+/// the least of the cell above, the one to its left and the one above that, with `prev` the
+/// row above (infinite outside its band); returns the row's least cell. The left neighbour is
+/// carried in a register, so the chain from cell to cell is one `min` and one add (the
+/// other two neighbours do not depend on it); the minimum of the same three values is the
+/// same in any order, so every cell is what the plain recurrence gives.
+#[inline]
+fn dtw_row(i: usize, lo: usize, row: &[f64], prev: &[f64], cur: &mut [f64]) -> f64 {
+    let mut row_min = f64::INFINITY;
+    let mut left = f64::INFINITY;
+    if i == 0 {
+        for (k, (&c, out)) in row.iter().zip(cur.iter_mut()).enumerate() {
+            let best = if lo + k == 0 { 0.0 } else { left };
+            let v = c + best;
+            *out = v;
+            left = v;
+            row_min = row_min.min(v);
+        }
+        return row_min;
+    }
+    let mut diag = if lo > 0 { prev[lo - 1] } else { f64::INFINITY };
+    for ((&c, out), &up) in row.iter().zip(cur.iter_mut()).zip(&prev[lo..]) {
+        let v = c + up.min(diag).min(left);
+        *out = v;
+        left = v;
+        diag = up;
+        row_min = row_min.min(v);
+    }
+    row_min
 }
 
 /// A lower bound of the DTW distance of `q` to each prefix `x[..L]` of `x`, `L` in `lens`
