@@ -137,9 +137,6 @@ impl Blocks {
     }
 }
 
-/// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
-/// this loop is most of the index plan's fixed cost.
-#[inline]
 /// Per block `b < nb`, the hull of the `held` boxes (`w` columns each, frame-major) from
 /// `b` to `b + SUPER_SEGMENTS`, both clamped to the last: what a superblock's blocks of
 /// frames lie in. Van Herk / Gil-Werman over runs of `SUPER_SEGMENTS + 1` boxes (the
@@ -149,7 +146,7 @@ impl Blocks {
 fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (Vec<f32>, Vec<f32>) {
     use crate::matching::distance::min_f32;
     let k = SUPER_SEGMENTS + 1;
-    // to_end: extremes from box g to the end of its run; from_start: from its run's start.
+    // end_*: extremes from box g to the end of its run; start_*: from its run's start to g.
     let (mut end_lo, mut end_hi) = (lo[..held * w].to_vec(), hi[..held * w].to_vec());
     for g in (0..held.saturating_sub(1)).rev() {
         if (g + 1) % k != 0 {
@@ -199,6 +196,9 @@ fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (V
     (out_lo, out_hi)
 }
 
+/// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
+/// this loop is most of the index plan's fixed cost.
+#[inline]
 fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
     let mut lanes = [0.0f32; 8];
     let chunks = hl

@@ -126,7 +126,7 @@ impl SlidingEnvelope {
         let b = f / BLOCK;
         let slot = self.blocks.get_mut(b)?;
         let fresh = slot.is_none();
-        let block = kept_slot(slot, 2 * BLOCK * w, budget)?;
+        let block = kept_slot(slot, block_len(w), budget)?;
         if fresh {
             let (first, end) = (b * BLOCK, ((b + 1) * BLOCK).min(frames));
             let (a, z) = (first.saturating_sub(h), (end + h).min(frames));
@@ -144,8 +144,13 @@ impl SlidingEnvelope {
 
     /// The bytes one block takes from the budget.
     pub fn block_bytes(width: usize) -> usize {
-        2 * BLOCK * width * std::mem::size_of::<f32>()
+        block_len(width) * std::mem::size_of::<f32>()
     }
+}
+
+/// The values of one block: `lo`, then `hi`, of `BLOCK` frames of `width` columns.
+fn block_len(width: usize) -> usize {
+    2 * BLOCK * width
 }
 
 /// The extremes of a run of a window's frames from its first (forward) or from its last
