@@ -137,17 +137,73 @@ impl Blocks {
     }
 }
 
-/// Per block `b < nb`, the hull of the `held` boxes (`w` columns each, frame-major) from
-/// `b` to `b + SUPER_SEGMENTS`, both clamped to the last: what a superblock's blocks of
-/// frames lie in. Van Herk / Gil-Werman over runs of `SUPER_SEGMENTS + 1` boxes (the
-/// extremes from each box to its run's end and from its run's start), so each hull is one
-/// merge of two instead of nine; extremes do not depend on order, so the hulls are the
-/// same values as box by box.
-fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (Vec<f32>, Vec<f32>) {
+/// The buffers of [`sliding_hulls`], kept per thread: a query bounds thousands of
+/// superblocks, and fresh buffers for each cost more in malloc and first-touch page faults
+/// (a rayon thread's arena grows and shrinks with them) than the hulls themselves.
+#[derive(Default)]
+struct HullScratch {
+    /// The selected, scaled columns of the boxes held (input).
+    sel_lo: Vec<f32>,
+    sel_hi: Vec<f32>,
+    end_lo: Vec<f32>,
+    end_hi: Vec<f32>,
+    start_lo: Vec<f32>,
+    start_hi: Vec<f32>,
+    /// The hulls (output), `nb * w` each.
+    out_lo: Vec<f32>,
+    out_hi: Vec<f32>,
+}
+
+/// `v` holding exactly `n` values (their contents left for the caller to overwrite).
+fn sized(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
+    v.resize(n, 0.0);
+    &mut v[..n]
+}
+
+/// The selected columns of every segment `rows` holds, gathered once into `s.sel_lo` /
+/// `s.sel_hi` (scaled: rounding a product is monotone, so the scaled hull holds the scaled
+/// values); `false` if some box is upside down or NaN.
+fn select_scaled(rows: &StoredRows<'_>, w: usize, held: usize, s: &mut HullScratch) -> bool {
+    let sel_lo = sized(&mut s.sel_lo, held * w);
+    let sel_hi = sized(&mut s.sel_hi, held * w);
+    let mut ordered = true;
+    // The default selection reads every stored column in order: copy runs, not gathers.
+    let in_order = rows.cols.iter().enumerate().all(|(k, &c)| k == c) && w <= rows.stride;
+    for g in 0..held {
+        let (sl, sh) = (&rows.lo[g * rows.stride..], &rows.hi[g * rows.stride..]);
+        let (dl, dh) = (&mut sel_lo[g * w..][..w], &mut sel_hi[g * w..][..w]);
+        if in_order {
+            for (k, &sc) in rows.scales.iter().enumerate() {
+                ordered &= sl[k] <= sh[k];
+                dl[k] = sl[k] * sc;
+                dh[k] = sh[k] * sc;
+            }
+            continue;
+        }
+        for (k, (&c, &sc)) in rows.cols.iter().zip(rows.scales).enumerate() {
+            ordered &= sl[c] <= sh[c];
+            dl[k] = sl[c] * sc;
+            dh[k] = sh[c] * sc;
+        }
+    }
+    ordered
+}
+
+/// Per block `b < nb`, the hull of the `held` boxes (`w` columns each, frame-major, in
+/// `s.sel_lo` / `s.sel_hi`) from `b` to `b + SUPER_SEGMENTS`, both clamped to the last: what
+/// a superblock's blocks of frames lie in, into `s.out_lo` / `s.out_hi`. Van Herk /
+/// Gil-Werman over runs of `SUPER_SEGMENTS + 1` boxes (the extremes from each box to its
+/// run's end and from its run's start), so each hull is one merge of two instead of nine;
+/// extremes do not depend on order, so the hulls are the same values as box by box.
+fn sliding_hulls(s: &mut HullScratch, w: usize, held: usize, nb: usize) {
     use crate::matching::distance::min_f32;
     let k = SUPER_SEGMENTS + 1;
+    let (lo, hi) = (&s.sel_lo[..held * w], &s.sel_hi[..held * w]);
     // end_*: extremes from box g to the end of its run; start_*: from its run's start to g.
-    let (mut end_lo, mut end_hi) = (lo[..held * w].to_vec(), hi[..held * w].to_vec());
+    let end_lo = sized(&mut s.end_lo, held * w);
+    let end_hi = sized(&mut s.end_hi, held * w);
+    end_lo.copy_from_slice(lo);
+    end_hi.copy_from_slice(hi);
     for g in (0..held.saturating_sub(1)).rev() {
         if (g + 1) % k != 0 {
             let (cur, next) = end_lo.split_at_mut((g + 1) * w);
@@ -159,7 +215,10 @@ fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (V
             }
         }
     }
-    let (mut start_lo, mut start_hi) = (lo[..held * w].to_vec(), hi[..held * w].to_vec());
+    let start_lo = sized(&mut s.start_lo, held * w);
+    let start_hi = sized(&mut s.start_hi, held * w);
+    start_lo.copy_from_slice(lo);
+    start_hi.copy_from_slice(hi);
     for g in 1..held {
         if g % k != 0 {
             let (prev, cur) = start_lo.split_at_mut(g * w);
@@ -171,8 +230,8 @@ fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (V
             }
         }
     }
-    let mut out_lo = vec![0.0f32; nb * w];
-    let mut out_hi = vec![0.0f32; nb * w];
+    let out_lo = sized(&mut s.out_lo, nb * w);
+    let out_hi = sized(&mut s.out_hi, nb * w);
     for b in 0..nb {
         let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
         let (dl, dh) = (&mut out_lo[b * w..][..w], &mut out_hi[b * w..][..w]);
@@ -193,7 +252,6 @@ fn sliding_hulls(lo: &[f32], hi: &[f32], w: usize, held: usize, nb: usize) -> (V
             }
         }
     }
-    (out_lo, out_hi)
 }
 
 /// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
@@ -560,39 +618,20 @@ impl Groups<'_> {
         if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
             return None;
         }
-        // The selected columns of every segment held, gathered once (scaled: rounding a
-        // product is monotone, so the scaled hull holds the scaled values), then the hull of
-        // segments [first + b, first + b + SUPER_SEGMENTS] (clamped to what is held, which
-        // is clamped to the motion) per block, over contiguous rows.
-        let mut sel_lo = vec![0.0f32; held * w];
-        let mut sel_hi = vec![0.0f32; held * w];
-        let mut ordered = true;
-        // The default selection reads every stored column in order: copy runs, not gathers.
-        let in_order = rows.cols.iter().enumerate().all(|(k, &c)| k == c) && w <= rows.stride;
-        for g in 0..held {
-            let (sl, sh) = (&rows.lo[g * rows.stride..], &rows.hi[g * rows.stride..]);
-            let (dl, dh) = (&mut sel_lo[g * w..][..w], &mut sel_hi[g * w..][..w]);
-            if in_order {
-                for (k, &sc) in rows.scales.iter().enumerate() {
-                    ordered &= sl[k] <= sh[k];
-                    dl[k] = sl[k] * sc;
-                    dh[k] = sh[k] * sc;
-                }
-                continue;
-            }
-            for (k, (&c, &sc)) in rows.cols.iter().zip(rows.scales).enumerate() {
-                ordered &= sl[c] <= sh[c];
-                dl[k] = sl[c] * sc;
-                dh[k] = sh[c] * sc;
-            }
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<HullScratch> = std::cell::RefCell::default();
         }
-        if !ordered {
-            // A damaged record (NaN or upside-down MBRs): the copying path refuses it with
-            // an error naming the motion.
-            return None;
-        }
-        let (lo, hi) = sliding_hulls(&sel_lo, &sel_hi, w, held, nb);
-        Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
+        SCRATCH.with(|cell| {
+            let mut s = cell.borrow_mut();
+            if !select_scaled(&rows, w, held, &mut s) {
+                // A damaged record (NaN or upside-down MBRs): the copying path refuses it
+                // with an error naming the motion.
+                return None;
+            }
+            sliding_hulls(&mut s, w, held, nb);
+            let (lo, hi) = (&s.out_lo, &s.out_hi);
+            Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
+        })
     }
 
     /// The bound over the windows whose `b`-th block of frames lies in `hull`'s entry `g + b`.
@@ -1280,7 +1319,13 @@ mod tests {
                 .map(|(i, v)| v + (i % 7) as f32)
                 .collect();
             for nb in [1, held, held + 3] {
-                let (got_lo, got_hi) = sliding_hulls(&lo, &hi, w, held, nb);
+                let mut s = HullScratch {
+                    sel_lo: lo.clone(),
+                    sel_hi: hi.clone(),
+                    ..HullScratch::default()
+                };
+                sliding_hulls(&mut s, w, held, nb);
+                let (got_lo, got_hi) = (&s.out_lo, &s.out_hi);
                 for b in 0..nb {
                     let (a, e) = (b.min(held - 1), (b + SUPER_SEGMENTS).min(held - 1));
                     for c in 0..w {
