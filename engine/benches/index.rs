@@ -388,7 +388,7 @@ fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) 
                     ChunkedRows::with_chunks(
                         Box::new(Columns(columns[i].clone())),
                         p.series[i].frames(),
-                        (0..w).collect(),
+                        (0..w).collect::<Vec<_>>(),
                         vec![1.0; w],
                         chunk,
                         mocapdb::matching::rows::CHUNK_OVERLAP,

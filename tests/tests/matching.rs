@@ -275,7 +275,7 @@ proptest! {
         let chunked: Vec<ChunkedRows> = serieses.iter().map(|s| {
             let (t, w) = (s.frames(), s.width);
             let cols: Vec<f32> = (0..w).flat_map(|c| (0..t).map(move |f| s.data[f * w + c])).collect();
-            ChunkedRows::with_chunks(Box::new(cols), t, (0..w).collect(), vec![1.0; w], chunk, overlap).unwrap()
+            ChunkedRows::with_chunks(Box::new(cols), t, (0..w).collect::<Vec<_>>(), vec![1.0; w], chunk, overlap).unwrap()
         }).collect();
         let ctargets: Vec<Target<'_>> = targets.iter().zip(&chunked).map(|(t, c)| Target { series: c.into(), ..*t }).collect();
         let (cgot, _) = index_top_k(&query, &ctargets, &refs, &spec);

@@ -192,8 +192,9 @@ pub struct ChunkedRows {
     chunk: usize,
     overlap: usize,
     frames: usize,
-    cols: Vec<usize>,
-    scales: Vec<f32>,
+    /// Shared with the other targets of a search on the same columns.
+    cols: Arc<[usize]>,
+    scales: Arc<[f32]>,
     chunks: Vec<OnceLock<Vec<f32>>>,
     whole: OnceLock<Series>,
 }
@@ -205,8 +206,8 @@ impl ChunkedRows {
     pub fn new(
         values: Box<dyn ColumnValues>,
         frames: usize,
-        cols: Vec<usize>,
-        scales: Vec<f32>,
+        cols: impl Into<Arc<[usize]>>,
+        scales: impl Into<Arc<[f32]>>,
     ) -> Option<ChunkedRows> {
         Self::with_chunks(values, frames, cols, scales, CHUNK_FRAMES, CHUNK_OVERLAP)
     }
@@ -215,11 +216,12 @@ impl ChunkedRows {
     pub fn with_chunks(
         values: Box<dyn ColumnValues>,
         frames: usize,
-        cols: Vec<usize>,
-        scales: Vec<f32>,
+        cols: impl Into<Arc<[usize]>>,
+        scales: impl Into<Arc<[f32]>>,
         chunk: usize,
         overlap: usize,
     ) -> Option<ChunkedRows> {
+        let (cols, scales) = (cols.into(), scales.into());
         let chunk = chunk.max(1);
         let have = values.len();
         let fits = cols.iter().all(|&c| {
@@ -287,7 +289,7 @@ impl ChunkedRows {
         let columns: Result<Vec<(&[f32], f32)>, Error> = self
             .cols
             .iter()
-            .zip(&self.scales)
+            .zip(self.scales.iter())
             .map(|(&c, &s)| Ok((self.values.read(c * self.frames + a, b - a)?, s)))
             .collect();
         match columns {

@@ -154,8 +154,9 @@ pub(crate) struct LazySegments {
     values: Arc<BlobValues>,
     m: usize,
     frames: usize,
-    cols: Vec<usize>,
-    scales: Vec<f32>,
+    /// Shared by every target of the family (a copy each was kilobytes per motion).
+    cols: Arc<[usize]>,
+    scales: Arc<[f32]>,
     cell: OnceLock<Option<Segments>>,
 }
 
@@ -303,8 +304,8 @@ pub(crate) fn find_all(columns: &[&str], names: &[String]) -> Option<Vec<usize>>
 }
 
 /// The columns each selection finds in a column list (the first selection's `None`: the
-/// motion is skipped).
-type Resolved = Vec<Option<Vec<usize>>>;
+/// motion is skipped), shared by the family's targets.
+type Resolved = Vec<Option<Arc<[usize]>>>;
 
 impl MotionDb {
     /// The targets of `req` over snapshot `r` for selections `sels` (the query's first, then
@@ -336,11 +337,15 @@ impl MotionDb {
             {
                 let family = self.families.get(r, f)?;
                 let cols: Vec<&str> = family.columns.iter().map(String::as_str).collect();
-                let resolved = sels.iter().map(|sel| find_all(&cols, &sel.names)).collect();
+                let resolved = sels
+                    .iter()
+                    .map(|sel| find_all(&cols, &sel.names).map(Arc::from))
+                    .collect();
                 by_family.insert(f, (family, resolved));
             }
             spaces.push((t, s));
         }
+        let scales: Vec<Arc<[f32]>> = sels.iter().map(|s| Arc::from(&s.scales[..])).collect();
         let built: Vec<Built> = in_scope
             .par_iter()
             .zip(&spaces)
@@ -349,6 +354,7 @@ impl MotionDb {
                     db: self,
                     r,
                     sels,
+                    scales: &scales,
                     space: req.space,
                     m,
                     failure: &failure,
@@ -411,6 +417,8 @@ struct Build<'a> {
     db: &'a MotionDb,
     r: &'a Arc<ReadTxn>,
     sels: &'a [Selection],
+    /// Each selection's scales, shared by every target's rows and MBRs.
+    scales: &'a [Arc<[f32]>],
     space: FeatureSpace,
     m: usize,
     failure: &'a Arc<Failure>,
@@ -491,7 +499,7 @@ impl Build<'_> {
                 let res = self
                     .sels
                     .iter()
-                    .map(|sel| find_all(&cols, &sel.names))
+                    .map(|sel| find_all(&cols, &sel.names).map(Arc::from))
                     .collect();
                 (cols.len(), res)
             }
@@ -514,21 +522,21 @@ impl Build<'_> {
             len,
             s.encoding,
         ));
-        let rows = |cols: &[usize], sel: &Selection| -> Result<CandidateRows> {
+        let rows = |cols: &Arc<[usize]>, scales: &Arc<[f32]>| -> Result<CandidateRows> {
             ChunkedRows::new(
                 Box::new(values.clone()),
                 frames,
-                cols.to_vec(),
-                sel.scales.clone(),
+                cols.clone(),
+                scales.clone(),
             )
             .map(|c| CandidateRows::Chunked(c.reporting_to(self.failure.clone())))
             .ok_or_else(|| bad(&l.name, format!("{} features do not fit", self.space)))
         };
-        let main_rows = rows(main, &self.sels[0])?;
+        let main_rows = rows(main, &self.scales[0])?;
         let extra = resolved[1..]
             .iter()
-            .zip(&self.sels[1..])
-            .map(|(c, sel)| c.as_ref().map(|c| rows(c, sel)).transpose())
+            .zip(&self.scales[1..])
+            .map(|(c, sc)| c.as_ref().map(|c| rows(c, sc)).transpose())
             .collect::<Result<_>>()?;
         let mbr_values = s.mbrs.map(|blob| {
             let segments = frames.div_ceil(self.m.max(1));
@@ -541,21 +549,21 @@ impl Build<'_> {
                 ValueEncoding::F32,
             ))
         });
-        let lazy = |cols: &[usize], sel: &Selection| {
+        let lazy = |cols: &Arc<[usize]>, scales: &Arc<[f32]>| {
             mbr_values.as_ref().map(|values| LazySegments {
                 values: values.clone(),
                 m: self.m,
                 frames,
-                cols: cols.to_vec(),
-                scales: sel.scales.clone(),
+                cols: cols.clone(),
+                scales: scales.clone(),
                 cell: OnceLock::new(),
             })
         };
-        let mbrs = lazy(main, &self.sels[0]);
+        let mbrs = lazy(main, &self.scales[0]);
         let extra_mbrs = resolved[1..]
             .iter()
-            .zip(&self.sels[1..])
-            .map(|(c, sel)| c.as_ref().and_then(|c| lazy(c, sel)))
+            .zip(&self.scales[1..])
+            .map(|(c, sc)| c.as_ref().and_then(|c| lazy(c, sc)))
             .collect();
         Ok(Ok(Candidate {
             name: l.name.clone(),
