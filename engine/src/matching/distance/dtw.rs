@@ -45,7 +45,7 @@ pub fn dtw_in(
         };
         let row = &mut costs[..=hi - lo];
         cells.row(i, lo, row);
-        let row_min = dtw_row(i, lo, row, &prev, &mut cur[lo..=hi]);
+        let row_min = dtw_row(i, lo, 1, row, &prev, &mut cur[lo..=hi]);
         let rest = suffix_lb.and_then(|s| s.get(i + 1)).copied().unwrap_or(0.0);
         if row_min + rest > limit {
             return if row_min.is_infinite() {
@@ -66,33 +66,34 @@ pub fn dtw_in(
     Some(prev[l - 1].sqrt())
 }
 
-/// One row of [`dtw_in`]'s program: `cur[k]`, the cell at column `lo + k`, is its cost plus
-/// the least of the cell above, the one to its left and the one above that, with `prev` the
-/// row above (infinite outside its band); returns the row's least cell. The left neighbour is
-/// carried in a register, so the chain from cell to cell is one `min` and one add (the
-/// other two neighbours do not depend on it); the minimum of the same three values is the
-/// same in any order, so every cell is what the plain recurrence gives.
+/// One row of [`dtw_in`]'s and [`dtw_starts_in`]'s programs: `cur[k]`, the cell at column
+/// `lo + k`, is its cost plus the least of the cell above, the one to its left and the one
+/// above that, with `prev` the row above (infinite outside its band); in the first row, a
+/// path may start at any of the first `starts` columns. Returns the row's least cell. The
+/// left neighbour is carried in a register, so the chain from cell to cell is one `min` and
+/// one add (the other two neighbours do not depend on it); the minimum of the same three
+/// values is the same in any order, so every cell is what the plain recurrence gives.
 #[inline]
-fn dtw_row(i: usize, lo: usize, row: &[f64], prev: &[f64], cur: &mut [f64]) -> f64 {
+fn dtw_row(i: usize, lo: usize, starts: usize, row: &[f64], prev: &[f64], cur: &mut [f64]) -> f64 {
     let mut row_min = f64::INFINITY;
     let mut left = f64::INFINITY;
     if i == 0 {
         for (k, (&c, out)) in row.iter().zip(cur.iter_mut()).enumerate() {
-            let best = if lo + k == 0 { 0.0 } else { left };
+            let best = if lo + k < starts { 0.0 } else { left };
             let v = c + best;
             *out = v;
             left = v;
-            row_min = row_min.min(v);
+            row_min = min_f64(row_min, v);
         }
         return row_min;
     }
     let mut diag = if lo > 0 { prev[lo - 1] } else { f64::INFINITY };
     for ((&c, out), &up) in row.iter().zip(cur.iter_mut()).zip(&prev[lo..]) {
-        let v = c + up.min(diag).min(left);
+        let v = c + min_f64(min_f64(up, diag), left);
         *out = v;
         left = v;
         diag = up;
-        row_min = row_min.min(v);
+        row_min = min_f64(row_min, v);
     }
     row_min
 }
@@ -250,23 +251,8 @@ pub fn dtw_starts_in(
     let mut prev_range: Option<(usize, usize)> = None;
     let mut costs = vec![0.0; frames];
     for (i, &(lo, hi)) in band.iter().enumerate() {
-        let mut row_min = f64::INFINITY;
         cells.row(i, lo, &mut costs[lo..=hi]);
-        for j in lo..=hi {
-            let c = costs[j];
-            let best = if i == 0 {
-                let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
-                if j < starts { 0.0 } else { left }
-            } else {
-                let up = prev[j];
-                let left = if j > lo { cur[j - 1] } else { f64::INFINITY };
-                let diag = if j > 0 { prev[j - 1] } else { f64::INFINITY };
-                min_f64(min_f64(up, left), diag)
-            };
-            let v = c + best;
-            cur[j] = v;
-            row_min = min_f64(row_min, v);
-        }
+        let row_min = dtw_row(i, lo, starts, &costs[lo..=hi], &prev, &mut cur[lo..=hi]);
         if row_min > limit {
             return if row_min.is_infinite() {
                 Some(out)
