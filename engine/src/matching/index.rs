@@ -279,8 +279,9 @@ fn block_gaps(hl: &[f32], hh: &[f32], bl: &[f32], bh: &[f32]) -> f64 {
             quad(acc, &a[r.clone()], &b[r.clone()], &lo[r.clone()], &hi[r]);
         }
     }
-    let mut at = hl.len() / 16 * 16;
+    // Where the sixteen-column chunks stopped: they run to the shortest slice.
     let n = hl.len().min(hh.len()).min(bl.len()).min(bh.len());
+    let mut at = n / 16 * 16;
     while at + 4 <= n {
         let r = at..at + 4;
         quad(
