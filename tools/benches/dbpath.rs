@@ -7,7 +7,8 @@
 //! - **T_pass**: map the file and read one byte of every 4 KiB page (median of 5);
 //! - **import**: one `mocapdb import` of a directory holding the BVH files, end to end
 //!   (parsing included), frames/s, median of `MOCAPDB_BENCH_IMPORT_RUNS` runs (default 3; 1
-//!   at 10 M frames);
+//!   at 10 M frames), each started after a `sync` so it does not share the disk with the
+//!   writeback of the workload's files or of the run before;
 //! - **cold**: one `mocapdb query DB "MATCH ..." --stats` process per query: wall time and
 //!   peak resident set;
 //! - **warm**: the same queries, each new, in one open `mocapdb shell DB` (`.timer on`);
@@ -172,6 +173,7 @@ fn import(db: &Path, files: &[(PathBuf, usize)]) -> Result<f64, Error> {
         }
         vec![vec![linked.clone()]]
     };
+    settle_writeback();
     let clock = Instant::now();
     for args in &inputs {
         let out = Command::new(BIN)
@@ -191,6 +193,15 @@ fn import(db: &Path, files: &[(PathBuf, usize)]) -> Result<f64, Error> {
     let secs = clock.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&linked);
     Ok(secs)
+}
+
+/// Waits for the disk to take every dirty page (`sync`), so an import is not timed while the
+/// workload's own BVH files, written just before it, or the database a run before it
+/// deleted, are still being written back: on a fresh machine the first 1 M-frame imports
+/// ran beside 3.5 GB of that writeback (84-135 k frames/s, against 149 k at 3 M frames
+/// afterwards). Where `sync` is missing, the import is timed as things are.
+fn settle_writeback() {
+    let _ = Command::new("sync").status();
 }
 
 /// Maps the file and reads one byte of each 4 KiB page; returns the seconds taken.

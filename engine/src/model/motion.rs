@@ -288,3 +288,36 @@ pub(crate) fn interleave(frames: usize, columns: &[(&[f32], f32)]) -> Vec<f32> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::interleave;
+
+    /// `interleave` against its definition, value by value, for widths and frame counts
+    /// around its block of 64 frames.
+    #[test]
+    fn interleave_is_its_definition_bit_for_bit() {
+        for w in [0, 1, 7, 8, 9, 23, 252] {
+            for frames in [0, 1, 63, 64, 65, 200] {
+                let data: Vec<f32> = (0..frames * w)
+                    .map(|i| ((i * 7919) % 1013) as f32 * 0.37 - 50.0)
+                    .collect();
+                let columns: Vec<(&[f32], f32)> = (0..w)
+                    .map(|k| (&data[k * frames..(k + 1) * frames], 0.5 + k as f32 * 0.013))
+                    .collect();
+                let out = interleave(frames, &columns);
+                assert_eq!(out.len(), frames * w);
+                for t in 0..frames {
+                    for (k, &(col, scale)) in columns.iter().enumerate() {
+                        let want = col[t] * scale;
+                        assert_eq!(
+                            out[t * w + k].to_bits(),
+                            want.to_bits(),
+                            "w {w} t {t} k {k}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
