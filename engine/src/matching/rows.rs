@@ -23,11 +23,14 @@ use crate::model::motion::interleave;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
-/// Frames per chunk. Rows built per query as a share of whole copies, DTW 10%, 50 queries
-/// (`MOCAPDB_BENCH_CHUNKS=256,512,1024,2048`, design 9.7): W-real 72.1%, 60.5%, 59.2% and 59.2%
-/// at 256, 512, 1024 and 2048 frames, W-1M 5.5% then 4.6% at every larger size. Short chunks
-/// lose more to the overlap than they save on unread frames.
-pub const CHUNK_FRAMES: usize = 2048;
+/// Frames per chunk. Through the product (one-shot `mocapdb query` processes, the dbpath
+/// benchmark's 20 queries, alternating binaries, design 9.10), chunks of 256 frames made
+/// 21-27% fewer page faults than chunks of 2,048 and took 12-20% less time in all at 1 M and
+/// 3 M frames, the answers byte for byte the same; 128 made more faults again (the overlap
+/// dominates), and warm shells were within the noise. (On the in-memory benchmarks, where
+/// every take is read or rows are built for whole takes, the share of whole copies built was
+/// 72.1%, 60.5%, 59.2% and 59.2% at 256, 512, 1,024 and 2,048 frames on W-real.)
+pub const CHUNK_FRAMES: usize = 256;
 
 /// Frames a chunk extends past its share, so windows of up to this many frames (plus one)
 /// never straddle two chunks. The benchmark's longest window is 288 frames (240 under
@@ -326,7 +329,8 @@ mod tests {
 
     #[test]
     fn every_window_has_the_whole_copys_bits() {
-        let frames = 2 * CHUNK_FRAMES + 700;
+        // Several chunks, and longer than the longest window below.
+        let frames = 4 * CHUNK_FRAMES + 3100;
         let values = columns(frames, 5);
         let (cols, scales) = (vec![4, 0, 2], vec![0.5, 1.0, 0.3]);
         let whole = Series::new(
