@@ -17,7 +17,8 @@
 //! `MOCAPDB_BENCH_ONLY` (comma-separated workload labels to run, e.g. `W-1M` or `ingest`),
 //! `MOCAPDB_BENCH_VARIANTS` (comma-separated query kinds as printed, e.g. `DTW 10%`),
 //! `MOCAPDB_BENCH_INGEST_FRAMES` (default 200,000), `MOCAPDB_BENCH_INGEST_RUNS` (default 5),
-//! `MOCAPDB_BENCH_CHUNKS` (chunk lengths of the `rows per query` line, default 2048).
+//! `MOCAPDB_BENCH_CHUNKS` (chunk lengths of the `rows per query` line, default the product's
+//! `CHUNK_FRAMES`).
 
 use mocapdb::features::{FeatureSpace, MotionFeatures, default_weights};
 use mocapdb::formats::{BvhOptions, read_bvh};
@@ -542,7 +543,8 @@ fn report(w: &Workload, queries: usize, scan_n: usize, ms: &[usize], all: bool) 
             measure(&p, v, 1, 0);
             measure(&p, v, 2, stretch_scan);
             if v.what == "DTW 10%" {
-                for chunk in env_list("MOCAPDB_BENCH_CHUNKS", "2048") {
+                let product = mocapdb::matching::rows::CHUNK_FRAMES.to_string();
+                for chunk in env_list("MOCAPDB_BENCH_CHUNKS", &product) {
                     measure_chunked(&p, v, 2, chunk);
                 }
             }
