@@ -8,7 +8,7 @@
 //! - **import**: one `mocapdb import` of a directory holding the BVH files, end to end
 //!   (parsing included), frames/s, median of `MOCAPDB_BENCH_IMPORT_RUNS` runs (default 3; 1
 //!   at 10 M frames), each started after a `sync` so it does not share the disk with the
-//!   writeback of the workload's files or of the run before;
+//!   writeback of the workload's BVH files;
 //! - **cold**: one `mocapdb query DB "MATCH ..." --stats` process per query: wall time and
 //!   peak resident set;
 //! - **warm**: the same queries, each new, in one open `mocapdb shell DB` (`.timer on`);
@@ -196,10 +196,11 @@ fn import(db: &Path, files: &[(PathBuf, usize)]) -> Result<f64, Error> {
 }
 
 /// Waits for the disk to take every dirty page (`sync`), so an import is not timed while the
-/// workload's own BVH files, written just before it, or the database a run before it
-/// deleted, are still being written back: on a fresh machine the first 1 M-frame imports
-/// ran beside 3.5 GB of that writeback (84-135 k frames/s, against 149 k at 3 M frames
-/// afterwards). Where `sync` is missing, the import is timed as things are.
+/// workload's own BVH files, written just before it, are still being written back (an
+/// earlier run's database synced its own commits, and deleting it discards its pages): on a
+/// fresh machine the first 1 M-frame imports ran beside 3.5 GB of that writeback (84-135 k
+/// frames/s, against 149 k at 3 M frames afterwards). Where `sync` is missing, the import is
+/// timed as things are.
 fn settle_writeback() {
     let _ = Command::new("sync").status();
 }
