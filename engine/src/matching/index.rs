@@ -254,6 +254,36 @@ fn sliding_hulls(s: &mut HullScratch, w: usize, held: usize, nb: usize) {
     }
 }
 
+/// Per box `p < held` (`w` columns each, in `s.sel_lo` / `s.sel_hi`), the hull of boxes `p`
+/// and `p + 1`, the last one alone: [`Segments::pair_hulls`] of the boxes held, the same
+/// values in the same order of operations, into `s.out_lo` / `s.out_hi`.
+fn pair_hulls(s: &mut HullScratch, w: usize, held: usize) {
+    let (lo, hi) = (&s.sel_lo[..held * w], &s.sel_hi[..held * w]);
+    let out_lo = sized(&mut s.out_lo, held * w);
+    let out_hi = sized(&mut s.out_hi, held * w);
+    out_lo.copy_from_slice(lo);
+    out_hi.copy_from_slice(hi);
+    for p in 0..held.saturating_sub(1) {
+        let (a, b) = (p * w, (p + 1) * w);
+        for c in 0..w {
+            out_lo[a + c] = out_lo[a + c].min(lo[b + c]);
+            out_hi[a + c] = out_hi[a + c].max(hi[b + c]);
+        }
+    }
+}
+
+/// `f` on this thread's [`HullScratch`], taken out for the call (so a nested call finds an
+/// empty one instead of a borrowed one).
+fn with_scratch<R>(f: impl FnOnce(&mut HullScratch) -> R) -> R {
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<HullScratch> = std::cell::RefCell::default();
+    }
+    let mut s = SCRATCH.with(|cell| cell.take());
+    let out = f(&mut s);
+    SCRATCH.with(|cell| cell.replace(s));
+    out
+}
+
 /// `sum_c gap([hl_c, hh_c], [bl_c, bh_c])^2`, branch-free in `f32` lanes so it vectorises:
 /// this loop is most of the index plan's fixed cost. Four accumulators of four lanes, each
 /// lane's sum its own chain: written as eight lanes in one array, the compiler vectorised
@@ -311,9 +341,10 @@ pub trait SegmentSource: Sync + std::fmt::Debug {
     /// series (a target whose record stores none).
     fn segments(&self, t: usize) -> Option<&Segments>;
     /// Target `t`'s stored MBRs of segments `[a, b)` read in place, unweighted, with the
-    /// selection's columns and scales: what a superblock reached through the R-tree is
-    /// bounded from, so a motion's MBRs are copied (and hulled) only if one of its
-    /// superblocks is expanded. `None`: bound from [`SegmentSource::segments`].
+    /// selection's columns and scales: what superblock, group, box and window bounds are
+    /// computed from, a few dozen segments at a time in a per-thread scratch, so a
+    /// motion's MBRs are never copied whole on this path (only an `EXCLUDE` area's hulls
+    /// are). `None`: bound from [`SegmentSource::segments`].
     fn stored_rows(&self, _t: usize, _a: usize, _b: usize) -> Option<StoredRows<'_>> {
         None
     }
@@ -437,6 +468,16 @@ impl BoxGaps {
     fn segment(&mut self, k: usize, budget: &std::sync::atomic::AtomicUsize) -> Option<&mut [f64]> {
         kept_slot(self.segments.get_mut(k)?, self.n, budget)
     }
+}
+
+/// What a box bound's dynamic program runs over: group `g` of target `t`, its first start,
+/// the target's segments, and per query row the frames (from `first`) its band reaches.
+struct BoxProgram<'b> {
+    t: usize,
+    g: usize,
+    first: usize,
+    segments: usize,
+    band: &'b [(usize, usize)],
 }
 
 /// What one call of [`Groups::box_bound`] found.
@@ -641,19 +682,50 @@ impl Groups<'_> {
         if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
             return None;
         }
-        thread_local! {
-            static SCRATCH: std::cell::RefCell<HullScratch> = std::cell::RefCell::default();
-        }
-        SCRATCH.with(|cell| {
-            let mut s = cell.borrow_mut();
-            if !select_scaled(&rows, w, held, &mut s) {
+        with_scratch(|s| {
+            if !select_scaled(&rows, w, held, s) {
                 // A damaged record (NaN or upside-down MBRs): the copying path refuses it
                 // with an error naming the motion.
                 return None;
             }
-            sliding_hulls(&mut s, w, held, nb);
+            sliding_hulls(s, w, held, nb);
             let (lo, hi) = (&s.out_lo, &s.out_hi);
             Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
+        })
+    }
+
+    /// The bounds of groups `groups` (of one superblock) of target `t` from its stored MBRs
+    /// in place: the same values as [`Groups::bound`] gives each, without copying the
+    /// motion's MBRs or their pair hulls whole (those copies were a quarter of a one-shot
+    /// query's page faults, design 9.10). `None` if the source reads none in place.
+    fn stored_group_bounds(
+        &self,
+        ctx: &Ctx<'_>,
+        t: usize,
+        groups: std::ops::Range<usize>,
+    ) -> Option<Vec<f64>> {
+        let (first, nb, w) = (groups.start, self.blocks.blocks(), self.blocks.width);
+        // Group g reads the pair hulls of segments g .. g + nb - 1, the last of them the
+        // hull of segments g + nb - 1 and g + nb: segments [first, end + nb) in all, fewer
+        // where the motion ends (then its last segment is the last one held).
+        let rows = self.source.stored_rows(t, first, groups.end + nb)?;
+        let held = rows.lo.len() / rows.stride.max(1);
+        if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
+            return None;
+        }
+        with_scratch(|s| {
+            if !select_scaled(&rows, w, held, s) {
+                return None;
+            }
+            pair_hulls(s, w, held);
+            let (lo, hi, last) = (&s.out_lo, &s.out_hi, held - 1);
+            let bounds = groups.map(|g| {
+                self.bound_rows(ctx, |b| {
+                    let p = (g - first + b).min(last);
+                    (&lo[p * w..][..w], &hi[p * w..][..w])
+                })
+            });
+            Some(bounds.collect())
         })
     }
 
@@ -706,19 +778,74 @@ impl Groups<'_> {
         }
     }
 
-    /// The segment bound of the windows starting at `s` (squared distance units, without
-    /// deflation): like the group bound, but each block split where the window crosses a
-    /// segment boundary, so every sub-block faces one segment's MBR instead of two.
-    fn window_bound(&self, t: usize, s: usize) -> f64 {
-        let seg = self.segs(t);
-        let (g, last) = (s / self.m, seg.count() - 1);
+    /// The segment bound of each window start in `starts` (all in group `g` of target `t`;
+    /// squared distance units, without deflation): like the group bound, but each block
+    /// split where the window crosses a segment boundary, so every sub-block faces one
+    /// segment's MBR instead of two. Read from the stored MBRs in place where the source
+    /// has them, else from the target's [`Segments`]; the same values either way.
+    fn window_bounds(&self, t: usize, g: usize, starts: std::ops::Range<usize>) -> Vec<f64> {
+        let last = self.segment_count(t) - 1;
+        // A sub-block faces at most segment g + nb (its block's start split off).
+        let end = (g + self.blocks.blocks() + 1).min(last + 1);
+        let in_place = self.with_stored(t, g, end, |lo, hi, w| {
+            let seg = |k: usize| (&lo[(k - g) * w..][..w], &hi[(k - g) * w..][..w]);
+            starts
+                .clone()
+                .map(|s| self.window_bound(s, last, seg))
+                .collect()
+        });
+        in_place.unwrap_or_else(|| {
+            let seg = self.segs(t);
+            starts
+                .map(|s| self.window_bound(s, last, |k| (seg.lo(k), seg.hi(k))))
+                .collect()
+        })
+    }
+
+    /// The segment bound of the windows starting at `s`, segment `k`'s box `seg(k)`, the
+    /// target's last segment `last`.
+    fn window_bound<'r>(
+        &self,
+        s: usize,
+        last: usize,
+        seg: impl Fn(usize) -> (&'r [f32], &'r [f32]),
+    ) -> f64 {
+        let g = s / self.m;
         let mut sum = 0.0;
         for p in &self.blocks.phases[s % self.m] {
-            let k = (g + p.segment).min(last);
-            sum += p.count * block_gaps(seg.lo(k), seg.hi(k), &p.lo, &p.hi);
+            let (lo, hi) = seg((g + p.segment).min(last));
+            sum += p.count * block_gaps(lo, hi, &p.lo, &p.hi);
         }
         // The gaps are summed in f32 lanes: shave more than their rounding could add.
         sum * (1.0 - 2e-4)
+    }
+
+    /// Segments of target `t` (its series' frames in segments of `m`).
+    fn segment_count(&self, t: usize) -> usize {
+        self.targets[t].series.frames().div_ceil(self.m)
+    }
+
+    /// `f(lo, hi, w)` on target `t`'s stored MBRs of segments `[a, b)`, their selected
+    /// columns scaled into this thread's scratch (`w` per segment, from segment `a`), or
+    /// `None` if the source reads none in place, holds fewer, or a box is damaged (the
+    /// copying path then reports it, naming the motion). A bound reads a few dozen
+    /// segments; a copy of the motion's MBRs, and its hulls, took a quarter of a one-shot
+    /// query's page faults.
+    fn with_stored<R>(
+        &self,
+        t: usize,
+        a: usize,
+        b: usize,
+        f: impl FnOnce(&[f32], &[f32], usize) -> R,
+    ) -> Option<R> {
+        let rows = self.source.stored_rows(t, a, b)?;
+        let w = self.blocks.width;
+        let held = rows.lo.len() / rows.stride.max(1);
+        let fits = rows.cols.len() == w && rows.scales.len() == w && rows.first == a;
+        if !fits || b <= a || held != b - a {
+            return None;
+        }
+        with_scratch(|s| select_scaled(&rows, w, held, s).then(|| f(&s.sel_lo, &s.sel_hi, w)))
     }
 
     /// The candidate windows of group `g` of target `t` (what dropping the group drops).
@@ -808,9 +935,14 @@ impl Expand for Groups<'_> {
                     .fetch_add(windows, std::sync::atomic::Ordering::Relaxed);
                 return Vec::new();
             }
-            return (h * SUPER_SEGMENTS..((h + 1) * SUPER_SEGMENTS).min(count))
-                .map(|g| Item {
-                    lb: self.bound(ctx, t, g).max(it.lb),
+            let groups = h * SUPER_SEGMENTS..((h + 1) * SUPER_SEGMENTS).min(count);
+            let bounds = self
+                .stored_group_bounds(ctx, t, groups.clone())
+                .unwrap_or_else(|| groups.clone().map(|g| self.bound(ctx, t, g)).collect());
+            return groups
+                .zip(bounds)
+                .map(|(g, lb)| Item {
+                    lb: lb.max(it.lb),
                     start: (g * self.m) as u32,
                     stage: GROUP,
                     ..*it
@@ -847,10 +979,7 @@ impl Expand for Groups<'_> {
         // Each start's own segment bound (squared units), shared by every length.
         let window_bound: Vec<f64> = match ctx.spec.measure {
             Measure::Lcss(..) => Vec::new(),
-            _ => self
-                .starts(t, g, *ctx.lens.start())
-                .map(|s| self.window_bound(t, s))
-                .collect(),
+            _ => self.window_bounds(t, g, self.starts(t, g, *ctx.lens.start())),
         };
         let ends = match ctx.spec.measure {
             // Without STRETCH the pass costs about four LB_Keoghs of the group's windows, and
@@ -953,9 +1082,42 @@ impl Groups<'_> {
         let Some(band) = starts_band(n, span, ctx.r, count, ctx.lens.clone()) else {
             return BoxBound::Done(0.0);
         };
-        let seg = self.segs(t);
-        let (first, m) = (starts.start, self.m);
-        let segments = seg.count();
+        let segments = self.segment_count(t);
+        // The band's rows reach segments g up to this one (the last segment at most).
+        let end = band
+            .iter()
+            .map(|&(_, hi)| (starts.start + hi) / self.m + 1)
+            .max()
+            .unwrap_or(g + 1)
+            .min(segments);
+        let program = BoxProgram {
+            t,
+            g,
+            first: starts.start,
+            segments,
+            band: &band,
+        };
+        let in_place = self.with_stored(t, g, end, |lo, hi, w| {
+            let seg = |k: usize| (&lo[(k - g) * w..][..w], &hi[(k - g) * w..][..w]);
+            self.box_program(ctx, &program, tau, seg)
+        });
+        in_place.unwrap_or_else(|| {
+            let seg = self.segs(t);
+            self.box_program(ctx, &program, tau, |k| (seg.lo(k), seg.hi(k)))
+        })
+    }
+
+    /// The dynamic program of [`Groups::box_bound`], segment `k`'s box `seg(k)`.
+    fn box_program<'r>(
+        &self,
+        ctx: &Ctx<'_>,
+        p: &BoxProgram<'_>,
+        tau: f64,
+        seg: impl Fn(usize) -> (&'r [f32], &'r [f32]),
+    ) -> BoxBound {
+        let (t, g, first, segments, band) = (p.t, p.g, p.first, p.segments, p.band);
+        let (q, m) = (ctx.query.series.view(), self.m);
+        let n = q.frames();
         let mut kept = self.box_gaps(t, n, segments);
         let mut gaps = kept.as_deref_mut().and_then(Option::as_mut);
         let budget = &self.cost_budget;
@@ -965,10 +1127,14 @@ impl Groups<'_> {
         {
             Some(g) if g[i] >= 0.0 => g[i],
             Some(g) => {
-                g[i] = block_gaps(seg.lo(k), seg.hi(k), row, row);
+                let (lo, hi) = seg(k);
+                g[i] = block_gaps(lo, hi, row, row);
                 g[i]
             }
-            None => block_gaps(seg.lo(k), seg.hi(k), row, row),
+            None => {
+                let (lo, hi) = seg(k);
+                block_gaps(lo, hi, row, row)
+            }
         };
         let key = (t as u32, g as u32);
         let saved = self.box_rows.lock().ok().and_then(|mut m| m.remove(&key));
@@ -1144,7 +1310,12 @@ impl Groups<'_> {
             }
             _ => None,
         };
-        let wb = self.window_bound(t, s);
+        // One start: one bound (0, no bound at all, cannot happen but is still valid).
+        let wb = self
+            .window_bounds(t, s / self.m, s..s + 1)
+            .first()
+            .copied()
+            .unwrap_or(0.0);
         lens.iter()
             .map(|&l| {
                 let kim = lb_kim_in(&mut cells, n, 0, l);
@@ -1328,6 +1499,8 @@ pub(crate) fn index_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matching::Band;
+    use crate::matching::distance::Series;
 
     #[test]
     fn sliding_hulls_equal_the_boxes_hulled_one_by_one() {
@@ -1361,6 +1534,144 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Stored MBRs of every column of `raw`, offered in place the way a file database's
+    /// are (see `TargetSet::stored_rows`), and their selected copies for the other paths.
+    #[derive(Debug)]
+    struct InPlace<'a> {
+        m: usize,
+        raw: &'a [Segments],
+        cols: Vec<usize>,
+        scales: Vec<f32>,
+        copies: &'a [Segments],
+    }
+
+    impl SegmentSource for InPlace<'_> {
+        fn segment_frames(&self) -> usize {
+            self.m
+        }
+
+        fn segments(&self, t: usize) -> Option<&Segments> {
+            self.copies.get(t)
+        }
+
+        fn stored_rows(&self, t: usize, a: usize, b: usize) -> Option<StoredRows<'_>> {
+            let s = self.raw.get(t)?;
+            let (w, count) = (s.width(), s.count());
+            let (a, b) = (a.min(count), b.min(count));
+            Some(StoredRows {
+                first: a,
+                lo: &s.all_lo()[a * w..b * w],
+                hi: &s.all_hi()[a * w..b * w],
+                stride: w,
+                cols: &self.cols,
+                scales: &self.scales,
+            })
+        }
+    }
+
+    /// A smooth pseudo-random walk of `frames` frames of `width` columns.
+    fn walk(seed: u64, frames: usize, width: usize) -> Vec<f32> {
+        let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut step = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let mut v = vec![0.0f32; width];
+        let mut out = Vec::with_capacity(frames * width);
+        for _ in 0..frames {
+            for c in v.iter_mut() {
+                *c += 0.1 * step();
+            }
+            out.extend_from_slice(&v);
+        }
+        out
+    }
+
+    #[test]
+    fn bounds_read_in_place_equal_the_copied_ones() {
+        let (m, raw_w) = (16, 4);
+        let (cols, scales) = (vec![3, 0, 2], vec![0.5f32, 1.5, 1.0]);
+        let base = walk(7, 1200, raw_w);
+        // Near-copies of one walk, of several lengths, so that groups open and box bounds,
+        // window bounds and group bounds all decide.
+        let raws: Vec<Series> = (0..6)
+            .map(|k| {
+                let frames = 1200 - 97 * k;
+                let noise = walk(100 + k as u64, frames, raw_w);
+                let data = (0..frames * raw_w)
+                    .map(|i| base[i] + 0.02 * noise[i])
+                    .collect();
+                Series::new(raw_w, data)
+            })
+            .collect();
+        let selected: Vec<Series> = raws
+            .iter()
+            .map(|r| {
+                let data = (0..r.frames())
+                    .flat_map(|f| cols.iter().zip(&scales).map(move |(&c, &s)| (f, c, s)))
+                    .map(|(f, c, s)| r.data[f * raw_w + c] * s)
+                    .collect();
+                Series::new(cols.len(), data)
+            })
+            .collect();
+        let raw: Vec<Segments> = raws.iter().map(|r| Segments::of_series(r, m)).collect();
+        let copies: Vec<Segments> = selected.iter().map(|s| Segments::of_series(s, m)).collect();
+        let targets: Vec<Target<'_>> = selected
+            .iter()
+            .map(|s| Target {
+                name: "t",
+                series: s.into(),
+                exclude: None,
+            })
+            .collect();
+        let query = Query {
+            series: Series::new(
+                cols.len(),
+                selected[2].data[300 * cols.len()..420 * cols.len()].to_vec(),
+            ),
+            weight_sum: 1.0,
+        };
+        let in_place = InPlace {
+            m,
+            raw: &raw,
+            cols,
+            scales,
+            copies: &copies,
+        };
+        let refs: Vec<Option<&Segments>> = copies.iter().map(Some).collect();
+        let copied = SliceSegments::new(m, &refs);
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        for (measure, stretch) in [
+            (Measure::Dtw(Band::Percent(10.0)), None),
+            (Measure::Dtw(Band::Percent(10.0)), Some(20.0)),
+            (Measure::Euclid, None),
+        ] {
+            let spec = Spec {
+                measure,
+                k: 5,
+                within: None,
+                stretch,
+            };
+            let run = |source: &dyn SegmentSource| {
+                one.install(|| index_plan(&query, &targets, source, None, &spec, &[], None))
+            };
+            let (want, ws) = run(&copied);
+            let (got, gs) = run(&in_place);
+            assert_eq!(got, want, "{spec:?}");
+            let counts = |s: &Stats| (s.lower_bounds, s.exact, s.abandoned, s.groups, s.expanded);
+            assert_eq!(counts(&gs), counts(&ws), "{spec:?}");
+            assert!(
+                ws.expanded > 0 && ws.groups > ws.expanded,
+                "{spec:?}: {ws:?}"
+            );
         }
     }
 
