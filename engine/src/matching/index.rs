@@ -898,7 +898,12 @@ impl Expand for Groups<'_> {
         let at = match kept.iter().position(|e| e.half() == bands.half) {
             Some(at) => at,
             None => {
-                let new = SlidingEnvelope::new(bands.half, series.width(), series.frames())?;
+                let new = SlidingEnvelope::new(
+                    bands.half,
+                    series.width(),
+                    series.frames(),
+                    series.overlap(),
+                )?;
                 kept.push(new);
                 kept.len() - 1
             }
@@ -1344,6 +1349,33 @@ impl Groups<'_> {
             s + l <= frames && !target.exclude.is_some_and(|e| s < e.end && e.start < s + l)
         })
     }
+}
+
+/// The most consecutive frames of a target the index plan reads at once for a query of `n`
+/// frames under `spec`, segments of `m` frames: the longest window, a group's starts with
+/// its longest window (a `STRETCH` group's pass), or a sliding-envelope block with its
+/// margins. Rows that read this many frames as one slice never build a whole target.
+///
+/// ```
+/// use mocapdb::matching::{Spec, index::longest_read};
+///
+/// // 240 frames, DTW 10%: a group's 16 starts and its 240-frame windows.
+/// assert_eq!(longest_read(240, &Spec::default(), 16), 255);
+/// ```
+pub fn longest_read(n: usize, spec: &Spec, m: usize) -> usize {
+    let band = match spec.measure {
+        Measure::Euclid => super::Band::Frames(0),
+        Measure::Dtw(b) | Measure::Lcss(b, _) => b,
+    };
+    let r = band.radius(n);
+    let lens = super::lengths(n, spec.measure, spec.stretch);
+    let half = lens
+        .clone()
+        .filter_map(|l| RowBands::new(n, l, r))
+        .map(|b| b.half)
+        .max()
+        .unwrap_or(0);
+    (lens.end() + m.saturating_sub(1)).max(SlidingEnvelope::read_len(half))
 }
 
 /// Candidate windows of length `l` in a series of `frames` frames, less those overlapping

@@ -32,10 +32,23 @@ use std::sync::{Arc, Mutex, OnceLock};
 /// 72.1%, 60.5%, 59.2% and 59.2% at 256, 512, 1,024 and 2,048 frames on W-real.)
 pub const CHUNK_FRAMES: usize = 256;
 
-/// Frames a chunk extends past its share, so windows of up to this many frames (plus one)
-/// never straddle two chunks. The benchmark's longest window is 288 frames (240 under
-/// `STRETCH 20%`).
+/// Frames a chunk extends past its share by default ([`ChunkedRows::new`]), so windows of up
+/// to this many frames (plus one) never straddle two chunks. A search chunks with the
+/// overlap its query reads ([`overlap_for`]).
 pub const CHUNK_OVERLAP: usize = 512;
+
+/// The chunk overlap for reads of up to `longest` consecutive frames: `2^j - 1 >= longest -
+/// 1`, at least 127. A chunk holds its share and this many frames more, so the overlap is
+/// most of a chunk's rows: a query of 60 frames built chunks of 768 frames with the default
+/// overlap, and 383 with its own, which made 11% fewer page faults in one-shot queries
+/// (design 9.10). Powers of two, so that a shell's cached rows serve queries of other
+/// lengths up to theirs.
+pub fn overlap_for(longest: usize) -> usize {
+    longest
+        .max(128)
+        .checked_next_power_of_two()
+        .map_or(usize::MAX, |p| p - 1)
+}
 
 /// What a target's rows are read from.
 #[derive(Debug, Clone, Copy)]
@@ -80,6 +93,15 @@ impl<'a> Rows<'a> {
         match self {
             Rows::Whole(s) => s.window(start, len),
             Rows::Chunked(c) => c.window(start, len),
+        }
+    }
+
+    /// The longest read that is one slice of a chunk, less one (`None`: every read is one
+    /// slice of the whole series); a longer read builds the whole series.
+    pub fn overlap(&self) -> Option<usize> {
+        match self {
+            Rows::Whole(_) => None,
+            Rows::Chunked(c) => Some(c.overlap),
         }
     }
 
@@ -374,6 +396,34 @@ mod tests {
         assert_eq!(rows.built_bytes(), (CHUNK_FRAMES + CHUNK_OVERLAP) * 4);
         Rows::from(&rows).window(CHUNK_FRAMES + 20, 200);
         assert_eq!(rows.built_bytes(), (CHUNK_FRAMES + CHUNK_OVERLAP) * 4);
+    }
+
+    #[test]
+    fn a_searchs_overlap_holds_its_longest_read_in_one_chunk() {
+        assert_eq!(overlap_for(0), 127);
+        assert_eq!(overlap_for(128), 127);
+        assert_eq!(overlap_for(129), 255);
+        assert_eq!(overlap_for(255), 255);
+        assert_eq!(overlap_for(303), 511);
+        assert_eq!(overlap_for(usize::MAX), usize::MAX);
+        for longest in [1, 76, 128, 129, 255, 256, 303, 1500] {
+            let v = overlap_for(longest);
+            assert!(v + 1 >= longest && v >= 127);
+            let frames = 3 * CHUNK_FRAMES + v + 10;
+            let rows = ChunkedRows::with_chunks(
+                Box::new(columns(frames, 1)),
+                frames,
+                vec![0],
+                vec![1.0],
+                CHUNK_FRAMES,
+                v,
+            )
+            .unwrap();
+            // The read that starts last in a chunk, `longest` frames, is a slice of it.
+            Rows::from(&rows).window(2 * CHUNK_FRAMES - 1, longest);
+            assert_eq!(rows.built_bytes(), (CHUNK_FRAMES + v) * 4, "{longest}");
+            assert_eq!(Rows::from(&rows).overlap(), Some(v));
+        }
     }
 
     #[test]

@@ -19,7 +19,6 @@
 use crate::matching::distance::costs::kept_slot;
 use crate::matching::distance::{View, max_f32, min_f32};
 use crate::matching::lower_bound::{RowBands, SeriesEnvelope, envelope_cost};
-use crate::matching::rows::CHUNK_OVERLAP;
 use std::sync::atomic::AtomicUsize;
 
 /// Frames per block of a [`SlidingEnvelope`].
@@ -39,15 +38,27 @@ pub struct SlidingEnvelope {
 
 impl SlidingEnvelope {
     /// An empty envelope of half-width `half` over a target of `frames` frames of `width`
-    /// columns; `None` where a block's frames with their margins could not be read as one
-    /// window of chunked rows (which would build the whole target).
-    pub fn new(half: usize, width: usize, frames: usize) -> Option<SlidingEnvelope> {
-        (BLOCK + 2 * half < CHUNK_OVERLAP).then(|| SlidingEnvelope {
+    /// columns whose rows read up to `overlap + 1` frames as one slice (`None`: any);
+    /// `None` where a block's frames with their margins could not be read as one slice
+    /// (which would build the whole target).
+    pub fn new(
+        half: usize,
+        width: usize,
+        frames: usize,
+        overlap: Option<usize>,
+    ) -> Option<SlidingEnvelope> {
+        let fits = overlap.is_none_or(|v| SlidingEnvelope::read_len(half) <= v);
+        fits.then(|| SlidingEnvelope {
             half,
             width,
             frames,
             blocks: (0..frames.div_ceil(BLOCK)).map(|_| None).collect(),
         })
+    }
+
+    /// The frames one block reads at half-width `half`: its own and `half` each side.
+    pub fn read_len(half: usize) -> usize {
+        BLOCK + 2 * half
     }
 
     /// The half-width it was made for.
@@ -251,7 +262,7 @@ mod tests {
                 let Some(bands) = RowBands::new(n, l, r) else {
                     continue;
                 };
-                let mut env = SlidingEnvelope::new(bands.half, w, frames).unwrap();
+                let mut env = SlidingEnvelope::new(bands.half, w, frames, None).unwrap();
                 // Starts out of order, so blocks are made by one window and read by others.
                 for s in (0..=frames - l).rev().step_by(3).chain(0..frames - l) {
                     let mut want = vec![0.0; n];
@@ -283,13 +294,13 @@ mod tests {
         let mut rows = vec![0.0; n];
         let rows_of = |a, len| x.window(a, len);
         let none = AtomicUsize::new(SlidingEnvelope::block_bytes(w) - 1);
-        let mut env = SlidingEnvelope::new(bands.half, w, frames).unwrap();
+        let mut env = SlidingEnvelope::new(bands.half, w, frames, None).unwrap();
         assert!(
             env.window_rows(rows_of, q.view(), 10, n, &bands, &mut rows, &none)
                 .is_none()
         );
         let plenty = AtomicUsize::new(usize::MAX);
-        let mut other = SlidingEnvelope::new(bands.half + 1, w, frames).unwrap();
+        let mut other = SlidingEnvelope::new(bands.half + 1, w, frames, None).unwrap();
         assert!(
             other
                 .window_rows(rows_of, q.view(), 10, n, &bands, &mut rows, &plenty)
@@ -308,6 +319,11 @@ mod tests {
             )
             .is_none()
         );
-        assert!(SlidingEnvelope::new(CHUNK_OVERLAP, w, frames).is_none());
+        // A block with its margins must be one slice of the rows.
+        let v = 127;
+        let fits = (v - BLOCK) / 2;
+        assert!(SlidingEnvelope::new(fits, w, frames, Some(v)).is_some());
+        assert!(SlidingEnvelope::new(fits + 1, w, frames, Some(v)).is_none());
+        assert!(SlidingEnvelope::new(fits + 1, w, frames, None).is_some());
     }
 }

@@ -12,7 +12,9 @@ use crate::error::{Error, Result};
 use crate::features::{FeatureSpace, MotionFeatures};
 use crate::matching::cluster::cluster_matches;
 use crate::matching::exclude::{ClipExclusion, Exclusion};
+use crate::matching::index::longest_read;
 use crate::matching::prepare::{Selection, WeightSpec, query, resolve_weights, select};
+use crate::matching::rows::overlap_for;
 use crate::matching::{Match, Query, Spec, Stats, Target};
 use crate::model::motion::{FrameRange, Motion};
 use crate::search::listing::Listing;
@@ -342,7 +344,9 @@ impl MotionDb {
             negatives.push((query(x, neg.range, &s)?, neg.within));
             sels.push(s);
         }
-        let set = self.cached_targets(&r, &listing, req, &sels, motion.frame_time())?;
+        let m = self.config()?.segment_frames;
+        let overlap = overlap_for(longest_read(q.series.frames(), &req.spec, m));
+        let set = self.cached_targets(&r, &listing, req, &sels, motion.frame_time(), overlap)?;
         let result = self.run_on(
             &set,
             req,
@@ -644,15 +648,11 @@ impl MotionDb {
         req: &Request,
         sels: &[Selection],
         clip_frame_time: f64,
+        overlap: usize,
     ) -> Result<std::sync::Arc<TargetSet>> {
+        let build = || self.target_set(r, listing, req, sels, clip_frame_time, overlap);
         if sels.len() > 1 {
-            return Ok(std::sync::Arc::new(self.target_set(
-                r,
-                listing,
-                req,
-                sels,
-                clip_frame_time,
-            )?));
+            return Ok(std::sync::Arc::new(build()?));
         }
         let key = CacheKey {
             frame_time: clip_frame_time.to_bits(),
@@ -663,10 +663,13 @@ impl MotionDb {
             scope: req.scope.clone(),
             not_in: req.not_in.clone(),
         };
-        if let Some(c) = self.scratch.get::<Cached>(TARGETS).filter(|c| c.key == key) {
+        // Rows chunked for longer reads serve this query as well (the overlaps are powers of
+        // two less one, so a shell settles on the longest its queries read).
+        let cached = self.scratch.get::<Cached>(TARGETS);
+        if let Some(c) = cached.filter(|c| c.key == key && c.set.overlap >= overlap) {
             return Ok(c.set.clone());
         }
-        let set = std::sync::Arc::new(self.target_set(r, listing, req, sels, clip_frame_time)?);
+        let set = std::sync::Arc::new(build()?);
         self.scratch.put(
             TARGETS,
             std::sync::Arc::new(Cached {

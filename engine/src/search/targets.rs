@@ -13,7 +13,7 @@ use crate::features::FeatureSpace;
 use crate::matching::distance::Series;
 use crate::matching::index::{SegmentSource, StoredRows};
 use crate::matching::prepare::{Selection, series};
-use crate::matching::rows::{ChunkedRows, ColumnValues, Failure, Rows};
+use crate::matching::rows::{CHUNK_FRAMES, ChunkedRows, ColumnValues, Failure, Rows};
 use crate::matching::segment::Segments;
 use crate::search::Request;
 use crate::search::listing::{Listed, Listing, Timing};
@@ -220,6 +220,9 @@ pub(crate) struct TargetSet {
     pub(crate) by_record: HashMap<u64, u32>,
     /// The segment length of the stored MBRs.
     pub(crate) m: usize,
+    /// The chunk overlap of its stored targets' rows: reads of up to one frame more are
+    /// one slice of a chunk.
+    pub(crate) overlap: usize,
 }
 
 impl SegmentSource for TargetSet {
@@ -318,6 +321,7 @@ impl MotionDb {
         req: &Request,
         sels: &[Selection],
         clip_frame_time: f64,
+        overlap: usize,
     ) -> Result<TargetSet> {
         use rayon::prelude::*;
         let m = self.config()?.segment_frames;
@@ -359,6 +363,7 @@ impl MotionDb {
                     m,
                     failure: &failure,
                     clip_frame_time,
+                    overlap,
                 };
                 match s {
                     Some(s) => ctx.stored(l, *t, s, &by_family),
@@ -408,6 +413,7 @@ impl MotionDb {
             families,
             by_record,
             m,
+            overlap,
         })
     }
 }
@@ -425,6 +431,8 @@ struct Build<'a> {
     /// The query clip's frame time: spaces other than `body` compare frame by frame, so a
     /// motion at another rate is skipped.
     clip_frame_time: f64,
+    /// The chunk overlap of stored targets' rows ([`crate::matching::rows::overlap_for`]).
+    overlap: usize,
 }
 
 /// A target, or why a motion in scope is not one.
@@ -523,11 +531,13 @@ impl Build<'_> {
             s.encoding,
         ));
         let rows = |cols: &Arc<[usize]>, scales: &Arc<[f32]>| -> Result<CandidateRows> {
-            ChunkedRows::new(
+            ChunkedRows::with_chunks(
                 Box::new(values.clone()),
                 frames,
                 cols.clone(),
                 scales.clone(),
+                CHUNK_FRAMES,
+                self.overlap,
             )
             .map(|c| CandidateRows::Chunked(c.reporting_to(self.failure.clone())))
             .ok_or_else(|| bad(&l.name, format!("{} features do not fit", self.space)))
