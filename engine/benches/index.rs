@@ -359,7 +359,8 @@ impl mocapdb::matching::rows::ColumnValues for Columns {
 /// latency with those builds and the bytes built as a share of whole copies.
 fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) {
     use mocapdb::matching::index::index_top_k;
-    use mocapdb::matching::rows::ChunkedRows;
+    use mocapdb::matching::index::longest_read;
+    use mocapdb::matching::rows::{ChunkedRows, overlap_for};
     let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
         return;
     };
@@ -382,6 +383,10 @@ fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) 
         for c in &p.clips {
             let scope = scope(p.w, c);
             let clock = Instant::now();
+            // The overlap a database search chooses for this query.
+            let m = p.segs.first().map_or(16, Segments::segment_frames);
+            let n = c.query.series.frames();
+            let overlap = overlap_for(longest_read(n, &v.spec, m));
             let rows: Vec<ChunkedRows> = scope
                 .iter()
                 .filter_map(|&i| {
@@ -392,7 +397,7 @@ fn measure_chunked(p: &Prepared<'_>, v: &Variant, threads: usize, chunk: usize) 
                         (0..w).collect::<Vec<_>>(),
                         vec![1.0; w],
                         chunk,
-                        mocapdb::matching::rows::CHUNK_OVERLAP,
+                        overlap,
                     )
                 })
                 .collect();
