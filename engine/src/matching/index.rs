@@ -672,22 +672,8 @@ impl Groups<'_> {
     /// (the same value as [`Groups::super_bound`], computed without copying or hulling the
     /// motion's MBRs), or `None` if the source reads none in place.
     fn stored_super_bound(&self, ctx: &Ctx<'_>, t: usize, h: usize) -> Option<f64> {
-        let first = h * SUPER_SEGMENTS;
-        let nb = self.blocks.blocks();
-        let rows = self
-            .source
-            .stored_rows(t, first, first + nb + SUPER_SEGMENTS)?;
-        let w = self.blocks.width;
-        let held = rows.lo.len() / rows.stride.max(1);
-        if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
-            return None;
-        }
-        with_scratch(|s| {
-            if !select_scaled(&rows, w, held, s) {
-                // A damaged record (NaN or upside-down MBRs): the copying path refuses it
-                // with an error naming the motion.
-                return None;
-            }
+        let (first, nb, w) = (h * SUPER_SEGMENTS, self.blocks.blocks(), self.blocks.width);
+        self.with_selected(t, first, first + nb + SUPER_SEGMENTS, |s, held| {
             sliding_hulls(s, w, held, nb);
             let (lo, hi) = (&s.out_lo, &s.out_hi);
             Some(self.bound_rows(ctx, |b| (&lo[b * w..][..w], &hi[b * w..][..w])))
@@ -708,15 +694,7 @@ impl Groups<'_> {
         // Group g reads the pair hulls of segments g .. g + nb - 1, the last of them the
         // hull of segments g + nb - 1 and g + nb: segments [first, end + nb) in all, fewer
         // where the motion ends (then its last segment is the last one held).
-        let rows = self.source.stored_rows(t, first, groups.end + nb)?;
-        let held = rows.lo.len() / rows.stride.max(1);
-        if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != first {
-            return None;
-        }
-        with_scratch(|s| {
-            if !select_scaled(&rows, w, held, s) {
-                return None;
-            }
+        self.with_selected(t, first, groups.end + nb, |s, held| {
             pair_hulls(s, w, held);
             let (lo, hi, last) = (&s.out_lo, &s.out_hi, held - 1);
             let bounds = groups.map(|g| {
@@ -825,12 +803,11 @@ impl Groups<'_> {
         self.targets[t].series.frames().div_ceil(self.m)
     }
 
-    /// `f(lo, hi, w)` on target `t`'s stored MBRs of segments `[a, b)`, their selected
-    /// columns scaled into this thread's scratch (`w` per segment, from segment `a`), or
-    /// `None` if the source reads none in place, holds fewer, or a box is damaged (the
-    /// copying path then reports it, naming the motion). A bound reads a few dozen
-    /// segments; a copy of the motion's MBRs, and its hulls, took a quarter of a one-shot
-    /// query's page faults.
+    /// `f(lo, hi, w)` on target `t`'s stored MBRs of segments `[a, b)`, selected and scaled
+    /// (`w` per segment, from segment `a`; see [`Groups::with_selected`]), or `None` if the
+    /// source holds fewer or reads none in place. A bound reads a few dozen segments; a
+    /// copy of the motion's MBRs, and its hulls, took a quarter of a one-shot query's page
+    /// faults.
     fn with_stored<R>(
         &self,
         t: usize,
@@ -838,14 +815,36 @@ impl Groups<'_> {
         b: usize,
         f: impl FnOnce(&[f32], &[f32], usize) -> R,
     ) -> Option<R> {
+        let w = self.blocks.width;
+        self.with_selected(t, a, b, |s, held| {
+            (b > a && held == b - a).then(|| f(&s.sel_lo, &s.sel_hi, w))
+        })
+    }
+
+    /// `f(scratch, held)` once target `t`'s stored MBRs of segments `[a, b)` (`held` of
+    /// them: fewer where the motion ends) are read in place and their selected columns
+    /// scaled into this thread's scratch (`s.sel_lo`, `s.sel_hi`); `None` if the source
+    /// reads none in place or a box is damaged (NaN or upside down: the copying path then
+    /// refuses the record with an error naming the motion).
+    fn with_selected<R>(
+        &self,
+        t: usize,
+        a: usize,
+        b: usize,
+        f: impl FnOnce(&mut HullScratch, usize) -> Option<R>,
+    ) -> Option<R> {
         let rows = self.source.stored_rows(t, a, b)?;
         let w = self.blocks.width;
         let held = rows.lo.len() / rows.stride.max(1);
-        let fits = rows.cols.len() == w && rows.scales.len() == w && rows.first == a;
-        if !fits || b <= a || held != b - a {
+        if rows.cols.len() != w || rows.scales.len() != w || held == 0 || rows.first != a {
             return None;
         }
-        with_scratch(|s| select_scaled(&rows, w, held, s).then(|| f(&s.sel_lo, &s.sel_hi, w)))
+        with_scratch(|s| {
+            if !select_scaled(&rows, w, held, s) {
+                return None;
+            }
+            f(s, held)
+        })
     }
 
     /// The candidate windows of group `g` of target `t` (what dropping the group drops).
