@@ -18,6 +18,12 @@ use std::sync::{Arc, Mutex, MutexGuard};
 pub trait Mapping: Send + Sync {
     /// The mapped bytes. The start is aligned to at least 8 bytes.
     fn bytes(&self) -> &[u8];
+    /// A hint that `range` of the bytes will be read soon: a file map starts reading the
+    /// pages not in memory yet in one request. Out-of-range bytes and failures are ignored;
+    /// the bytes read are the same either way.
+    fn will_need(&self, range: std::ops::Range<usize>) {
+        let _ = range;
+    }
 }
 
 /// What the database needs from the medium it is stored on.

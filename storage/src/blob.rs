@@ -207,6 +207,12 @@ impl ReadTxn {
         if self.map_range(l.data_start(), l.data_pages).is_none() {
             return Err(Error::corrupted(id, "committed blob is not contiguous"));
         }
+        // A query opens a blob when it is about to read it, in runs: ask for its pages at
+        // once, unless this snapshot has read them (then they are in memory already). Some
+        // of them may go unread (long takes); short ones are read almost whole.
+        if !self.verified().is_set(l.data_start()) {
+            self.will_need(l.data_start(), l.data_pages);
+        }
         Ok(LazyF32 {
             txn: self.clone(),
             id,

@@ -845,6 +845,23 @@ impl ReadTxn {
         &self.snap.verified
     }
 
+    /// Hints that committed pages `[start, start + pages)` will be read soon (see
+    /// [`Mapping::will_need`]); nothing for pages past the snapshot.
+    pub(crate) fn will_need(&self, start: PageId, pages: u64) {
+        let Some(end) = start.checked_add(pages) else {
+            return;
+        };
+        if start < FIRST_DATA_PAGE || end > self.snap.meta.page_count {
+            return;
+        }
+        let (Ok(a), Ok(b)) = (usize::try_from(start), usize::try_from(end)) else {
+            return;
+        };
+        if let (Some(a), Some(b)) = (a.checked_mul(PAGE_SIZE), b.checked_mul(PAGE_SIZE)) {
+            self.snap.map.will_need(a..b);
+        }
+    }
+
     /// Blob data pages whose checksum this snapshot has verified so far: what its readers
     /// have read of the blobs (a lazy read verifies each page it covers once).
     pub fn verified_pages(&self) -> u64 {

@@ -49,4 +49,55 @@ impl Mapping for FileMap {
     fn bytes(&self) -> &[u8] {
         self.map.as_deref().unwrap_or(&[])
     }
+
+    /// `madvise(WILLNEED)`: the map reads at random (`Advice::Random`, no read-around), so a
+    /// blob's pages missing from the page cache were each a 4 KiB read of its own, in the
+    /// order a query touched them; asked for at once they are one read-ahead of exactly
+    /// those pages.
+    fn will_need(&self, range: std::ops::Range<usize>) {
+        #[cfg(unix)]
+        if let Some(map) = &self.map
+            && range.start < range.end
+            && range.end <= map.len()
+        {
+            let _ = map.advise_range(memmap2::Advice::WillNeed, range.start, range.len());
+        }
+        #[cfg(not(unix))]
+        let _ = range;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    #[test]
+    fn read_hints_never_change_or_fault_the_bytes() {
+        let path = std::env::temp_dir().join(format!("mocapdb-mmap-{}.bin", std::process::id()));
+        let data: Vec<u8> = (0..5 * 4096 + 100).map(|i| (i % 251) as u8).collect();
+        std::fs::File::create(&path)
+            .and_then(|mut f| f.write_all(&data))
+            .unwrap();
+        let file = File::open(&path).unwrap();
+        let map = FileMap::new(&file, data.len() as u64).unwrap();
+        let len = data.len();
+        // In range, unaligned, empty, reversed, past the end, at the very edge.
+        for range in [
+            0..len,
+            10..4097,
+            4096..4096,
+            std::ops::Range { start: 9, end: 3 },
+            len - 1..len + 1,
+            0..usize::MAX,
+        ] {
+            map.will_need(range);
+        }
+        assert_eq!(map.bytes(), &data[..]);
+        let empty = FileMap::new(&file, 0).unwrap();
+        empty.will_need(0..10);
+        assert!(empty.bytes().is_empty());
+        drop((map, file));
+        let _ = std::fs::remove_file(&path);
+    }
 }
