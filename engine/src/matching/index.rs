@@ -1284,8 +1284,9 @@ impl Groups<'_> {
             .collect()
     }
 
-    /// The windows of a [`STARTS`] item, each bound by LB_Kim, its start's segment bound and,
-    /// for DTW, the one-pass bound of every length at once ([`dtw_lengths`]). If that pass
+    /// The windows of a [`STARTS`] item, each bound by LB_Kim, its start's segment bound (in
+    /// the item's own bound) and, for DTW, the one-pass bound of every length at once
+    /// ([`dtw_lengths`]). If that pass
     /// abandons above `tau`, no length can come under it: the item goes back into the queue
     /// with its bound raised past `tau`, as an abandoned window does.
     fn lengths_at(&self, ctx: &Ctx<'_>, it: &Item, tau: f64) -> Vec<Item> {
@@ -1314,18 +1315,15 @@ impl Groups<'_> {
             }
             _ => None,
         };
-        // One start: one bound (0, no bound at all, cannot happen but is still valid).
-        let wb = self
-            .window_bounds(t, s / self.m, s..s + 1)
-            .first()
-            .copied()
-            .unwrap_or(0.0);
+        // The start's segment bound is in `it.lb` already ([`Groups::starts_of`] put it
+        // there, deflated): `deflate(sqrt(max(kim, wb)))` is `max` of the two deflated
+        // roots, both monotone, so leaving `wb` out here gives every window the same bound.
         lens.iter()
             .map(|&l| {
                 let kim = lb_kim_in(&mut cells, n, 0, l);
                 let pass = all.as_ref().map_or(0.0, |v| deflate(v[l - first]));
                 Item {
-                    lb: deflate(kim.max(wb).sqrt()).max(pass).max(it.lb),
+                    lb: deflate(kim.sqrt()).max(pass).max(it.lb),
                     len: l as u32,
                     stage: 0,
                     ..*it
