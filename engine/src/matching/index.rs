@@ -37,7 +37,7 @@ use crate::matching::distance::{
     CostMatrix, Costs, dtw_in, dtw_lengths_in, dtw_starts_in, kept_slot, max_f32, starts_band,
 };
 use crate::matching::lower_bound::{RowBands, gap, lb_kim, lb_kim_in};
-use crate::matching::segment::{SUPER_SEGMENTS, Segments};
+use crate::matching::segment::{SUPER_SEGMENTS, Segments, pair_hulls_into};
 use crate::matching::sliding_envelope::SlidingEnvelope;
 use crate::model::motion::FrameRange;
 use rayon::prelude::*;
@@ -254,22 +254,15 @@ fn sliding_hulls(s: &mut HullScratch, w: usize, held: usize, nb: usize) {
     }
 }
 
-/// Per box `p < held` (`w` columns each, in `s.sel_lo` / `s.sel_hi`), the hull of boxes `p`
-/// and `p + 1`, the last one alone: [`Segments::pair_hulls`] of the boxes held, the same
-/// values in the same order of operations, into `s.out_lo` / `s.out_hi`.
+/// The pair hulls ([`Segments::pair_hulls`]) of the `held` boxes in `s.sel_lo` / `s.sel_hi`
+/// (`w` columns each), into `s.out_lo` / `s.out_hi`: the same function, so the same values.
 fn pair_hulls(s: &mut HullScratch, w: usize, held: usize) {
     let (lo, hi) = (&s.sel_lo[..held * w], &s.sel_hi[..held * w]);
-    let out_lo = sized(&mut s.out_lo, held * w);
-    let out_hi = sized(&mut s.out_hi, held * w);
-    out_lo.copy_from_slice(lo);
-    out_hi.copy_from_slice(hi);
-    for p in 0..held.saturating_sub(1) {
-        let (a, b) = (p * w, (p + 1) * w);
-        for c in 0..w {
-            out_lo[a + c] = out_lo[a + c].min(lo[b + c]);
-            out_hi[a + c] = out_hi[a + c].max(hi[b + c]);
-        }
-    }
+    let out = (
+        sized(&mut s.out_lo, held * w),
+        sized(&mut s.out_hi, held * w),
+    );
+    pair_hulls_into(w, (lo, hi), out);
 }
 
 /// `f` on this thread's [`HullScratch`], taken out for the call (so a nested call finds an

@@ -222,17 +222,10 @@ impl Segments {
 
     /// [`Segments::pair_hulls`], computed: one pass, no scratch.
     fn pairs(&self) -> Segments {
-        let (w, count) = (self.width, self.count());
-        let mut lo = self.lo.clone();
-        let mut hi = self.hi.clone();
-        for g in 0..count.saturating_sub(1) {
-            let (a, b) = (g * w, (g + 1) * w);
-            for c in 0..w {
-                lo[a + c] = lo[a + c].min(self.lo[b + c]);
-                hi[a + c] = hi[a + c].max(self.hi[b + c]);
-            }
-        }
-        Segments::from_bounds(self.m, w, self.frames, lo, hi)
+        let mut lo = vec![0.0; self.lo.len()];
+        let mut hi = vec![0.0; self.hi.len()];
+        pair_hulls_into(self.width, (&self.lo, &self.hi), (&mut lo, &mut hi));
+        Segments::from_bounds(self.m, self.width, self.frames, lo, hi)
     }
 
     /// Per segment `p`, the hull of segments `[p, p + SUPER_SEGMENTS]` (clamped to the last):
@@ -303,6 +296,27 @@ impl Segments {
             self.lo.clone(),
             self.hi.clone(),
         )
+    }
+}
+
+/// Per box `g` of `lo` / `hi` (`w` columns each, box-major), the hull of boxes `g` and
+/// `g + 1`, the last box alone, into `out` (as long as the input): what
+/// [`Segments::pair_hulls`] holds, and what the index plan computes the same way over the
+/// stored boxes it reads in place.
+pub(crate) fn pair_hulls_into(
+    w: usize,
+    (lo, hi): (&[f32], &[f32]),
+    (out_lo, out_hi): (&mut [f32], &mut [f32]),
+) {
+    out_lo.copy_from_slice(lo);
+    out_hi.copy_from_slice(hi);
+    let count = lo.len().checked_div(w).unwrap_or(0);
+    for g in 0..count.saturating_sub(1) {
+        let (a, b) = (g * w, (g + 1) * w);
+        for c in 0..w {
+            out_lo[a + c] = out_lo[a + c].min(lo[b + c]);
+            out_hi[a + c] = out_hi[a + c].max(hi[b + c]);
+        }
     }
 }
 
