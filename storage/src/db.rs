@@ -795,13 +795,18 @@ pub trait PageRead {
     }
 }
 
-fn map_slice<'a>(map: &'a dyn Mapping, meta: &Meta, start: PageId, pages: u64) -> Option<&'a [u8]> {
+/// The bytes of the map `pages` data pages from `start` take, if the state holds them all.
+fn page_bytes(meta: &Meta, start: PageId, pages: u64) -> Option<std::ops::Range<usize>> {
     let end = start.checked_add(pages)?;
     if start < FIRST_DATA_PAGE || end > meta.page_count {
         return None;
     }
-    map.bytes()
-        .get(start as usize * PAGE_SIZE..end as usize * PAGE_SIZE)
+    let at = |p: PageId| usize::try_from(p).ok()?.checked_mul(PAGE_SIZE);
+    Some(at(start)?..at(end)?)
+}
+
+fn map_slice<'a>(map: &'a dyn Mapping, meta: &Meta, start: PageId, pages: u64) -> Option<&'a [u8]> {
+    map.bytes().get(page_bytes(meta, start, pages)?)
 }
 
 fn map_page<'a>(map: &'a dyn Mapping, meta: &Meta, id: PageId) -> Result<&'a [u8]> {
@@ -848,17 +853,8 @@ impl ReadTxn {
     /// Hints that committed pages `[start, start + pages)` will be read soon (see
     /// [`Mapping::will_need`]); nothing for pages past the snapshot.
     pub(crate) fn will_need(&self, start: PageId, pages: u64) {
-        let Some(end) = start.checked_add(pages) else {
-            return;
-        };
-        if start < FIRST_DATA_PAGE || end > self.snap.meta.page_count {
-            return;
-        }
-        let (Ok(a), Ok(b)) = (usize::try_from(start), usize::try_from(end)) else {
-            return;
-        };
-        if let (Some(a), Some(b)) = (a.checked_mul(PAGE_SIZE), b.checked_mul(PAGE_SIZE)) {
-            self.snap.map.will_need(a..b);
+        if let Some(range) = page_bytes(&self.snap.meta, start, pages) {
+            self.snap.map.will_need(range);
         }
     }
 
