@@ -629,10 +629,16 @@ impl MotionDb {
                 ),
             },
         ];
-        let within = req
-            .spec
-            .within
-            .map_or_else(|| "none".to_string(), |w| w.to_string());
+        let within = match req.spec.within {
+            None => "none".to_string(),
+            Some(w) if e.depth < req.spec.k => {
+                format!(
+                    "{w} (estimated at {} matches: the threshold sets the depth)",
+                    e.depth
+                )
+            }
+            Some(w) => w.to_string(),
+        };
         lines.push(format!(
             "top-k: k = {}, starts at least {} frames apart, WITHIN {within}{}",
             req.spec.k,

@@ -7,9 +7,13 @@
 //!
 //! - `W` windows, `F` frames, `G = F / m` groups of `m`-frame segments, `B = 2 (n / m + 1)`
 //!   blocks per group bound; a DTW window costs `n (2r + 1)`, Euclid `n`.
+//! - The **depth** `d` is the matches the estimate expects: `k`, or under `WITHIN` at most
+//!   [`WITHIN_DEPTH`]. A threshold, not `LIMIT`, then ends the answer (`WITHIN 1 CLOSE LIMIT
+//!   1000` asks for every close occurrence), and how many windows lie under it is not in the
+//!   catalog; costing `LIMIT 1000` as a thousand matches made every such query a scan.
 //! - The **competitive fraction** `c` is the share of windows whose lower bounds cannot rule
 //!   them out before the k-th match is known, those that reach the exact distance:
-//!   `c = min(1, max(RHO, C k' / W))`, `k' = k (1 + number of EXCLUDE clauses)`, `RHO` =
+//!   `c = min(1, max(RHO, C k' / W))`, `k' = d (1 + number of EXCLUDE clauses)`, `RHO` =
 //!   [`COMPETING_SHARE`], `C` = [`COMPETING_PER_MATCH`]. On the realistic workload
 //!   (docs/design.md 9.10) the exact distances hardly depend on the clip's length and grow
 //!   with the data, like the near-copies of the clip that a larger library holds: about
@@ -57,6 +61,16 @@ pub const COMPETING_PER_MATCH: f64 = 10.0;
 /// from 1.01 to 3.33 when the box bound came in.
 pub const BOXED_OPEN_SHARE: f64 = 0.3;
 
+/// The most matches the estimate expects of a query with a `WITHIN` threshold (the depth `d`
+/// of the module docs), whatever its `LIMIT`. The index stops at the threshold, however deep
+/// the answer, while the scan bounds every window: on the realistic workload at 1 M frames
+/// (docs/design.md 9.10), one 240-frame clip under `LIMIT 100000` took 0.21 / 0.47 / 4.8 s
+/// by the index at `WITHIN` 0.02 / 0.043 / 0.1 (19, 40 and 99 matches) against 16 / 23 /
+/// 30 s by the scan, and at `WITHIN 1`, where every window is within and 4,322 matches come
+/// back, 913 s against 675 s: a bad guess here costs the index 1.35x at worst, the scan up
+/// to 75x.
+pub const WITHIN_DEPTH: usize = 10;
+
 /// Catalog statistics and the two plans' estimated costs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Estimate {
@@ -72,6 +86,8 @@ pub struct Estimate {
     pub segment_frames: usize,
     /// True if every motion in scope has stored MBRs of the space.
     pub indexed: bool,
+    /// Matches expected per clause: `k`, or at most [`WITHIN_DEPTH`] under `WITHIN`.
+    pub depth: usize,
     /// Share of windows expected to compete with the k-th match.
     pub competitive: f64,
     /// Share of groups the index is expected to expand.
@@ -113,7 +129,11 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
         Measure::Dtw(b) | Measure::Lcss(b, _) => (n * (2 * b.radius(n) + 1)) as f64,
     };
     let excludes = req.exclude_areas.len() + req.exclude_clips.len();
-    let k = (req.spec.k.max(1) * (1 + excludes)) as f64;
+    let depth = match req.spec.within {
+        Some(_) => req.spec.k.clamp(1, WITHIN_DEPTH),
+        None => req.spec.k.max(1),
+    };
+    let k = (depth * (1 + excludes)) as f64;
     let (nf, mf, w, f) = (
         n as f64,
         m.max(1) as f64,
@@ -145,6 +165,7 @@ pub fn estimate(req: &Request, scope: &[(u64, bool)], m: usize) -> Estimate {
         groups,
         segment_frames: m,
         indexed,
+        depth,
         competitive,
         expanded,
         scan_cost,
@@ -233,6 +254,27 @@ mod tests {
         // Every group opens; about half of each opened group's windows pass its bound.
         assert!(e.expanded > 0.5, "{e:?}");
         assert_eq!(e.cheaper(), Plan::Scan);
+    }
+
+    #[test]
+    fn a_threshold_not_the_limit_sets_the_depth() {
+        let big = vec![(10_000u64, true); 100];
+        let deep = req(240, 100_000);
+        assert_eq!(estimate(&deep, &big, 16).cheaper(), Plan::Scan);
+        let mut within = deep.clone();
+        within.spec.within = Some(0.02);
+        let e = estimate(&within, &big, 16);
+        assert_eq!(e.depth, WITHIN_DEPTH);
+        assert_eq!(e.cheaper(), Plan::Index, "{e:?}");
+        // A shallower LIMIT stays the depth, and a crowded scope still takes the scan.
+        within.spec.k = 3;
+        assert_eq!(estimate(&within, &big, 16).depth, 3);
+        let mut small = req(123, 100_000);
+        small.spec.within = Some(0.02);
+        assert_eq!(
+            estimate(&small, &[(500u64, true)], 16).cheaper(),
+            Plan::Scan
+        );
     }
 
     #[test]
