@@ -179,6 +179,22 @@ pub struct Stats {
 }
 
 impl Stats {
+    /// Adds the counts of `o` (a search made in parts).
+    pub fn add(&mut self, o: &Stats) {
+        self.candidates += o.candidates;
+        self.lower_bounds += o.lower_bounds;
+        self.exact += o.exact;
+        self.abandoned += o.abandoned;
+        self.excluded += o.excluded;
+        self.groups += o.groups;
+        self.expanded += o.expanded;
+        self.supers += o.supers;
+        self.nodes += o.nodes;
+        self.tree_entries += o.tree_entries;
+        self.leaves += o.leaves;
+        self.top_micros += o.top_micros;
+    }
+
     /// Fraction of candidate windows that never reached an exact distance.
     pub fn pruned(&self) -> f64 {
         if self.candidates == 0 {

@@ -96,6 +96,20 @@ impl<'a> Rows<'a> {
         }
     }
 
+    /// The whole series as a copy kept by the caller, not by the rows (`None` for rows held
+    /// whole already): for a pass that reads every frame once and must let them go after,
+    /// such as a batch of the scan plan. A column that fails to read gives NaN rows and is
+    /// reported to the rows' [`Failure`], as for every read.
+    pub fn detached(&self) -> Option<Series> {
+        match self {
+            Rows::Whole(_) => None,
+            Rows::Chunked(c) => Some(match c.whole.get() {
+                Some(s) => s.clone(),
+                None => Series::new(c.cols.len(), c.build(0, c.frames)),
+            }),
+        }
+    }
+
     /// The longest read that is one slice of a chunk, less one (`None`: every read is one
     /// slice of the whole series); a longer read builds the whole series.
     pub fn overlap(&self) -> Option<usize> {

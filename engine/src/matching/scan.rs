@@ -4,8 +4,10 @@
 use super::exclude::Exclusion;
 use super::{Match, Measure, Query, Spec, Stats, Target, accept, lengths, score_scale};
 use crate::matching::distance::lcss::{Accept, lcss_admitted};
-use crate::matching::distance::{dtw, euclid};
+use crate::matching::distance::{Series, dtw, euclid};
 use crate::matching::lower_bound::{QueryEnvelope, RowBands, SeriesEnvelope, lb_kim, suffix_sums};
+use crate::matching::rows::Rows;
+use crate::model::motion::FrameRange;
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
@@ -80,6 +82,9 @@ pub(crate) struct Ctx<'a> {
     pub(crate) scale: f64,
     /// `WITHIN` in distance units (infinite if absent).
     pub(crate) within_d: f64,
+    /// Each target's index in the whole search's targets, which the negative clauses count
+    /// in, where `targets` is a batch of them (the scan plan's, see [`scan_in_batches`]).
+    pub(crate) global: Option<&'a [usize]>,
     /// The window lengths searched.
     pub(crate) lens: std::ops::RangeInclusive<usize>,
     /// Each target's rank in name order (orders ties).
@@ -175,6 +180,7 @@ impl<'a> Ctx<'a> {
             r,
             scale,
             within_d,
+            global: None,
             lens,
             rank,
             envelopes,
@@ -311,11 +317,17 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// The window's target as the negative clauses count it.
+    fn global_target(&self, it: &Item) -> usize {
+        let t = it.target as usize;
+        self.global.map_or(t, |g| g[t])
+    }
+
     /// True if a negative clause's cheap test drops the window.
     fn surely_dropped(&self, it: &Item, exclusions: &[Exclusion<'_>]) -> bool {
         exclusions.iter().any(|e| {
             e.surely_drops(
-                it.target as usize,
+                self.global_target(it),
                 it.start as usize,
                 it.len as usize,
                 self.spec.measure,
@@ -327,7 +339,7 @@ impl<'a> Ctx<'a> {
     fn dropped(&self, it: &Item, exclusions: &[Exclusion<'_>]) -> bool {
         exclusions.iter().any(|e| {
             e.drops(
-                it.target as usize,
+                self.global_target(it),
                 it.start as usize,
                 it.len as usize,
                 self.spec.measure,
@@ -385,8 +397,20 @@ pub fn scan_top_k_excluding(
     scan_top_k_with(query, targets, spec, exclusions, None)
 }
 
+/// Bytes of rows, sliding envelopes and first-stage candidates the scan plan holds at once.
+/// The scan reads every frame, and it used to hold all of them with their envelopes: a query
+/// `USING SCAN` on the 1.85 GB, 1 M-frame database of docs/design.md 9.10 peaked at 4.0 GiB
+/// of anonymous memory, and under `STRETCH 20%` at 11.4 GiB, so a 3 M-frame library would not
+/// have fitted in 24 GiB. Past this budget the targets are scanned in batches, each batch's
+/// rows built, used and dropped, the k-th distance found so far pruning the next (design
+/// 9.3). At 256 MiB the first batch of a `STRETCH` scan held too few of the clip's near
+/// copies, and it computed 2.5x the exact distances it computes at 1 GiB (175.8 against
+/// 72.1 s at 1 M frames); plain DTW took 11.7 against 9.3 s.
+pub const SCAN_BATCH_BYTES: usize = 1 << 30;
+
 /// [`scan_top_k_excluding`] that stops early once `failure` is set (a failed lazy read, or a
-/// cancellation): the caller must then discard the answer.
+/// cancellation): the caller must then discard the answer. Memory stays within about
+/// [`SCAN_BATCH_BYTES`] beyond the targets' own rows.
 pub fn scan_top_k_with(
     query: &Query,
     targets: &[Target<'_>],
@@ -394,50 +418,230 @@ pub fn scan_top_k_with(
     exclusions: &[Exclusion<'_>],
     failure: Option<&super::rows::Failure>,
 ) -> (Vec<Match>, Stats) {
+    scan_in_batches(query, targets, spec, exclusions, failure, SCAN_BATCH_BYTES)
+}
+
+/// The scan in batches of targets of about `budget` bytes each (see [`SCAN_BATCH_BYTES`]).
+///
+/// A first pass reads the targets a batch at a time for a cheap guess of how near each
+/// comes to the clip (see [`nearness`]), its rows dropped after. The targets are then
+/// searched in batches in that order, so the first batch holds the clip's likeliest matches
+/// and its k-th distance prunes every later batch: searched in catalog order instead, batches
+/// far from the clip found their own top k, and a 1 M-frame `ON angles` query computed
+/// 122,169 exact distances where the scan in one piece computed 413.
+///
+/// Exact because trivial matches are suppressed within a target only: a target's accepted
+/// windows, in answer order, are the same whichever other targets are searched beside it,
+/// so every match of the whole answer is among the first `k` of its own batch's answer, and
+/// the first `k` of the batches' answers merged in answer order are the whole answer. A
+/// window farther than the k-th distance found so far can neither enter the answer nor
+/// suppress one that could (it sorts after both), so each batch searches within it.
+pub(crate) fn scan_in_batches(
+    query: &Query,
+    targets: &[Target<'_>],
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+    failure: Option<&super::rows::Failure>,
+    budget: usize,
+) -> (Vec<Match>, Stats) {
+    let per_frame = batch_bytes_per_frame(query, spec);
+    let all: Vec<usize> = (0..targets.len()).collect();
+    let passes = batches(&all, targets, per_frame, budget);
+    if passes.len() <= 1 {
+        return scan_batch(
+            query,
+            targets,
+            spec,
+            exclusions,
+            failure,
+            None,
+            f64::INFINITY,
+        );
+    }
+    let mut near = vec![f64::INFINITY; targets.len()];
+    for pass in &passes {
+        if failure.is_some_and(|f| f.is_set()) {
+            return (Vec::new(), Stats::default());
+        }
+        let guessed: Vec<f64> = pass
+            .par_iter()
+            .map(|&t| {
+                let held = targets[t].series.detached();
+                let rows = held.as_ref().map_or(targets[t].series, Rows::Whole);
+                nearness(query, rows, targets[t].exclude, spec.measure)
+            })
+            .collect();
+        for (&t, g) in pass.iter().zip(guessed) {
+            near[t] = g;
+        }
+    }
+    let mut order = all;
+    order.sort_by(|&a, &b| near[a].total_cmp(&near[b]).then(a.cmp(&b)));
+    let mut found: Vec<Match> = Vec::new();
     let mut stats = Stats::default();
-    let Some(ctx) = Ctx::new(query, targets, spec, true, failure) else {
-        return (Vec::new(), stats);
-    };
+    for batch in batches(&order, targets, per_frame, budget) {
+        if failure.is_some_and(|f| f.is_set()) {
+            return (Vec::new(), stats);
+        }
+        let kth = match found.get(spec.k.saturating_sub(1)) {
+            Some(m) if found.len() >= spec.k => m.distance,
+            _ => f64::INFINITY,
+        };
+        let held: Vec<Option<Series>> = batch
+            .par_iter()
+            .map(|&t| targets[t].series.detached())
+            .collect();
+        let sub: Vec<Target<'_>> = batch
+            .iter()
+            .zip(&held)
+            .map(|(&t, h)| Target {
+                series: h.as_ref().map_or(targets[t].series, Rows::Whole),
+                ..targets[t]
+            })
+            .collect();
+        let (more, s) = scan_batch(query, &sub, spec, exclusions, failure, Some(&batch), kth);
+        stats.add(&s);
+        found.extend(more.into_iter().map(|m| Match {
+            target: batch[m.target],
+            ..m
+        }));
+        sort_matches(&mut found, targets);
+        found.truncate(spec.k);
+    }
+    (found, stats)
+}
+
+/// A cheap guess of how near a target comes to the clip, which orders the scan's batches
+/// (any order is exact; a good one is fast): the least first-stage bound over windows of
+/// the clip's length, one start in eight of the clip's length, a tiny share of the windows
+/// the scan bounds. Under LCSS, whose first stage is 0, the least count-of-admitted bound.
+fn nearness(query: &Query, rows: Rows<'_>, exclude: Option<FrameRange>, measure: Measure) -> f64 {
     let q = query.series.view();
-    let within_d = ctx.within_d;
-    // Stage 0: LB_Kim (DTW, Euclid) or 0 (LCSS) for every candidate window.
+    let n = q.frames();
+    if rows.width() != query.series.width || n == 0 || rows.frames() < n {
+        return f64::INFINITY;
+    }
+    let envelope = match measure {
+        Measure::Lcss(b, eps) => {
+            let env = QueryEnvelope::new(q, n, b.radius(n));
+            Some(env.lcss_accept(eps))
+        }
+        _ => None,
+    };
+    let step = (n / 8).max(1);
+    (0..=rows.frames() - n)
+        .step_by(step)
+        .filter(|&s| !exclude.is_some_and(|e| s < e.end && e.start < s + n))
+        .map(|s| {
+            let x = rows.window(s, n);
+            match &envelope {
+                Some(accept) => 1.0 - accept.count_admitted(x).min(n) as f64 / n as f64,
+                None => lb_kim(q, x),
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Bytes a batch holds per target frame: its rows and sliding envelopes, and its candidates.
+fn batch_bytes_per_frame(query: &Query, spec: &Spec) -> usize {
+    let lens = lengths(query.series.frames(), spec.measure, spec.stretch).count();
+    let envelopes = match spec.measure {
+        Measure::Dtw(_) => lens.min(MAX_ENVELOPES),
+        _ => 0,
+    };
+    let row = query.series.width * std::mem::size_of::<f32>();
+    row * (1 + 2 * envelopes) + lens * std::mem::size_of::<Item>()
+}
+
+/// `order` cut into runs whose targets take about `budget` bytes each at `per_frame` bytes
+/// a frame (at least one target per run).
+fn batches(
+    order: &[usize],
+    targets: &[Target<'_>],
+    per_frame: usize,
+    budget: usize,
+) -> Vec<Vec<usize>> {
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    let (mut run, mut bytes) = (Vec::new(), 0usize);
+    for &t in order {
+        let b = targets[t].series.frames().saturating_mul(per_frame);
+        if !run.is_empty() && bytes.saturating_add(b) > budget {
+            out.push(std::mem::take(&mut run));
+            bytes = 0;
+        }
+        run.push(t);
+        bytes = bytes.saturating_add(b);
+    }
+    if !run.is_empty() {
+        out.push(run);
+    }
+    out
+}
+
+/// Stage 0 of one target: LB_Kim (DTW, Euclid) or 0 (LCSS) for each of its candidate
+/// windows, those within `within_d` as items of target index `ti` and rank `rank`.
+fn first_stage(ctx: &Ctx<'_>, t: &Target<'_>, ti: usize, stats: &mut Stats) -> Vec<Item> {
+    let q = ctx.query.series.view();
+    let frames = t.series.frames();
     let mut items = Vec::new();
-    for (ti, t) in targets.iter().enumerate() {
-        let frames = t.series.frames();
-        if t.series.width() != query.series.width {
+    if t.series.width() != ctx.query.series.width {
+        return items;
+    }
+    for l in ctx.lens.clone() {
+        if l > frames {
             continue;
         }
+        for s in 0..=frames - l {
+            if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
+                continue;
+            }
+            stats.candidates += 1;
+            let lb = match ctx.spec.measure {
+                Measure::Lcss(..) => 0.0,
+                _ => {
+                    stats.lower_bounds += 1;
+                    deflate(lb_kim(q, t.series.window(s, l)).sqrt())
+                }
+            };
+            if lb <= ctx.within_d {
+                items.push(Item {
+                    lb,
+                    rank: ctx.rank[ti],
+                    target: ti as u32,
+                    start: s as u32,
+                    len: l as u32,
+                    stage: 0,
+                });
+            }
+        }
+    }
+    items
+}
+
+/// The scan of `targets` in one piece: stage 0 for every window, then the search, within
+/// `bound` (besides `WITHIN`). `global` gives each target's index in the whole search, which
+/// the negative clauses count in, when `targets` is a batch of it.
+fn scan_batch(
+    query: &Query,
+    targets: &[Target<'_>],
+    spec: &Spec,
+    exclusions: &[Exclusion<'_>],
+    failure: Option<&super::rows::Failure>,
+    global: Option<&[usize]>,
+    bound: f64,
+) -> (Vec<Match>, Stats) {
+    let mut stats = Stats::default();
+    let Some(mut ctx) = Ctx::new(query, targets, spec, true, failure) else {
+        return (Vec::new(), stats);
+    };
+    ctx.global = global;
+    ctx.within_d = ctx.within_d.min(bound);
+    let mut items = Vec::new();
+    for (ti, t) in targets.iter().enumerate() {
         if ctx.failure.is_some_and(|f| f.is_set()) {
             return (Vec::new(), stats);
         }
-        for l in ctx.lens.clone() {
-            if l > frames {
-                continue;
-            }
-            for s in 0..=frames - l {
-                if t.exclude.is_some_and(|e| s < e.end && e.start < s + l) {
-                    continue;
-                }
-                stats.candidates += 1;
-                let lb = match spec.measure {
-                    Measure::Lcss(..) => 0.0,
-                    _ => {
-                        stats.lower_bounds += 1;
-                        deflate(lb_kim(q, t.series.window(s, l)).sqrt())
-                    }
-                };
-                if lb <= within_d {
-                    items.push(Item {
-                        lb,
-                        rank: ctx.rank[ti],
-                        target: ti as u32,
-                        start: s as u32,
-                        len: l as u32,
-                        stage: 0,
-                    });
-                }
-            }
-        }
+        items.extend(first_stage(&ctx, t, ti, &mut stats));
     }
     let found = run(&ctx, items, None, exclusions, &mut stats);
     (found, stats)
@@ -720,4 +924,141 @@ pub(crate) fn run(
         }
     }
     accept(&computed, n, spec.k, spec.within)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::matching::Band;
+    use crate::matching::exclude::ClipExclusion;
+    use crate::matching::rows::ChunkedRows;
+
+    /// A deterministic random walk of `frames x width` values, frame-major.
+    fn walk(seed: u64, frames: usize, width: usize) -> Vec<f32> {
+        let mut x = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        let mut at = vec![0.0f32; width];
+        let mut out = Vec::with_capacity(frames * width);
+        for _ in 0..frames {
+            for v in &mut at {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                *v += ((x >> 40) % 1000) as f32 / 1000.0 - 0.5;
+                out.push(*v);
+            }
+        }
+        out
+    }
+
+    /// Column-major values of a frame-major series, as a database stores them.
+    fn column_major(s: &Series) -> Vec<f32> {
+        let (f, w) = (s.frames(), s.width);
+        (0..w)
+            .flat_map(|c| (0..f).map(move |i| (i, c)))
+            .map(|(i, c)| s.data[i * w + c])
+            .collect()
+    }
+
+    #[test]
+    fn batches_give_the_answer_of_the_scan_in_one_piece() {
+        let w = 3;
+        let base = walk(1, 900, w);
+        // Near-copies of one walk among unrelated walks, in an order where the copies are
+        // neither first nor together, so that the batches' order and bounds decide.
+        let series: Vec<Series> = (0..9u64)
+            .map(|k| {
+                let frames = 900 - 61 * k as usize;
+                let noise = walk(50 + k, frames, w);
+                let data = if k % 3 == 1 {
+                    (0..frames * w).map(|i| base[i] + 0.05 * noise[i]).collect()
+                } else {
+                    walk(200 + k, frames, w)
+                };
+                Series::new(w, data)
+            })
+            .collect();
+        let chunked: Vec<ChunkedRows> = series
+            .iter()
+            .map(|s| {
+                let values: Box<dyn super::super::rows::ColumnValues> = Box::new(column_major(s));
+                ChunkedRows::new(values, s.frames(), vec![0, 1, 2], vec![1.0f32; 3])
+                    .expect("columns fit")
+            })
+            .collect();
+        let names: Vec<String> = (0..series.len()).map(|k| format!("t{k}")).collect();
+        let query = Query {
+            series: Series::new(w, series[4].data[200 * w..290 * w].to_vec()),
+            weight_sum: 1.0,
+        };
+        let negative = Query {
+            series: Series::new(w, series[7].data[205 * w..295 * w].to_vec()),
+            weight_sum: 1.0,
+        };
+        for chunks in [false, true] {
+            let targets: Vec<Target<'_>> = (0..series.len())
+                .map(|k| Target {
+                    name: &names[k],
+                    series: if chunks {
+                        (&chunked[k]).into()
+                    } else {
+                        (&series[k]).into()
+                    },
+                    exclude: (k == 4).then_some(FrameRange {
+                        start: 200,
+                        end: 290,
+                    }),
+                })
+                .collect();
+            let dtw = Measure::Dtw(Band::Percent(10.0));
+            let specs = [
+                (dtw, None, None, 5),
+                (dtw, Some(20.0), None, 4),
+                (dtw, None, Some(1.0), 100),
+                (Measure::Euclid, None, None, 6),
+                (Measure::Lcss(Band::Percent(10.0), 0.5), None, None, 5),
+            ];
+            for (measure, stretch, within, k) in specs {
+                let spec = Spec {
+                    measure,
+                    k,
+                    within,
+                    stretch,
+                };
+                for excluding in [false, true] {
+                    let rows = || targets.iter().map(|t| Some(t.series)).collect();
+                    let clip = ClipExclusion::new(negative.clone(), rows(), measure, 0.3);
+                    let exclusions: Vec<Exclusion<'_>> = if excluding {
+                        vec![Exclusion::Clip(clip)]
+                    } else {
+                        Vec::new()
+                    };
+                    let (whole, stats) = scan_batch(
+                        &query,
+                        &targets,
+                        &spec,
+                        &exclusions,
+                        None,
+                        None,
+                        f64::INFINITY,
+                    );
+                    assert!(!whole.is_empty(), "{spec:?}");
+                    assert_eq!(stats.excluded > 0, excluding, "{spec:?}");
+                    // One target per batch, then two or three per batch.
+                    let per_frame = batch_bytes_per_frame(&query, &spec);
+                    for budget in [1, 2000 * per_frame] {
+                        let (parts, _) =
+                            scan_in_batches(&query, &targets, &spec, &exclusions, None, budget);
+                        let all: Vec<usize> = (0..targets.len()).collect();
+                        assert!(batches(&all, &targets, per_frame, budget).len() > 1);
+                        let key = |m: &Match| (m.target, m.start, m.len, m.distance.to_bits());
+                        assert_eq!(
+                            parts.iter().map(key).collect::<Vec<_>>(),
+                            whole.iter().map(key).collect::<Vec<_>>(),
+                            "{spec:?}, budget {budget}, chunked {chunks}, excluding {excluding}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
