@@ -423,8 +423,8 @@ pub fn scan_top_k_with(
 
 /// The scan in batches of targets of about `budget` bytes each (see [`SCAN_BATCH_BYTES`]).
 ///
-/// A first pass reads the targets a batch at a time for a cheap guess of how near each
-/// comes to the clip (see [`nearness`]), its rows dropped after. The targets are then
+/// A first pass reads each target once for a cheap guess of how near it comes to the clip
+/// (see [`nearness`]), its rows dropped after. The targets are then
 /// searched in batches in that order, so the first batch holds the clip's likeliest matches
 /// and its k-th distance prunes every later batch: searched in catalog order instead, batches
 /// far from the clip found their own top k, and a 1 M-frame `ON angles` query computed
@@ -446,8 +446,7 @@ pub(crate) fn scan_in_batches(
 ) -> (Vec<Match>, Stats) {
     let per_frame = batch_bytes_per_frame(query, spec);
     let all: Vec<usize> = (0..targets.len()).collect();
-    let passes = batches(&all, targets, per_frame, budget);
-    if passes.len() <= 1 {
+    if batches(&all, targets, per_frame, budget).len() <= 1 {
         return scan_batch(
             query,
             targets,
@@ -458,22 +457,20 @@ pub(crate) fn scan_in_batches(
             f64::INFINITY,
         );
     }
-    let mut near = vec![f64::INFINITY; targets.len()];
-    for pass in &passes {
-        if failure.is_some_and(|f| f.is_set()) {
-            return (Vec::new(), Stats::default());
-        }
-        let guessed: Vec<f64> = pass
-            .par_iter()
-            .map(|&t| {
-                let held = targets[t].series.detached();
-                let rows = held.as_ref().map_or(targets[t].series, Rows::Whole);
-                nearness(query, rows, targets[t].exclude, spec.measure)
-            })
-            .collect();
-        for (&t, g) in pass.iter().zip(guessed) {
-            near[t] = g;
-        }
+    // One target's rows at a time per thread, dropped once guessed.
+    let near: Vec<f64> = targets
+        .par_iter()
+        .map(|t| {
+            if failure.is_some_and(|f| f.is_set()) {
+                return f64::INFINITY;
+            }
+            let held = t.series.detached();
+            let rows = held.as_ref().map_or(t.series, Rows::Whole);
+            nearness(query, rows, t.exclude, spec.measure)
+        })
+        .collect();
+    if failure.is_some_and(|f| f.is_set()) {
+        return (Vec::new(), Stats::default());
     }
     let mut order = all;
     order.sort_by(|&a, &b| near[a].total_cmp(&near[b]).then(a.cmp(&b)));
@@ -483,10 +480,7 @@ pub(crate) fn scan_in_batches(
         if failure.is_some_and(|f| f.is_set()) {
             return (Vec::new(), stats);
         }
-        let kth = match found.get(spec.k.saturating_sub(1)) {
-            Some(m) if found.len() >= spec.k => m.distance,
-            _ => f64::INFINITY,
-        };
+        let kth = kth_distance(&found, spec.k);
         let held: Vec<Option<Series>> = batch
             .par_iter()
             .map(|&t| targets[t].series.detached())
@@ -509,6 +503,14 @@ pub(crate) fn scan_in_batches(
         found.truncate(spec.k);
     }
     (found, stats)
+}
+
+/// The k-th distance of `accepted` (in answer order), infinite while it holds fewer than `k`.
+fn kth_distance(accepted: &[Match], k: usize) -> f64 {
+    match k.checked_sub(1).and_then(|i| accepted.get(i)) {
+        Some(m) => m.distance,
+        None => f64::INFINITY,
+    }
 }
 
 /// A cheap guess of how near a target comes to the clip, which orders the scan's batches
@@ -579,7 +581,7 @@ fn batches(
 }
 
 /// Stage 0 of one target: LB_Kim (DTW, Euclid) or 0 (LCSS) for each of its candidate
-/// windows, those within `within_d` as items of target index `ti` and rank `rank`.
+/// windows, those within the search's `within_d` as items of target index `ti`.
 fn first_stage(ctx: &Ctx<'_>, t: &Target<'_>, ti: usize, stats: &mut Stats) -> Vec<Item> {
     let q = ctx.query.series.view();
     let frames = t.series.frames();
@@ -736,18 +738,11 @@ pub(crate) fn run(
     // Windows set aside under an accepted match they cannot outrank (see `park_under`), by
     // that match's (target, start, length); back into the queue if it stops being accepted.
     let mut parked: HashMap<(usize, usize, usize), Vec<Item>> = HashMap::new();
-    let kth = |acc: &Vec<Match>| {
-        if acc.len() >= spec.k {
-            acc[spec.k - 1].distance
-        } else {
-            f64::INFINITY
-        }
-    };
     while let Some(&top) = heap.peek() {
         if ctx.failure.is_some_and(|f| f.is_set()) {
             break;
         }
-        let t_cur = kth(&accepted);
+        let t_cur = kth_distance(&accepted, spec.k);
         if top.lb > t_cur || top.lb > within_d {
             break;
         }
